@@ -1,0 +1,62 @@
+# FOCUS foot pipeline. `make demo` and `make test` are all a newcomer needs.
+SHELL := /bin/bash
+PY ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export OMP_WAIT_POLICY ?= PASSIVE
+export PYTHONDONTWRITEBYTECODE = 1
+
+# Debian libraries that `import bpy` needs on a minimal system.
+DEB_LIBS := libx11-6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1
+
+.PHONY: setup test test-slow test-all demo dataset train scene reconstruct eval bench clean-demo browser
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt constraints.txt pyproject.toml
+	@missing=""; for p in $(DEB_LIBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then echo "installing Debian libraries:$$missing"; \
+	  (apt-get update -qq && apt-get install -y -qq $$missing) || echo "warning: could not install$$missing (bpy may fail to import)"; fi
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q -c constraints.txt torch==2.13.0
+	$(BIN)/pip install -q -c constraints.txt -r requirements.txt
+	$(BIN)/pip install -q -c constraints.txt --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+browser:
+	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium) \
+	  || echo "warning: chromium not installed; the report screenshot test will be skipped"
+
+test: setup
+	$(BIN)/python -m pytest -q -m "not slow and not gpu" --timeout=900
+
+test-slow: setup
+	$(BIN)/python -m pytest -q -m "slow" --timeout=3600
+
+test-all: setup
+	$(BIN)/python -m pytest -q --timeout=3600
+
+dataset: setup
+	$(BIN)/python -m synth.dataset
+
+scene: setup
+	$(BIN)/python -m synth.scene
+
+train: setup
+	$(BIN)/python -m train
+
+reconstruct: setup
+	$(BIN)/python -m reconstruct
+
+eval: setup
+	$(BIN)/python -m reconstruct.eval
+
+demo: setup browser
+	$(BIN)/python -m reconstruct.demo
+
+bench: setup
+	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+clean-demo:
+	rm -rf demo
