@@ -193,6 +193,11 @@ def blender_lens_mm(K: np.ndarray, width: int, sensor_width_mm: float = 36.0) ->
 
 
 def blender_shift(K: np.ndarray, width: int, height: int) -> tuple[float, float]:
-    """Blender ``shift_x, shift_y`` (fractions of the larger image side) for the principal point."""
-    side = max(width, height)
-    return (width / 2.0 - K[0, 2]) / side * -1.0, (K[1, 2] - height / 2.0) / side
+    """Blender ``shift_x, shift_y`` for the principal point of K, with ``sensor_fit='HORIZONTAL'``.
+
+    Shifts are fractions of the image width (the fitted side): ``cx = W/2 - shift_x * W`` and
+    ``cy = H/2 + shift_y * W`` (a positive shift_x moves the frame right, so the scene and cx
+    move left). Checked against a Cycles render (tests/test_camera.py, Blender tier).
+    """
+    K = np.asarray(K, dtype=np.float64)
+    return float((width / 2.0 - K[0, 2]) / width), float((K[1, 2] - height / 2.0) / width)

@@ -103,8 +103,12 @@ def write_exr(target: Target, channels: dict[str, np.ndarray]) -> None:
     if isinstance(target, (str, os.PathLike)):
         path = Path(target)
         tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-        f.write(str(tmp))
-        os.replace(tmp, path)
+        try:
+            f.write(str(tmp))
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():  # a failed write leaves no temp file behind
+                tmp.unlink()
     else:
         f.write(target)
 
