@@ -20,7 +20,7 @@ from . import skeleton as sk
 from .shapegen import ShapeSpaceConfig, learn_shape_space
 from .template import TemplateConfig, build_template
 
-MODEL_VERSION = 1
+MODEL_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -141,8 +141,12 @@ class ModelConfig:
     shape: ShapeSpaceConfig = ShapeSpaceConfig()
 
     def digest(self) -> str:
+        """Hash of the settings and of the generating code (a code change rebuilds caches)."""
         text = json.dumps({"v": MODEL_VERSION, **asdict(self)}, sort_keys=True, default=str)
-        return hashlib.sha1(text.encode()).hexdigest()[:12]
+        h = hashlib.sha1(text.encode())
+        for name in ("template.py", "shapegen.py", "skeleton.py", "model.py"):
+            h.update((Path(__file__).parent / name).read_bytes())
+        return h.hexdigest()[:12]
 
 
 def build_model(cfg: ModelConfig = ModelConfig(), template=None) -> FootModel:

@@ -327,3 +327,57 @@ class Scene:
     def recon_writer(self, method: str):
         """Context manager building ``recon/METHOD`` atomically (see :func:`recon_writer`)."""
         return recon_writer(self.folder, method)
+
+
+def check_scene(scene: Scene) -> list[str]:
+    """Every problem found reading all of a scene's views (empty list: the scene is sound)."""
+    try:
+        names = scene.names()
+    except (ValueError, OSError) as e:
+        return [str(e)]
+    problems = []
+    for name in names:
+        for read in (scene.image, *[getattr(scene, k) for k in ("oracle", "pred") if scene.has(k, name)]):
+            try:
+                read(name)
+            except (ValueError, OSError) as e:
+                problems.append(str(e))
+    try:
+        scene.gt_mesh()
+    except (ValueError, OSError) as e:
+        problems.append(str(e))
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI: validate a scene folder; exit status 1 when anything is wrong."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m foot.scene",
+                                 description="Check a scene folder (cameras.json, Foot3D colmap.json or a "
+                                             "COLMAP model): every camera, image, oracle/pred EXR and mesh.obj.")
+    ap.add_argument("folder", help="scene folder")
+    ap.add_argument("--rescale-to-images", action="store_true",
+                    help="scale cameras to uniformly resized images instead of reporting a size mismatch")
+    args = ap.parse_args(argv)
+    try:
+        sc = Scene(args.folder, rescale_to_images=args.rescale_to_images)
+    except FileNotFoundError as e:
+        print(e)
+        return 1
+    problems = check_scene(sc)
+    try:
+        names = sc.names()
+    except (ValueError, OSError):
+        names = []
+    counts = {k: sum(sc.has(k, v) for v in names) for k in ("oracle", "pred")}
+    mesh = any((sc.folder / f).is_file() for f in ("mesh.obj", "mesh.ply"))
+    print(f"{sc.folder}: layout {sc.layout}, {len(names)} views, {counts['oracle']} oracle, "
+          f"{counts['pred']} pred, mesh {'yes' if mesh else 'no'}")
+    for p in problems:
+        print(f"  problem: {p}")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

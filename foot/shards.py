@@ -235,3 +235,36 @@ def _finish(path: Path, key: str, members: dict) -> tuple[str, dict, dict]:
     if missing:
         raise ValueError(f"shard {path}: sample {key!r} lacks {missing}")
     return decode_sample(key, members["exr"], members["json"])
+
+
+def summary(out_dir, verify: bool = True) -> dict:
+    """``{"complete": n_shards, "samples": n, "failed": n, "incomplete": [tar names]}`` of a folder."""
+    out_dir = Path(out_dir)
+    done = complete_shards(out_dir, verify)
+    tars = sorted(p.name for p in out_dir.glob("shard-*.tar") if _SHARD_RE.match(p.name)) if out_dir.is_dir() else []
+    failed = sum(len(read_index(out_dir / shard_name(i)).get("failed", [])) for i in done)
+    return {"complete": len(done), "samples": sum(len(k) for k in done.values()), "failed": failed,
+            "incomplete": [t for t in tars if int(_SHARD_RE.match(t).group(1)) not in done]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI: list what a shard folder holds (exit status 1 when some shard is incomplete)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m foot.shards",
+                                 description="Summarise a folder of webdataset shards: complete shards "
+                                             "(tar and index agree), samples, failed renders, incomplete tars.")
+    ap.add_argument("folder", help="folder holding shard-NNNNNN.tar and shard-NNNNNN.json")
+    ap.add_argument("--no-verify", action="store_true",
+                    help="trust the index files without listing the tars' members")
+    args = ap.parse_args(argv)
+    s = summary(args.folder, verify=not args.no_verify)
+    print(f"{args.folder}: {s['complete']} complete shards, {s['samples']} samples, "
+          f"{s['failed']} failed renders, {len(s['incomplete'])} incomplete")
+    for name in s["incomplete"]:
+        print(f"  incomplete: {name}")
+    return 1 if s["incomplete"] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

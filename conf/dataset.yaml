@@ -1,0 +1,66 @@
+# SynFoot2-style training shards rendered with Blender/Cycles (synth/dataset.py).
+#   python -m synth.dataset out=DIR n=N shard_size=K width=W height=H spp=S seed=I
+#       [scans=FOLDER] [scan_ids=[a,b]] [exclude=[scan_07]] [hdri_dir=DIR] [texture_dir=DIR]
+#       [device=cpu|gpu|auto] [workers=W] [shards=[0,3]]
+#   cluster (one job per shard, resumable):
+#   python -m synth.dataset -m hydra/launcher=render_slurm out=DIR n=N 'shards=[0],[1],[2]'
+# The defaults render ~200 samples in about 15 minutes on a 2-core CPU.
+defaults:
+  - _self_
+  - override hydra/hydra_logging: disabled
+  - override hydra/job_logging: disabled
+
+out: data/shards        # output folder: shard-XXXXXX.tar + .json index, dataset.json
+n: 160                  # number of samples
+shard_size: 40          # samples per shard (= per job)
+width: 480
+height: 640
+spp: 8                  # Cycles samples per pixel (OpenImageDenoise on top)
+seed: 0                 # run seed: sample i is drawn from SeedSequence([seed, i])
+scans: null             # folder of scan folders (mesh.obj + texture + baked.npz); null = built-in stand-ins
+scan_ids: null          # keep only these scan ids
+exclude: null           # drop these scan ids (e.g. a held-out eval scan)
+cache_dir: null         # where the built-in model/scans are cached (null: $FOCUS_CACHE or ./cache)
+hdri_dir: null          # folder of .hdr/.exr environment maps; null = procedural sky + lights
+texture_dir: null       # folder of floor images; null = built-in procedural floors
+device: auto            # cpu | gpu | auto (CUDA/OptiX when present)
+workers: 1              # spawned render processes (0 = render in this process)
+threads: 0              # Cycles threads per process (0 = all cores)
+shards: null            # render only these shard indices (cluster jobs); null = all
+labels: pass            # pass: exact label pass (1 spp, point filter); single: labels from the beauty render
+retries: 2              # extra attempts before a sample is recorded as failed
+reset_every: 50         # reset Blender every N samples (flat memory)
+render:                 # remaining Cycles settings (synth.config.RenderSettings)
+  adaptive_threshold: 0.05
+  denoise: true
+  max_bounces: 6
+  filter_width: 1.5
+camera:                 # synth.config.CameraShell (metres, degrees)
+  distance: [0.30, 0.65]
+  elevation_deg: [5.0, 89.0]
+  azimuth_deg: [0.0, 360.0]
+  roll_deg: [-20.0, 20.0]
+  lookat_jitter: 0.03
+  focal_ratio: [0.8, 1.3]
+  min_height: 0.02
+appearance:             # synth.config.Appearance
+  left_prob: 0.5
+  pose_scale: 1.0
+  hdri_strength: [0.5, 1.5]
+  sky_strength: [0.3, 1.0]
+  sun_elevation_deg: [10.0, 80.0]
+  sky_types: [PREETHAM, HOSEK_WILKIE]
+  n_lights: [0, 3]
+  light_energy: [5.0, 60.0]
+  skin_tint: 0.25
+  skin_roughness: [0.35, 0.75]
+  skin_subsurface: [0.0, 0.3]
+  floor_scale: [1.0, 8.0]
+
+hydra:
+  output_subdir: null   # no .hydra/ folders in the repository
+  run:
+    dir: .
+  sweep:
+    dir: ${out}/.multirun
+    subdir: ${hydra.job.num}

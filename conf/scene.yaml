@@ -1,0 +1,40 @@
+# A calibrated eval scene of one foot rendered with Blender/Cycles (synth/scene.py).
+#   python -m synth.scene out=DIR views=N width=W height=H spp=S scan=ID seed=I
+# Writes OUT/rgb/NAME.png, OUT/cameras.json (OpenCV), OUT/mesh.obj (posed ground truth,
+# metres, world frame, sole on Z=0), OUT/oracle/NAME.exr (toc, normal, mask, depth), OUT/scene.json.
+defaults:
+  - _self_
+  - override hydra/hydra_logging: disabled
+  - override hydra/job_logging: disabled
+
+out: data/scene         # scene folder (replaced atomically; kept as is when already rendered with this config)
+views: 30               # number of views
+width: 480
+height: 640
+spp: 16
+seed: 0
+scan: null              # scan id; null = the last scan of the set (held out of the default training set)
+side: right             # right | left (a left foot is the mirrored scan)
+pose_scale: 0.5         # fraction of the pose limits for the random articulation (0 = captured pose)
+elevations_deg: [20.0, 45.0, 70.0]   # one camera ring per elevation
+distance: [0.35, 0.45]  # camera distance range, metres
+focal_px: null          # fx = fy in pixels; null = 500 * width / 480 (Foot3D-like: 500 px at 480x640)
+scans: null             # folder of scan folders; null = built-in stand-ins
+cache_dir: null
+hdri_dir: null
+texture_dir: null
+device: auto            # cpu | gpu | auto
+threads: 0
+render:
+  adaptive_threshold: 0.05
+  denoise: true
+  max_bounces: 6
+  filter_width: 1.5
+appearance:
+  sky_types: [PREETHAM, HOSEK_WILKIE]
+  n_lights: [0, 2]
+
+hydra:
+  output_subdir: null
+  run:
+    dir: .

@@ -1,0 +1,147 @@
+"""Frozen hyperparameters of the reconstruction stages.
+
+Every result folder stores the exact values used (``config.json``); units are metres,
+pixels and TOC units (the template bounding box normalised to [0, 1]^3) as named.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class MatchConfig:
+    """TOC matching across views (FOCUS-SfM, paper section 3.4)."""
+
+    n_samples: int = 3000
+    """P: pixels sampled per view inside the (eroded) foot mask."""
+    mask_threshold: float = 0.5
+    """A pixel is foot when its mask value (coverage or probability) is >= this."""
+    erode: int = 1
+    """Pixels of mask erosion: boundary pixels are neither sampled nor matched."""
+    max_toc_dist: float = 0.002
+    """Accept a match when its TOC distance (Euclidean, TOC units) is below this."""
+    subpixel: str = "exact"
+    """Sub-pixel refinement on the bilinear interpolant of the 3x3 neighbourhood:
+    'grid' (the paper: x``upsample`` grid search), 'exact' (its continuous minimiser, the
+    limit of ever finer grids, faster) or 'none' (pixel centres)."""
+    upsample: int = 8
+    """Upsampling factor of the 3x3 neighbourhood for subpixel='grid' (step 1/upsample px)."""
+    prefilter: float = 3.0
+    """Only refine candidates whose pixel-centre TOC distance is below prefilter * max_toc_dist."""
+    max_std: float = 0.0
+    """With predictions: drop samples whose mean TOC std exceeds this (0 = keep all)."""
+
+
+@dataclass(frozen=True)
+class SfmConfig:
+    """FOCUS-SfM: triangulation, filtering, normals, screened Poisson."""
+
+    match: MatchConfig = field(default_factory=MatchConfig)
+    min_views: int = 2
+    """A track needs this many views (the sampled one included) to be triangulated."""
+    refine_iters: int = 2
+    """Gauss-Newton steps on the reprojection error after the linear DLT (0 = DLT only)."""
+    max_reproj_px: float = 3.0
+    """Reprojection filter: drop points whose largest reprojection error exceeds this (px)."""
+    floor_tol: float = 0.001
+    """Below-floor filter: drop points with Z < -floor_tol (metres)."""
+    outlier_k: int = 16
+    """Statistical outlier removal: neighbours per point."""
+    outlier_std: float = 2.5
+    """Drop points whose mean neighbour distance exceeds mean + outlier_std * std."""
+    aggregate_normals: bool = True
+    """Average the unit normals of all views of a track (world frame); else the sampled view's."""
+    poisson_depth: int = 8
+    """Octree depth of screened Poisson reconstruction."""
+    poisson_point_weight: float = 4.0
+    """Screening weight (0 = unscreened, as the reference code)."""
+    poisson_threads: int = 1
+    """OpenMP threads for Poisson (busy-waits badly on a loaded 2-core machine)."""
+    crop_margin: float = 0.001
+    """Crop the surface to the points' bounding box grown by this (metres)."""
+    height_range: tuple[float, float] = (0.0, 0.15)
+    """Keep the surface within this Z interval (metres)."""
+    sole: bool = False
+    """Sole completion: add floor-plane points under the foot before Poisson."""
+    sole_contact: float = 0.006
+    """Points below this height (metres) outline the sole contact region."""
+    sole_spacing: float = 0.002
+    """Grid spacing of the added sole points (metres)."""
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """FOCUS-O: model fitting by uncertainty-weighted reprojection error (paper section 3.5)."""
+
+    n_samples: int = 1500
+    """TOC samples per view used as correspondences."""
+    solver: str = "lm"
+    """'lm' (Levenberg-Marquardt, default) or 'adam' (the paper's schedule)."""
+    iters_reg: int = 15
+    """LM iterations of stage 1 (r, s, t)."""
+    iters_all: int = 25
+    """LM iterations of stage 2 (all parameters)."""
+    adam_lr: float = 1e-3
+    """Adam learning rate (solver='adam')."""
+    adam_steps: tuple[int, int] = (500, 500)
+    """Adam steps of stage 1 and stage 2 (solver='adam')."""
+    uncertainty: bool = True
+    """Weight residuals by Sigma_px = J Sigma_toc J^T; else unit weights."""
+    toc_std_floor: float = 1e-4
+    """Smallest TOC std used in Sigma_toc (TOC units), also the oracle's std."""
+    px_std_floor: float = 0.25
+    """Added isotropic pixel std (px) so that Sigma_px is never singular."""
+    shape_reg: float = 1e-3
+    """Weight of ||z_s||^2 (z_s ~ N(0, I)) relative to the mean weighted squared residual."""
+    pose_reg: float = 1e-3
+    """Weight of ||z_p||^2 (radians^2)."""
+    robust_px: float = 3.0
+    """Huber scale on whitened residuals (in sigmas) against outlying matches."""
+    side: str = "auto"
+    """'right', 'left' or 'auto' (pick the better initial fit)."""
+
+
+@dataclass(frozen=True)
+class ReconConfig:
+    """The whole reconstruction run."""
+
+    sfm: SfmConfig = field(default_factory=SfmConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    seed: int = 0
+    """Seed of the pixel sampling (matching and FOCUS-O samples)."""
+
+
+def to_dict(cfg: Any) -> Any:
+    """A dataclass config -> plain JSON-able dict (tuples become lists)."""
+    if is_dataclass(cfg):
+        return {f.name: to_dict(getattr(cfg, f.name)) for f in fields(cfg)}
+    if isinstance(cfg, (tuple, list)):
+        return [to_dict(v) for v in cfg]
+    return cfg
+
+
+def from_dict(cls: type, d: dict | None) -> Any:
+    """Build a (nested) frozen config from a dict, rejecting unknown keys."""
+    d = dict(d or {})
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(d) - set(known))
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} keys {unknown}; known: {sorted(known)}")
+    kwargs = {}
+    defaults = cls()
+    for name, f in known.items():
+        if name not in d:
+            continue
+        cur = getattr(defaults, name)
+        val = d[name]
+        if is_dataclass(cur):
+            kwargs[name] = from_dict(type(cur), val)
+        elif isinstance(cur, tuple):
+            kwargs[name] = tuple(val)
+        else:
+            kwargs[name] = type(cur)(val) if cur is not None else val
+    return cls(**kwargs)
+
+
+__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "ReconConfig", "to_dict", "from_dict", "asdict"]

@@ -1,0 +1,236 @@
+"""TOC correspondence search across views (FOCUS-SfM matching, paper section 3.4).
+
+For every view, P interior foot pixels are sampled; their TOC values are looked up in every
+other view with a KD-tree in TOC space; each nearest-neighbour pixel is refined to sub-pixel
+precision on the bilinear interpolant of its 3x3 neighbourhood (either the paper's grid
+search at 1/upsample px or, by default, the exact continuous minimiser of the same
+interpolant), and accepted when the TOC distance is below ``max_toc_dist``. Pixel centres are at (j + 0.5, i + 0.5).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .config import MatchConfig
+from .views import View, interior
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """Multi-view correspondences, one track per sampled pixel.
+
+    Attributes:
+        uv: (M, V, 2) pixel coordinates per view (NaN where unobserved).
+        valid: (M, V) bool, observed in view v.
+        normal: (M, V, 3) unit normals in each view's camera frame (NaN where unobserved).
+        toc: (M, 3) TOC of the sampled pixel.
+        toc_std: (M, 3) predicted TOC std of the sampled pixel (zeros for oracle inputs).
+        ref: (M,) index of the view the sample was drawn in.
+    """
+
+    uv: np.ndarray
+    valid: np.ndarray
+    normal: np.ndarray
+    toc: np.ndarray
+    toc_std: np.ndarray
+    ref: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ref)
+
+    def subset(self, keep: np.ndarray) -> "Tracks":
+        """Tracks selected by a boolean (M,) mask or an index array."""
+        return Tracks(self.uv[keep], self.valid[keep], self.normal[keep], self.toc[keep],
+                      self.toc_std[keep], self.ref[keep])
+
+
+def sample_pixels(mask: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Up to ``n`` distinct pixels drawn uniformly from a (H, W) bool mask -> (rows, cols)."""
+    rows, cols = np.nonzero(mask)
+    if len(rows) > n:
+        pick = np.sort(rng.choice(len(rows), size=n, replace=False))
+        rows, cols = rows[pick], cols[pick]
+    return rows, cols
+
+
+def _weights_1d(s: np.ndarray) -> np.ndarray:
+    """Linear-interpolation weights (N, 3) of nodes at -1, 0, 1 for offsets s (N,) in [-1, 1]."""
+    s = np.asarray(s, dtype=np.float64)
+    neg = s <= 0
+    return np.stack([np.where(neg, -s, 0.0), np.where(neg, 1 + s, 1 - s), np.where(neg, 0.0, s)], -1)
+
+
+def bilerp_patch(patch: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Bilinear interpolant of 3x3 patches at sub-pixel offsets from the centre pixel.
+
+    Args:
+        patch: (N, 3, 3, C) values, [row, col] at offsets -1, 0, 1 px.
+        dx, dy: (N,) offsets in [-1, 1] px (x along columns, y along rows).
+    Returns:
+        (N, C) interpolated values.
+    """
+    wx, wy = _weights_1d(dx), _weights_1d(dy)
+    return ((wy[:, :, None, None] * wx[:, None, :, None]) * patch).sum((1, 2))
+
+
+def _grid_weights(upsample: int) -> tuple[np.ndarray, np.ndarray]:
+    """(G, 9) weights of the x``upsample`` grid over the 3x3 patch and its (G, 2) offsets (dx, dy)."""
+    s = np.linspace(-1.0, 1.0, 2 * upsample + 1)
+    w1 = _weights_1d(s)
+    W = np.einsum("ya,xb->yxab", w1, w1).reshape(-1, 9)
+    dy, dx = np.meshgrid(s, s, indexing="ij")
+    return W, np.stack([dx.ravel(), dy.ravel()], axis=1)
+
+
+def refine_grid(patches: np.ndarray, query: np.ndarray, upsample: int = 8,
+                chunk: int = 8192) -> np.ndarray:
+    """The paper's sub-pixel search: the 3x3 patch bilinearly upsampled x``upsample`` (a grid of
+    step 1/upsample px), the grid node nearest to ``query`` in TOC space.
+
+    Args:
+        patches: (N, 3, 3, 3) TOC values around each nearest-neighbour pixel.
+        query: (N, 3) TOC values to find.
+    Returns:
+        (N, 2) offsets (dx, dy) in px from the centre pixel.
+    """
+    W, offs = _grid_weights(upsample)
+    W32 = W.astype(np.float32)
+    best = np.zeros((len(query), 2))
+    for a in range(0, len(query), chunk):
+        diff = (patches[a:a + chunk].reshape(-1, 9, 3) - query[a:a + chunk, None, :]).astype(np.float32)
+        d2 = np.square(np.matmul(W32, diff)).sum(-1)  # (n, G)
+        best[a:a + chunk] = offs[np.argmin(d2, axis=1)]
+    return best
+
+
+def refine_exact(patches: np.ndarray, query: np.ndarray, iters: int = 3) -> np.ndarray:
+    """Exact minimiser of ||bilerp(patch, d) - query|| over d in [-1, 1]^2 (the limit of the
+    grid search as the upsampling factor grows).
+
+    The bilinear cell is picked by the signs of the linearised solution at the centre
+    pixel (central differences); in the cell of signs (sx, sy), with a = |dx|, b = |dy| in
+    [0, 1], f(a, b) = p00 + a e1 + b e2 + a b e3 is solved by Gauss-Newton, clamped to the cell.
+
+    Args:
+        patches: (N, 3, 3, C) values around each centre pixel; query: (N, C).
+    Returns:
+        (N, 2) offsets (dx, dy) in px.
+    """
+    P = np.ascontiguousarray(patches.transpose(3, 1, 2, 0), dtype=np.float64)  # (C, 3, 3, N)
+    q = np.ascontiguousarray(query.T, dtype=np.float64)  # (C, N)
+
+    def dot(x, y):
+        return sum(x[k] * y[k] for k in range(len(x)))
+
+    p00 = P[:, 1, 1]
+    r0 = p00 - q
+    gx, gy = 0.5 * (P[:, 1, 2] - P[:, 1, 0]), 0.5 * (P[:, 2, 1] - P[:, 0, 1])
+    h11, h12, h22 = dot(gx, gx), dot(gx, gy), dot(gy, gy)
+    g1, g2 = dot(gx, r0), dot(gy, r0)
+    det = h11 * h22 - h12 * h12 + 1e-30
+    sx = np.where(-(h22 * g1 - h12 * g2) / det >= 0, 1, -1)
+    sy = np.where(-(h11 * g2 - h12 * g1) / det >= 0, 1, -1)
+    n = np.arange(P.shape[-1])
+    p10, p01, p11 = P[:, 1, 1 + sx, n], P[:, 1 + sy, 1, n], P[:, 1 + sy, 1 + sx, n]
+    e1, e2, e3 = p10 - p00, p01 - p00, p11 - p10 - p01 + p00
+    a = np.full(len(n), 0.5)
+    b = np.full(len(n), 0.5)
+    for _ in range(iters):
+        res = r0 + a * e1 + b * e2 + (a * b) * e3
+        ja, jb = e1 + b * e3, e2 + a * e3
+        h11, h12, h22 = dot(ja, ja), dot(ja, jb), dot(jb, jb)
+        g1, g2 = dot(ja, res), dot(jb, res)
+        det = h11 * h22 - h12 * h12 + 1e-30
+        a = np.clip(a - (h22 * g1 - h12 * g2) / det, 0.0, 1.0)
+        b = np.clip(b - (h11 * g2 - h12 * g1) / det, 0.0, 1.0)
+    return np.stack([a * sx, b * sy], 1)
+
+
+def _patches(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(N, 3, 3, C) neighbourhoods of (H, W, C) ``img`` around pixels (rows, cols), edge-clamped."""
+    H, W = img.shape[:2]
+    o = np.arange(-1, 2)
+    rr = np.clip(rows[:, None, None] + o[None, :, None], 0, H - 1)
+    cc = np.clip(cols[:, None, None] + o[None, None, :], 0, W - 1)
+    return img[rr, cc]
+
+
+@dataclass(frozen=True)
+class _Index:
+    tree: cKDTree
+    rows: np.ndarray
+    cols: np.ndarray
+
+
+def _index(view: View, cfg: MatchConfig) -> _Index:
+    inner = interior(view.mask, cfg.erode)
+    rows, cols = np.nonzero(inner)
+    return _Index(cKDTree(view.toc[rows, cols].astype(np.float64)), rows, cols)
+
+
+def match_in_view(query: np.ndarray, view: View, index: _Index, cfg: MatchConfig):
+    """Find TOC values ``query`` (N, 3) in ``view``.
+
+    Returns:
+        uv (N, 2) pixel coordinates, ok (N,) accepted, normal (N, 3) camera-frame unit normals
+        at the (refined) location.
+    """
+    N = len(query)
+    uv = np.full((N, 2), np.nan)
+    nrm = np.full((N, 3), np.nan)
+    ok = np.zeros(N, bool)
+    if len(index.rows) == 0:
+        return uv, ok, nrm
+    bound = cfg.max_toc_dist * (cfg.prefilter if cfg.subpixel != "none" else 1.0)
+    dist, idx = index.tree.query(query, k=1, distance_upper_bound=bound)
+    cand = np.nonzero(np.isfinite(dist))[0]
+    r, c = index.rows[idx[cand]], index.cols[idx[cand]]
+    if cfg.subpixel != "none":
+        toc_p = _patches(view.toc, r, c).astype(np.float64)
+        q = query[cand]
+        off = (refine_exact(toc_p, q) if cfg.subpixel == "exact"
+               else refine_grid(toc_p, q, cfg.upsample))
+        d = np.linalg.norm(bilerp_patch(toc_p, off[:, 0], off[:, 1]) - q, axis=1)
+        n_c = bilerp_patch(_patches(view.normal, r, c).astype(np.float64), off[:, 0], off[:, 1])
+    else:
+        off, d = np.zeros((len(cand), 2)), dist[cand]
+        n_c = view.normal[r, c].astype(np.float64)
+    good = d < cfg.max_toc_dist
+    sel = cand[good]
+    uv[sel] = np.stack([c[good] + 0.5 + off[good, 0], r[good] + 0.5 + off[good, 1]], axis=1)
+    n_c = n_c[good]
+    nrm[sel] = n_c / np.maximum(np.linalg.norm(n_c, axis=1, keepdims=True), 1e-12)
+    ok[sel] = True
+    return uv, ok, nrm
+
+
+def match_views(views: list[View], cfg: MatchConfig, rng: np.random.Generator) -> Tracks:
+    """Sample P pixels in every view and match them in all the other views -> :class:`Tracks`."""
+    V = len(views)
+    samples = []
+    for view in views:
+        inner = interior(view.mask, cfg.erode)
+        if view.toc_std is not None and cfg.max_std > 0:
+            inner &= view.toc_std.mean(-1) <= cfg.max_std
+        samples.append(sample_pixels(inner, cfg.n_samples, rng))
+    ref = np.concatenate([np.full(len(r), i) for i, (r, _) in enumerate(samples)])
+    M = len(ref)
+    toc = np.concatenate([v.toc[r, c] for v, (r, c) in zip(views, samples)]).astype(np.float64)
+    std = np.concatenate([(v.toc_std[r, c] if v.toc_std is not None else np.zeros((len(r), 3)))
+                          for v, (r, c) in zip(views, samples)]).astype(np.float64)
+    uv = np.full((M, V, 2), np.nan)
+    nrm = np.full((M, V, 3), np.nan)
+    valid = np.zeros((M, V), bool)
+    for i, (view, (r, c)) in enumerate(zip(views, samples)):
+        own = ref == i
+        uv[own, i] = np.stack([c + 0.5, r + 0.5], axis=1)
+        n0 = view.normal[r, c].astype(np.float64)
+        nrm[own, i] = n0 / np.maximum(np.linalg.norm(n0, axis=1, keepdims=True), 1e-12)
+        valid[own, i] = True
+    for j, view in enumerate(views):
+        others = np.nonzero(ref != j)[0]
+        uv[others, j], valid[others, j], nrm[others, j] = match_in_view(
+            toc[others], view, _index(view, cfg), cfg)
+    return Tracks(uv, valid, nrm, toc, std, ref)

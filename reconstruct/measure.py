@@ -1,0 +1,299 @@
+"""Foot measurements from a mesh: length, ball and heel width, ball girth, instep and arch height.
+
+``python -m reconstruct.measure mesh=PATH [out=DIR] [side=right|left|auto]`` prints the
+measurements, writes ``DIR/measurements.json`` and draws the landmarks on
+``DIR/landmarks.png`` (default ``DIR``: ``measure/`` beside the mesh).
+
+The mesh is in metres in the world frame (floor Z = 0, sole on it) and is first cut at
+``cut`` (10 cm) so the leg is ignored. The foot's long axis is the principal axis of the
+sole's footprint (exact area moments of the down-facing triangles near the floor, projected
+on the floor); it points from the heel to the toes (the leg stands over the heel). Positions
+along the foot are fractions of the length from the back of the heel:
+
+* length: heel to the tip of the longest toe along the axis;
+* ball width: width across the axis of the band 60-75 %; its medial and lateral extremes are
+  the ball points (first and fifth metatarsal heads);
+* heel width: width across the axis of the band 10-20 %;
+* ball girth: perimeter of the section by the vertical plane through both ball points;
+* instep height: top of the foot (highest surface point) at 50 %;
+* arch height: underside of the medial arch at 40 %, a quarter of the width in from the
+  medial edge, above the floor.
+
+All outputs are millimetres. ``measure`` is pure; the CLI is a thin wrapper.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from foot.geometry import check_mesh, clip_plane, cut_below, face_cross, plane_segments
+
+
+@dataclass(frozen=True)
+class MeasureSettings:
+    """Where each measurement is taken (metres, or fractions of the foot length)."""
+
+    cut: float = 0.10
+    """Keep Z <= cut (metres): the leg above is ignored."""
+    sole_height: float = 0.015
+    """Down-facing triangles within this height of the lowest point form the footprint."""
+    leg_height: float = 0.06
+    """Surface above this height (metres) is the ankle/leg, which stands over the heel."""
+    ball_band: tuple[float, float] = (0.60, 0.75)
+    heel_band: tuple[float, float] = (0.10, 0.20)
+    instep_at: float = 0.50
+    arch_at: float = 0.40
+    arch_inset: float = 0.25
+    """Arch probe: this fraction of the local width in from the medial edge."""
+    max_floor_gap: float = 0.02
+    """The lowest point must be within this height of the floor (metres), else an error."""
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Foot measurements (mm) with the landmarks they come from (world frame, metres)."""
+
+    length_mm: float
+    ball_width_mm: float
+    heel_width_mm: float
+    ball_girth_mm: float
+    instep_height_mm: float
+    arch_height_mm: float
+    side: str
+    """'right' or 'left' (medial side = big-toe side)."""
+    side_source: str
+    """'given' or 'auto' (from the longest toe's side of the ball)."""
+    axis: tuple
+    """(3,) unit long axis, heel to toes, horizontal."""
+    landmarks: dict
+    """name -> (x, y, z) metres: heel, toe, ball_medial, ball_lateral, heel_medial,
+    heel_lateral, instep, arch."""
+    settings: MeasureSettings
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class FootFrame:
+    """Horizontal frame on the floor: ``u`` along the axis from the heel, ``w`` to its left."""
+
+    origin: np.ndarray  # (2,) floor point of the heel's back, metres
+    axis: np.ndarray    # (2,) unit, heel to toes
+    length: float       # metres
+
+    @property
+    def left(self) -> np.ndarray:
+        return np.array([-self.axis[1], self.axis[0]])
+
+    def uw(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) world points -> (u (N,), w (N,)) metres."""
+        d = points[:, :2] - self.origin
+        return d @ self.axis, d @ self.left
+
+    def plane_at(self, frac: float) -> tuple[np.ndarray, np.ndarray]:
+        """(origin (3,), normal (3,)) of the vertical plane at ``frac`` of the length."""
+        o = self.origin + frac * self.length * self.axis
+        return np.array([o[0], o[1], 0.0]), np.array([self.axis[0], self.axis[1], 0.0])
+
+
+def measure(verts, faces, side: str = "auto",
+            settings: MeasureSettings = MeasureSettings()) -> Measurements:
+    """Measure a foot mesh ``verts (V, 3)`` metres, world frame, ``faces (F, 3)``."""
+    if side not in ("auto", "right", "left"):
+        raise ValueError(f"side must be 'right', 'left' or 'auto', got {side!r}")
+    v, f = check_mesh(verts, faces, name="measure mesh")
+    if v[:, 2].min() > settings.max_floor_gap or v[:, 2].min() < -settings.max_floor_gap:
+        raise ValueError(f"measure: the mesh's lowest point is at Z = {v[:, 2].min():.4f} m; "
+                         "expected the sole on the floor Z = 0 (metres, world frame)")
+    v, f = cut_below(v, f, settings.cut)
+    frame = foot_frame(v, f, settings)
+    ball = band_extremes(v, f, frame, settings.ball_band)
+    heel = band_extremes(v, f, frame, settings.heel_band)
+    side, source = _side(v, frame, ball, side)
+    medial = 1.0 if side == "right" else -1.0
+    m_ball = ball["max"] if medial > 0 else ball["min"]
+    l_ball = ball["min"] if medial > 0 else ball["max"]
+    girth = section_girth(v, f, frame, m_ball, l_ball)
+    instep = top_at(v, f, frame, settings.instep_at)
+    arch = underside_at(v, f, frame, settings.arch_at, settings.arch_inset, medial)
+    u, _ = frame.uw(v)
+    lm = {"heel": v[np.argmin(u)], "toe": v[np.argmax(u)],
+          "ball_medial": m_ball, "ball_lateral": l_ball,
+          "heel_medial": heel["max"] if medial > 0 else heel["min"],
+          "heel_lateral": heel["min"] if medial > 0 else heel["max"],
+          "instep": instep, "arch": arch}
+    return Measurements(
+        length_mm=1000.0 * frame.length, ball_width_mm=1000.0 * ball["width"],
+        heel_width_mm=1000.0 * heel["width"], ball_girth_mm=1000.0 * girth,
+        instep_height_mm=1000.0 * float(instep[2]), arch_height_mm=1000.0 * float(arch[2]),
+        side=side, side_source=source, axis=(float(frame.axis[0]), float(frame.axis[1]), 0.0),
+        landmarks={k: tuple(float(c) for c in p) for k, p in lm.items()}, settings=settings)
+
+
+def foot_frame(v: np.ndarray, f: np.ndarray, settings: MeasureSettings) -> FootFrame:
+    """The heel-to-toe frame: footprint principal axis, oriented so the leg is at the heel."""
+    axis = footprint_axis(v, f, settings.sole_height)
+    leg = v[v[:, 2] > settings.leg_height]
+    u = v[:, :2] @ axis
+    if len(leg):
+        flip = (leg[:, :2] @ axis).mean() > 0.5 * (u.min() + u.max())
+    else:  # no leg: the forefoot is wider than the heel
+        frame = FootFrame(np.zeros(2), axis, 1.0)
+        w_lo = _band_width(v, f, frame, u.min(), u.min() + 0.2 * np.ptp(u))
+        w_hi = _band_width(v, f, frame, u.max() - 0.4 * np.ptp(u), u.max() - 0.25 * np.ptp(u))
+        flip = w_lo > w_hi
+    axis = -axis if flip else axis
+    u = v[:, :2] @ axis
+    return FootFrame(origin=axis * u.min(), axis=axis, length=float(np.ptp(u)))
+
+
+def footprint_axis(v: np.ndarray, f: np.ndarray, sole_height: float) -> np.ndarray:
+    """(2,) unit major principal axis of the footprint, from exact triangle area moments."""
+    cross = face_cross(v, f)
+    tri = v[f]
+    sole = (cross[:, 2] < 0) & (tri[:, :, 2].max(axis=1) <= v[:, 2].min() + sole_height)
+    if not np.any(sole):
+        raise ValueError("measure: no down-facing sole surface near the floor")
+    t2 = tri[sole][:, :, :2]
+    area = 0.5 * np.abs(cross[sole, 2])
+    s = t2.sum(axis=1)
+    total = area.sum()
+    mean = (area[:, None] * s / 3.0).sum(axis=0) / total
+    second = np.einsum("n,nij->ij", area / 12.0,
+                       np.einsum("nki,nkj->nij", t2, t2) + np.einsum("ni,nj->nij", s, s))
+    cov = second / total - np.outer(mean, mean)
+    evals, evecs = np.linalg.eigh(cov)
+    return evecs[:, np.argmax(evals)]
+
+
+def band_extremes(v, f, frame: FootFrame, band: tuple[float, float]) -> dict:
+    """Width across the axis of the part of the mesh in ``band`` (fractions of the length),
+    exact (triangles clipped at the band's planes): ``{"width", "max", "min"}`` with the
+    (3,) surface points of largest and smallest w."""
+    bv = _band_vertices(v, f, frame, *(frame.length * np.asarray(band)))
+    _, w = frame.uw(bv)
+    return {"width": float(np.ptp(w)), "max": bv[np.argmax(w)], "min": bv[np.argmin(w)]}
+
+
+def section_girth(v, f, frame: FootFrame, p_med: np.ndarray, p_lat: np.ndarray) -> float:
+    """Perimeter (metres) of the section by the vertical plane through both ball points."""
+    d = (p_med - p_lat)[:2]
+    normal = frame.axis if np.linalg.norm(d) < 1e-9 else np.array([d[1], -d[0]]) / np.linalg.norm(d)
+    seg, _ = plane_segments(v, f, p_med, np.array([normal[0], normal[1], 0.0]))
+    u_mid, _ = frame.uw(seg.mean(axis=1))
+    near = (u_mid > 0.4 * frame.length)  # the forefoot loop only, never the heel or leg
+    return float(np.linalg.norm(seg[near, 1] - seg[near, 0], axis=1).sum())
+
+
+def top_at(v, f, frame: FootFrame, frac: float) -> np.ndarray:
+    """(3,) highest surface point of the section at ``frac`` of the length."""
+    pts = _section_points(v, f, frame, frac)
+    return pts[np.argmax(pts[:, 2])]
+
+
+def underside_at(v, f, frame: FootFrame, frac: float, inset: float, medial: float) -> np.ndarray:
+    """(3,) lowest surface point on the vertical line ``inset`` of the width in from the
+    medial edge of the section at ``frac`` of the length."""
+    seg = _section_points(v, f, frame, frac).reshape(-1, 2, 3)
+    _, w = frame.uw(seg.reshape(-1, 3))
+    w = w.reshape(-1, 2)
+    edge = w.max() if medial > 0 else w.min()
+    wq = edge - medial * inset * np.ptp(w)
+    cross = (w[:, 0] - wq) * (w[:, 1] - wq) <= 0
+    w0, w1, s = w[cross, 0], w[cross, 1], seg[cross]
+    lam = np.divide(wq - w0, w1 - w0, out=np.zeros_like(w0), where=np.abs(w1 - w0) > 1e-15)
+    pts = s[:, 0] + lam[:, None] * (s[:, 1] - s[:, 0])
+    return pts[np.argmin(pts[:, 2])]
+
+
+def _section_points(v, f, frame: FootFrame, frac: float) -> np.ndarray:
+    o, n = frame.plane_at(frac)
+    seg, _ = plane_segments(v, f, o, n)
+    if len(seg) == 0:
+        raise ValueError(f"measure: no surface at {100 * frac:.0f} % of the foot length")
+    return seg.reshape(-1, 3)
+
+
+def _band_vertices(v, f, frame: FootFrame, u0: float, u1: float) -> np.ndarray:
+    a3 = np.array([frame.axis[0], frame.axis[1], 0.0])
+    o3 = np.array([frame.origin[0], frame.origin[1], 0.0])
+    bv, bf = clip_plane(v, f, o3 + u0 * a3, a3)
+    bv, bf = clip_plane(bv, bf, o3 + u1 * a3, -a3)
+    if len(bf) == 0:
+        raise ValueError(f"measure: no surface between {u0:.3f} and {u1:.3f} m along the foot")
+    return bv[np.unique(bf)]
+
+
+def _band_width(v, f, frame: FootFrame, u0: float, u1: float) -> float:
+    return float(np.ptp(frame.uw(_band_vertices(v, f, frame, u0, u1))[1]))
+
+
+def _side(v, frame: FootFrame, ball: dict, side: str) -> tuple[str, str]:
+    """Right foot: the longest toe lies on the +w (left-of-axis) side of the ball's middle;
+    a toe within 1 mm of the middle (a symmetric shape) counts as right."""
+    if side != "auto":
+        return side, "given"
+    u, w = frame.uw(v)
+    _, wb = frame.uw(np.stack([ball["max"], ball["min"]]))
+    return ("left" if w[np.argmax(u)] < wb.mean() - 1e-3 else "right"), "auto"
+
+
+# ---- CLI ------------------------------------------------------------------------------------
+USAGE = """usage: python -m reconstruct.measure mesh=PATH [out=DIR] [side=right|left|auto]
+
+Measure a foot mesh (OBJ or PLY, metres, world frame: floor Z = 0, sole on it). Prints the
+measurements in mm and writes DIR/measurements.json and DIR/landmarks.png (top and side
+views with the landmarks). DIR defaults to 'measure' beside the mesh. side=auto (default)
+finds the big-toe side from the longest toe.
+"""
+
+
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments (hydra style) -> dict with mesh, out, side."""
+    if any(a in ("-h", "--help") for a in argv):
+        print(USAGE)
+        raise SystemExit(0)
+    args = {"out": None, "side": "auto"}
+    for a in argv:
+        key, eq, value = a.partition("=")
+        if not eq or key not in ("mesh", "out", "side"):
+            raise SystemExit(f"unknown argument {a!r}\n{USAGE}")
+        args[key] = value
+    if "mesh" not in args:
+        raise SystemExit(f"mesh=PATH is required\n{USAGE}")
+    return args
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    from foot.mesh_io import load_mesh
+    from reconstruct.measure_png import draw_landmarks
+
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    mesh = Path(args["mesh"])
+    verts, faces = load_mesh(mesh)
+    m = measure(verts, faces, side=args["side"])
+    out = Path(args["out"]) if args["out"] else mesh.parent / "measure"
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "measurements.json", {"mesh": str(mesh), **m.to_dict()})
+    draw_landmarks(verts, faces, m, out / "landmarks.png")
+    for key in ("length", "ball_width", "heel_width", "ball_girth", "instep_height", "arch_height"):
+        print(f"{key:>14}: {getattr(m, key + '_mm'):7.1f} mm")
+    print(f"{'side':>14}: {m.side} ({m.side_source})\nwrote {out / 'measurements.json'} "
+          f"and {out / 'landmarks.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

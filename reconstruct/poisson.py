@@ -1,0 +1,80 @@
+"""Screened Poisson surface reconstruction (pymeshlab) and mesh cropping.
+
+Meshes are (verts (V, 3) float64 metres, faces (F, 3) int64) in the world frame.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+
+def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 8,
+                     point_weight: float = 4.0, threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Oriented points (N, 3), unit normals (N, 3) -> watertight triangle mesh.
+
+    ``point_weight`` > 0 screens the solution towards the points (Kazhdan and Hoppe 2013);
+    0 is the unscreened Poisson of the reference code.
+    """
+    import pymeshlab  # imported here: heavy, only this stage needs it
+
+    if len(points) < 10:
+        raise ValueError(f"Poisson needs at least 10 oriented points, got {len(points)}")
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.ascontiguousarray(points, np.float64),
+                               v_normals_matrix=np.ascontiguousarray(normals, np.float64)))
+    ms.generate_surface_reconstruction_screened_poisson(
+        depth=int(depth), pointweight=float(point_weight), threads=int(threads), preclean=False)
+    m = ms.current_mesh()
+    return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64)
+
+
+def remove_unreferenced(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop vertices no face uses; faces are renumbered."""
+    used = np.unique(faces)
+    remap = np.full(len(verts), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return verts[used], remap[faces]
+
+
+def crop_box(verts: np.ndarray, faces: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Keep the faces whose three vertices lie in the box [lo, hi] (each (3,), metres)."""
+    inside = np.all((verts >= lo) & (verts <= hi), axis=1)
+    return remove_unreferenced(verts, faces[inside[faces].all(1)])
+
+
+def crop_to_points(verts: np.ndarray, faces: np.ndarray, points: np.ndarray, margin: float,
+                   height_range: tuple[float, float]):
+    """Crop a surface to the points' bounding box grown by ``margin`` and to Z in ``height_range``."""
+    lo = points.min(0) - margin
+    hi = points.max(0) + margin
+    lo[2] = max(lo[2], height_range[0])
+    hi[2] = min(hi[2], height_range[1])
+    return crop_box(verts, faces, lo, hi)
+
+
+def sole_points(points: np.ndarray, contact: float, spacing: float,
+                close_px: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Floor-plane points under the foot's contact region (sole completion).
+
+    The sole is never seen by the cameras, but the foot stands on Z = 0: the XY footprint of
+    the points below ``contact`` metres is rasterised at ``spacing``, closed and hole-filled,
+    and each filled cell centre becomes a point at Z = 0 with normal (0, 0, -1).
+
+    Returns:
+        points (S, 3), normals (S, 3) in the world frame.
+    """
+    low = points[points[:, 2] < contact]
+    if len(low) < 3:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    lo = low[:, :2].min(0) - 2 * spacing
+    ij = np.floor((low[:, :2] - lo) / spacing).astype(int)
+    shape = ij.max(0) + 3
+    grid = np.zeros(shape, bool)
+    grid[ij[:, 0], ij[:, 1]] = True
+    grid = ndimage.binary_closing(grid, structure=np.ones((3, 3), bool), iterations=close_px)
+    grid = ndimage.binary_fill_holes(grid)
+    ci, cj = np.nonzero(grid)
+    xy = lo + (np.stack([ci, cj], 1) + 0.5) * spacing
+    pts = np.concatenate([xy, np.zeros((len(xy), 1))], 1)
+    nrm = np.tile([0.0, 0.0, -1.0], (len(pts), 1))
+    return pts, nrm

@@ -1,0 +1,88 @@
+"""Run one command as a subprocess, its output in a log file, with a short progress line.
+
+The demo runs every stage exactly as a user would type it (``python -m synth.dataset ...``);
+the full output goes to ``LOG`` and, every ``progress_s`` seconds, the last line the command
+printed (tqdm bars included) is echoed with the elapsed time.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import subprocess
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+
+def last_line(path: Path, nbytes: int = 4096) -> str:
+    """The last non-empty line of a text file, splitting at newlines and tqdm's carriage returns."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - nbytes))
+            text = f.read().decode("utf-8", "replace")
+    except OSError:
+        return ""
+    parts = [p.strip() for p in re.split(r"[\r\n]+", text) if p.strip()]
+    return parts[-1] if parts else ""
+
+
+def tail(path: Path, lines: int = 25) -> str:
+    """The last ``lines`` lines of a log (carriage-return updates collapsed)."""
+    try:
+        text = Path(path).read_text(errors="replace")
+    except OSError:
+        return ""
+    rows = [r.split("\r")[-1] for r in text.splitlines()]
+    return "\n".join(rows[-lines:])
+
+
+def stage_env(threads: int, extra: Optional[dict] = None) -> dict:
+    """The environment of a stage: thread caps (OMP, MKL, torch), passive OpenMP waits."""
+    env = dict(os.environ)
+    for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        env[k] = str(threads)
+    env.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    env["PYTHONUNBUFFERED"] = "1"
+    env.update(extra or {})
+    return env
+
+
+def run_command(argv: list[str], log_path: Path, log: Callable[[str], None] = print,
+                progress_s: float = 30.0, env: Optional[dict] = None, cwd: Optional[Path] = None) -> float:
+    """Run ``argv``, appending its stdout/stderr to ``log_path``; returns the wall seconds.
+
+    Raises RuntimeError with the command, its exit status and the log's last lines when it
+    fails (the log is kept).
+    """
+    log_path = Path(log_path)
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    cmd = shlex.join(argv)
+    log(f"$ {cmd}")
+    t0 = time.perf_counter()
+    with open(log_path, "ab") as out:
+        out.write(f"\n$ {cmd}\n".encode())
+        out.flush()
+        proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env, cwd=cwd,
+                                stdin=subprocess.DEVNULL)
+        try:
+            shown = ""
+            while True:
+                try:
+                    rc = proc.wait(timeout=progress_s if progress_s > 0 else None)
+                    break
+                except subprocess.TimeoutExpired:
+                    line = last_line(log_path)
+                    if line and line != shown:
+                        log(f"  {time.perf_counter() - t0:5.0f} s  {line[:110]}")
+                        shown = line
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+    wall = time.perf_counter() - t0
+    if rc != 0:
+        raise RuntimeError(f"command failed with exit status {rc} after {wall:.0f} s: {cmd}\n"
+                           f"--- last lines of {log_path} ---\n{tail(log_path)}")
+    return wall

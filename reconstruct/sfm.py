@@ -1,0 +1,83 @@
+"""FOCUS-SfM: TOC matches -> triangulated, filtered, oriented points -> screened Poisson mesh.
+
+All geometry is in the world frame (metres, Z up, floor Z = 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import SfmConfig
+from .filters import aggregate_normals, floor_filter, reprojection_filter, statistical_outliers
+from .matching import Tracks, match_views
+from .poisson import crop_to_points, screened_poisson, sole_points
+from .timing import StageTimer
+from .triangulate import reprojection_errors, triangulate
+from .views import InputError, View
+
+
+@dataclass(frozen=True)
+class PointCloud:
+    """Oriented SfM points: ``points`` (N, 3) metres, ``normals`` (N, 3) unit, world frame;
+    ``tracks`` the surviving correspondences; ``counts`` points left after each stage."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    tracks: Tracks
+    counts: dict = field(default_factory=dict)
+
+
+def oriented_points(views: list[View], cfg: SfmConfig, rng: np.random.Generator,
+                    timer: StageTimer | None = None) -> PointCloud:
+    """Match, triangulate, filter and orient (see module doc). Raises InputError without matches."""
+    timer = timer or StageTimer()
+    cams = [v.camera for v in views]
+    with timer("sfm.match"):
+        tracks = match_views(views, cfg.match, rng)
+    counts = {"samples": len(tracks)}
+    tracks = tracks.subset(tracks.valid.sum(1) >= cfg.min_views)
+    counts["matched"] = len(tracks)
+    if len(tracks) == 0:
+        raise InputError(f"no TOC matches between any two of the views {[v.name for v in views]}")
+    with timer("sfm.triangulate"):
+        X = triangulate(tracks.uv, tracks.valid, cams, cfg.refine_iters)
+    with timer("sfm.filter"):
+        keep = reprojection_filter(reprojection_errors(X, tracks.uv, tracks.valid, cams),
+                                   cfg.max_reproj_px)
+        counts["reprojection"] = int(keep.sum())
+        keep &= floor_filter(X, cfg.floor_tol)
+        counts["floor"] = int(keep.sum())
+        X, tracks = X[keep], tracks.subset(keep)
+        keep = statistical_outliers(X, cfg.outlier_k, cfg.outlier_std)
+        X, tracks = X[keep], tracks.subset(keep)
+        counts["outliers"] = len(X)
+    if len(X) == 0:
+        raise InputError("every triangulated point was filtered out")
+    with timer("sfm.normals"):
+        R = np.stack([c.R for c in cams])
+        N = aggregate_normals(tracks.normal, tracks.valid, R,
+                              ref=None if cfg.aggregate_normals else tracks.ref)
+    return PointCloud(X, N, tracks, counts)
+
+
+def mesh_from_points(points: np.ndarray, normals: np.ndarray, cfg: SfmConfig,
+                     extra: tuple[np.ndarray, np.ndarray] | None = None,
+                     timer: StageTimer | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Screened Poisson over the points (plus sole points and ``extra`` oriented points when
+    given), cropped to the points' box grown by ``crop_margin`` and to ``height_range``."""
+    timer = timer or StageTimer()
+    P, N = [points], [normals]
+    if cfg.sole:
+        sp, sn = sole_points(points, cfg.sole_contact, cfg.sole_spacing)
+        P.append(sp)
+        N.append(sn)
+    if extra is not None:
+        P.append(extra[0])
+        N.append(extra[1])
+    P, N = np.concatenate(P), np.concatenate(N)
+    with timer("sfm.poisson"):
+        verts, faces = screened_poisson(P, N, cfg.poisson_depth, cfg.poisson_point_weight,
+                                        cfg.poisson_threads)
+    with timer("sfm.crop"):
+        return crop_to_points(verts, faces, P, cfg.crop_margin, cfg.height_range)

@@ -1,0 +1,66 @@
+"""Exact synthetic inputs for tests and benchmarks: ring cameras and ray-cast label views.
+
+Labels are rendered with :func:`foot.raster.render_labels` (exact ray casts at pixel
+centres, barycentric TOC and smooth normals).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from foot.camera import Camera, intrinsics
+
+from .views import View
+
+
+def ring_cameras(n: int, target=(0.12, 0.0, 0.04), radius: float = 0.45,
+                 elevations=(25.0, 50.0), f: float = 560.0, width: int = 480,
+                 height: int = 640, phase: float = 0.0) -> list[Camera]:
+    """``n`` cameras on a ring around ``target`` (metres), azimuths evenly spread, elevations
+    (degrees) alternating through ``elevations``; portrait phone-like intrinsics (pixels)."""
+    K = intrinsics(f, width, height)
+    cams = []
+    for k in range(n):
+        az = 2 * np.pi * k / n + phase
+        el = np.deg2rad(elevations[k % len(elevations)])
+        eye = np.asarray(target) + radius * np.array([np.cos(az) * np.cos(el),
+                                                      np.sin(az) * np.cos(el), np.sin(el)])
+        cams.append(Camera.look_at(eye, target, K, width, height, name=f"{k:04d}"))
+    return cams
+
+
+def ellipsoid(radii=(0.12, 0.045, 0.04), subdivisions: int = 5):
+    """A foot-sized ellipsoid standing on Z = 0: verts (V, 3), faces (F, 3), TOC (V, 3).
+
+    The TOC is the bounding-box-normalised position, so it is injective on the surface.
+    """
+    import trimesh
+
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = np.asarray(s.vertices) * np.asarray(radii) + np.array([radii[0], 0.0, radii[2]])
+    lo, hi = v.min(0), v.max(0)
+    return v, np.asarray(s.faces), (v - lo) / (hi - lo)
+
+
+def label_views(verts: np.ndarray, faces: np.ndarray, vertex_toc: np.ndarray,
+                cameras: list[Camera]) -> list[View]:
+    """Exact per-pixel labels of a mesh (world frame, metres) in every camera."""
+    from foot.raster import render_labels
+
+    views = []
+    for cam in cameras:
+        m = render_labels(verts, faces, vertex_toc, cam)
+        views.append(View(camera=cam, mask=np.asarray(m["mask"]) > 0.5,
+                          toc=np.asarray(m["toc"], np.float32),
+                          normal=np.asarray(m["normal"], np.float32)))
+    return views
+
+
+def label_maps(verts, faces, vertex_toc, cameras: list[Camera]) -> list[dict]:
+    """As :func:`label_views` but the raw EXR maps (mask, toc, normal, depth) per camera."""
+    from foot.raster import render_labels
+
+    out = []
+    for cam in cameras:
+        m = render_labels(verts, faces, vertex_toc, cam)
+        out.append({k: np.asarray(m[k], np.float32) for k in ("mask", "toc", "normal", "depth")})
+    return out

@@ -1,0 +1,301 @@
+"""The only adapter to Blender's Python module (``bpy``), imported lazily.
+
+Everything that touches ``bpy`` goes through :func:`require_bpy`; the functions here build
+the render-wide state (engine, passes, camera, meshes) from plain numpy/JSON values.
+Frames: world is metres, Z up; camera poses come in OpenCV (R, t) and are converted only
+with :func:`foot.camera.blender_from_opencv`.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+import numpy as np
+
+from foot.camera import blender_from_opencv, blender_lens_mm
+
+#: name of the view-layer AOV that carries the per-vertex TOC (COLOR: alpha = coverage)
+TOC_AOV = "TOC"
+#: name of the per-vertex TOC attribute on the foot mesh
+TOC_ATTR = "TOC"
+#: Object Index of the foot (everything else is 0)
+FOOT_INDEX = 1
+
+
+def require_bpy():
+    """Import and return ``bpy``, or raise a RuntimeError that says how to get it."""
+    try:
+        import bpy  # noqa: PLC0415 - lazy on purpose: only synth renders
+    except ImportError as e:
+        raise RuntimeError(
+            "synth needs Blender's Python module: `pip install bpy==5.0.1` (Python 3.11; "
+            "see requirements.txt and `make setup`); on a minimal Debian it also needs "
+            "libx11-6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1") from e
+    return bpy
+
+
+def bpy_version() -> str:
+    """Blender's version string, e.g. ``"5.0.1"``."""
+    return require_bpy().app.version_string
+
+
+@contextlib.contextmanager
+def silenced(enabled: bool = True):
+    """Redirect the process' C-level stdout/stderr (fd 1, 2) to /dev/null inside the block."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
+def reset() -> None:
+    """Empty factory scene (about 0.05 s); frees every datablock of the previous scene."""
+    bpy = require_bpy()
+    with silenced():
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def purge_orphans() -> None:
+    """Remove datablocks that no longer have users (materials, images, node groups...)."""
+    bpy = require_bpy()
+    bpy.data.orphans_purge(do_local_ids=True, do_linked_ids=True, do_recursive=True)
+
+
+def scene():
+    return require_bpy().context.scene
+
+
+def select_device(device: str) -> str:
+    """Pick Cycles' compute device: ``"cpu"``, ``"gpu"`` (error if none) or ``"auto"``.
+
+    Returns the device actually used: ``"CPU"`` or the backend name (``"OPTIX"``, ``"CUDA"``...).
+    """
+    bpy = require_bpy()
+    sc = scene()
+    if device == "cpu":
+        sc.cycles.device = "CPU"
+        return "CPU"
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    for backend in ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL"):
+        try:
+            prefs.compute_device_type = backend
+        except TypeError:  # backend not compiled in this build
+            continue
+        with silenced():  # device probing prints CUEW/HIPEW warnings from C
+            prefs.refresh_devices()
+        gpus = [d for d in prefs.devices if d.type == backend]
+        if gpus:
+            for d in prefs.devices:
+                d.use = d.type == backend
+            sc.cycles.device = "GPU"
+            return backend
+    if device == "gpu":
+        raise RuntimeError("device=gpu but Cycles found no CUDA/OptiX/HIP/oneAPI/Metal GPU")
+    sc.cycles.device = "CPU"
+    return "CPU"
+
+
+def configure_render(width: int, height: int, spp: int, adaptive_threshold: float,
+                     denoise: bool, max_bounces: int, filter_width: float, threads: int,
+                     device: str, seed: int) -> str:
+    """Cycles engine, film, passes and output format. Returns the device used."""
+    sc = scene()
+    sc.render.engine = "CYCLES"
+    used = select_device(device)
+    c = sc.cycles
+    c.samples = int(spp)
+    c.use_adaptive_sampling = adaptive_threshold > 0
+    if adaptive_threshold > 0:
+        c.adaptive_threshold = float(adaptive_threshold)
+    c.use_denoising = bool(denoise)
+    if denoise:
+        c.denoiser = "OPENIMAGEDENOISE"
+        c.denoising_prefilter = "FAST"
+    c.max_bounces = int(max_bounces)
+    c.diffuse_bounces = min(int(max_bounces), 4)
+    c.glossy_bounces = min(int(max_bounces), 4)
+    c.transmission_bounces = min(int(max_bounces), 4)
+    c.transparent_max_bounces = min(int(max_bounces), 4)
+    c.volume_bounces = 0
+    c.filter_width = float(filter_width)
+    c.pixel_filter_type = "BLACKMAN_HARRIS"
+    c.seed = int(seed) % (2**31)
+    c.use_animated_seed = False
+    r = sc.render
+    r.threads_mode = "FIXED" if threads > 0 else "AUTO"
+    if threads > 0:
+        r.threads = int(threads)
+    r.resolution_x, r.resolution_y, r.resolution_percentage = int(width), int(height), 100
+    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+    r.film_transparent = False
+    r.use_compositing = False
+    r.use_sequencer = False
+    sc.view_settings.view_transform = "Standard"
+    sc.view_settings.look = "None"
+    _configure_passes(sc)
+    _configure_output(sc)
+    return used
+
+
+def _configure_passes(sc) -> None:
+    vl = sc.view_layers[0]
+    vl.use_pass_combined = True
+    vl.use_pass_z = True
+    vl.use_pass_normal = True
+    vl.use_pass_object_index = True
+    if TOC_AOV not in [a.name for a in vl.aovs]:
+        aov = vl.aovs.add()
+        aov.name = TOC_AOV
+        aov.type = "COLOR"
+
+
+def _configure_output(sc) -> None:
+    s = sc.render.image_settings
+    s.media_type = "MULTI_LAYER_IMAGE"
+    s.file_format = "OPEN_EXR_MULTILAYER"
+    s.color_depth = "32"
+    s.exr_codec = "ZIP"
+    sc.render.use_file_extension = True
+
+
+def set_camera(K: np.ndarray, R: np.ndarray, t: np.ndarray, width: int, height: int):
+    """Create or update the scene camera from OpenCV intrinsics/extrinsics.
+
+    ``sensor_fit='HORIZONTAL'``, ``sensor_width=36`` mm, ``lens = fx*36/width``; the principal
+    point goes to ``shift_x/shift_y`` (see :func:`shift_from_K`). fx must equal fy.
+    """
+    bpy = require_bpy()
+    K = np.asarray(K, dtype=np.float64)
+    if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[0, 0]:
+        raise ValueError(f"Blender cameras need fx == fy, got {K[0, 0]} and {K[1, 1]}")
+    sc = scene()
+    cam = sc.camera
+    if cam is None:
+        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+        sc.collection.objects.link(cam)
+        sc.camera = cam
+    d = cam.data
+    d.type = "PERSP"
+    d.sensor_fit = "HORIZONTAL"
+    d.sensor_width = 36.0
+    d.lens = blender_lens_mm(K, width)
+    d.shift_x, d.shift_y = shift_from_K(K, width, height)
+    d.clip_start, d.clip_end = 0.005, 200.0
+    cam.matrix_world = _matrix(blender_from_opencv(R, t))
+    return cam
+
+
+def shift_from_K(K: np.ndarray, width: int, height: int) -> tuple[float, float]:
+    """Blender ``(shift_x, shift_y)`` for the principal point of K, with ``sensor_fit='HORIZONTAL'``.
+
+    Shifts are fractions of the image width (the fitted side): a positive ``shift_x`` moves
+    the frame right (the scene, and so cx, moves left); a positive ``shift_y`` moves the
+    frame up (cy, measured downwards, grows). Verified against Cycles renders in
+    ``tests/test_synth_blender.py`` (``foot.camera.blender_shift`` had the x sign flipped
+    and divides by the larger side, which is wrong for portrait frames).
+    """
+    K = np.asarray(K, dtype=np.float64)
+    return float((width / 2.0 - K[0, 2]) / width), float((K[1, 2] - height / 2.0) / width)
+
+
+def _matrix(m: np.ndarray):
+    from mathutils import Matrix  # noqa: PLC0415 - ships with bpy
+
+    return Matrix([list(map(float, row)) for row in np.asarray(m)])
+
+
+def new_mesh_object(name: str, verts: np.ndarray, faces: np.ndarray, uv: np.ndarray | None = None,
+                    face_uv: np.ndarray | None = None, toc: np.ndarray | None = None):
+    """A smooth-shaded triangle mesh object linked to the scene.
+
+    Args:
+        verts: (V, 3) object-frame vertices, metres.
+        faces: (F, 3) vertex indices (counter-clockwise seen from outside).
+        uv: (U, 2) texture coordinates and face_uv (F, 3) indices into them, optional.
+        toc: (V, 3) per-vertex TOC stored as the float point attribute ``TOC``, optional.
+    """
+    bpy = require_bpy()
+    verts = np.ascontiguousarray(verts, dtype=np.float32)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    me = bpy.data.meshes.new(name)
+    me.vertices.add(len(verts))
+    me.vertices.foreach_set("co", verts.ravel())
+    me.loops.add(faces.size)
+    me.loops.foreach_set("vertex_index", faces.ravel())
+    me.polygons.add(len(faces))
+    me.polygons.foreach_set("loop_start", np.arange(0, faces.size, 3, dtype=np.int32))
+    me.update(calc_edges=True)
+    me.validate(verbose=False)
+    me.shade_smooth()
+    if uv is not None and face_uv is not None:
+        layer = me.uv_layers.new(name="UVMap")
+        corner_uv = np.asarray(uv, dtype=np.float32)[np.asarray(face_uv).ravel()]
+        layer.data.foreach_set("uv", corner_uv.ravel())
+    if toc is not None:
+        attr = me.attributes.new(TOC_ATTR, "FLOAT_VECTOR", "POINT")
+        attr.data.foreach_set("vector", np.ascontiguousarray(toc, dtype=np.float32).ravel())
+    ob = bpy.data.objects.new(name, me)
+    scene().collection.objects.link(ob)
+    return ob
+
+
+def set_world_matrix(ob, matrix: np.ndarray) -> None:
+    """Set an object's (4, 4) object-to-world matrix (may include a mirror)."""
+    ob.matrix_world = _matrix(matrix)
+
+
+def evaluated_vertices(ob) -> np.ndarray:
+    """(V, 3) float64 object-frame vertices after modifiers (armature deformation)."""
+    bpy = require_bpy()
+    deps = bpy.context.evaluated_depsgraph_get()
+    deps.update()
+    ev = ob.evaluated_get(deps)
+    me = ev.to_mesh()
+    try:
+        co = np.empty(len(me.vertices) * 3, dtype=np.float32)
+        me.vertices.foreach_get("co", co)
+    finally:
+        ev.to_mesh_clear()
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def evaluated_normals(ob) -> np.ndarray:
+    """(V, 3) object-frame smooth vertex normals after modifiers."""
+    bpy = require_bpy()
+    deps = bpy.context.evaluated_depsgraph_get()
+    deps.update()
+    ev = ob.evaluated_get(deps)
+    me = ev.to_mesh()
+    try:
+        n = np.empty(len(me.vertices) * 3, dtype=np.float32)
+        me.vertex_normals.foreach_get("vector", n)
+    finally:
+        ev.to_mesh_clear()
+    return n.reshape(-1, 3).astype(np.float64)
+
+
+def render_to_exr(path: str, quiet: bool = True) -> None:
+    """Render the current scene with Cycles into a multi-part EXR at ``path`` (no extension added)."""
+    bpy = require_bpy()
+    sc = scene()
+    sc.render.filepath = str(path)
+    sc.render.use_file_extension = False
+    with silenced(quiet):
+        bpy.ops.render.render(write_still=True)
+    if not os.path.isfile(path):
+        raise RuntimeError(f"Cycles wrote no image to {path}")

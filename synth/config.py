@@ -1,0 +1,175 @@
+"""Frozen hyperparameters of the synthetic renderer (saved with every sample's label).
+
+Angles are in degrees in these configs (they are user-facing); the spec stores radians
+where it feeds the foot model (pose) and degrees for camera/world descriptions, with the
+unit in the key name. Distances are metres.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+
+def _check_range(name: str, lo_hi, lo_bound=None, hi_bound=None) -> None:
+    lo, hi = lo_hi
+    if not (lo <= hi):
+        raise ValueError(f"impossible range {name}=[{lo}, {hi}]: min > max")
+    if lo_bound is not None and lo < lo_bound:
+        raise ValueError(f"impossible range {name}=[{lo}, {hi}]: must be >= {lo_bound}")
+    if hi_bound is not None and hi > hi_bound:
+        raise ValueError(f"impossible range {name}=[{lo}, {hi}]: must be <= {hi_bound}")
+
+
+@dataclass(frozen=True)
+class CameraShell:
+    """Phone-like cameras on a shell around the foot.
+
+    Attributes:
+        distance: (min, max) camera-to-target distance, metres.
+        elevation_deg: (min, max) elevation above the floor plane; ~5 = low side view, 90 = top.
+        azimuth_deg: (min, max) azimuth about world Z (0 = looking from +X, toes side).
+        roll_deg: (min, max) roll about the optical axis (hand-held phone tilt).
+        lookat_jitter: max offset of the look-at point from the foot's centre, metres (per axis).
+        focal_ratio: (min, max) of fx / image width (a phone's main camera is ~0.8-1.3).
+        min_height: the camera centre is kept at least this high above the floor, metres.
+    """
+
+    distance: tuple[float, float] = (0.30, 0.65)
+    elevation_deg: tuple[float, float] = (5.0, 89.0)
+    azimuth_deg: tuple[float, float] = (0.0, 360.0)
+    roll_deg: tuple[float, float] = (-20.0, 20.0)
+    lookat_jitter: float = 0.03
+    focal_ratio: tuple[float, float] = (0.8, 1.3)
+    min_height: float = 0.02
+
+    def validate(self) -> None:
+        _check_range("camera.distance", self.distance, 0.05)
+        _check_range("camera.elevation_deg", self.elevation_deg, -10.0, 90.0)
+        _check_range("camera.azimuth_deg", self.azimuth_deg)
+        _check_range("camera.roll_deg", self.roll_deg, -180.0, 180.0)
+        _check_range("camera.focal_ratio", self.focal_ratio, 0.05)
+        if self.lookat_jitter < 0:
+            raise ValueError(f"camera.lookat_jitter must be >= 0, got {self.lookat_jitter}")
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """Ranges of the random look of a sample.
+
+    Attributes:
+        left_prob: probability of rendering a left foot (the mirrored scan).
+        pose_scale: fraction of the model's pose_limits sampled (0 = rest pose, 1 = full range).
+        hdri_strength: (min, max) environment strength when an HDRI folder is given.
+        sky_strength: (min, max) strength of the procedural sky.
+        sun_elevation_deg: (min, max) sun elevation of the procedural sky.
+        sky_types: Blender 5.0 sky models to draw from (PREETHAM, HOSEK_WILKIE are cheap;
+            SINGLE_SCATTERING, MULTIPLE_SCATTERING cost ~1 CPU-s more per render).
+        n_lights: (min, max) number of extra random area/point lights (procedural sky only).
+        light_energy: (min, max) watts of an extra light.
+        skin_tint: max per-channel deviation of the multiplicative skin tint from 1.
+        skin_roughness: (min, max) skin roughness.
+        skin_subsurface: (min, max) subsurface weight.
+        floor_scale: (min, max) texture scale (repeats per metre) of the floor.
+    """
+
+    left_prob: float = 0.5
+    pose_scale: float = 1.0
+    hdri_strength: tuple[float, float] = (0.5, 1.5)
+    sky_strength: tuple[float, float] = (0.3, 1.0)
+    sun_elevation_deg: tuple[float, float] = (10.0, 80.0)
+    sky_types: tuple[str, ...] = ("PREETHAM", "HOSEK_WILKIE")
+    n_lights: tuple[int, int] = (0, 3)
+    light_energy: tuple[float, float] = (5.0, 60.0)
+    skin_tint: float = 0.25
+    skin_roughness: tuple[float, float] = (0.35, 0.75)
+    skin_subsurface: tuple[float, float] = (0.0, 0.3)
+    floor_scale: tuple[float, float] = (1.0, 8.0)
+
+    def validate(self) -> None:
+        if not 0.0 <= self.left_prob <= 1.0:
+            raise ValueError(f"appearance.left_prob must be in [0, 1], got {self.left_prob}")
+        if not 0.0 <= self.pose_scale <= 1.0:
+            raise ValueError(f"appearance.pose_scale must be in [0, 1], got {self.pose_scale}")
+        for name in ("hdri_strength", "sky_strength", "light_energy", "skin_roughness",
+                     "skin_subsurface", "floor_scale", "n_lights"):  # (min, max) pairs
+            _check_range(f"appearance.{name}", getattr(self, name), 0.0)
+        _check_range("appearance.sun_elevation_deg", self.sun_elevation_deg, -10.0, 90.0)
+        known = ("SINGLE_SCATTERING", "MULTIPLE_SCATTERING", "PREETHAM", "HOSEK_WILKIE")
+        bad = [t for t in self.sky_types if t not in known]
+        if bad or not self.sky_types:
+            raise ValueError(f"appearance.sky_types {list(self.sky_types)}: need one or more of {known}")
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Cycles settings.
+
+    Attributes:
+        width, height: image size in pixels (portrait 480x640 by default).
+        spp: samples per pixel.
+        adaptive_threshold: Cycles adaptive-sampling noise threshold (0 disables).
+        denoise: OpenImageDenoise on the RGB (labels are never denoised).
+        max_bounces: total light bounces.
+        filter_width: pixel filter width in pixels (Blackman-Harris).
+        device: "cpu", "gpu" or "auto" (GPU when a CUDA/OptiX device is present).
+        threads: Cycles CPU threads (0 = all cores).
+    """
+
+    width: int = 480
+    height: int = 640
+    spp: int = 16
+    adaptive_threshold: float = 0.05
+    denoise: bool = True
+    max_bounces: int = 6
+    filter_width: float = 1.5
+    device: str = "auto"
+    threads: int = 0
+
+    def validate(self) -> None:
+        if self.width < 8 or self.height < 8:
+            raise ValueError(f"image size {self.width}x{self.height} is too small (>= 8x8)")
+        if self.spp < 1:
+            raise ValueError(f"spp must be >= 1, got {self.spp}")
+        if self.device not in ("cpu", "gpu", "auto"):
+            raise ValueError(f"device must be cpu, gpu or auto, got {self.device!r}")
+        if self.filter_width <= 0:
+            raise ValueError(f"filter_width must be > 0, got {self.filter_width}")
+
+
+def to_dict(obj) -> dict[str, Any]:
+    """A config dataclass -> JSON-ready dict (tuples become lists)."""
+    return asdict(obj)
+
+
+def from_mapping(cls, mapping) -> Any:
+    """Build dataclass ``cls`` from a mapping (e.g. a hydra/omegaconf node), lists -> tuples.
+
+    Unknown keys raise ``ValueError`` naming them.
+    """
+    mapping = dict(mapping or {})
+    names = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(mapping) - set(names))
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} keys: {unknown}; known: {sorted(names)}")
+    kw = {}
+    for k, v in mapping.items():
+        if isinstance(v, (list, tuple)) or type(v).__name__ == "ListConfig":
+            v = tuple(v)
+        kw[k] = v
+    obj = cls(**kw)
+    obj.validate()
+    return obj
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """Everything the spec sampler needs besides the assets."""
+
+    camera: CameraShell = field(default_factory=CameraShell)
+    appearance: Appearance = field(default_factory=Appearance)
+    render: RenderSettings = field(default_factory=RenderSettings)
+
+    def validate(self) -> None:
+        self.camera.validate()
+        self.appearance.validate()
+        self.render.validate()

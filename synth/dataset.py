@@ -1,0 +1,140 @@
+"""Render SynFoot2-style training shards: ``python -m synth.dataset out=DIR n=N ...``.
+
+Hydra config: ``conf/dataset.yaml`` (every key documented there). Examples::
+
+    python -m synth.dataset out=data/shards n=160 shard_size=40 width=480 height=640 spp=8 seed=0
+    python -m synth.dataset out=/tmp/x n=8 shard_size=4 width=64 height=48 spp=2 workers=0
+    python -m synth.dataset hdri_dir=~/hdris texture_dir=~/floors device=gpu workers=1
+    python -m synth.dataset -m hydra/launcher=render_slurm n=100000 shard_size=500 'shards=range(0,200)'
+
+Resumable: rerun the same command and only missing samples are rendered. The resolved
+configuration is kept in ``OUT/dataset.json``; a different configuration in the same
+folder is refused (it would mix two datasets).
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
+
+
+def synth_config(cfg) -> dict:
+    """The ``SynthConfig`` dict of a hydra config (validated; raises on impossible ranges)."""
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping, to_dict  # noqa: PLC0415
+
+    render = from_mapping(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
+                                           "spp": cfg.spp, "device": cfg.device, "threads": cfg.threads})
+    sc = SynthConfig(camera=from_mapping(CameraShell, cfg.camera),
+                     appearance=from_mapping(Appearance, cfg.appearance), render=render)
+    sc.validate()
+    return {"camera": to_dict(sc.camera), "appearance": to_dict(sc.appearance), "render": to_dict(sc.render)}
+
+
+def _as_list(x):
+    if x is None:
+        return None
+    if isinstance(x, (int, str)):
+        return [x]
+    return list(x)
+
+
+def gather_inputs(cfg) -> tuple[list[str], list[str], list[str]]:
+    """Scan folders, HDRI files, texture files; every folder/file is validated here."""
+    from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
+
+    scans = scan_folders(_path(cfg.scans), _path(cfg.cache_dir), _as_list(cfg.scan_ids), _as_list(cfg.exclude))
+    for f in scans:  # fail before rendering anything
+        load_scan(f)
+    hdris = hdri_files(_path(cfg.hdri_dir)) if cfg.hdri_dir else []
+    textures = texture_files(_path(cfg.texture_dir)) if cfg.texture_dir else []
+    return scans, hdris, textures
+
+
+def _path(p):
+    return None if p in (None, "") else str(Path(os.path.expanduser(str(p))).resolve())
+
+
+def _check_dataset_record(out: Path, record: dict) -> None:
+    path = out / "dataset.json"
+    if path.is_file():
+        old = json.loads(path.read_text())
+        if old.get("fingerprint") != record["fingerprint"]:
+            raise SystemExit(f"error: {out} already holds a dataset rendered with another configuration "
+                             f"(see {path}); use a new out= folder or delete it")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(record, indent=1))
+    os.replace(tmp, path)
+
+
+def versions() -> dict:
+    """Versions recorded in every label (bpy is read from its package metadata, not imported)."""
+    from importlib.metadata import PackageNotFoundError, version  # noqa: PLC0415
+
+    from synth.spec import SPEC_VERSION  # noqa: PLC0415
+
+    out = {"synth_spec": SPEC_VERSION}
+    for pkg in ("bpy", "numpy", "OpenEXR"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def build_jobs(cfg) -> tuple[list, int, dict]:
+    """Shard jobs of a config, the sample count they cover and the dataset record."""
+    import hashlib  # noqa: PLC0415
+
+    from synth.jobs import ShardJob, plan_shards  # noqa: PLC0415
+
+    if cfg.labels not in ("pass", "single"):
+        raise ValueError(f"labels must be pass or single, got {cfg.labels!r}")
+    sconf = synth_config(cfg)
+    scans, hdris, textures = gather_inputs(cfg)
+    plan = plan_shards(int(cfg.n), int(cfg.shard_size), _as_list(cfg.shards))
+    ver = versions()
+    fixed = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items()
+             if k not in CONFIG_KEYS_THAT_MAY_CHANGE and k != "out"}
+    fixed["render"] = {k: v for k, v in sconf["render"].items() if k not in ("device", "threads")}
+    fixed.update(scan_folders=scans, hdris=hdris, textures=textures, versions=ver)
+    fp = hashlib.sha1(json.dumps(fixed, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    record = {"fingerprint": fp, "config": fixed}
+    jobs = [ShardJob(out=_path(cfg.out), index=k, samples=s, seed=int(cfg.seed), config=sconf,
+                     scans=tuple(scans), hdris=tuple(hdris), textures=tuple(textures), labels=cfg.labels,
+                     retries=int(cfg.retries), reset_every=int(cfg.reset_every), versions=ver)
+            for k, s in plan]
+    return jobs, sum(len(s) for _, s in plan), record
+
+
+def run(cfg) -> dict:
+    """Render the dataset of ``cfg`` (an omegaconf node); returns a summary dict."""
+    from synth.jobs import run_pool  # noqa: PLC0415
+
+    jobs, total, record = build_jobs(cfg)
+    out = Path(_path(cfg.out))
+    _check_dataset_record(out, record)
+    stats = run_pool(jobs, int(cfg.workers), total, desc=f"synth -> {out}")
+    summary = {k: sum(s[k] for s in stats) for k in ("rendered", "skipped", "failed")}
+    summary.update(shards=len(stats), out=str(out))
+    return summary
+
+
+@hydra.main(config_path="../conf", config_name="dataset", version_base=None)
+def main(cfg: DictConfig) -> None:
+    try:
+        summary = run(cfg)
+    except (FileNotFoundError, ValueError) as e:
+        raise SystemExit(f"error: {e}") from None
+    print(f"done: {summary['rendered']} rendered, {summary['skipped']} already there, "
+          f"{summary['failed']} failed, {summary['shards']} shards in {summary['out']}")
+
+
+if __name__ == "__main__":
+    main()

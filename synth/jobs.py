@@ -1,0 +1,244 @@
+"""Resumable shard jobs and the local spawn pool.
+
+A run of ``n`` samples is cut into shards of ``shard_size`` consecutive sample indices; each
+shard is an independent job (:func:`run_shard`) that any process or cluster node can run:
+
+1. skip it when :func:`foot.shards.complete_shards` lists it;
+2. for each sample not yet staged in ``OUT/.partial/shard-XXXXXX/``: draw its spec from
+   ``(seed, index)``, write ``KEY.spec.json``, render (retried ``retries`` times), then write
+   ``KEY.exr`` and ``KEY.json`` atomically; a sample that keeps failing is recorded as
+   ``KEY.failed.json`` (with the reason) and the shard goes on;
+3. pack the staged samples into ``shard-XXXXXX.tar`` + index (:func:`foot.shards.write_shard`)
+   and remove the staging folder.
+
+A killed run resumes within a shard: staged samples are never rendered twice, and a shard
+is listed complete only once its tar and index agree.
+"""
+from __future__ import annotations
+
+import json
+import os
+import queue as queue_mod
+import shutil
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from foot.exr import encode_maps
+from foot.shards import complete_shards, dumps_label, write_shard
+
+LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
+
+
+@dataclass(frozen=True)
+class ShardJob:
+    """Everything one shard job needs (picklable; no ``bpy`` objects).
+
+    Attributes:
+        out: output folder of the dataset.
+        index: shard index.
+        samples: the sample indices of the shard.
+        seed: run seed.
+        config: ``synth.config.SynthConfig`` as a dict (``camera``, ``appearance``, ``render``).
+        scans: scan folders; hdris / textures: files (empty = procedural sky / floors).
+        labels: "pass" or "single" (see :mod:`synth.render`).
+        retries: extra attempts for a failing sample.
+        reset_every: Blender reset period, samples.
+        versions: version strings recorded in every label.
+    """
+
+    out: str
+    index: int
+    samples: tuple[int, ...]
+    seed: int
+    config: dict
+    scans: tuple[str, ...]
+    hdris: tuple[str, ...] = ()
+    textures: tuple[str, ...] = ()
+    labels: str = "pass"
+    retries: int = 2
+    reset_every: int = 50
+    versions: dict = field(default_factory=dict)
+
+
+def plan_shards(n: int, shard_size: int, only: list[int] | None = None) -> list[tuple[int, tuple[int, ...]]]:
+    """``[(shard index, sample indices), ...]`` covering samples 0..n-1 (``only`` keeps some shards)."""
+    if n < 1 or shard_size < 1:
+        raise ValueError(f"need n >= 1 and shard_size >= 1, got n={n}, shard_size={shard_size}")
+    plan = [(k, tuple(range(s, min(s + shard_size, n)))) for k, s in enumerate(range(0, n, shard_size))]
+    if only is not None:
+        bad = sorted(set(only) - {k for k, _ in plan})
+        if bad:
+            raise ValueError(f"shards {bad} do not exist for n={n}, shard_size={shard_size} "
+                             f"(0..{len(plan) - 1})")
+        plan = [p for p in plan if p[0] in set(only)]
+    return plan
+
+
+def sample_key(index: int) -> str:
+    return f"{index:08d}"
+
+
+def _atomic_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def staging_dir(out, index: int) -> Path:
+    return Path(out) / ".partial" / f"shard-{index:06d}"
+
+
+def _staged(stage: Path, key: str) -> str | None:
+    """"done" / "failed" / None for a sample in the staging folder."""
+    if (stage / f"{key}.exr").is_file() and (stage / f"{key}.json").is_file():
+        return "done"
+    if (stage / f"{key}.failed.json").is_file():
+        return "failed"
+    return None
+
+
+def _make_renderer(job: ShardJob):
+    from synth.render import Renderer  # noqa: PLC0415 - imports bpy lazily, in the worker
+
+    return Renderer(labels=job.labels, reset_every=job.reset_every)
+
+
+def run_shard(job: ShardJob, progress=None, renderer=None) -> dict:
+    """Render (or finish) one shard; returns ``{"index", "rendered", "skipped", "failed", "seconds"}``.
+
+    ``progress`` is an optional queue that receives 1 per finished sample; ``renderer`` an
+    optional object with ``render(spec) -> maps`` (tests), else a :class:`synth.render.Renderer`.
+    """
+    t0 = time.perf_counter()
+    stats = {"index": job.index, "rendered": 0, "skipped": 0, "failed": 0, "seconds": 0.0}
+    if job.index in complete_shards(job.out):
+        stats["skipped"] = len(job.samples)
+        _tick(progress, len(job.samples))
+        return stats
+    stage = staging_dir(job.out, job.index)
+    stage.mkdir(parents=True, exist_ok=True)
+    own = renderer is None
+    try:
+        for idx in job.samples:
+            key = sample_key(idx)
+            if _staged(stage, key):
+                stats["skipped"] += 1
+            else:
+                if renderer is None:
+                    renderer = _make_renderer(job)
+                ok = _render_sample(job, idx, key, stage, renderer)
+                stats["rendered" if ok else "failed"] += 1
+            _tick(progress, 1)
+    finally:
+        if own and renderer is not None:
+            renderer.close()
+    _pack(job, stage)
+    stats["seconds"] = time.perf_counter() - t0
+    return stats
+
+
+def _tick(progress, k: int) -> None:
+    if progress is not None:
+        progress.put(k)
+
+
+def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> bool:
+    from synth.spec import sample_spec  # noqa: PLC0415
+
+    cfg, scans, hdris, textures = _job_inputs(job, renderer)
+    spec = sample_spec(cfg, scans, hdris, textures, job.seed, idx)
+    _atomic_bytes(stage / f"{key}.spec.json", dumps_label(spec))
+    error = None
+    for _ in range(job.retries + 1):
+        try:
+            maps = renderer.render(spec)
+            exr = encode_maps({k: maps[k] for k in LABEL_MAPS})
+            break
+        except Exception as e:  # noqa: BLE001 - recorded with its reason, the run goes on
+            error = f"{type(e).__name__}: {e}"
+            last_tb = traceback.format_exc(limit=3)
+    else:
+        _atomic_bytes(stage / f"{key}.failed.json",
+                      json.dumps({"key": key, "reason": error, "traceback": last_tb}).encode())
+        return False
+    label = {**spec, "versions": job.versions, "maps": list(LABEL_MAPS)}
+    _atomic_bytes(stage / f"{key}.exr", exr)
+    _atomic_bytes(stage / f"{key}.json", dumps_label(label))
+    return True
+
+
+def _job_inputs(job: ShardJob, renderer):
+    """Config and loaded scans of a job (scans cached on the renderer when it has a cache)."""
+    from synth.assets import load_scan  # noqa: PLC0415
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping  # noqa: PLC0415
+
+    c = job.config
+    cfg = SynthConfig(camera=from_mapping(CameraShell, c["camera"]),
+                      appearance=from_mapping(Appearance, c["appearance"]),
+                      render=from_mapping(RenderSettings, c["render"]))
+    loader = getattr(renderer, "scan", load_scan)
+    return cfg, [loader(f) for f in job.scans], list(job.hdris), list(job.textures)
+
+
+def _pack(job: ShardJob, stage: Path) -> None:
+    samples, failed = [], []
+    for idx in job.samples:
+        key = sample_key(idx)
+        state = _staged(stage, key)
+        if state == "done":
+            samples.append({"__key__": key, "exr": (stage / f"{key}.exr").read_bytes(),
+                            "json": json.loads((stage / f"{key}.json").read_text())})
+        elif state == "failed":
+            failed.append(json.loads((stage / f"{key}.failed.json").read_text()))
+        else:
+            raise RuntimeError(f"shard {job.index}: sample {key} neither rendered nor failed")
+    write_shard(job.out, job.index, samples, failed)
+    shutil.rmtree(stage, ignore_errors=True)
+    try:
+        stage.parent.rmdir()  # OUT/.partial, once no shard is in progress
+    except OSError:
+        pass
+
+
+def _worker(args) -> dict:
+    job, q = args
+    return run_shard(job, q)
+
+
+def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render") -> list[dict]:
+    """Run shard jobs: in this process (``workers=0``) or in ``workers`` spawned processes
+    (never forked: bpy must not be forked). A tqdm bar counts samples (rate and ETA)."""
+    import multiprocessing as mp  # noqa: PLC0415
+
+    from tqdm import tqdm  # noqa: PLC0415
+
+    bar = tqdm(total=total, desc=desc, unit="sample", smoothing=0.1)
+    try:
+        if workers <= 0:
+            q = queue_mod.SimpleQueue()
+            out = []
+            for job in jobs:
+                out.append(run_shard(job, q))
+                _drain(q, bar)
+            return out
+        ctx = mp.get_context("spawn")
+        with ctx.Manager() as manager, ctx.Pool(min(workers, len(jobs))) as pool:
+            q = manager.Queue()
+            res = pool.map_async(_worker, [(j, q) for j in jobs], chunksize=1)
+            while not res.ready():
+                res.wait(0.5)
+                _drain(q, bar)
+            _drain(q, bar)
+            return res.get()
+    finally:
+        bar.close()
+
+
+def _drain(q, bar) -> None:
+    while True:
+        try:
+            bar.update(q.get_nowait() if hasattr(q, "get_nowait") else q.get(False))
+        except (queue_mod.Empty, EOFError):
+            return

@@ -1,0 +1,182 @@
+"""Apply a job spec (:mod:`synth.spec`) in Blender and return the sample's maps.
+
+One :class:`Renderer` owns the ``bpy`` scene of its process. Per sample it (re)uses the
+rigged scan objects, replaces world, floor, skin and lights, poses the rig, places the
+camera and renders:
+
+1. the beauty pass (Cycles, the spec's spp, pixel filter, denoised) -> ``rgb``;
+2. the label pass (``labels="pass"``, default): 1 spp, point filter (0.01 px), no bounces,
+   the same materials -> exact pixel-centre ``mask`` (Object
+   Index), ``toc``, ``normal``, ``depth``, never blended at the silhouette. ``labels=
+   "single"`` instead takes the labels from the beauty render (TOC = AOV / coverage; a
+   footprint average, cheaper, measured in ``benchmarks/render.py``).
+
+Every ``reset_every`` samples the whole Blender state is reset (flat memory).
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from foot.exr import read_exr
+from synth import blender as B
+from synth.assets import ScanAsset, load_scan
+from synth.labels import labels_from_channels, rgb_from_channels
+from synth.shaders.world import black_world
+
+FLOOR_Z = -1e-4  # metres; just under the sole so that the floor never z-fights the foot
+FLOOR_SIZE = 40.0
+
+
+class Renderer:
+    """Stateful wrapper of this process' Blender scene.
+
+    Args:
+        labels: "pass" (exact label pass) or "single" (labels from the beauty render).
+        reset_every: reset Blender after this many samples (memory stays flat).
+        quiet: silence Cycles' C-level output.
+    """
+
+    def __init__(self, labels: str = "pass", reset_every: int = 50, quiet: bool = True):
+        if labels not in ("pass", "single"):
+            raise ValueError(f"labels must be 'pass' or 'single', got {labels!r}")
+        self.labels, self.reset_every, self.quiet = labels, int(reset_every), quiet
+        self._tmp = Path(tempfile.mkdtemp(prefix="synth-render-"))
+        self._count = 0
+        self._scans: dict[str, ScanAsset] = {}
+        self._objects: dict[str, tuple] = {}
+        self._dynamic: list = []
+        self._floor = None
+        self.device = None
+        self.timings: dict[str, float] = {}
+
+    def close(self) -> None:
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ---- scene state -------------------------------------------------------------------
+    def _reset(self) -> None:
+        B.reset()
+        self._objects.clear()
+        self._dynamic = []
+        bpy = B.require_bpy()
+        floor = B.new_mesh_object("floor", np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
+                                                    float) * (FLOOR_SIZE / 2),
+                                  np.array([[0, 1, 2], [0, 2, 3]]))
+        floor.location = (0.0, 0.0, FLOOR_Z)
+        floor.pass_index = 0
+        self._floor = floor
+        bpy.context.view_layer.update()
+
+    def scan(self, folder: str) -> ScanAsset:
+        """The scan of ``folder`` (loaded once per process)."""
+        if folder not in self._scans:
+            self._scans[folder] = load_scan(folder)
+        return self._scans[folder]
+
+    def _scan_objects(self, scan: ScanAsset):
+        if scan.folder not in self._objects:
+            from synth.rigs.armature import build_rig  # noqa: PLC0415
+
+            ob = B.new_mesh_object(f"scan_{scan.id}", scan.verts, scan.faces, scan.uv, scan.face_uv, scan.toc)
+            ob.pass_index = B.FOOT_INDEX
+            arm = build_rig(ob, scan.joints, scan.parents, scan.weights, scan.bone_names)
+            self._objects[scan.folder] = (ob, arm)
+        for folder, (ob, arm) in self._objects.items():
+            ob.hide_render = folder != scan.folder
+        return self._objects[scan.folder]
+
+    def _clear_dynamic(self) -> None:
+        bpy = B.require_bpy()
+        for ob in self._dynamic:
+            bpy.data.objects.remove(ob, do_unlink=True)
+        self._dynamic = []
+        for coll in (bpy.data.materials, bpy.data.worlds, bpy.data.lights):
+            for block in list(coll):
+                if block.users == 0:
+                    coll.remove(block)
+
+    def prepare(self, spec: dict, cameras: list[dict] | None = None):
+        """Build the spec's scene (foot, world, floor, skin, lights); return the foot object."""
+        from synth.rigs.armature import pose_rig  # noqa: PLC0415
+        from synth.shaders.floor import floor_material  # noqa: PLC0415
+        from synth.shaders.skin import skin_material  # noqa: PLC0415
+        from synth.shaders.world import add_lights, world_from_spec  # noqa: PLC0415
+
+        if self._count % self.reset_every == 0 or self._floor is None:
+            self._reset()
+            B.purge_orphans()
+        self._count += 1
+        self._clear_dynamic()
+        r = spec["render"]
+        self.device = B.configure_render(r["width"], r["height"], r["spp"], r["adaptive_threshold"],
+                                         r["denoise"], r["max_bounces"], r["filter_width"],
+                                         r["threads"], r["device"], r["cycles_seed"])
+        foot = spec["foot"]
+        scan = self.scan(foot["scan_folder"])
+        ob, arm = self._scan_objects(scan)
+        for o in (ob, arm):
+            B.set_world_matrix(o, np.asarray(foot["placement"]))
+        pose_rig(arm, scan.pose_map, foot["z_p"], scan.bone_names)
+        sk = spec["skin"]
+        ob.data.materials.clear()
+        ob.data.materials.append(skin_material(sk["texture"], sk["tint"], sk["roughness"], sk["subsurface"]))
+        self._floor.data.materials.clear()
+        self._floor.data.materials.append(floor_material(spec["floor"]))
+        world_from_spec(spec["world"])
+        self._dynamic = add_lights(spec["lights"])
+        return ob
+
+    def render_view(self, camera: dict, spec: dict) -> dict[str, np.ndarray]:
+        """Render one view of the prepared scene: ``rgb`` plus the label maps (see module doc)."""
+        K, R, t = (np.asarray(camera[k], float) for k in ("K", "R", "t"))
+        B.set_camera(K, R, t, camera["width"], camera["height"])
+        t0 = time.perf_counter()
+        beauty = self._tmp / "beauty.exr"
+        B.render_to_exr(str(beauty), self.quiet)
+        self.timings["beauty_s"] = time.perf_counter() - t0
+        ch = read_exr(beauty)
+        maps = {"rgb": rgb_from_channels(ch, str(beauty))}
+        if self.labels == "single":
+            maps.update(labels_from_channels(ch, R, B.FOOT_INDEX, B.TOC_AOV, str(beauty)))
+            return maps
+        t0 = time.perf_counter()
+        c = B.scene().cycles
+        saved = (c.samples, c.filter_width, c.max_bounces, c.use_denoising, c.use_adaptive_sampling)
+        c.samples, c.filter_width, c.max_bounces = 1, 0.01, 0
+        c.use_denoising = c.use_adaptive_sampling = False
+        sc = B.scene()
+        world, sc.world = sc.world, black_world()  # labels do not see the world: skip its setup
+        try:
+            label = self._tmp / "label.exr"
+            B.render_to_exr(str(label), self.quiet)
+        finally:
+            sc.world = world
+            c.samples, c.filter_width, c.max_bounces, c.use_denoising, c.use_adaptive_sampling = saved
+        self.timings["label_s"] = time.perf_counter() - t0
+        maps.update(labels_from_channels(read_exr(label), R, B.FOOT_INDEX, B.TOC_AOV, str(label)))
+        return maps
+
+    def render(self, spec: dict) -> dict[str, np.ndarray]:
+        """Render a training sample spec into maps ``rgb, mask, toc, normal, depth``."""
+        self.prepare(spec)
+        return self.render_view(spec["camera"], spec)
+
+    def foot_mesh(self, spec: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The posed foot of a prepared spec in the world frame: (V, 3) verts, (F, 3) faces
+        (winding flipped for a mirrored foot so normals point outwards)."""
+        scan = self.scan(spec["foot"]["scan_folder"])
+        ob, _ = self._objects[scan.folder]
+        v = B.evaluated_vertices(ob)
+        P = np.asarray(spec["foot"]["placement"])
+        faces = scan.faces[:, ::-1] if np.linalg.det(P[:3, :3]) < 0 else scan.faces
+        return v @ P[:3, :3].T + P[:3, 3], faces.copy()

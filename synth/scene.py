@@ -1,0 +1,140 @@
+"""Render a calibrated eval scene: ``python -m synth.scene out=DIR views=N ... scan=ID seed=I``.
+
+Hydra config ``conf/scene.yaml``. The scene folder (DESIGN.md layout)::
+
+    OUT/rgb/NAME.png        display sRGB, 8 bit
+    OUT/cameras.json        OpenCV K, R, t, width, height per view (foot.scene writer)
+    OUT/mesh.obj            the posed ground-truth foot, metres, world frame, sole on Z = 0
+    OUT/oracle/NAME.exr     ground-truth mask, toc, normal (float), depth
+    OUT/scene.json          the job spec (seed, scan, pose, world, floor, cameras...)
+
+The folder is built under a temporary name and renamed into place, so it is never
+half-written; rerunning with the same configuration keeps an existing complete scene.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+LABEL_MAPS = ("mask", "toc", "normal", "depth")
+
+
+def scene_spec(cfg) -> dict:
+    """The eval scene's job spec from a hydra config (validates inputs first)."""
+    from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping  # noqa: PLC0415
+    from synth.dataset import _path  # noqa: PLC0415
+    from synth.spec import sample_scene_spec  # noqa: PLC0415
+
+    render = from_mapping(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
+                                           "spp": cfg.spp, "device": cfg.device, "threads": cfg.threads})
+    sc = SynthConfig(camera=CameraShell(), appearance=from_mapping(Appearance, cfg.appearance), render=render)
+    folders = scan_folders(_path(cfg.scans), _path(cfg.cache_dir))
+    by_id = {Path(f).name: f for f in folders}
+    scan_id = cfg.scan if cfg.scan is not None else sorted(by_id)[-1]
+    if str(scan_id) not in by_id:
+        raise ValueError(f"unknown scan {scan_id!r}; available: {sorted(by_id)}")
+    scan = load_scan(by_id[str(scan_id)])
+    hdris = hdri_files(_path(cfg.hdri_dir)) if cfg.hdri_dir else []
+    textures = texture_files(_path(cfg.texture_dir)) if cfg.texture_dir else []
+    if int(cfg.views) < 1:
+        raise ValueError(f"views must be >= 1, got {cfg.views}")
+    lo, hi = cfg.distance
+    if not 0.05 <= lo <= hi:
+        raise ValueError(f"impossible distance range [{lo}, {hi}] (0.05 <= min <= max)")
+    focal = 500.0 * int(cfg.width) / 480.0 if cfg.focal_px is None else float(cfg.focal_px)
+    if focal <= 0:
+        raise ValueError(f"focal_px must be > 0, got {cfg.focal_px}")
+    return sample_scene_spec(sc, scan, hdris, textures, int(cfg.seed), int(cfg.views),
+                             list(cfg.elevations_deg), (float(lo), float(hi)), focal,
+                             side=str(cfg.side), pose_scale=float(cfg.pose_scale))
+
+
+def ground_truth_mesh(spec: dict, scan) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame posed mesh of a spec: (V, 3) metres, (F, 3) outward winding."""
+    from synth.spec import posed_vertices, world_vertices  # noqa: PLC0415
+
+    P = np.asarray(spec["foot"]["placement"])
+    verts = world_vertices(posed_vertices(scan, spec["foot"]["z_p"]), P)
+    faces = scan.faces[:, ::-1] if np.linalg.det(P[:3, :3]) < 0 else scan.faces
+    return verts, np.ascontiguousarray(faces)
+
+
+def render_scene(spec: dict, out: Path, quiet: bool = True) -> Path:
+    """Render every view of ``spec`` into the scene folder ``out`` (atomic replace)."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    from foot.camera import Camera  # noqa: PLC0415
+    from foot.exr import write_maps  # noqa: PLC0415
+    from foot.mesh_io import save_mesh  # noqa: PLC0415
+    from foot.scene import write_cameras  # noqa: PLC0415
+    from synth.labels import display_srgb  # noqa: PLC0415
+    from synth.render import Renderer  # noqa: PLC0415
+
+    out = Path(out)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "oracle").mkdir(parents=True)
+    try:
+        cams, images = [], []
+        with Renderer(labels="pass", reset_every=10**9, quiet=quiet) as R:
+            R.prepare(spec)
+            scan = R.scan(spec["foot"]["scan_folder"])
+            for view in tqdm(spec["cameras"], desc=f"scene -> {out}", unit="view"):
+                maps = R.render_view(view, spec)
+                cams.append(Camera.from_dict(view))
+                images.append(display_srgb(maps["rgb"]))
+                write_maps(tmp / "oracle" / f"{view['name']}.exr", {k: maps[k] for k in LABEL_MAPS},
+                           float_normals=True)
+        write_cameras(tmp, cams, images)
+        save_mesh(tmp / "mesh.obj", *ground_truth_mesh(spec, scan))
+        (tmp / "scene.json").write_text(json.dumps(spec, indent=1))
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def is_complete(out: Path, spec: dict) -> bool:
+    """Whether ``out`` already holds this exact scene (spec, cameras, mesh and every view)."""
+    p = Path(out) / "scene.json"
+    if not p.is_file():
+        return False
+    try:
+        if json.loads(p.read_text()) != json.loads(json.dumps(spec)):
+            return False
+    except json.JSONDecodeError:
+        return False
+    names = [c["name"] for c in spec["cameras"]]
+    return ((Path(out) / "cameras.json").is_file() and (Path(out) / "mesh.obj").is_file()
+            and all((Path(out) / "rgb" / f"{n}.png").is_file() and (Path(out) / "oracle" / f"{n}.exr").is_file()
+                    for n in names))
+
+
+@hydra.main(config_path="../conf", config_name="scene", version_base=None)
+def main(cfg: DictConfig) -> None:
+    from synth.dataset import _path  # noqa: PLC0415
+
+    try:
+        spec = scene_spec(cfg)
+        spec["config"] = OmegaConf.to_container(cfg, resolve=True)
+        out = Path(_path(cfg.out))
+        if is_complete(out, spec):
+            print(f"scene {out} is up to date ({len(spec['cameras'])} views)")
+            return
+        render_scene(spec, out)
+    except (FileNotFoundError, ValueError) as e:
+        raise SystemExit(f"error: {e}") from None
+    print(f"done: {len(spec['cameras'])} views of {spec['foot']['scan']} in {out}")
+
+
+if __name__ == "__main__":
+    main()

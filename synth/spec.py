@@ -1,0 +1,194 @@
+"""Pure-Python sampling of render job specs (no ``bpy``).
+
+A sample's randomness comes only from ``np.random.SeedSequence([seed, index])``; the result is
+a JSON-ready dict that Blender merely applies (:mod:`synth.render`). Frames: world metres,
+Z up, the sole on Z = 0; cameras in OpenCV (K, R, t). The foot is placed by
+``placement`` (4, 4): scan frame -> world, a mirror y -> -y for a left foot rendered from a
+right scan (and vice versa), then a shift that centres the posed foot over the origin with
+its lowest point on the floor.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from foot.camera import Camera, intrinsics
+from foot.scans import pose_scan
+from synth.assets import ScanAsset
+from synth.config import SynthConfig, to_dict
+from synth.shaders.floor import FLOOR_KINDS
+
+SPEC_VERSION = 1
+
+
+def rng_for(seed: int, index: int) -> np.random.Generator:
+    """The generator of sample ``index`` of a run seeded ``seed`` (independent streams)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+def posed_vertices(scan: ScanAsset, z_p) -> np.ndarray:
+    """(V, 3) scan-frame vertices at pose ``z_p`` (5,) radians (relative to the captured
+    pose), by the core's LBS :func:`foot.scans.pose_scan`."""
+    return pose_scan(scan.verts, scan.baked(), z_p)
+
+
+def placement_matrix(posed: np.ndarray, mirror: bool) -> np.ndarray:
+    """(4, 4) scan frame -> world: optional mirror y -> -y, then centre x/y, lowest z -> 0."""
+    M = np.diag([1.0, -1.0 if mirror else 1.0, 1.0, 1.0])
+    p = posed * M[:3, 0:3].diagonal()
+    lo, hi = p.min(0), p.max(0)
+    M[:3, 3] = (-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2])
+    return M
+
+
+def world_vertices(posed: np.ndarray, placement: np.ndarray) -> np.ndarray:
+    """(V, 3) world vertices of a posed scan under ``placement``."""
+    P = np.asarray(placement, dtype=np.float64)
+    return posed @ P[:3, :3].T + P[:3, 3]
+
+
+def _u(rng, lo_hi) -> float:
+    lo, hi = lo_hi
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
+def sample_pose(rng, scan: ScanAsset, scale: float) -> list[float]:
+    """5 angles (radians), uniform in ``scale * pose_limits`` (limits straddle 0)."""
+    lim = np.asarray(scan.pose_limits, dtype=np.float64) * scale
+    return [float(rng.uniform(lo, hi)) if hi > lo else float(lo) for lo, hi in lim]
+
+
+def sample_world(rng, cfg: SynthConfig, hdris: Sequence[str]) -> tuple[dict, list[dict]]:
+    """World spec (HDRI when any are given, else procedural sky) and extra lights."""
+    a = cfg.appearance
+    if hdris:
+        world = {"kind": "hdri", "path": str(hdris[int(rng.integers(len(hdris)))]),
+                 "rotation_deg": float(rng.uniform(0, 360)), "strength": _u(rng, a.hdri_strength)}
+        return world, []
+    types = a.sky_types
+    world = {"kind": "sky", "sky_type": str(types[int(rng.integers(len(types)))]),
+             "sun_elevation_deg": _u(rng, a.sun_elevation_deg),
+             "sun_rotation_deg": float(rng.uniform(0, 360)), "turbidity": float(rng.uniform(2, 6)),
+             "strength": _u(rng, a.sky_strength)}
+    lights = []
+    for _ in range(int(rng.integers(a.n_lights[0], a.n_lights[1] + 1))):
+        el, az, r = math.radians(rng.uniform(20, 85)), rng.uniform(0, 2 * math.pi), rng.uniform(0.8, 3)
+        warm = rng.uniform(0.0, 0.3)
+        lights.append({"type": "AREA" if rng.random() < 0.5 else "POINT",
+                       "location": [r * math.cos(el) * math.cos(az), r * math.cos(el) * math.sin(az),
+                                    r * math.sin(el)],
+                       "energy": _u(rng, a.light_energy) * r * r,
+                       "color": [1.0, 1.0 - 0.3 * warm, 1.0 - warm], "size": float(rng.uniform(0.05, 1.0))})
+    return world, lights
+
+
+def sample_floor(rng, cfg: SynthConfig, textures: Sequence[str]) -> dict:
+    """Floor spec: an image texture when any are given, else a procedural kind."""
+    a = cfg.appearance
+    params = {"scale": _u(rng, a.floor_scale), "rotation_deg": float(rng.uniform(0, 360)),
+              "c1": rng.uniform(0.02, 0.9, 3).tolist(), "c2": rng.uniform(0.02, 0.9, 3).tolist(),
+              "c3": rng.uniform(0.02, 0.9, 3).tolist(), "roughness": float(rng.uniform(0.2, 0.95)),
+              "bump": float(rng.uniform(0.0, 0.3)), "aux": float(rng.random())}
+    if textures:
+        return {"kind": "image", "path": str(textures[int(rng.integers(len(textures)))]), "params": params}
+    return {"kind": FLOOR_KINDS[int(rng.integers(len(FLOOR_KINDS)))], "params": params}
+
+
+def sample_skin(rng, cfg: SynthConfig, scan: ScanAsset) -> dict:
+    a = cfg.appearance
+    tint = np.clip(1.0 + rng.uniform(-a.skin_tint, a.skin_tint, 3), 0.0, 2.0)
+    return {"texture": scan.texture, "tint": tint.tolist(), "roughness": _u(rng, a.skin_roughness),
+            "subsurface": _u(rng, a.skin_subsurface)}
+
+
+def shell_camera(rng, cfg: SynthConfig, centre: np.ndarray, width: int, height: int,
+                 name: str = "") -> tuple[Camera, dict]:
+    """A random phone-like camera on the shell around ``centre`` (3,) and its description."""
+    c = cfg.camera
+    f = _u(rng, c.focal_ratio) * width
+    dist, el = _u(rng, c.distance), math.radians(_u(rng, c.elevation_deg))
+    az, roll = math.radians(_u(rng, c.azimuth_deg)), math.radians(_u(rng, c.roll_deg))
+    target = centre + rng.uniform(-c.lookat_jitter, c.lookat_jitter, 3)
+    return ring_camera(target, dist, el, az, roll, f, width, height, c.min_height, name)
+
+
+def ring_camera(target, dist, el, az, roll, f, width, height, min_height=0.02, name=""):
+    """Camera at distance ``dist`` (m), elevation/azimuth/roll (radians) around ``target``."""
+    target = np.asarray(target, dtype=np.float64)
+    eye = target + dist * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    eye[2] = max(eye[2], min_height)
+    cam = Camera.look_at(eye, target, intrinsics(f, width, height), width, height, roll=roll, name=name)
+    desc = {"distance": float(dist), "elevation_deg": math.degrees(el), "azimuth_deg": math.degrees(az),
+            "roll_deg": math.degrees(roll), "target": target.tolist()}
+    return cam, desc
+
+
+def _foot_spec(rng, cfg: SynthConfig, scan: ScanAsset, side: str, pose_scale: float) -> tuple[dict, np.ndarray]:
+    z_p = sample_pose(rng, scan, pose_scale)
+    mirror = side != scan.side
+    posed = posed_vertices(scan, z_p)
+    M = placement_matrix(posed, mirror)
+    wv = world_vertices(posed, M)
+    lo, hi = wv.min(0), wv.max(0)
+    foot = {"scan": scan.id, "scan_folder": scan.folder, "side": side, "mirror": bool(mirror),
+            "pose": dict(zip(("pitch", "yaw", "roll", "toe_flex", "toe_abd"), z_p)),
+            "z_p": z_p, "z_s": scan.z_s.tolist(), "fit": scan.fit, "placement": M.tolist(),
+            "bbox": [lo.tolist(), hi.tolist()]}
+    return foot, (lo + hi) / 2
+
+
+def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[str],
+                textures: Sequence[str], seed: int, index: int) -> dict:
+    """The full job spec of training sample ``index`` of a run seeded ``seed``."""
+    if not scans:
+        raise ValueError("no scans to sample from")
+    rng = rng_for(seed, index)
+    scan = scans[int(rng.integers(len(scans)))]
+    side = "left" if rng.random() < cfg.appearance.left_prob else "right"
+    foot, centre = _foot_spec(rng, cfg, scan, side, cfg.appearance.pose_scale)
+    r = cfg.render
+    cam, desc = shell_camera(rng, cfg, centre, r.width, r.height, name=f"{index:08d}")
+    world, lights = sample_world(rng, cfg, hdris)
+    return {"version": SPEC_VERSION, "key": f"{index:08d}", "seed": int(seed), "index": int(index),
+            "foot": foot, "camera": {**cam.to_dict(), **desc}, "world": world, "lights": lights,
+            "floor": sample_floor(rng, cfg, textures), "skin": sample_skin(rng, cfg, scan),
+            "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))},
+            "config": {"camera": to_dict(cfg.camera), "appearance": to_dict(cfg.appearance)}}
+
+
+def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, float],
+               rng) -> list[tuple[float, float, float]]:
+    """``n`` (distance, elevation, azimuth) triples (metres, radians) on rings at the given
+    elevations, evenly spread in azimuth, each ring offset by half a step."""
+    if n < 1 or not elevations_deg:
+        raise ValueError(f"need views >= 1 and at least one elevation, got {n}, {list(elevations_deg)}")
+    counts = [n // len(elevations_deg) + (i < n % len(elevations_deg)) for i in range(len(elevations_deg))]
+    out = []
+    for k, (el, m) in enumerate(zip(elevations_deg, counts)):
+        for j in range(m):
+            az = 2 * math.pi * (j + 0.5 * (k % 2)) / max(m, 1)
+            out.append((_u(rng, distance), math.radians(el), az))
+    return out
+
+
+def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], textures: Sequence[str],
+                      seed: int, views: int, elevations_deg: Sequence[float], distance: tuple[float, float],
+                      focal_px: float, side: str = "right", pose_scale: float = 0.5) -> dict:
+    """An eval scene: one posed foot, one world/floor/skin, ``views`` calibrated ring cameras."""
+    if side not in ("left", "right"):
+        raise ValueError(f"side must be left or right, got {side!r}")
+    rng = rng_for(seed, 0)
+    foot, centre = _foot_spec(rng, cfg, scan, side, pose_scale)
+    r = cfg.render
+    cams = []
+    for i, (d, el, az) in enumerate(ring_views(views, elevations_deg, distance, rng)):
+        target = centre + rng.uniform(-0.01, 0.01, 3)
+        cam, desc = ring_camera(target, d, el, az, math.radians(rng.uniform(-3, 3)), focal_px,
+                                r.width, r.height, cfg.camera.min_height, name=f"{i:04d}")
+        cams.append({**cam.to_dict(), **desc})
+    world, lights = sample_world(rng, cfg, hdris)
+    return {"version": SPEC_VERSION, "seed": int(seed), "foot": foot, "cameras": cams, "world": world,
+            "lights": lights, "floor": sample_floor(rng, cfg, textures), "skin": sample_skin(rng, cfg, scan),
+            "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))}}

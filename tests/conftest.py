@@ -1,0 +1,33 @@
+"""Shared fixtures: the built-in foot model and one stand-in scan, cached across runs.
+
+The cache lives in ``$FOCUS_CACHE`` or ``<repo>/cache`` (git-ignored): the first run builds
+the model (about 20 s) and the scan it needs (about 1 min); later runs load them.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def cache_dir() -> Path:
+    path = Path(os.environ.get("FOCUS_CACHE", REPO / "cache"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@pytest.fixture(scope="session")
+def foot_model(cache_dir):
+    from foot.model import default_model
+    return default_model(cache_dir)
+
+
+@pytest.fixture(scope="session")
+def standin_scan(cache_dir, foot_model) -> Path:
+    """Folder of stand-in scan 1 (a left foot), generated and baked."""
+    from foot.scans import ensure_scans
+    return ensure_scans(cache_dir, foot_model, ids=[1], progress=False)[0]

@@ -1,0 +1,135 @@
+"""synth with Blender: labels vs the CPU reference, camera convention, rig, determinism.
+
+Tiny images (64x48 .. 160x120, 1-4 spp) keep the whole file within about a minute.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.ndimage import binary_erosion
+
+pytest.importorskip("bpy")
+
+from foot.camera import Camera, intrinsics  # noqa: E402
+from foot.exr import read_exr  # noqa: E402
+from foot.raster import render_labels  # noqa: E402
+from foot.scans import pose_scan  # noqa: E402
+from synth import blender as B  # noqa: E402
+from synth.assets import load_scan  # noqa: E402
+from synth.config import RenderSettings, SynthConfig  # noqa: E402
+from synth.labels import labels_from_channels  # noqa: E402
+from synth.render import Renderer  # noqa: E402
+from synth.spec import sample_spec  # noqa: E402
+from synth.toy import write_toy_scan  # noqa: E402
+
+pytestmark = pytest.mark.blender
+
+
+@pytest.fixture(scope="module")
+def scan(tmp_path_factory):
+    return load_scan(write_toy_scan(tmp_path_factory.mktemp("scans") / "toy_a"))
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    with Renderer() as r:
+        yield r
+
+
+def _cfg(w, h, spp):
+    return SynthConfig(render=RenderSettings(width=w, height=h, spp=spp, threads=2, denoise=False))
+
+
+def compare_with_reference(maps, verts, faces, toc, cam):
+    """(mask IoU, fraction of interior pixels with TOC error <= 0.002, median normal error deg)."""
+    ref = render_labels(verts, faces, toc, cam)
+    mb, mr = maps["mask"] > 0.5, ref["mask"] > 0.5
+    iou = (mb & mr).sum() / max((mb | mr).sum(), 1)
+    interior = binary_erosion(mb & mr, iterations=1)
+    err = np.abs(maps["toc"] - ref["toc"]).max(-1)[interior]
+    cosang = np.clip((maps["normal"] * ref["normal"]).sum(-1)[mb & mr], -1, 1)
+    return iou, (err <= 0.002).mean(), np.median(np.degrees(np.arccos(cosang))), interior.sum()
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_labels_agree_with_reference_rasteriser(scan, renderer, index):
+    spec = sample_spec(_cfg(160, 120, 4), [scan], [], [], seed=11, index=index)
+    spec["foot"]["side"] = "right" if index == 0 else "left"
+    maps = renderer.render(spec)
+    verts, faces = renderer.foot_mesh(spec)
+    cam = Camera.from_dict(spec["camera"])
+    iou, toc_ok, normal_med, n = compare_with_reference(maps, verts, faces, scan.toc, cam)
+    assert n > 200, "the foot must cover a good part of the image"
+    assert iou >= 0.99
+    assert toc_ok >= 0.99
+    assert normal_med <= 1.0
+    assert np.isfinite(maps["rgb"]).all() and 0.01 < maps["rgb"].mean() < 5.0
+
+
+def test_beauty_coverage_labels_are_unblended(scan):
+    """labels='single': TOC = AOV / coverage from the filtered render; still foot-only values."""
+    spec = sample_spec(_cfg(160, 120, 4), [scan], [], [], seed=11, index=0)
+    with Renderer(labels="single") as r:
+        maps = r.render(spec)
+        verts, faces = r.foot_mesh(spec)
+    iou, toc_ok, normal_med, _ = compare_with_reference(maps, verts, faces, scan.toc,
+                                                        Camera.from_dict(spec["camera"]))
+    assert iou >= 0.99 and normal_med <= 2.0
+    assert toc_ok >= 0.3  # a footprint average, not a pixel-centre value: see benchmarks/render.py
+    assert maps["toc"].max() <= 1.0 + 1e-4  # no background blended in (no value > foot range)
+
+
+@pytest.mark.parametrize("size,pp", [((64, 48), (0.0, 0.0)), ((48, 64), (5.3, -7.6)), ((80, 60), (-9.1, 4.4))])
+def test_point_projects_where_blender_renders_it(size, pp, tmp_path):
+    """A 1.5 mm sphere at X renders centred on Camera.project(X) (< 0.5 px), principal point off-centre."""
+    import trimesh
+
+    w, h = size
+    B.reset()
+    B.configure_render(w, h, 1, 0.0, False, 0, 0.01, 2, "cpu", 0)
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.0015)
+    rng = np.random.default_rng(w)
+    errors = []
+    K = intrinsics(1.2 * w, w, h, cx=w / 2 + pp[0], cy=h / 2 + pp[1])
+    cam = Camera.look_at([0.25, -0.2, 0.15], [0.0, 0.0, 0.02], K, w, h, roll=0.3)
+    B.set_camera(cam.K, cam.R, cam.t, w, h)
+    for k in range(3):
+        X = np.array([0.0, 0.0, 0.02]) + rng.uniform(-0.03, 0.03, 3)
+        ob = B.new_mesh_object(f"dot{k}", sphere.vertices + X, sphere.faces, toc=np.zeros((len(sphere.vertices), 3)))
+        ob.pass_index = 1
+        B.render_to_exr(str(tmp_path / "p.exr"))
+        m = labels_from_channels(read_exr(tmp_path / "p.exr"), cam.R)["mask"]
+        B.require_bpy().data.objects.remove(ob, do_unlink=True)
+        ii, jj = np.nonzero(m > 0.5)
+        assert len(ii) >= 4, "the dot must cover a few pixels"
+        centroid = np.array([jj.mean() + 0.5, ii.mean() + 0.5])
+        uv, _ = cam.project(X[None])
+        errors.append(np.linalg.norm(centroid - uv[0]))
+    assert max(errors) < 0.5, errors
+
+
+def test_rig_matches_numpy_skinning_and_carries_toc(scan, renderer):
+    spec = sample_spec(_cfg(96, 72, 2), [scan], [], [], seed=5, index=3)
+    spec["foot"]["z_p"] = [0.3, -0.2, 0.15, 0.5, 0.2]  # all 5 DoF at once
+    ob = renderer.prepare(spec)
+    blender = B.evaluated_vertices(ob)
+    ref = pose_scan(scan.verts, scan.baked(), spec["foot"]["z_p"])
+    assert np.abs(blender - ref).max() < 1e-5
+    assert np.linalg.norm(ref - scan.verts, axis=1).max() > 0.01  # the pose really moved it
+    maps = renderer.render_view(spec["camera"], spec)
+    verts, faces = renderer.foot_mesh(spec)
+    iou, toc_ok, _, _ = compare_with_reference(maps, verts, faces, scan.toc, Camera.from_dict(spec["camera"]))
+    assert iou >= 0.99 and toc_ok >= 0.99  # rest-pose TOC seen on the posed geometry
+
+
+def test_same_spec_same_labels(scan):
+    spec = sample_spec(_cfg(64, 48, 2), [scan], [], [], seed=2, index=9)
+    outs = []
+    for _ in range(2):
+        with Renderer() as r:
+            outs.append(r.render(json.loads(json.dumps(spec))))
+    for k in ("mask", "toc", "normal", "depth"):
+        np.testing.assert_array_equal(outs[0][k], outs[1][k])
+    np.testing.assert_allclose(outs[0]["rgb"], outs[1]["rgb"], atol=1e-3)

@@ -1,0 +1,224 @@
+"""synth without Blender: spec sampling, inputs validation, label conversion, shard jobs."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from foot.camera import Camera
+from foot.shards import complete_shards, iter_shard, read_index
+from synth.assets import hdri_files, load_scan, scan_folders, texture_files
+from synth.config import CameraShell, SynthConfig, from_mapping
+from synth.jobs import ShardJob, plan_shards, run_shard, staging_dir
+from synth.labels import labels_from_channels
+from synth.spec import posed_vertices, sample_spec, world_vertices
+from synth.toy import write_toy_scan
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+@pytest.fixture(scope="module")
+def toy_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("scans")
+    write_toy_scan(root / "toy_a")
+    return root
+
+
+@pytest.fixture(scope="module")
+def scans(toy_root):
+    return [load_scan(toy_root / "toy_a")]
+
+
+def dataset_cfg(**over):
+    """conf/dataset.yaml without its hydra parts, with overrides (as the CLI would get it)."""
+    cfg = OmegaConf.load(CONF / "dataset.yaml")
+    for k in ("defaults", "hydra"):
+        cfg.pop(k)
+    return OmegaConf.merge(cfg, over)
+
+
+def test_spec_is_a_pure_function_of_seed_and_index(scans):
+    cfg = SynthConfig()
+    a = json.dumps(sample_spec(cfg, scans, [], [], seed=3, index=5), sort_keys=True)
+    b = json.dumps(sample_spec(cfg, scans, [], [], seed=3, index=5), sort_keys=True)
+    c = json.dumps(sample_spec(cfg, scans, [], [], seed=3, index=6), sort_keys=True)
+    d = json.dumps(sample_spec(cfg, scans, [], [], seed=4, index=5), sort_keys=True)
+    assert a == b
+    assert a != c and a != d
+
+
+def test_spec_respects_ranges_and_places_the_foot(scans):
+    cfg = SynthConfig()
+    sides, floors = set(), set()
+    for i in range(40):
+        s = sample_spec(cfg, scans, [], [], seed=0, index=i)
+        cam, foot = s["camera"], s["foot"]
+        assert cfg.camera.distance[0] - 1e-9 <= cam["distance"] <= cfg.camera.distance[1] + 1e-9
+        assert cfg.camera.elevation_deg[0] - 1e-9 <= cam["elevation_deg"] <= cfg.camera.elevation_deg[1] + 1e-9
+        lim = scans[0].pose_limits
+        assert np.all(np.asarray(foot["z_p"]) >= lim[:, 0] - 1e-12)
+        assert np.all(np.asarray(foot["z_p"]) <= lim[:, 1] + 1e-12)
+        P = np.asarray(foot["placement"])
+        wv = world_vertices(posed_vertices(scans[0], foot["z_p"]), P)
+        assert abs(wv[:, 2].min()) < 1e-9  # sole on the floor
+        assert (np.linalg.det(P[:3, :3]) < 0) == (foot["side"] == "left")
+        camera = Camera.from_dict(cam)
+        uv, z = camera.project(wv.mean(0, keepdims=True))
+        assert z[0] > 0 and 0 <= uv[0, 0] <= camera.width and 0 <= uv[0, 1] <= camera.height
+        assert camera.center[2] >= cfg.camera.min_height - 1e-9
+        sides.add(foot["side"])
+        floors.add(s["floor"]["kind"])
+    assert sides == {"left", "right"}
+    assert len(floors) >= 10
+
+
+def test_impossible_ranges_are_refused():
+    with pytest.raises(ValueError, match="camera.distance"):
+        from_mapping(CameraShell, {"distance": [0.6, 0.3]})
+    with pytest.raises(ValueError, match="camera.elevation_deg"):
+        from_mapping(CameraShell, {"elevation_deg": [10, 120]})
+    with pytest.raises(ValueError, match="unknown CameraShell keys"):
+        from_mapping(CameraShell, {"fov": 3})
+    with pytest.raises(ValueError, match="shards"):
+        plan_shards(10, 4, only=[5])
+
+
+def test_plan_shards_covers_every_sample_once():
+    plan = plan_shards(10, 4)
+    assert [k for k, _ in plan] == [0, 1, 2]
+    assert sorted(i for _, s in plan for i in s) == list(range(10))
+
+
+def test_labels_from_channels_unblends_and_converts():
+    H, W = 4, 5
+    R = Camera.look_at([0.3, 0.1, 0.2], [0, 0, 0], np.eye(3), W, H).R
+    n_cam = np.array([0.0, 0.0, -1.0])
+    n_world = R.T @ n_cam
+    ch = {"ViewLayer.Object Index.X": np.zeros((H, W)), "ViewLayer.Depth.Z": np.full((H, W), 1e10)}
+    ch["ViewLayer.Object Index.X"][1:3, 1:4] = 1
+    ch["ViewLayer.Depth.Z"][1:3, 1:4] = 0.4
+    toc = np.array([0.2, 0.5, 0.9])
+    alpha = np.zeros((H, W))
+    alpha[1:3, 1:4] = 0.5  # half-covered pixels hold half the foot value in a filtered AOV
+    for c, k in zip("RGB", range(3)):
+        ch[f"ViewLayer.TOC.{c}"] = alpha * toc[k]
+        ch[f"ViewLayer.Normal.{'XYZ'[k]}"] = np.where(alpha > 0, 0.7 * n_world[k], 0.0)
+    ch["ViewLayer.TOC.A"] = alpha
+    out = labels_from_channels(ch, R)
+    m = out["mask"] > 0
+    assert m.sum() == 6
+    np.testing.assert_allclose(out["toc"][m], np.tile(toc, (6, 1)), atol=1e-6)
+    np.testing.assert_allclose(out["normal"][m], np.tile(n_cam, (6, 1)), atol=1e-6)
+    assert np.all(out["depth"][~m] == 0) and np.allclose(out["depth"][m], 0.4)
+    assert np.all(out["toc"][~m] == 0)
+    with pytest.raises(ValueError, match="lacks channel"):
+        labels_from_channels({k: v for k, v in ch.items() if "Normal" not in k}, R)
+
+
+class FakeRenderer:
+    """Returns constant maps; fails for the indices in ``fail``."""
+
+    def __init__(self, fail=()):
+        self.fail, self.calls = set(fail), []
+
+    def render(self, spec):
+        self.calls.append(spec["index"])
+        if spec["index"] in self.fail:
+            raise RuntimeError(f"boom {spec['index']}")
+        h, w = spec["render"]["height"], spec["render"]["width"]
+        v = spec["index"] / 10
+        return {"rgb": np.full((h, w, 3), v, np.float32), "mask": np.ones((h, w), np.float32),
+                "toc": np.full((h, w, 3), v, np.float32), "normal": np.zeros((h, w, 3), np.float32),
+                "depth": np.full((h, w), v, np.float32)}
+
+
+def _job(out, scans, index, samples, retries=1):
+    sc = SynthConfig()
+    cfg = {"camera": json.loads(json.dumps(sc.camera.__dict__)),
+           "appearance": json.loads(json.dumps(sc.appearance.__dict__)),
+           "render": {**sc.render.__dict__, "width": 8, "height": 8}}
+    return ShardJob(out=str(out), index=index, samples=tuple(samples), seed=1, config=cfg,
+                    scans=(scans[0].folder,), retries=retries)
+
+
+def test_failed_samples_are_retried_then_recorded(tmp_path, scans):
+    fake = FakeRenderer(fail={2})
+    stats = run_shard(_job(tmp_path, scans, 0, range(4), retries=1), renderer=fake)
+    assert stats["rendered"] == 3 and stats["failed"] == 1
+    assert fake.calls.count(2) == 2  # one retry
+    idx = read_index(tmp_path / "shard-000000.tar")
+    assert idx["keys"] == ["00000000", "00000001", "00000003"]
+    assert idx["failed"][0]["key"] == "00000002" and "boom 2" in idx["failed"][0]["reason"]
+    got = [(k, round(float(m["depth"][0, 0]), 6), lab["index"])
+           for k, m, lab in iter_shard(tmp_path / "shard-000000.tar")]
+    assert got == [("00000000", 0.0, 0), ("00000001", 0.1, 1), ("00000003", 0.3, 3)]
+    assert not staging_dir(tmp_path, 0).exists()
+
+
+def test_interrupted_shard_resumes_without_duplicates(tmp_path, scans):
+    class Interrupt(BaseException):
+        pass
+
+    class Dying(FakeRenderer):
+        def render(self, spec):
+            if spec["index"] == 2:
+                raise Interrupt  # like a kill: not an Exception, nothing is recorded
+            return super().render(spec)
+
+    with pytest.raises(Interrupt):
+        run_shard(_job(tmp_path, scans, 0, range(4)), renderer=Dying())
+    assert complete_shards(tmp_path) == {}
+    again = FakeRenderer()
+    stats = run_shard(_job(tmp_path, scans, 0, range(4)), renderer=again)
+    assert again.calls == [2, 3] and stats["skipped"] == 2
+    assert complete_shards(tmp_path) == {0: ["00000000", "00000001", "00000002", "00000003"]}
+    third = FakeRenderer()
+    assert run_shard(_job(tmp_path, scans, 0, range(4)), renderer=third)["skipped"] == 4
+    assert third.calls == []
+
+
+def test_bad_inputs_raise_one_clear_error(tmp_path, toy_root):
+    from synth.dataset import run
+
+    out = tmp_path / "out"
+    with pytest.raises(FileNotFoundError, match="scans folder not found: .*nope"):
+        run(dataset_cfg(out=str(out), scans=str(tmp_path / "nope")))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="contains no scan folders"):
+        scan_folders(tmp_path / "empty")
+    with pytest.raises(ValueError, match="HDRI folder .*empty.* contains no"):
+        hdri_files(tmp_path / "empty")
+    with pytest.raises(ValueError, match="texture folder .*empty.* contains no"):
+        texture_files(tmp_path / "empty")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "sky.hdr").write_bytes(b"not an hdr" * 20)
+    (bad / "wood.png").write_bytes(b"\x89PNG garbage")
+    with pytest.raises(ValueError, match="HDRI .*sky.hdr"):
+        run(dataset_cfg(out=str(out), scans=str(toy_root), hdri_dir=str(bad)))
+    with pytest.raises(ValueError, match="floor texture .*wood.png"):
+        run(dataset_cfg(out=str(out), scans=str(toy_root), texture_dir=str(bad)))
+    with pytest.raises(ValueError, match="unknown scan ids"):
+        run(dataset_cfg(out=str(out), scans=str(toy_root), scan_ids=["toy_z"]))
+    with pytest.raises(ValueError, match="camera.distance"):
+        run(dataset_cfg(out=str(out), scans=str(toy_root), camera={"distance": [1.0, 0.5]}))
+    assert not out.exists()  # nothing half-written
+
+
+@pytest.mark.parametrize("damage", ["no_baked", "corrupt_baked", "corrupt_texture", "no_mesh"])
+def test_broken_scan_is_named(tmp_path, damage):
+    folder = write_toy_scan(tmp_path / "scans" / "toy_b")
+    if damage == "no_baked":
+        (folder / "baked.npz").unlink()
+    elif damage == "corrupt_baked":
+        (folder / "baked.npz").write_bytes(b"PK\x03\x04 broken")
+    elif damage == "corrupt_texture":
+        (folder / "texture.png").write_bytes(b"\x89PNG broken")
+    else:
+        (folder / "mesh.obj").unlink()
+    with pytest.raises((FileNotFoundError, ValueError), match="toy_b"):
+        load_scan(folder)

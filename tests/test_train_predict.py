@@ -1,0 +1,112 @@
+"""predict: EXR round trip at any image size, scene layout, and clear errors on bad input."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from foot.exr import read_exr, read_maps
+from test_train_helpers import make_shards
+from train.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from train.loop import train_from_dict
+from train.predict import PredictConfig, PredictError, run_predict
+
+CHANNELS = {"mask", "toc.x", "toc.y", "toc.z", "toc_std.x", "toc_std.y", "toc_std.z",
+            "normal.x", "normal.y", "normal.z", "normal_unc"}
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    root = tmp_path_factory.mktemp("predict")
+    make_shards(root / "shards", n_per_scan=2)
+    train_from_dict({"data": str(root / "shards"), "out": str(root / "run"), "steps": 2,
+                     "width": 48, "height": 64, "batch_size": 2, "workers": 0, "device": "cpu",
+                     "model": {"widths": [8, 16, 32]}, "toc_box_m": [0.27, 0.11, 0.15]})
+    return str(root / "run" / "last.ckpt")
+
+
+def _images(folder, rng):
+    folder.mkdir(parents=True)
+    u8 = lambda h, w, c: rng.integers(0, 256, (h, w, c), dtype=np.uint8)  # noqa: E731
+    Image.fromarray(u8(64, 48, 3)).save(folder / "same.png")
+    Image.fromarray(u8(70, 50, 3)).save(folder / "odd.png")
+    Image.fromarray(u8(41, 90, 3)).save(folder / "wide.jpg", quality=90)
+    Image.fromarray(u8(33, 41, 1)[..., 0]).save(folder / "grey.png")
+    Image.fromarray(u8(64, 48, 4)).save(folder / "alpha.png")
+
+
+def test_round_trip_writes_valid_float_exrs(ckpt, tmp_path):
+    _images(tmp_path / "img", np.random.default_rng(0))
+    out = tmp_path / "out"
+    summary = run_predict(PredictConfig(ckpt=ckpt, images=str(tmp_path / "img"), out=str(out),
+                                        batch_size=2, device="cpu"))
+    assert summary["n_images"] == 5 and (out / "predict.json").is_file()
+    for p in sorted((tmp_path / "img").iterdir()):
+        w, h = Image.open(p).size
+        raw = read_exr(out / f"{p.stem}.exr")
+        assert set(raw) == CHANNELS
+        assert all(raw[c].dtype == np.float32 for c in CHANNELS - {"mask"})
+        m = read_maps(out / f"{p.stem}.exr")
+        assert m["toc"].shape == (h, w, 3) and m["mask"].shape == (h, w)
+        assert m["mask"].min() >= 0 and m["mask"].max() <= 1
+        fg = m["mask"] >= 0.5
+        assert (m["toc"][~fg] == 0).all() and (m["toc"] >= 0).all() and (m["toc"] <= 1).all()
+        np.testing.assert_allclose(np.linalg.norm(m["normal"][fg], axis=-1), 1, atol=1e-4)
+        assert (m["toc_std"] > 0).all() and (m["normal_unc"] > 0).all() and (m["normal_unc"] < 180).all()
+        assert (out / "previews" / f"{p.stem}.png").is_file()
+    # an image of the training size goes through unchanged: same numbers as the network's
+    ck = load_checkpoint(ckpt)
+    net = model_from_checkpoint(ck)
+    img = np.asarray(Image.open(tmp_path / "img" / "same.png"), dtype=np.float32) / 255
+    with torch.no_grad():
+        direct = net(torch.from_numpy(img).permute(2, 0, 1)[None])
+    m = read_maps(out / "same.exr")
+    prob = torch.sigmoid(direct["mask_logit"])[0, 0].numpy()
+    np.testing.assert_allclose(m["mask"], prob, atol=2e-3)  # half-precision channel
+    std = torch.exp(0.5 * direct["toc_logvar"])[0].permute(1, 2, 0).numpy()
+    np.testing.assert_allclose(m["toc_std"], std, rtol=1e-4)
+
+
+def test_scene_layout_via_the_cli(ckpt, tmp_path):
+    scene = tmp_path / "scene"
+    _images(scene / "rgb", np.random.default_rng(1))
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-m", "train.predict", f"ckpt={ckpt}", f"scene={scene}",
+                        "device=cpu"], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    names = sorted(p.name for p in (scene / "pred").glob("*.exr"))
+    assert names == ["alpha.exr", "grey.exr", "odd.exr", "same.exr", "wide.exr"]
+    assert json.loads((scene / "pred" / "predict.json").read_text())["ckpt_step"] == 2
+    assert not (tmp_path / "outputs").exists()  # hydra leaves no run folders behind
+    bad = subprocess.run([sys.executable, "-m", "train.predict", f"ckpt={scene / 'rgb' / 'odd.png'}",
+                          f"scene={scene}"], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert bad.returncode == 2 and "odd.png" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_bad_inputs_name_the_file(ckpt, tmp_path):
+    _images(tmp_path / "img", np.random.default_rng(2))
+    (tmp_path / "img" / "broken.png").write_bytes(b"\x89PNG not really")
+    with pytest.raises(PredictError, match="broken.png"):
+        run_predict(PredictConfig(ckpt=ckpt, images=str(tmp_path / "img"), out=str(tmp_path / "o")))
+    assert not (tmp_path / "o").exists() or not list((tmp_path / "o").glob("*.exr"))
+    with pytest.raises(PredictError, match="empty"):
+        (tmp_path / "empty").mkdir()
+        run_predict(PredictConfig(ckpt=ckpt, images=str(tmp_path / "empty"), out=str(tmp_path / "o")))
+    with pytest.raises(PredictError, match="nope.ckpt"):
+        run_predict(PredictConfig(ckpt=str(tmp_path / "nope.ckpt"), images=str(tmp_path / "img"),
+                                  out=str(tmp_path / "o")))
+    ck = load_checkpoint(ckpt)
+    ck["model_config"]["widths"] = [8, 16, 64]
+    save_checkpoint(tmp_path / "other.ckpt", ck)
+    (tmp_path / "img" / "broken.png").unlink()
+    with pytest.raises(ValueError, match="other.ckpt"):
+        run_predict(PredictConfig(ckpt=str(tmp_path / "other.ckpt"), images=str(tmp_path / "img"),
+                                  out=str(tmp_path / "o")))
+    with pytest.raises(PredictError, match="exactly one"):
+        run_predict(PredictConfig(ckpt=ckpt))

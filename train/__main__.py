@@ -1,0 +1,24 @@
+"""``python -m train data=DIR out=DIR steps=N width=W height=H``: see ``conf/train.yaml``."""
+from __future__ import annotations
+
+import sys
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from train.config import from_dict
+from train.loop import train
+
+
+@hydra.main(config_path="../conf", config_name="train", version_base=None)
+def main(cfg: DictConfig) -> None:
+    """Resolve the hydra config into a TrainConfig and train; bad input -> one error line."""
+    try:
+        train(from_dict(OmegaConf.to_container(cfg, resolve=True)))
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,157 @@
+"""Frozen hyperparameter dataclasses of the predictor, its data pipeline and its training run.
+
+Every checkpoint and every result JSON stores these (``dataclasses.asdict``), so a run can be
+reproduced and a checkpoint can rebuild its network without the YAML it came from.
+The hydra YAML (``conf/train.yaml``) is flat for the command contract
+(``data= out= steps= width= height=``) with nested sections ``model``, ``aug``, ``loss``,
+``optim``; :func:`from_dict` turns the resolved YAML into a :class:`TrainConfig`.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """UNet-like encoder-decoder.
+
+    widths: channels of the encoder stages; stage i works at 1/2^(i+1) of the input size,
+        so the input must be a multiple of 2^len(widths) (predict pads to it).
+    blocks: residual blocks per encoder stage (after its stride-2 downsampling).
+    norm: "batch" or "group" normalisation.
+    logvar_min, logvar_max: clamp of the TOC log-variance head (TOC units squared).
+    kappa_min: floor of the normal concentration (Bae et al. 2021 use 0.01).
+    """
+    widths: tuple[int, ...] = (16, 24, 48, 96, 160)
+    blocks: int = 1
+    norm: str = "batch"
+    logvar_min: float = -16.0
+    logvar_max: float = 4.0
+    kappa_min: float = 0.01
+
+
+@dataclass(frozen=True)
+class AugConfig:
+    """Augmentation (training only; validation and predict use the identity transform).
+
+    zoom: log-uniform zoom range of the random resized crop (1 = the largest centred crop with
+        the output aspect; > 1 zooms in). shift: crop-centre jitter as a fraction of the crop.
+    rotate_deg: in-plane rotation range (+-). flip_p: horizontal flip probability.
+    exposure_stops: +- linear exposure jitter before the sRGB curve.
+    brightness, contrast, saturation, hue: colour jitter amounts (hue in radians).
+    blur_p, blur_sigma: Gaussian blur probability and sigma range (pixels).
+    noise_p, noise_std: additive Gaussian noise probability and max std (display units).
+    jpeg_p, jpeg_quality: JPEG re-encoding probability and quality range.
+    """
+    enabled: bool = True
+    zoom: tuple[float, float] = (0.9, 1.6)
+    shift: float = 0.15
+    rotate_deg: float = 25.0
+    flip_p: float = 0.5
+    exposure_stops: float = 0.7
+    brightness: float = 0.15
+    contrast: float = 0.2
+    saturation: float = 0.2
+    hue: float = 0.03
+    blur_p: float = 0.2
+    blur_sigma: tuple[float, float] = (0.3, 1.2)
+    noise_p: float = 0.3
+    noise_std: float = 0.02
+    jpeg_p: float = 0.5
+    jpeg_quality: tuple[int, int] = (40, 95)
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """Loss weights. mask: BCE on coverage; toc: Gaussian NLL; normal: angular vMF NLL.
+
+    fg_threshold: label coverage from which a pixel counts as foot for the TOC/normal losses.
+    """
+    mask: float = 1.0
+    toc: float = 1.0
+    normal: float = 0.2
+    fg_threshold: float = 0.5
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """AdamW with linear warm-up then cosine decay to lr * final_lr_frac; grad_clip 0 = off."""
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    warmup_steps: int = 50
+    final_lr_frac: float = 0.05
+    grad_clip: float = 1.0
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run.
+
+    data: folder of ``shard-*.tar``; out: run folder (``last.ckpt``, ``tb/``, ``grids/``,
+    ``metrics.json``). steps: optimiser steps (per process); epochs, when set, overrides steps
+    by counting training samples. width, height: training image size (pixels).
+    val_scans: scan ids held out for validation; None = the last scan id in sorted order.
+    val_every, ckpt_every: in steps (0 = only at the end). val_max_samples: cap per validation.
+    device: "auto" | "cpu" | "cuda". amp: mixed precision (CUDA only). workers: loader processes.
+    shuffle_buffer: in-stream sample shuffle size. toc_box_m: template box size (metres) for
+    TOC errors in mm; None = foot.model's toc_hi - toc_lo, else toc_box_fallback_m.
+    budget_s: wall-clock seconds for this invocation: then validate, checkpoint and stop (run
+    again to continue). stop_at: stop (checkpoint, no validation) at this step, as if
+    interrupted; the schedule still runs to ``steps``.
+    """
+    data: str = "data/shards"
+    out: str = "runs/train"
+    steps: int = 2000
+    epochs: Optional[int] = None
+    width: int = 160
+    height: int = 224
+    batch_size: int = 8
+    seed: int = 0
+    device: str = "auto"
+    amp: bool = True
+    workers: int = 2
+    shuffle_buffer: int = 64
+    val_scans: Optional[tuple[str, ...]] = None
+    val_every: int = 250
+    val_max_samples: int = 64
+    ckpt_every: int = 250
+    log_every: int = 10
+    resume: bool = True
+    toc_box_m: Optional[tuple[float, float, float]] = None
+    toc_box_fallback_m: tuple[float, float, float] = (0.27, 0.11, 0.15)
+    budget_s: Optional[float] = None
+    stop_at: Optional[int] = None
+    model: ModelConfig = field(default_factory=ModelConfig)
+    aug: AugConfig = field(default_factory=AugConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+
+
+def _build(cls: type, values: dict[str, Any]) -> Any:
+    """Dataclass ``cls`` from a dict: nested dataclasses recursively, lists -> tuples."""
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} keys: {unknown}; known: {sorted(known)}")
+    kwargs = {}
+    for name, value in values.items():
+        f = known[name]
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if dataclasses.is_dataclass(default) and isinstance(value, dict):
+            value = _build(type(default), value)
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def from_dict(values: dict[str, Any], cls: type = TrainConfig) -> Any:
+    """Build a config dataclass from a plain (resolved) dict; unknown keys are an error."""
+    return _build(cls, dict(values))
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """Plain-dict (JSON-able) form of a config dataclass."""
+    return dataclasses.asdict(cfg)

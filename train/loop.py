@@ -1,0 +1,309 @@
+"""The training run: single process or ``torchrun`` DDP (gloo on CPU, nccl on CUDA).
+
+:func:`train` takes a :class:`~train.config.TrainConfig` and writes into ``cfg.out``:
+``last.ckpt`` (atomic, with the resolved config; resumed from when present),
+``tb/`` (TensorBoard), ``grids/step_NNNNNN.png``, ``metrics.json`` (last validation) and
+``metrics.jsonl`` (all validations). Only rank 0 writes; every rank trains on its own streams.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from foot.shards import shard_urls
+from train.checkpoint import load_checkpoint, save_checkpoint
+from train.config import TrainConfig, to_dict
+from train.data import StreamSpec, TrainStream, list_scans, split_scans
+from train.losses import total_loss
+from train.network import FootNet, count_parameters
+from train.validate import autocast, to_device, validate
+from train.viz import save_png
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Dist:
+    """Process group facts: rank, world size, device."""
+    rank: int
+    world: int
+    device: torch.device
+
+
+def pick_device(name: str, local_rank: int = 0) -> torch.device:
+    """``auto`` -> CUDA when available else CPU; ``cuda`` without CUDA is an error."""
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError("device=cuda but no CUDA device is available")
+        return torch.device("cuda", local_rank)
+    if name != "cpu":
+        raise ValueError(f"device must be auto, cpu or cuda, got {name!r}")
+    return torch.device("cpu")
+
+
+def init_dist(device_name: str) -> Dist:
+    """Join the torchrun process group when ``WORLD_SIZE`` > 1, else single process."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    device = pick_device(device_name, local)
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+        if device.type == "cuda":
+            torch.cuda.set_device(device)
+    rank = dist.get_rank() if dist.is_initialized() else 0
+    return Dist(rank, world, device)
+
+
+def lr_factor(step: int, total: int, warmup: int, final: float) -> float:
+    """Linear warm-up over ``warmup`` steps, then cosine from 1 to ``final`` at ``total``."""
+    if step < warmup:
+        return (step + 1) / warmup
+    t = min(1.0, (step - warmup) / max(1, total - warmup))
+    return final + (1 - final) * 0.5 * (1 + math.cos(math.pi * t))
+
+
+def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
+    """Template TOC box size (metres): config, else foot.model's toc_hi - toc_lo, else fallback."""
+    if cfg.toc_box_m is not None:
+        return tuple(float(v) for v in cfg.toc_box_m)
+    try:
+        from foot.model import default_model
+        m = default_model()
+        return tuple(float(v) for v in (m.toc_hi - m.toc_lo))
+    except Exception as e:  # the model may be missing or fail to build: metrics still work
+        log.warning("toc box from foot.model unavailable (%s); using %s m", e, cfg.toc_box_fallback_m)
+        return tuple(cfg.toc_box_fallback_m)
+
+
+def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], frozenset, int]:
+    """Shard urls, held-out scans and the number of steps."""
+    urls = shard_urls(cfg.data)
+    if not urls:
+        raise FileNotFoundError(f"no complete shards (shard-*.tar + index) in {cfg.data}")
+    counts = list_scans(urls)
+    val = split_scans(counts, cfg.val_scans)
+    steps = cfg.steps
+    if cfg.epochs is not None:
+        n_train = sum(c for s, c in counts.items() if s not in val)
+        steps = max(1, math.ceil(cfg.epochs * n_train / (cfg.batch_size * world)))
+    return urls, val, steps
+
+
+def _gather_streams(states: dict[int, tuple[int, int]], d: Dist) -> dict[int, tuple[int, int]]:
+    if d.world == 1:
+        return dict(states)
+    parts: list[Any] = [None] * d.world
+    dist.all_gather_object(parts, states)
+    return {k: v for p in parts for k, v in p.items()}
+
+
+def _agree(flag: bool, d: Dist) -> bool:
+    """True on every rank when it is true on any (so all ranks stop at the same step)."""
+    return bool(_sum(int(flag), d)) if d.world > 1 else flag
+
+
+def _sum(x: int, d: Dist) -> int:
+    if d.world == 1:
+        return x
+    t = torch.tensor([x], dtype=torch.float64, device=d.device)
+    dist.all_reduce(t)
+    return int(t.item())
+
+
+class Run:
+    """Mutable state of one run (model, optimiser, data positions) and its writers."""
+
+    def __init__(self, cfg: TrainConfig, d: Dist):
+        self.cfg, self.d = cfg, d
+        self.out = Path(cfg.out)
+        self.urls, self.val_scans, self.steps = _plan(cfg, d.world)
+        torch.manual_seed(cfg.seed)
+        self.model = FootNet(cfg.model).to(d.device)
+        o = cfg.optim
+        self.opt = torch.optim.AdamW(self.model.parameters(), lr=o.lr, weight_decay=o.weight_decay)
+        self.sched = torch.optim.lr_scheduler.LambdaLR(
+            self.opt, lambda s: lr_factor(s, self.steps, o.warmup_steps, o.final_lr_frac))
+        self.amp = cfg.amp and d.device.type == "cuda"
+        fp16 = self.amp and not torch.cuda.is_bf16_supported()
+        self.scaler = torch.amp.GradScaler("cuda", enabled=fp16)
+        self.step, self.skipped, self.streams, self.metrics = 0, 0, {}, {}
+        self.workers = max(cfg.workers, 0)
+        self.box = template_box(cfg)
+        self.tb = None
+
+    def spec(self, train: bool) -> StreamSpec:
+        c = self.cfg
+        return StreamSpec(tuple(self.urls), (c.height, c.width), c.aug, c.batch_size, c.seed,
+                          c.loss.fg_threshold, c.shuffle_buffer, self.val_scans,
+                          exclude=train, augment=train)
+
+    def resume(self, path: Path) -> None:
+        """Restore everything from ``path``; a different network config is an error."""
+        ck = load_checkpoint(path, map_location=self.d.device)
+        if ck["model_config"] != to_dict(self.cfg.model):
+            raise ValueError(f"checkpoint {path} was trained with model {ck['model_config']}, "
+                             f"the config asks for {to_dict(self.cfg.model)}: use another out=")
+        self.model.load_state_dict(ck["model"])
+        self.opt.load_state_dict(ck["optimizer"])
+        self.sched.load_state_dict(ck["scheduler"])
+        self.scaler.load_state_dict(ck["scaler"])
+        self.step, self.metrics = ck["step"], ck.get("metrics", {})
+        self.skipped = ck["skipped"] if self.d.rank == 0 else 0  # the saved count is the total
+        data = ck["data"]
+        if data["workers"] == max(self.workers, 1) and data["world"] == self.d.world:
+            self.streams = {int(k): tuple(v) for k, v in data["streams"].items()}
+        else:  # other stream layout: start fresh epochs (no longer bit-exact)
+            log.warning("resuming with %d workers x %d processes instead of %d x %d: new data order",
+                        self.workers, self.d.world, data["workers"], data["world"])
+            nxt = 1 + max((e for e, _ in data["streams"].values()), default=0)
+            self.streams = {s: (nxt, 0) for s in range(self.d.world * max(self.workers, 1))}
+
+    def payload(self, streams: dict, skipped: int) -> dict[str, Any]:
+        return {"model": self.model.state_dict(), "model_config": to_dict(self.cfg.model),
+                "config": to_dict(self.cfg), "step": self.step,
+                "train_size": [self.cfg.height, self.cfg.width],
+                "optimizer": self.opt.state_dict(), "scheduler": self.sched.state_dict(),
+                "scaler": self.scaler.state_dict(), "skipped": skipped,
+                "data": {"streams": {str(k): list(v) for k, v in streams.items()},
+                         "workers": max(self.workers, 1), "world": self.d.world},
+                "val_scans": sorted(self.val_scans), "metrics": self.metrics,
+                "versions": {"torch": str(torch.__version__)}}
+
+    def checkpoint(self) -> None:
+        streams = _gather_streams(self.streams, self.d)
+        skipped = _sum(self.skipped, self.d)
+        if self.d.rank == 0:
+            save_checkpoint(self.out / "last.ckpt", self.payload(streams, skipped))
+
+    def validation(self, net: torch.nn.Module) -> None:
+        if self.d.rank == 0:
+            m, picture = validate(net, self.spec(False), self.cfg.val_max_samples,
+                                  min(self.workers, 2), self.d.device, self.amp, self.cfg.loss,
+                                  self.box)
+            m.update(step=self.step, toc_box_m=list(self.box), val_scans=sorted(self.val_scans),
+                     train_skipped=self.skipped)
+            self.metrics = m
+            _write_json(self.out / "metrics.json", {"metrics": m, "config": to_dict(self.cfg)})
+            with open(self.out / "metrics.jsonl", "a") as f:
+                f.write(json.dumps(m) + "\n")
+            if picture is not None:
+                save_png(self.out / "grids" / f"step_{self.step:06d}.png", picture)
+                if self.tb is not None:
+                    self.tb.add_image("val/grid", picture, self.step, dataformats="HWC")
+            if self.tb is not None:
+                for k, v in m.items():
+                    if isinstance(v, (int, float)):
+                        self.tb.add_scalar(f"val/{k}", v, self.step)
+        if self.d.world > 1:
+            dist.barrier()
+
+
+def _write_json(path: Path, doc: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(doc, indent=1, default=float))
+    os.replace(tmp, path)
+
+
+def _due(step: int, every: int, last: int) -> bool:
+    return step == last or (every > 0 and step % every == 0)
+
+
+def train(cfg: TrainConfig) -> dict[str, Any]:
+    """Train (or resume) as configured; returns the last validation metrics."""
+    d = init_dist(cfg.device)
+    run = Run(cfg, d)
+    ckpt = run.out / "last.ckpt"
+    if cfg.resume and ckpt.is_file():
+        run.resume(ckpt)
+        if d.rank == 0:
+            log.info("resumed from %s at step %d", ckpt, run.step)
+    if run.step >= run.steps or (cfg.stop_at is not None and run.step >= cfg.stop_at):
+        if d.rank == 0:
+            log.info("%s is already at step %d >= %d: nothing to do", ckpt, run.step, run.steps)
+        return run.metrics
+    if d.rank == 0:
+        run.out.mkdir(parents=True, exist_ok=True)
+        from torch.utils.tensorboard import SummaryWriter
+        run.tb = SummaryWriter(str(run.out / "tb"))
+        log.info("training %d parameters on %s x%d, %d shards, val scans %s",
+                 count_parameters(run.model), d.device, d.world, len(run.urls), sorted(run.val_scans))
+    net = run.model
+    if d.world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(
+            run.model, device_ids=[d.device.index] if d.device.type == "cuda" else None)
+    try:
+        _loop(run, net)
+    finally:
+        if run.tb is not None:
+            run.tb.close()
+    return run.metrics
+
+
+def _loop(run: Run, net: torch.nn.Module) -> None:
+    cfg, d = run.cfg, run.d
+    w = max(run.workers, 1)
+    stream = TrainStream(run.spec(True), d.rank, d.world, run.workers, run.streams,
+                         rotation=run.step % w)
+    loader = DataLoader(stream, batch_size=None, num_workers=run.workers,
+                        pin_memory=d.device.type == "cuda")
+    t0 = time.monotonic()
+    bar = tqdm(total=run.steps, initial=run.step, desc="train", disable=d.rank != 0,
+               dynamic_ncols=True)
+    run.model.train()
+    for batch in loader:
+        run.streams[batch["stream"]] = (batch["epoch"], batch["pos"])
+        run.skipped += batch["skipped"]
+        batch = to_device(batch, d.device)
+        with autocast(d.device, run.amp):
+            out = net(batch["image"])
+        loss, terms = total_loss(out, batch, cfg.loss)
+        run.opt.zero_grad(set_to_none=True)
+        run.scaler.scale(loss).backward()
+        if cfg.optim.grad_clip > 0:
+            run.scaler.unscale_(run.opt)
+            torch.nn.utils.clip_grad_norm_(run.model.parameters(), cfg.optim.grad_clip)
+        run.scaler.step(run.opt)
+        run.scaler.update()
+        run.sched.step()
+        run.step += 1
+        bar.update(1)
+        if run.step % cfg.log_every == 0 or run.step == run.steps:
+            skipped = _sum(run.skipped, d)
+            bar.set_postfix(loss=f"{float(loss.detach()):.3f}", skipped=skipped)
+            if run.tb is not None:
+                run.tb.add_scalar("train/loss", float(loss.detach()), run.step)
+                run.tb.add_scalar("train/lr", run.sched.get_last_lr()[0], run.step)
+                run.tb.add_scalar("train/skipped", skipped, run.step)
+                for k, v in terms.items():
+                    run.tb.add_scalar(f"train/{k}", v, run.step)
+        over = cfg.budget_s is not None and _agree(time.monotonic() - t0 > cfg.budget_s, d)
+        interrupted = cfg.stop_at is not None and run.step >= cfg.stop_at
+        if _due(run.step, cfg.val_every, run.steps) or (over and not interrupted):
+            run.validation(run.model)
+        if _due(run.step, cfg.ckpt_every, run.steps) or over or interrupted:
+            run.checkpoint()
+        if run.step >= run.steps or over or interrupted:
+            if over and d.rank == 0:
+                log.info("time budget of %.0f s spent at step %d; run again to continue",
+                         cfg.budget_s, run.step)
+            break
+    bar.close()
+
+
+def train_from_dict(values: dict[str, Any], overrides: Optional[dict] = None) -> dict[str, Any]:
+    """Convenience for scripts/tests: plain dict (+ overrides) -> :func:`train`."""
+    from train.config import from_dict
+    return train(from_dict({**values, **(overrides or {})}))

@@ -1,0 +1,208 @@
+"""``python -m train.predict``: images -> prediction EXRs (mask prob, TOC, TOC std, normal, unc).
+
+    python -m train.predict ckpt=PATH scene=DIR            # DIR/rgb/*.png -> DIR/pred/NAME.exr
+    python -m train.predict ckpt=PATH images=DIR out=DIR   # DIR/*.png|jpg -> OUT/NAME.exr
+    python -m train.predict ckpt=PATH video=FILE out=DIR   # frames via ffmpeg (when installed)
+
+Each image (any size) is resized so that its long side is ``long_side`` (default: the
+training long side), padded (zeros, bottom/right) to a multiple of the network's stride,
+predicted in batches, cropped and resized back to the image size. EXR channels (see
+foot.exr): ``mask`` probability, ``toc`` (0 where mask < ``threshold``), ``toc_std``,
+``normal`` (unit, OpenCV camera frame; 0 off the foot), ``normal_unc`` (expected angular
+error, degrees), all floats. PNG previews go to ``OUT/previews/NAME.png``; the settings and
+checkpoint facts to ``OUT/predict.json``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image
+from tqdm import tqdm
+
+from foot.exr import write_maps
+from train.checkpoint import load_checkpoint, model_from_checkpoint
+from train.loop import pick_device
+from train.losses import expected_angle
+from train.network import FootNet
+from train.validate import autocast
+from train.viz import grid, panels, save_png
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+class PredictError(ValueError):
+    """Bad input to predict (the message names the file and the reason)."""
+
+
+@dataclass(frozen=True)
+class PredictConfig:
+    """ckpt: checkpoint; scene | images | video: the input; out: output folder (scene: default
+    SCENE/pred). long_side: network input long side (None = training long side).
+    threshold: mask probability below which TOC and normal are written as 0."""
+    ckpt: str
+    scene: Optional[str] = None
+    images: Optional[str] = None
+    video: Optional[str] = None
+    out: Optional[str] = None
+    batch_size: int = 4
+    device: str = "auto"
+    amp: bool = True
+    long_side: Optional[int] = None
+    threshold: float = 0.5
+    previews: bool = True
+
+
+def load_image(path: Path) -> np.ndarray:
+    """An 8-bit RGB(A)/grey image -> (H, W, 3) float32 display sRGB in [0, 1]."""
+    try:
+        with Image.open(path) as im:
+            im.load()
+            rgb = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
+    except Exception as e:
+        raise PredictError(f"cannot read image {path}: {e}") from e
+    if rgb.shape[0] < 8 or rgb.shape[1] < 8:
+        raise PredictError(f"image {path} is too small ({rgb.shape[1]}x{rgb.shape[0]})")
+    return rgb
+
+
+def input_size(hw: tuple[int, int], long_side: int, multiple: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """(resized (h, w), padded (h, w)) of an image of size ``hw`` for the network."""
+    s = long_side / max(hw)
+    h, w = max(1, round(hw[0] * s)), max(1, round(hw[1] * s))
+    return (h, w), (math.ceil(h / multiple) * multiple, math.ceil(w / multiple) * multiple)
+
+
+@torch.no_grad()
+def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
+                  device: torch.device, amp: bool = True, threshold: float = 0.5) -> list[dict]:
+    """Images (H, W, 3) of one size -> per image maps at that size (see module doc)."""
+    hw = images[0].shape[:2]
+    (h, w), (ph, pw) = input_size(hw, long_side, model.multiple)
+    x = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).to(device)
+    x = F.interpolate(x, size=(h, w), mode="bilinear", align_corners=False, antialias=True)
+    x = F.pad(x.clamp(0, 1), (0, pw - w, 0, ph - h))
+    with autocast(device, amp):
+        out = model(x)
+    back = lambda t: F.interpolate(t[:, :, :h, :w].float(), size=hw, mode="bilinear",  # noqa: E731
+                                   align_corners=False)
+    prob = torch.sigmoid(back(out["mask_logit"]))
+    fg = (prob >= threshold).float()
+    toc = back(out["toc"]).clamp(0, 1) * fg
+    std = torch.exp(0.5 * back(out["toc_logvar"]))
+    normal = F.normalize(back(out["normal"]), dim=1, eps=1e-6) * fg
+    unc = torch.rad2deg(expected_angle(back(out["kappa"])))
+    hwc = lambda t: t.permute(0, 2, 3, 1).cpu().numpy()  # noqa: E731
+    res = []
+    for i in range(len(images)):
+        res.append({"mask": hwc(prob)[i, ..., 0], "toc": hwc(toc)[i], "toc_std": hwc(std)[i],
+                    "normal": hwc(normal)[i], "normal_unc": hwc(unc)[i, ..., 0]})
+    return res
+
+
+def list_inputs(cfg: PredictConfig) -> tuple[list[Path], Path]:
+    """Input image paths (sorted) and the output folder."""
+    given = [k for k in ("scene", "images", "video") if getattr(cfg, k)]
+    if len(given) != 1:
+        raise PredictError(f"give exactly one of scene=, images=, video= (got {given or 'none'})")
+    if cfg.scene:
+        folder, out = Path(cfg.scene) / "rgb", Path(cfg.out or Path(cfg.scene) / "pred")
+    elif cfg.images:
+        if not cfg.out:
+            raise PredictError("images= needs out=DIR")
+        folder, out = Path(cfg.images), Path(cfg.out)
+    else:
+        if not cfg.out:
+            raise PredictError("video= needs out=DIR")
+        folder, out = extract_frames(Path(cfg.video), Path(cfg.out) / "frames"), Path(cfg.out)
+    if not folder.is_dir():
+        raise PredictError(f"image folder not found: {folder}")
+    paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not paths:
+        raise PredictError(f"no .png/.jpg images in {folder}")
+    return paths, out
+
+
+def extract_frames(video: Path, folder: Path) -> Path:
+    """Frames of a video as PNGs via ffmpeg (must be on PATH)."""
+    if not video.is_file():
+        raise PredictError(f"video not found: {video}")
+    if shutil.which("ffmpeg") is None:
+        raise PredictError(f"cannot read video {video}: ffmpeg is not installed")
+    folder.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["ffmpeg", "-loglevel", "error", "-y", "-i", str(video),
+                        str(folder / "%05d.png")], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise PredictError(f"ffmpeg cannot read video {video}: {r.stderr.strip()[-300:]}")
+    return folder
+
+
+def run_predict(cfg: PredictConfig) -> dict:
+    """Predict every input image; returns the summary written to ``OUT/predict.json``."""
+    paths, out = list_inputs(cfg)
+    try:
+        ckpt = load_checkpoint(cfg.ckpt)
+    except (FileNotFoundError, ValueError) as e:
+        raise PredictError(str(e)) from e
+    device = pick_device(cfg.device)
+    model = model_from_checkpoint(ckpt, cfg.ckpt).to(device)
+    long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    by_size: dict[tuple, list[tuple[Path, np.ndarray]]] = {}
+    for p in paths:  # read (and validate) everything first: one bad file stops before writing
+        img = load_image(p)
+        by_size.setdefault(img.shape[:2], []).append((p, img))
+    bar = tqdm(total=len(paths), desc="predict", dynamic_ncols=True)
+    for items in by_size.values():
+        for i in range(0, len(items), cfg.batch_size):
+            chunk = items[i:i + cfg.batch_size]
+            preds = predict_batch(model, [im for _, im in chunk], long_side, device, cfg.amp,
+                                  cfg.threshold)
+            for (p, img), maps in zip(chunk, preds):
+                write_maps(out / f"{p.stem}.exr", maps, float_normals=True)
+                if cfg.previews:
+                    save_png(out / "previews" / f"{p.stem}.png", grid([panels(img, maps, maps["mask"])]))
+            bar.update(len(chunk))
+    bar.close()
+    seconds = time.perf_counter() - t0
+    summary = {"config": asdict(cfg), "n_images": len(paths), "seconds": seconds,
+               "ckpt_step": int(ckpt["step"]), "train_config": ckpt.get("config"),
+               "long_side": long_side, "outputs": [f"{p.stem}.exr" for p in paths]}
+    tmp = out / f".predict.json.tmp{os.getpid()}"
+    tmp.write_text(json.dumps(summary, indent=1))
+    os.replace(tmp, out / "predict.json")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Hydra entry point (conf/predict.yaml); errors -> one line on stderr, exit code 2."""
+    import hydra
+    from omegaconf import OmegaConf
+
+    from train.config import from_dict
+
+    @hydra.main(config_path="../conf", config_name="predict", version_base=None)
+    def _main(cfg) -> None:
+        try:
+            run_predict(from_dict(OmegaConf.to_container(cfg, resolve=True), PredictConfig))
+        except (ValueError, FileNotFoundError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+
+    _main()
+
+
+if __name__ == "__main__":
+    main()
