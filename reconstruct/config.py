@@ -96,6 +96,10 @@ class OptimConfig:
     """Weight of ||z_s||^2 (z_s ~ N(0, I)) relative to the mean weighted squared residual."""
     pose_reg: float = 1e-3
     """Weight of ||z_p||^2 (radians^2)."""
+    shape_bound: float = 5.0
+    """|z_s| is kept below this (standard deviations) by the LM steps."""
+    pose_margin: float = 0.2
+    """z_p is kept within the model's pose limits widened by this (radians)."""
     robust_px: float = 3.0
     """Huber scale on whitened residuals (in sigmas) against outlying matches."""
     side: str = "auto"

@@ -28,7 +28,6 @@ from foot.toc import TocDecoder
 from .config import OptimConfig
 from .matching import sample_pixels
 from .views import View, interior
-_DEBUG = True
 
 
 @dataclass(frozen=True)
@@ -185,6 +184,11 @@ class Problem:
         self.box = torch.as_tensor(model.toc_hi - model.toc_lo, dtype=dt)
         self.n = len(corr.uv)
         self.pm = PointModel(self.foot, self.face, self.bary)
+        margin = cfg.pose_margin
+        self.lo = torch.cat([torch.full((self.K,), -cfg.shape_bound, dtype=dt),
+                             torch.as_tensor(model.pose_limits[:, 0] - margin, dtype=dt)])
+        self.hi = torch.cat([torch.full((self.K,), cfg.shape_bound, dtype=dt),
+                             torch.as_tensor(model.pose_limits[:, 1] + margin, dtype=dt)])
         self.L = None  # (N, 3) whitening (a, b, c) and Huber weights, refreshed by update()
         self.h = torch.ones(self.n, dtype=dt)
 
@@ -306,9 +310,13 @@ class Problem:
         return float(r @ r)
 
 
-def apply_step(theta: torch.Tensor, delta: torch.Tensor, K: int) -> torch.Tensor:
-    """theta + delta in the LM parameterisation (see :meth:`Problem.jacobian`)."""
+def apply_step(theta: torch.Tensor, delta: torch.Tensor, K: int,
+               lo: torch.Tensor | None = None, hi: torch.Tensor | None = None) -> torch.Tensor:
+    """theta + delta in the LM parameterisation (see :meth:`Problem.jacobian`), with
+    z_s, z_p clamped to [lo, hi] ((K + 5,) each) when given."""
     out = theta + delta
+    if lo is not None:
+        out[:K + 5] = torch.maximum(torch.minimum(out[:K + 5], hi), lo)
     R = axis_angle_to_matrix(delta[None, K + 5:K + 8])[0] @ axis_angle_to_matrix(theta[None, K + 5:K + 8])[0]
     out[K + 5:K + 8] = torch.as_tensor(rotation_to_axis_angle(R.numpy()), dtype=theta.dtype)
     return out
@@ -333,7 +341,7 @@ def levenberg_marquardt(prob: Problem, theta: torch.Tensor, free: torch.Tensor, 
             while lam < 1e10:
                 step = torch.zeros_like(theta)
                 step[idx] = torch.linalg.solve(JtJ + lam * damp, -g)
-                cand = apply_step(theta, step, K)
+                cand = apply_step(theta, step, K, prob.lo, prob.hi)
                 r_new = prob.residuals(cand)
                 new_cost = float(r_new @ r_new)
                 if new_cost < cost:
@@ -341,7 +349,6 @@ def levenberg_marquardt(prob: Problem, theta: torch.Tensor, free: torch.Tensor, 
                     lam = max(lam / 3, 1e-9)
                     break
                 lam *= 4
-            if _DEBUG: print("lm", len(idx), cost, new_cost, lam)
             if not new_cost < cost * (1 - rtol):
                 break
     return theta

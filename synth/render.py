@@ -77,6 +77,13 @@ class Renderer:
         self._floor = floor
         bpy.context.view_layer.update()
 
+    def _scene_alive(self) -> bool:
+        """False before the first sample or after someone else reset Blender's data."""
+        try:
+            return self._floor is not None and self._floor.name == "floor"
+        except ReferenceError:
+            return False
+
     def scan(self, folder: str) -> ScanAsset:
         """The scan of ``folder`` (loaded once per process)."""
         if folder not in self._scans:
@@ -112,7 +119,7 @@ class Renderer:
         from synth.shaders.skin import skin_material  # noqa: PLC0415
         from synth.shaders.world import add_lights, world_from_spec  # noqa: PLC0415
 
-        if self._count % self.reset_every == 0 or self._floor is None:
+        if self._count % self.reset_every == 0 or not self._scene_alive():
             self._reset()
             B.purge_orphans()
         self._count += 1

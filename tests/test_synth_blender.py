@@ -21,6 +21,7 @@ from synth.assets import load_scan  # noqa: E402
 from synth.config import RenderSettings, SynthConfig  # noqa: E402
 from synth.labels import labels_from_channels  # noqa: E402
 from synth.render import Renderer  # noqa: E402
+from synth.shaders.toc import toc_emission_material  # noqa: E402
 from synth.spec import sample_spec  # noqa: E402
 from synth.toy import write_toy_scan  # noqa: E402
 
@@ -83,13 +84,13 @@ def test_beauty_coverage_labels_are_unblended(scan):
 
 @pytest.mark.parametrize("size,pp", [((64, 48), (0.0, 0.0)), ((48, 64), (5.3, -7.6)), ((80, 60), (-9.1, 4.4))])
 def test_point_projects_where_blender_renders_it(size, pp, tmp_path):
-    """A 1.5 mm sphere at X renders centred on Camera.project(X) (< 0.5 px), principal point off-centre."""
+    """A small sphere at X (~4 px radius) renders centred on Camera.project(X) (< 0.5 px),
+    with the principal point off-centre and portrait/landscape frames."""
     import trimesh
 
     w, h = size
     B.reset()
     B.configure_render(w, h, 1, 0.0, False, 0, 0.01, 2, "cpu", 0)
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.0015)
     rng = np.random.default_rng(w)
     errors = []
     K = intrinsics(1.2 * w, w, h, cx=w / 2 + pp[0], cy=h / 2 + pp[1])
@@ -97,7 +98,10 @@ def test_point_projects_where_blender_renders_it(size, pp, tmp_path):
     B.set_camera(cam.K, cam.R, cam.t, w, h)
     for k in range(3):
         X = np.array([0.0, 0.0, 0.02]) + rng.uniform(-0.03, 0.03, 3)
+        radius = 4.0 * cam.world_to_camera(X[None])[0, 2] / K[0, 0]
+        sphere = trimesh.creation.icosphere(subdivisions=4, radius=radius)
         ob = B.new_mesh_object(f"dot{k}", sphere.vertices + X, sphere.faces, toc=np.zeros((len(sphere.vertices), 3)))
+        ob.data.materials.append(toc_emission_material())
         ob.pass_index = 1
         B.render_to_exr(str(tmp_path / "p.exr"))
         m = labels_from_channels(read_exr(tmp_path / "p.exr"), cam.R)["mask"]
