@@ -68,6 +68,11 @@ class SfmConfig:
     """Points below this height (metres) outline the sole contact region."""
     sole_spacing: float = 0.002
     """Grid spacing of the added sole points (metres)."""
+    fill_radius: float = 0.003
+    """Hybrid sfm+o: model surface points farther than this from every SfM point fill the
+    unobserved regions (metres)."""
+    fill_spacing: float = 0.0015
+    """Hybrid sfm+o: spacing of the model surface samples (metres)."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,9 @@ class OptimConfig:
 
     n_samples: int = 1500
     """TOC samples per view used as correspondences."""
+    init_samples: int = 300
+    """Pixels per view matched and triangulated for the similarity initialisation (when no
+    SfM point cloud is at hand)."""
     solver: str = "lm"
     """'lm' (Levenberg-Marquardt, default) or 'adam' (the paper's schedule)."""
     iters_reg: int = 15

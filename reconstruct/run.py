@@ -1,0 +1,210 @@
+"""Reconstruction runs: scene folder -> views -> FOCUS-SfM / FOCUS-O / hybrid -> recon/METHOD/.
+
+Pure steps (:func:`load_views`, :func:`run_methods`) and one writer (:func:`write_result`),
+used by ``python -m reconstruct`` and the benchmarks.
+"""
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from foot import mesh_io
+from foot.geometry import closest_point, face_normals, sample_surface, vertex_normals
+from foot.scene import Scene
+
+from .config import ReconConfig, to_dict
+from .sfm import PointCloud, mesh_from_points, oriented_points
+from .timing import StageTimer
+from .views import InputError, View, spread_views, usable_views, view_from_maps
+
+METHODS = ("sfm", "o", "sfm+o")
+
+
+@dataclass
+class Result:
+    """One method's output: mesh (verts (V, 3), faces (F, 3)) in metres, world frame; the
+    oriented points (SfM), model parameters (FOCUS-O) and the stage timer."""
+
+    verts: np.ndarray
+    faces: np.ndarray
+    points: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    params: dict | None = None
+    timer: StageTimer = field(default_factory=StageTimer)
+    counts: dict = field(default_factory=dict)
+
+
+def parse_methods(method: str) -> list[str]:
+    """'sfm' | 'o' | 'sfm+o' | 'all' (all three) | comma-separated list -> method names."""
+    names = list(METHODS) if method == "all" else [m.strip() for m in str(method).split(",")]
+    bad = [m for m in names if m not in METHODS]
+    if bad or not names:
+        raise InputError(f"unknown method {bad or method!r}: use one of {list(METHODS)} or 'all'")
+    return names
+
+
+def load_views(scene: Scene, inputs: str, n_views: int = 0, mask_threshold: float = 0.5,
+               min_views: int = 2) -> list[View]:
+    """Validated views of ``scene`` from its ``oracle/`` or ``pred/`` maps.
+
+    ``n_views`` > 0 keeps that many cameras spread evenly in azimuth. All-background views
+    are skipped with a warning; any other bad view raises :class:`InputError` naming it.
+    """
+    if inputs not in ("pred", "oracle"):
+        raise InputError(f"inputs must be 'pred' or 'oracle', got {inputs!r}")
+    try:
+        cams = scene.cameras()
+    except (ValueError, KeyError) as e:
+        raise InputError(str(e)) from e
+    if n_views:
+        cams = [cams[i] for i in spread_views(cams, int(n_views))]
+    views = []
+    for cam in cams:
+        if not scene.has(inputs, cam.name):
+            raise InputError(f"{scene.folder}: view {cam.name!r} has no {inputs}/{cam.name}.exr")
+        try:
+            maps = scene.pred(cam.name) if inputs == "pred" else scene.oracle(cam.name)
+        except ValueError as e:
+            raise InputError(f"view {cam.name!r}: {e}") from e
+        views.append(view_from_maps(cam, maps, mask_threshold, source=f"{inputs}/{cam.name}.exr"))
+    return usable_views(views, min_views)
+
+
+def _sfm(views, cfg: ReconConfig, rng, timer) -> tuple[PointCloud, Result]:
+    pc = oriented_points(views, cfg.sfm, rng, timer)
+    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, timer=timer)
+    return pc, Result(v, f, pc.points, pc.normals, timer=timer, counts=pc.counts)
+
+
+def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
+    from .optim import fit_model  # torch: imported only when FOCUS-O runs
+
+    if pc is None:
+        init_cfg = type(cfg.sfm.match)(**{**to_dict(cfg.sfm.match), "n_samples": cfg.optim.init_samples})
+        sfm_cfg = type(cfg.sfm)(**{**cfg.sfm.__dict__, "match": init_cfg})
+        with timer("o.init_matches"):
+            pc = oriented_points(views, sfm_cfg, rng)
+    with timer("o.fit"):
+        fit = fit_model(model, views, pc.tracks.toc, pc.points, cfg.optim, rng)
+    v, f = fit.mesh(model)
+    return fit, Result(np.asarray(v), np.asarray(f), params=fit.to_dict(), timer=timer)
+
+
+def _hybrid(pc: PointCloud, o: Result, cfg: ReconConfig, timer) -> Result:
+    """SfM points plus model surface samples where no SfM point is within fill_radius."""
+    with timer("hybrid.fill"):
+        area = float(np.linalg.norm(np.cross(*(o.verts[o.faces[:, k]] - o.verts[o.faces[:, 0]]
+                                               for k in (1, 2))), axis=1).sum() / 2)
+        n = int(area / cfg.sfm.fill_spacing ** 2)
+        pts, fidx = sample_surface(o.verts, o.faces, n, np.random.default_rng(0))
+        nrm = face_normals(o.verts, o.faces)[fidx]
+        d, _ = cKDTree(pc.points).query(pts)
+        far = d > cfg.sfm.fill_radius
+    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, extra=(pts[far], nrm[far]), timer=timer)
+    return Result(v, f, pc.points, pc.normals, params=o.params, timer=timer,
+                  counts={**pc.counts, "fill_points": int(far.sum())})
+
+
+def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=None,
+                rng: np.random.Generator | None = None) -> dict[str, Result]:
+    """Run the requested methods, sharing the SfM point cloud and the model fit."""
+    rng = rng or np.random.default_rng(cfg.seed)
+    out: dict[str, Result] = {}
+    pc = None
+    if "sfm" in methods or "sfm+o" in methods:
+        pc, res = _sfm(views, cfg, rng, StageTimer())
+        if "sfm" in methods:
+            out["sfm"] = res
+    if "o" in methods or "sfm+o" in methods:
+        if model is None:
+            raise ValueError("FOCUS-O needs the foot model")
+        _, o = _focus_o(views, cfg, model, rng, StageTimer(), pc)
+        if "o" in methods:
+            out["o"] = o
+        if "sfm+o" in methods:
+            timer = StageTimer()
+            timer.stages.update({k: dict(v) for k, v in out.get("sfm", Result(0, 0)).timer.stages.items()
+                                 if k.startswith("sfm.") and k not in ("sfm.poisson", "sfm.crop")})
+            timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
+            out["sfm+o"] = _hybrid(pc, o, cfg, timer)
+    return out
+
+
+def point_metrics(points: np.ndarray, normals: np.ndarray, gt) -> dict:
+    """Oriented point cloud against the ground-truth mesh: distance to the surface (mm) and
+    normal angle to the closest triangle's normal (deg), mean / median / RMSE."""
+    gv, gf = gt
+    _, d, fi = closest_point(gv, gf, points)
+    cos = np.clip((face_normals(gv, gf)[fi] * normals).sum(1), -1.0, 1.0)
+    ang = np.degrees(np.arccos(cos))
+    stat = lambda x: {"mean": float(x.mean()), "median": float(np.median(x)),
+                      "rmse": float(np.sqrt(np.mean(x ** 2)))}
+    return {"distance_mm": stat(d * 1e3), "normal_deg": stat(ang), "n": int(len(points))}
+
+
+def write_result(scene: Scene, method: str, res: Result, run_info: dict, gt=None) -> Path:
+    """Write ``recon/METHOD/`` atomically: mesh.ply, points.ply, params.json, timing.json,
+    config.json and, with ``gt`` (verts, faces), metrics.json."""
+    from foot.metrics import evaluate
+
+    with scene.recon_writer(method) as tmp:
+        tmp = Path(tmp)
+        mesh_io.save_mesh(tmp / "mesh.ply", res.verts, res.faces,
+                          normals=vertex_normals(res.verts, res.faces))
+        if res.points is not None:
+            mesh_io.save_points_ply(tmp / "points.ply", res.points, res.normals)
+        if res.params is not None:
+            _dump(tmp / "params.json", res.params)
+        _dump(tmp / "config.json", {**run_info, "method": method})
+        if gt is not None:
+            with res.timer("eval"):
+                metrics = {"mesh": evaluate((res.verts, res.faces), gt)}
+                if res.points is not None:
+                    metrics["points"] = point_metrics(res.points, res.normals, gt)
+            _dump(tmp / "metrics.json", metrics)
+        _dump(tmp / "timing.json", {**res.timer.as_dict(), "counts": res.counts})
+    return scene.recon_dir(method)
+
+
+def _dump(path: Path, obj) -> None:
+    path.write_text(json.dumps(obj, indent=1, default=_jsonable))
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    raise TypeError(f"not JSON-serialisable: {type(x)}")
+
+
+def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_views: int = 0,
+                      cfg: ReconConfig = ReconConfig(), model_loader=None) -> dict[str, Path]:
+    """The whole command: read, reconstruct every method, then write each result folder.
+
+    Nothing is written unless every requested method succeeded.
+    """
+    scene = Scene(folder)
+    methods = parse_methods(method)
+    load = StageTimer()
+    with load("load"):
+        views = load_views(scene, inputs, n_views, cfg.sfm.match.mask_threshold, cfg.sfm.min_views)
+    model = model_loader() if (model_loader and any(m != "sfm" for m in methods)) else None
+    results = run_methods(views, methods, cfg, model)
+    gt = scene.gt_mesh()
+    info = {"scene": str(scene.folder), "inputs": inputs, "views": [v.name for v in views],
+            "config": to_dict(cfg)}
+    written = {}
+    for name, res in results.items():
+        res.timer.stages.update(load.stages)
+        written[name] = write_result(scene, name, res, info, gt)
+    return written
+
+
+def _warn_skipped():  # pragma: no cover - documentation helper
+    warnings.warn("unused")
