@@ -33,10 +33,10 @@ reset_every: 50         # reset Blender every N samples (flat memory)
 render:                 # remaining Cycles settings (synth.config.RenderSettings)
   adaptive_threshold: 0.05
   denoise: true
-  max_bounces: 6
+  max_bounces: 4
   filter_width: 1.5
 camera:                 # synth.config.CameraShell (metres, degrees)
-  distance: [0.30, 0.65]
+  distance: [0.25, 0.55]
   elevation_deg: [5.0, 89.0]
   azimuth_deg: [0.0, 360.0]
   roll_deg: [-20.0, 20.0]
@@ -53,7 +53,7 @@ appearance:             # synth.config.Appearance
   n_lights: [0, 3]
   light_energy: [5.0, 60.0]
   skin_tint: 0.25
-  skin_roughness: [0.35, 0.75]
+  skin_roughness: [0.45, 0.8]
   skin_subsurface: [0.0, 0.3]
   floor_scale: [1.0, 8.0]
 

@@ -12,6 +12,7 @@ amp: true            # mixed precision on CUDA
 long_side: null      # network input long side; null = the training long side
 threshold: 0.5       # TOC and normal are 0 where the mask probability is below this
 previews: true       # OUT/previews/NAME.png
+channels_last: true  # NHWC memory layout (faster on CPU)
 defaults:
   - _self_
   - override hydra/job_logging: stdout

@@ -28,7 +28,7 @@ threads: 0
 render:
   adaptive_threshold: 0.05
   denoise: true
-  max_bounces: 6
+  max_bounces: 4
   filter_width: 1.5
 appearance:
   sky_types: [PREETHAM, HOSEK_WILKIE]

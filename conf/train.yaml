@@ -23,6 +23,7 @@ toc_box_m: null            # template box (m) for TOC errors in mm; null = foot.
 toc_box_fallback_m: [0.27, 0.11, 0.15]
 budget_s: null             # wall-clock budget of this invocation (s): validate, checkpoint, stop
 stop_at: null              # stop at this step as if interrupted (checkpoint; resume later)
+channels_last: true        # NHWC memory layout: faster convolutions, same results
 model:
   widths: [16, 24, 48, 96, 160]
   blocks: 1

@@ -79,7 +79,7 @@ class SfmConfig:
 class OptimConfig:
     """FOCUS-O: model fitting by uncertainty-weighted reprojection error (paper section 3.5)."""
 
-    n_samples: int = 1500
+    n_samples: int = 500
     """TOC samples per view used as correspondences."""
     init_samples: int = 300
     """Pixels per view matched and triangulated for the similarity initialisation (when no

@@ -61,8 +61,8 @@ class SceneSettings:
 class ReconSettings:
     """Reconstructions (``python -m reconstruct``), one per method and input."""
 
-    methods: tuple = ("sfm", "o")
-    """Methods passed as ``method=`` (sfm: FOCUS-SfM, o: FOCUS-O)."""
+    method: str = "all"
+    """``method=``: sfm (FOCUS-SfM), o (FOCUS-O), sfm+o (the hybrid) or all three."""
     inputs: tuple = ("pred", "oracle")
     """``inputs=``: the network's predictions and the ground-truth labels (an upper bound)."""
 
@@ -75,7 +75,7 @@ class ReportSettings:
     """Training samples shown (RGB, TOC, normal, mask)."""
     eval_views: int = 3
     """Eval views shown with predictions beside ground truth."""
-    tile_px: int = 200
+    tile_px: int = 160
     """Width of one image tile (pixels)."""
     mesh_px: int = 260
     """Size of one mesh view (pixels)."""
@@ -114,8 +114,8 @@ class DemoConfig:
             (self.data.shard_size >= 1, f"data.shard_size must be >= 1, got {self.data.shard_size}"),
             (self.train.steps >= 1, f"train.steps must be >= 1, got {self.train.steps}"),
             (self.scene.views >= 2, f"scene.views must be >= 2, got {self.scene.views}"),
-            (set(self.recon.methods) <= {"sfm", "o", "sfm+o"} and self.recon.methods,
-             f"recon.methods must be among sfm, o, sfm+o, got {list(self.recon.methods)}"),
+            (self.recon.method in ("sfm", "o", "sfm+o", "all"),
+             f"recon.method must be sfm, o, sfm+o or all, got {self.recon.method!r}"),
             (set(self.recon.inputs) <= {"pred", "oracle"} and self.recon.inputs,
              f"recon.inputs must be among pred, oracle, got {list(self.recon.inputs)}"),
             (self.report.error_max_mm > 0, "report.error_max_mm must be > 0"),
@@ -160,6 +160,11 @@ class DemoLayout:
 
     def __post_init__(self):
         object.__setattr__(self, "root", Path(self.root))
+
+    @property
+    def assets(self) -> Path:
+        """JSON naming the foot model digest and the stand-in scan folders used."""
+        return self.root / "assets.json"
 
     @property
     def shards(self) -> Path:

@@ -24,13 +24,13 @@ from reconstruct import report_sections as sec
 from reconstruct.config import from_dict
 from reconstruct.demo_config import DemoLayout, ReportSettings
 
-STAGE_ORDER = ("assets", "dataset", "train", "scene", "predict", "reconstruct", "measure", "report")
+STAGE_ORDER = ("assets", "dataset", "train", "scene", "predict", "reconstruct", "measure")
 
 CSS = """
 body { font-family: system-ui, sans-serif; margin: 24px; color: #222; max-width: 1400px; }
 h1 { margin-bottom: 0; } h2 { border-bottom: 1px solid #ccc; margin-top: 32px; }
 .row { display: flex; flex-wrap: wrap; align-items: flex-start; gap: 6px; margin: 6px 0; }
-.rowlabel { width: 110px; font-size: 12px; color: #555; }
+.rowlabel { flex-basis: 100%; font-size: 12px; color: #555; }
 figure { margin: 0; } figcaption { font-size: 12px; color: #444; max-width: 800px; }
 figure.mesh { margin: 10px 0; }
 table.numbers { border-collapse: collapse; margin: 8px 0; }
@@ -103,8 +103,11 @@ def build_report(layout: DemoLayout, settings: ReportSettings = ReportSettings()
     cfg = sec.read_json(layout.config)
     when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     held = cfg.get("held_out", "?") if cfg else "?"
+    failed = sec.read_json(layout.recon / "errors.json") or {}
+    notes = "".join(f'<p class="missing">Reconstruction from {html.escape(k)} failed: {html.escape(v)}</p>'
+                    for k, v in failed.items())
     sections = [
-        ("metrics-section", "Reconstruction accuracy", sec.metrics_section(entries) + MORE),
+        ("metrics-section", "Reconstruction accuracy", sec.metrics_section(entries) + notes + MORE),
         ("meshes", "Reconstructed meshes and their errors",
          sec.mesh_section(entries, gt, settings.error_max_mm, settings.mesh_px)),
         ("predictions", "Predictions beside ground truth (held-out eval scene)",

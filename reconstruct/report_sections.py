@@ -119,11 +119,12 @@ def prediction_section(scene_dir: Path, n_views: int, tile_px: int) -> str:
 def recon_entries(recon_dir: Path) -> list[dict]:
     """``recon/METHOD-INPUTS/`` folders: ``{"name", "method", "inputs", "folder"}``, sorted."""
     out = []
-    for d in sorted(Path(recon_dir).glob("*")) if Path(recon_dir).is_dir() else []:
+    for d in Path(recon_dir).glob("*") if Path(recon_dir).is_dir() else []:
         if d.is_dir() and not d.name.startswith(".") and "-" in d.name:
             method, _, inputs = d.name.rpartition("-")
             out.append({"name": d.name, "method": method, "inputs": inputs, "folder": d})
-    return out
+    rank = lambda words, k: list(words).index(k) if k in words else len(words)  # noqa: E731
+    return sorted(out, key=lambda e: (rank(INPUT_WORDS, e["inputs"]), rank(METHOD_WORDS, e["method"]), e["name"]))
 
 
 def label(entry: dict) -> str:
@@ -161,6 +162,7 @@ def metrics_section(entries: list[dict]) -> str:
         t = read_json(e["folder"] / "timing.json") or {}
         if not m:
             continue
+        m = m.get("mesh", m)  # reconstruct writes {"mesh": ..., "points": ...}
         cells = [f"<td>{fmt(m.get(k, {}).get(s))}</td>" for k, _ in METRIC_KEYS for s in ("mean", "median", "rmse")]
         wall = (t.get("total") or {}).get("wall_s")
         rows.append(f'<tr data-run="{esc(e["name"])}"><th>{esc(METHOD_WORDS.get(e["method"], e["method"]))}</th>'

@@ -6,7 +6,6 @@ used by ``python -m reconstruct`` and the benchmarks.
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from foot import mesh_io
-from foot.geometry import closest_point, face_normals, sample_surface, vertex_normals
+from foot.geometry import closest_point, face_areas, face_normals, sample_surface, vertex_normals
 from foot.scene import Scene
 
 from .config import ReconConfig, to_dict
@@ -95,13 +94,11 @@ def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
     return fit, Result(np.asarray(v), np.asarray(f), params=fit.to_dict(), timer=timer)
 
 
-def _hybrid(pc: PointCloud, o: Result, cfg: ReconConfig, timer) -> Result:
+def _hybrid(pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> Result:
     """SfM points plus model surface samples where no SfM point is within fill_radius."""
     with timer("hybrid.fill"):
-        area = float(np.linalg.norm(np.cross(*(o.verts[o.faces[:, k]] - o.verts[o.faces[:, 0]]
-                                               for k in (1, 2))), axis=1).sum() / 2)
-        n = int(area / cfg.sfm.fill_spacing ** 2)
-        pts, fidx = sample_surface(o.verts, o.faces, n, np.random.default_rng(0))
+        n = int(face_areas(o.verts, o.faces).sum() / cfg.sfm.fill_spacing ** 2)
+        pts, fidx = sample_surface(o.verts, o.faces, n, rng)
         nrm = face_normals(o.verts, o.faces)[fidx]
         d, _ = cKDTree(pc.points).query(pts)
         far = d > cfg.sfm.fill_radius
@@ -115,11 +112,11 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     """Run the requested methods, sharing the SfM point cloud and the model fit."""
     rng = rng or np.random.default_rng(cfg.seed)
     out: dict[str, Result] = {}
-    pc = None
+    pc, sfm_res = None, None
     if "sfm" in methods or "sfm+o" in methods:
-        pc, res = _sfm(views, cfg, rng, StageTimer())
+        pc, sfm_res = _sfm(views, cfg, rng, StageTimer())
         if "sfm" in methods:
-            out["sfm"] = res
+            out["sfm"] = sfm_res
     if "o" in methods or "sfm+o" in methods:
         if model is None:
             raise ValueError("FOCUS-O needs the foot model")
@@ -127,11 +124,11 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
         if "o" in methods:
             out["o"] = o
         if "sfm+o" in methods:
-            timer = StageTimer()
-            timer.stages.update({k: dict(v) for k, v in out.get("sfm", Result(0, 0)).timer.stages.items()
-                                 if k.startswith("sfm.") and k not in ("sfm.poisson", "sfm.crop")})
+            timer = StageTimer()  # the shared point cloud and fit count towards the hybrid
+            timer.stages.update({k: dict(v) for k, v in sfm_res.timer.stages.items()
+                                 if k not in ("sfm.poisson", "sfm.crop")})
             timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
-            out["sfm+o"] = _hybrid(pc, o, cfg, timer)
+            out["sfm+o"] = _hybrid(pc, o, cfg, timer, rng)
     return out
 
 
@@ -204,7 +201,3 @@ def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_vie
         res.timer.stages.update(load.stages)
         written[name] = write_result(scene, name, res, info, gt)
     return written
-
-
-def _warn_skipped():  # pragma: no cover - documentation helper
-    warnings.warn("unused")

@@ -15,12 +15,21 @@ from pathlib import Path
 from typing import Callable, Optional
 
 
-def last_line(path: Path, nbytes: int = 4096) -> str:
-    """The last non-empty line of a text file, splitting at newlines and tqdm's carriage returns."""
+class CommandError(RuntimeError):
+    """A command exited with a non-zero status; ``last`` is the last line it printed."""
+
+    def __init__(self, message: str, last: str):
+        super().__init__(message)
+        self.last = last
+
+
+def last_line(path: Path, nbytes: int = 4096, start: int = 0) -> str:
+    """The last non-empty line of a text file after byte ``start``, splitting at newlines
+    and tqdm's carriage returns."""
     try:
         with open(path, "rb") as f:
             f.seek(0, os.SEEK_END)
-            f.seek(max(0, f.tell() - nbytes))
+            f.seek(max(start, f.tell() - nbytes))
             text = f.read().decode("utf-8", "replace")
     except OSError:
         return ""
@@ -53,8 +62,8 @@ def run_command(argv: list[str], log_path: Path, log: Callable[[str], None] = pr
                 progress_s: float = 30.0, env: Optional[dict] = None, cwd: Optional[Path] = None) -> float:
     """Run ``argv``, appending its stdout/stderr to ``log_path``; returns the wall seconds.
 
-    Raises RuntimeError with the command, its exit status and the log's last lines when it
-    fails (the log is kept).
+    Raises :class:`CommandError` with the command, its exit status and the log's last lines
+    when it fails (the log is kept).
     """
     log_path = Path(log_path)
     log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -64,6 +73,7 @@ def run_command(argv: list[str], log_path: Path, log: Callable[[str], None] = pr
     with open(log_path, "ab") as out:
         out.write(f"\n$ {cmd}\n".encode())
         out.flush()
+        start = out.tell()
         proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env, cwd=cwd,
                                 stdin=subprocess.DEVNULL)
         try:
@@ -73,7 +83,7 @@ def run_command(argv: list[str], log_path: Path, log: Callable[[str], None] = pr
                     rc = proc.wait(timeout=progress_s if progress_s > 0 else None)
                     break
                 except subprocess.TimeoutExpired:
-                    line = last_line(log_path)
+                    line = last_line(log_path, start=start)
                     if line and line != shown:
                         log(f"  {time.perf_counter() - t0:5.0f} s  {line[:110]}")
                         shown = line
@@ -83,6 +93,7 @@ def run_command(argv: list[str], log_path: Path, log: Callable[[str], None] = pr
             raise
     wall = time.perf_counter() - t0
     if rc != 0:
-        raise RuntimeError(f"command failed with exit status {rc} after {wall:.0f} s: {cmd}\n"
-                           f"--- last lines of {log_path} ---\n{tail(log_path)}")
+        raise CommandError(f"command failed with exit status {rc} after {wall:.0f} s: {cmd}\n"
+                           f"--- last lines of {log_path} ---\n{tail(log_path)}",
+                           last_line(log_path, start=start))
     return wall

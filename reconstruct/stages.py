@@ -5,11 +5,13 @@ paths it writes. After a stage succeeds, ``STAMPS/NAME.json`` records
 
 * ``key``: a hash of the stage's settings and of its inputs' keys;
 * ``inputs``: the ``digest`` of each input stage's outputs as they were read;
-* ``outputs``: every file the stage wrote (path relative to the root, size in bytes) and
-  their ``digest``; ``wall_s``, start and end times.
+* ``outputs``: every file the stage wrote (path relative to the root: size in bytes,
+  modification time, SHA-256) and their ``digest`` (of the paths and contents);
+  ``wall_s``, start and end times.
 
 A stage is skipped when its stamp is ``done``, its key and inputs match and every listed
-output is still there with the same size. Otherwise its outputs are removed (unless the
+output is still there with the same content (size, then the SHA-256 when the modification
+time differs). Otherwise its outputs are removed (unless the
 stamp says an identical run was interrupted, which resumes) and it runs again; its new
 outputs digest then invalidates every stage that reads it. Stamps are written atomically.
 """
@@ -40,6 +42,8 @@ class Stage:
             fresh run when ``clear``).
         required: files that must exist after a successful run.
         clear: whether the outputs may be deleted before a fresh run (False for shared caches).
+        always: run every time (a cheap check, e.g. of a cache); its readers are redone
+            only when its outputs' content changes.
     """
 
     name: str
@@ -49,6 +53,7 @@ class Stage:
     outputs: tuple = ()
     required: tuple = ()
     clear: bool = True
+    always: bool = False
 
 
 @dataclass
@@ -73,10 +78,27 @@ def stage_key(settings, dep_keys: dict) -> str:
     return digest({"settings": settings, "deps": dep_keys, "version": STAMP_VERSION})
 
 
-def list_outputs(paths, root: Path) -> dict:
-    """``{path relative to root: size}`` of every file under ``paths`` (files or folders).
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
-    Hidden temporary files (names starting with '.') are left out.
+
+def _file_record(path: Path) -> dict:
+    st = path.stat()
+    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns, "sha256": file_sha256(path)}
+
+
+def outputs_digest(outputs: dict) -> str:
+    """Digest of a listing's paths and contents (not of its times)."""
+    return digest({k: v["sha256"] for k, v in outputs.items()})
+
+
+def list_outputs(paths, root: Path) -> dict:
+    """``{path relative to root: {"size", "mtime_ns", "sha256"}}`` of every file under
+    ``paths`` (files or folders). Hidden temporary files (names starting with '.') are left out.
     """
     root = Path(root).resolve()
     out = {}
@@ -90,7 +112,7 @@ def list_outputs(paths, root: Path) -> dict:
         else:
             files = []
         for f in files:
-            out[_rel(f, root)] = f.stat().st_size
+            out[_rel(f, root)] = _file_record(f)
     return dict(sorted(out.items()))
 
 
@@ -132,11 +154,13 @@ def freshness(stamp: Optional[dict], key: str, inputs: dict, root: Path) -> tupl
         return False, f"inputs changed: {', '.join(changed)}"
     if stamp.get("status") != "done":
         return False, "interrupted: resuming"
-    for rel, size in stamp.get("outputs", {}).items():
+    for rel, rec in stamp.get("outputs", {}).items():
         p = Path(rel) if Path(rel).is_absolute() else Path(root) / rel
         if not p.is_file():
             return False, f"output missing: {rel}"
-        if p.stat().st_size != size:
+        st = p.stat()
+        if st.st_size != rec.get("size") or (st.st_mtime_ns != rec.get("mtime_ns")
+                                             and file_sha256(p) != rec.get("sha256")):
             return False, f"output changed: {rel}"
     return True, "up to date"
 
@@ -165,6 +189,8 @@ def run_stage(stage: Stage, root: Path, stamps: Path, dep_stamps: dict,
     path = Path(stamps) / f"{stage.name}.json"
     old = read_stamp(path)
     fresh, reason = freshness(old, key, inputs, root)
+    if stage.always:
+        fresh, reason = False, "checked on every run"
     if fresh:
         return StageResult(stage.name, "skipped", reason, 0.0, old)
     resume = old is not None and old.get("key") == key and old.get("inputs") == inputs \
@@ -184,17 +210,19 @@ def run_stage(stage: Stage, root: Path, stamps: Path, dep_stamps: dict,
         raise RuntimeError(f"stage {stage.name!r} finished but did not write {absent}")
     outputs = list_outputs(stage.outputs, root)
     stamp = {**base, "status": "done", "wall_s": round(wall, 3), "finished": time.time(),
-             "outputs": outputs, "outputs_digest": digest(outputs)}
+             "outputs": outputs, "outputs_digest": outputs_digest(outputs)}
     write_stamp(path, stamp)
     return StageResult(stage.name, "ran", reason, wall, stamp)
 
 
 def run_pipeline(stages: list[Stage], root: Path, stamps: Path,
-                 log: Callable[[str], None] = print) -> list[StageResult]:
+                 log: Callable[[str], None] = print, record: Optional[dict] = None) -> list[StageResult]:
     """Run ``stages`` in order (deps must come earlier), each skipped when up to date.
 
     Prints one line per stage: ``[i/n] name: skipped (up to date)`` or ``... done in S s``.
-    A failing stage raises; the stages before it keep their stamps.
+    ``record``, when given, receives ``{name: "ran (reason)" | "skipped (reason)"}`` as each
+    stage finishes (later stages may read it). A failing stage raises; the stages before it
+    keep their stamps.
     """
     names = [s.name for s in stages]
     if len(set(names)) != len(names):
@@ -208,6 +236,8 @@ def run_pipeline(stages: list[Stage], root: Path, stamps: Path,
             log(f"{tag}: skipped ({res.reason})")
         else:
             log(f"{tag}: done in {res.wall_s:.1f} s")
+        if record is not None:
+            record[stage.name] = f"{res.status} ({res.reason})"
         done[stage.name] = res.stamp
         results.append(res)
     return results

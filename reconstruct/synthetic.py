@@ -64,3 +64,21 @@ def label_maps(verts, faces, vertex_toc, cameras: list[Camera]) -> list[dict]:
         m = render_labels(verts, faces, vertex_toc, cam)
         out.append({k: np.asarray(m[k], np.float32) for k in ("mask", "toc", "normal", "depth")})
     return out
+
+
+def write_scene(folder, verts, faces, vertex_toc, cameras: list[Camera], gt_mesh: bool = True):
+    """A project-layout scene folder from exact labels: cameras.json, oracle/NAME.exr
+    (mask, toc, normal, depth) and, with ``gt_mesh``, mesh.obj. Returns the folder."""
+    from pathlib import Path
+
+    from foot import mesh_io
+    from foot.scene import Scene, write_cameras
+
+    folder = Path(folder)
+    write_cameras(folder, cameras)
+    scene = Scene(folder)
+    for cam, maps in zip(cameras, label_maps(verts, faces, vertex_toc, cameras)):
+        scene.write_maps("oracle", cam.name, maps, float_normals=True)
+    if gt_mesh:
+        mesh_io.save_mesh(folder / "mesh.obj", verts, faces)
+    return folder

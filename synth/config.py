@@ -34,7 +34,7 @@ class CameraShell:
         min_height: the camera centre is kept at least this high above the floor, metres.
     """
 
-    distance: tuple[float, float] = (0.30, 0.65)
+    distance: tuple[float, float] = (0.25, 0.55)
     elevation_deg: tuple[float, float] = (5.0, 89.0)
     azimuth_deg: tuple[float, float] = (0.0, 360.0)
     roll_deg: tuple[float, float] = (-20.0, 20.0)
@@ -81,7 +81,7 @@ class Appearance:
     n_lights: tuple[int, int] = (0, 3)
     light_energy: tuple[float, float] = (5.0, 60.0)
     skin_tint: float = 0.25
-    skin_roughness: tuple[float, float] = (0.35, 0.75)
+    skin_roughness: tuple[float, float] = (0.45, 0.8)
     skin_subsurface: tuple[float, float] = (0.0, 0.3)
     floor_scale: tuple[float, float] = (1.0, 8.0)
 
@@ -120,7 +120,7 @@ class RenderSettings:
     spp: int = 16
     adaptive_threshold: float = 0.05
     denoise: bool = True
-    max_bounces: int = 6
+    max_bounces: int = 4
     filter_width: float = 1.5
     device: str = "auto"
     threads: int = 0

@@ -62,7 +62,7 @@ def _fake_recon(layout, gt):
         rv = v * scale
         rv[:, 2] -= rv[:, 2].min()
         save_mesh(d / "mesh.ply", rv, f)
-        (d / "metrics.json").write_text(json.dumps(evaluate((rv, f), gt, n=2000)))
+        (d / "metrics.json").write_text(json.dumps({"mesh": evaluate((rv, f), gt, n=2000)}))
         (d / "timing.json").write_text(json.dumps({"stages": {}, "total": {"wall_s": 1.5, "cpu_s": 1.4}}))
         assert measure_cli.main([f"mesh={d / 'mesh.ply'}", f"out={layout.measure / name}"]) == 0
     assert measure_cli.main([f"mesh={layout.scene / 'mesh.obj'}", f"out={layout.measure / 'truth'}"]) == 0
@@ -105,7 +105,7 @@ def test_report_is_self_contained_and_complete(fake_demo):
         assert arr.size > 0 and arr.std() > 0  # not blank
     # the metrics table carries the numbers of the metrics files, rounded to 2 digits
     for name in RUNS:
-        m = json.loads((fake_demo.recon / name / "metrics.json").read_text())
+        m = json.loads((fake_demo.recon / name / "metrics.json").read_text())["mesh"]
         row = re.search(rf'<tr data-run="{name}">(.*?)</tr>', text).group(1)
         cells = re.findall(r"<td>([^<]*)</td>", row)
         assert cells[1:4] == [f"{m['chamfer_mm'][k]:.2f}" for k in ("mean", "median", "rmse")]
@@ -114,11 +114,19 @@ def test_report_is_self_contained_and_complete(fake_demo):
     assert "Not available" not in text
 
 
-def test_scaled_mesh_errors_are_larger(fake_demo):
-    """The 3 %-scaled reconstruction has a larger chamfer error than the exact one."""
-    exact = json.loads((fake_demo.recon / "o-oracle" / "metrics.json").read_text())
-    scaled = json.loads((fake_demo.recon / "sfm-pred" / "metrics.json").read_text())
-    assert exact["chamfer_mm"]["mean"] < 0.5 < scaled["chamfer_mm"]["mean"]
+def test_vertex_errors_and_run_order(fake_demo):
+    """Per-vertex errors are distances to the true surface; runs are listed pred first."""
+    from foot.mesh_io import load_mesh
+    from reconstruct.report_figures import vertex_errors_mm
+    from reconstruct.report_sections import recon_entries
+
+    gv, gf = load_mesh(fake_demo.scene / "mesh.obj")
+    lifted = gv + [0.0, 0.0, 0.002]
+    err = vertex_errors_mm(lifted, gv, gf)
+    assert err.max() <= 2.0 + 1e-6 and np.median(err) > 0.5  # 2 mm up: 0 at the sides, 2 on top
+    top = lifted[:, 2] > lifted[:, 2].max() - 1e-4
+    assert np.allclose(err[top], 2.0, atol=0.05)
+    assert [e["name"] for e in recon_entries(fake_demo.recon)] == ["sfm-pred", "o-oracle"]
 
 
 def test_missing_sources_give_notes(tmp_path):

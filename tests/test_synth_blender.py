@@ -54,10 +54,10 @@ def compare_with_reference(maps, verts, faces, toc, cam):
     return iou, (err <= 0.002).mean(), np.median(np.degrees(np.arccos(cosang))), interior.sum()
 
 
-@pytest.mark.parametrize("index", [0, 1])
-def test_labels_agree_with_reference_rasteriser(scan, renderer, index):
-    spec = sample_spec(_cfg(160, 120, 4), [scan], [], [], seed=11, index=index)
-    spec["foot"]["side"] = "right" if index == 0 else "left"
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_labels_agree_with_reference_rasteriser(scan, renderer, side):
+    specs = (sample_spec(_cfg(160, 120, 4), [scan], [], [], seed=11, index=i) for i in range(50))
+    spec = next(s for s in specs if s["foot"]["side"] == side)  # left = the mirrored scan
     maps = renderer.render(spec)
     verts, faces = renderer.foot_mesh(spec)
     cam = Camera.from_dict(spec["camera"])

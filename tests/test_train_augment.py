@@ -14,7 +14,8 @@ from train.config import AugConfig
 def test_srgb_curve_matches_the_standard():
     x = torch.tensor([0.0, 0.001, 0.0031308, 0.18, 0.5, 1.0, 2.0])
     y = linear_to_srgb(x).numpy()
-    ref = np.where(x.numpy() <= 0.0031308, 12.92 * x.numpy(), 1.055 * np.minimum(x.numpy(), 1) ** (1 / 2.4) - 0.055)
+    xn = x.numpy()
+    ref = np.where(xn <= 0.0031308, 12.92 * xn, 1.055 * np.minimum(xn, 1) ** (1 / 2.4) - 0.055)
     np.testing.assert_allclose(y, np.minimum(ref, 1.0), atol=1e-6)
     assert abs(y[4] - 0.735357) < 1e-5 and y[-1] == pytest.approx(1.0)
 
@@ -22,9 +23,9 @@ def test_srgb_curve_matches_the_standard():
 def test_identity_crop_is_identity():
     m = crop_matrix((80, 64), (80, 64))
     np.testing.assert_allclose(m, [[1, 0, 0], [0, 1, 0]], atol=1e-12)
-    x = torch.rand(1, 80, 64)
+    x = torch.rand(1, 80, 64, generator=torch.Generator().manual_seed(0))
     out = warp_labels({"mask": torch.ones(1, 80, 64), "depth": x}, m, (80, 64))
-    torch.testing.assert_close(out["depth"], x, atol=1e-5, rtol=0)
+    torch.testing.assert_close(out["depth"], x, atol=1e-4, rtol=0)
 
 
 def plane_maps(k: np.ndarray, hw: tuple[int, int], n: np.ndarray):

@@ -103,3 +103,39 @@ def test_cli_errors_name_the_problem(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
     h = _cli("train", "--help")
     assert h.returncode == 0 and "python -m train data=DIR out=DIR" in h.stdout
+
+
+def test_yaml_defaults_are_the_dataclass_defaults():
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from train.config import TrainConfig, from_dict
+    from train.predict import PredictConfig
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    doc = OmegaConf.to_container(OmegaConf.load(conf / "train.yaml"))
+    doc.pop("hydra")
+    assert from_dict(doc) == TrainConfig()
+    doc = OmegaConf.to_container(OmegaConf.load(conf / "predict.yaml"))
+    for k in ("hydra", "defaults"):
+        doc.pop(k)
+    assert from_dict(doc, PredictConfig) == PredictConfig(ckpt="runs/train/last.ckpt")
+    with pytest.raises(ValueError, match="unknown TrainConfig keys"):
+        from_dict({"stepz": 3})
+
+
+def test_scan_split_rules():
+    from train.data import scan_of, split_scans
+    counts = {"scan_00": 3, "scan_01": 2, "scan_02": 5}
+    assert split_scans(counts, None) == {"scan_02"}
+    assert split_scans(counts, ("scan_00",)) == {"scan_00"}
+    assert split_scans(counts, ()) == frozenset()
+    assert split_scans({"scan_00": 3}, None) == frozenset()
+    with pytest.raises(ValueError, match="scan_09"):
+        split_scans(counts, ("scan_09",))
+    with pytest.raises(ValueError, match="no training scans"):
+        split_scans(counts, tuple(counts))
+    assert scan_of({"foot": {"scan": "scan_03", "side": "left"}}) == "scan_03"  # synth's labels
+    assert scan_of({"scan_id": "a"}) == "a" and scan_of({"scan": {"id": 7}}) == "7"
+    with pytest.raises(ValueError, match="scan id"):
+        scan_of({"camera": {}})

@@ -110,3 +110,5 @@ def test_bad_inputs_name_the_file(ckpt, tmp_path):
                                   out=str(tmp_path / "o")))
     with pytest.raises(PredictError, match="exactly one"):
         run_predict(PredictConfig(ckpt=ckpt))
+    with pytest.raises(PredictError, match="clip.mp4"):
+        run_predict(PredictConfig(ckpt=ckpt, video=str(tmp_path / "clip.mp4"), out=str(tmp_path / "v")))

@@ -18,13 +18,13 @@ import math
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from kornia.enhance import adjust_brightness, adjust_contrast, adjust_hue, adjust_saturation
 from kornia.filters import gaussian_blur2d
 from kornia.geometry.transform import warp_affine
 from PIL import Image
 
 from train.config import AugConfig
+from train.ops import unit
 
 
 def linear_to_srgb(x: torch.Tensor) -> torch.Tensor:
@@ -106,7 +106,7 @@ def warp_labels(labels: dict[str, torch.Tensor], m: np.ndarray, out_hw: tuple[in
         if key == "normal":
             r = torch.from_numpy(normal_rotation(m)).to(v.dtype)
             v = torch.cat([torch.einsum("ij,jhw->ihw", r, v[:2]), v[2:]], 0)
-            v = F.normalize(v, dim=0, eps=1e-8)
+            v = unit(v, dim=0)
         out[key] = torch.where(valid, v, torch.zeros_like(v))
     return out
 

@@ -99,14 +99,15 @@ class TrainConfig:
     TOC errors in mm; None = foot.model's toc_hi - toc_lo, else toc_box_fallback_m.
     budget_s: wall-clock seconds for this invocation: then validate, checkpoint and stop (run
     again to continue). stop_at: stop (checkpoint, no validation) at this step, as if
-    interrupted; the schedule still runs to ``steps``.
+    interrupted; the schedule still runs to ``steps``. channels_last: NHWC memory layout
+    (about a third faster convolutions on CPU; same results).
     """
     data: str = "data/shards"
     out: str = "runs/train"
-    steps: int = 2000
+    steps: int = 1500
     epochs: Optional[int] = None
-    width: int = 160
-    height: int = 224
+    width: int = 192
+    height: int = 256
     batch_size: int = 8
     seed: int = 0
     device: str = "auto"
@@ -123,6 +124,7 @@ class TrainConfig:
     toc_box_fallback_m: tuple[float, float, float] = (0.27, 0.11, 0.15)
     budget_s: Optional[float] = None
     stop_at: Optional[int] = None
+    channels_last: bool = True
     model: ModelConfig = field(default_factory=ModelConfig)
     aug: AugConfig = field(default_factory=AugConfig)
     loss: LossConfig = field(default_factory=LossConfig)

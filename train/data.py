@@ -35,14 +35,17 @@ REQUIRED_MAPS = ("rgb", "mask", "toc", "normal")
 
 
 def scan_of(label: dict) -> str:
-    """The scan id of a sample label (``scan_id``, ``scan`` as str, or ``scan.id/name``)."""
+    """The scan id of a sample label: synth's ``foot.scan``, else ``scan_id`` or ``scan``."""
+    foot = label.get("foot")
+    if isinstance(foot, dict) and foot.get("scan") is not None:
+        return str(foot["scan"])
     for key in ("scan_id", "scan"):
         v = label.get(key)
         if isinstance(v, dict):
             v = v.get("id", v.get("name"))
         if v is not None:
             return str(v)
-    raise ValueError("label has no scan id (scan_id / scan)")
+    raise ValueError("label has no scan id (foot.scan / scan_id / scan)")
 
 
 def check_maps(key: str, maps: dict[str, np.ndarray]) -> None:
@@ -155,6 +158,7 @@ class TrainStream(IterableDataset):
         handler = _Counter()
         batch: list[dict] = []
         skipped = 0
+        warned: set = set()  # corrupt samples already reported (they recur every epoch)
         empty_epochs = 0
         while True:
             pos, produced = 0, False
@@ -168,7 +172,9 @@ class TrainStream(IterableDataset):
                     ex = _decode(self.spec, s, rng if self.spec.augment else None)
                 except Exception as e:
                     skipped += 1
-                    log.warning("skipping corrupt sample: %s", e)
+                    key = (s.get("__url__"), s.get("__key__"))
+                    (log.debug if key in warned else log.warning)("skipping corrupt sample: %s", e)
+                    warned.add(key)
                     continue
                 if ex is None:
                     continue
@@ -238,7 +244,8 @@ def list_scans(urls: list[str]) -> dict[str, int]:
 
 
 def split_scans(counts: dict[str, int], val_scans: Optional[tuple[str, ...]]) -> frozenset:
-    """The held-out scan ids: ``val_scans``, or the last one in sorted order (>= 2 scans)."""
+    """The held-out scan ids: ``val_scans`` (empty: none, no validation), or by default the
+    last one in sorted order (none when there is a single scan)."""
     if val_scans is not None:
         unknown = sorted(set(val_scans) - set(counts))
         if unknown:
@@ -247,5 +254,6 @@ def split_scans(counts: dict[str, int], val_scans: Optional[tuple[str, ...]]) ->
             raise ValueError(f"val_scans {sorted(val_scans)} leave no training scans")
         return frozenset(val_scans)
     if len(counts) < 2:
-        raise ValueError(f"need >= 2 scans to hold one out for validation, found {sorted(counts)}")
+        log.warning("only scans %s in the data: none held out, no validation", sorted(counts))
+        return frozenset()
     return frozenset([sorted(counts)[-1]])

@@ -132,6 +132,8 @@ class Run:
         self.urls, self.val_scans, self.steps = _plan(cfg, d.world)
         torch.manual_seed(cfg.seed)
         self.model = FootNet(cfg.model).to(d.device)
+        self.layout = torch.channels_last if cfg.channels_last else torch.contiguous_format
+        self.model = self.model.to(memory_format=self.layout)
         o = cfg.optim
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=o.lr, weight_decay=o.weight_decay)
         self.sched = torch.optim.lr_scheduler.LambdaLR(
@@ -189,6 +191,8 @@ class Run:
             save_checkpoint(self.out / "last.ckpt", self.payload(streams, skipped))
 
     def validation(self, net: torch.nn.Module) -> None:
+        if not self.val_scans:  # val_scans=[]: no held-out data, nothing to validate on
+            return
         if self.d.rank == 0:
             m, picture = validate(net, self.spec(False), self.cfg.val_max_samples,
                                   min(self.workers, 2), self.d.device, self.amp, self.cfg.loss,
@@ -239,7 +243,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         from torch.utils.tensorboard import SummaryWriter
         run.tb = SummaryWriter(str(run.out / "tb"))
         log.info("training %d parameters on %s x%d, %d shards, val scans %s",
-                 count_parameters(run.model), d.device, d.world, len(run.urls), sorted(run.val_scans))
+                 count_parameters(run.model), d.device, d.world, len(run.urls),
+                 sorted(run.val_scans) or "none (no validation)")
     net = run.model
     if d.world > 1:
         net = torch.nn.parallel.DistributedDataParallel(
@@ -268,7 +273,7 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
         run.skipped += batch["skipped"]
         batch = to_device(batch, d.device)
         with autocast(d.device, run.amp):
-            out = net(batch["image"])
+            out = net(batch["image"].contiguous(memory_format=run.layout))
         loss, terms = total_loss(out, batch, cfg.loss)
         run.opt.zero_grad(set_to_none=True)
         run.scaler.scale(loss).backward()

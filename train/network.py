@@ -13,6 +13,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from train.config import ModelConfig
+from train.ops import unit
 
 HEAD_CHANNELS = {"mask_logit": 1, "toc": 3, "toc_logvar": 3, "normal": 3, "kappa": 1}
 _MEAN, _STD = 0.45, 0.25  # input normalisation of display-sRGB values
@@ -106,7 +107,7 @@ class FootNet(nn.Module):
             "mask_logit": parts["mask_logit"],
             "toc": torch.sigmoid(parts["toc"]),
             "toc_logvar": parts["toc_logvar"].clamp(self.cfg.logvar_min, self.cfg.logvar_max),
-            "normal": F.normalize(parts["normal"], dim=1, eps=1e-6),
+            "normal": unit(parts["normal"], dim=1),
             "kappa": F.elu(parts["kappa"]) + 1.0 + self.cfg.kappa_min,
         }
 

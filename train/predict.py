@@ -36,6 +36,7 @@ from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.loop import pick_device
 from train.losses import expected_angle
 from train.network import FootNet
+from train.ops import unit
 from train.validate import autocast
 from train.viz import grid, panels, save_png
 
@@ -50,7 +51,8 @@ class PredictError(ValueError):
 class PredictConfig:
     """ckpt: checkpoint; scene | images | video: the input; out: output folder (scene: default
     SCENE/pred). long_side: network input long side (None = training long side).
-    threshold: mask probability below which TOC and normal are written as 0."""
+    threshold: mask probability below which TOC and normal are written as 0.
+    channels_last: NHWC memory layout (faster on CPU)."""
     ckpt: str
     scene: Optional[str] = None
     images: Optional[str] = None
@@ -62,6 +64,7 @@ class PredictConfig:
     long_side: Optional[int] = None
     threshold: float = 0.5
     previews: bool = True
+    channels_last: bool = True
 
 
 def load_image(path: Path) -> np.ndarray:
@@ -86,13 +89,16 @@ def input_size(hw: tuple[int, int], long_side: int, multiple: int) -> tuple[tupl
 
 @torch.no_grad()
 def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
-                  device: torch.device, amp: bool = True, threshold: float = 0.5) -> list[dict]:
+                  device: torch.device, amp: bool = True, threshold: float = 0.5,
+                  channels_last: bool = False) -> list[dict]:
     """Images (H, W, 3) of one size -> per image maps at that size (see module doc)."""
     hw = images[0].shape[:2]
     (h, w), (ph, pw) = input_size(hw, long_side, model.multiple)
     x = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).to(device)
     x = F.interpolate(x, size=(h, w), mode="bilinear", align_corners=False, antialias=True)
     x = F.pad(x.clamp(0, 1), (0, pw - w, 0, ph - h))
+    if channels_last:
+        x = x.contiguous(memory_format=torch.channels_last)
     with autocast(device, amp):
         out = model(x)
     back = lambda t: F.interpolate(t[:, :, :h, :w].float(), size=hw, mode="bilinear",  # noqa: E731
@@ -101,9 +107,9 @@ def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
     fg = (prob >= threshold).float()
     toc = back(out["toc"]).clamp(0, 1) * fg
     std = torch.exp(0.5 * back(out["toc_logvar"]))
-    normal = F.normalize(back(out["normal"]), dim=1, eps=1e-6) * fg
+    normal = unit(back(out["normal"]), dim=1) * fg
     unc = torch.rad2deg(expected_angle(back(out["kappa"])))
-    hwc = lambda t: t.permute(0, 2, 3, 1).cpu().numpy()  # noqa: E731
+    hwc = lambda t: np.ascontiguousarray(t.permute(0, 2, 3, 1).cpu().numpy())  # noqa: E731
     res = []
     for i in range(len(images)):
         res.append({"mask": hwc(prob)[i, ..., 0], "toc": hwc(toc)[i], "toc_std": hwc(std)[i],
@@ -157,6 +163,8 @@ def run_predict(cfg: PredictConfig) -> dict:
         raise PredictError(str(e)) from e
     device = pick_device(cfg.device)
     model = model_from_checkpoint(ckpt, cfg.ckpt).to(device)
+    if cfg.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -169,7 +177,7 @@ def run_predict(cfg: PredictConfig) -> dict:
         for i in range(0, len(items), cfg.batch_size):
             chunk = items[i:i + cfg.batch_size]
             preds = predict_batch(model, [im for _, im in chunk], long_side, device, cfg.amp,
-                                  cfg.threshold)
+                                  cfg.threshold, cfg.channels_last)
             for (p, img), maps in zip(chunk, preds):
                 write_maps(out / f"{p.stem}.exr", maps, float_normals=True)
                 if cfg.previews:

@@ -1,0 +1,109 @@
+"""Rendering cost of synth: s/image, CPU-s/image, overhead outside Cycles, RSS over many samples.
+
+    python benchmarks/render.py                  # 200 samples, 480x640, conf/dataset.yaml quality
+    python benchmarks/render.py --n 20 --spp 4 --labels single
+    python benchmarks/render.py --toy --n 50     # a 1.5k-vertex toy scan instead of the stand-ins
+
+"Cycles" time is the time spent inside Blender's render operator (scene sync, path tracing,
+denoising, EXR write) for the beauty and the label pass; "overhead" is everything else per
+image (spec sampling, scene edits, EXR decode, label conversion, EXR encode for the shard).
+RSS is the resident memory of this process (Blender runs in it) after each sample.
+"""
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+CONF = Path(__file__).resolve().parents[1] / "conf" / "dataset.yaml"
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def parse_args():
+    d = OmegaConf.load(CONF)
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--n", type=int, default=200, help="samples to render (RSS is tracked over them)")
+    p.add_argument("--width", type=int, default=d.width)
+    p.add_argument("--height", type=int, default=d.height)
+    p.add_argument("--spp", type=int, default=d.spp)
+    p.add_argument("--labels", choices=("pass", "single"), default=d.labels)
+    p.add_argument("--threads", type=int, default=0, help="Cycles threads (0 = all cores)")
+    p.add_argument("--reset-every", type=int, default=d.reset_every)
+    p.add_argument("--scans", default=None, help="folder of scan folders (default: built-in stand-ins)")
+    p.add_argument("--toy", action="store_true", help="render a toy scan (fast, no stand-in build)")
+    p.add_argument("--seed", type=int, default=0)
+    return p.parse_args()
+
+
+def main() -> None:
+    args = parse_args()
+    from foot.exr import encode_maps
+    from synth.assets import load_scan, scan_folders
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping
+    from synth.jobs import LABEL_MAPS
+    from synth.render import Renderer
+    from synth.spec import sample_spec
+    from synth.toy import write_toy_scan
+
+    d = OmegaConf.load(CONF)
+    render = from_mapping(RenderSettings, {**dict(d.render), "width": args.width, "height": args.height,
+                                           "spp": args.spp, "device": "cpu", "threads": args.threads})
+    cfg = SynthConfig(camera=from_mapping(CameraShell, d.camera), appearance=from_mapping(Appearance, d.appearance),
+                      render=render)
+    tmp = tempfile.TemporaryDirectory()
+    folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(args.scans)
+    scans = [load_scan(f) for f in folders]
+    rows, rss = [], []
+    with Renderer(labels=args.labels, reset_every=args.reset_every) as r:
+        for i in range(args.n):
+            w0, c0 = time.perf_counter(), cpu_s()
+            spec = sample_spec(cfg, scans, [], [], args.seed, i)
+            maps = r.render(spec)
+            encode_maps({k: maps[k] for k in LABEL_MAPS})
+            wall, cpu = time.perf_counter() - w0, cpu_s() - c0
+            cyc = r.timings["beauty_s"] + r.timings.get("label_s", 0.0)
+            rows.append((wall, cpu, cyc, r.timings.get("label_s", 0.0)))
+            rss.append(rss_mb())
+            print(f"\r{i + 1}/{args.n}  {wall:.2f} s  {cpu:.2f} CPU-s  RSS {rss[-1]:.0f} MB", end="", flush=True)
+    print()
+    steady = rows[1:] if len(rows) > 1 else rows  # the first sample pays for scene/rig setup
+    med = lambda k: statistics.median(x[k] for x in steady)  # noqa: E731
+    wall, cpu, cyc, lab = med(0), med(1), med(2), med(3)
+    warm = rss[min(len(rss) - 1, 4)]
+    print(f"\nsynth render benchmark: {args.width}x{args.height}, {args.spp} spp, labels={args.labels}, "
+          f"{len(scans)} scan(s), device=CPU ({r.device}), n={args.n}")
+    print(f"{'metric':44s} {'value':>12s}")
+    for name, val in [("wall s / image (median)", f"{wall:.2f}"),
+                      ("CPU s / image (median, all threads)", f"{cpu:.2f}"),
+                      ("first image s (scene + rig setup)", f"{rows[0][0]:.2f}"),
+                      ("Cycles render operator s / image", f"{cyc:.2f}"),
+                      ("  of which label pass s / image", f"{lab:.2f}"),
+                      ("overhead outside Cycles s / image", f"{wall - cyc:.3f}"),
+                      ("overhead outside Cycles %", f"{100 * (wall - cyc) / wall:.1f}"),
+                      ("label pass % of wall", f"{100 * lab / wall:.1f}"),
+                      ("RSS MB after 5 samples", f"{warm:.0f}"),
+                      (f"RSS MB after {args.n} samples", f"{rss[-1]:.0f}"),
+                      ("RSS MB max", f"{max(rss):.0f}"),
+                      ("RSS growth after warm-up %", f"{100 * (rss[-1] - warm) / warm:+.1f}")]:
+        print(f"{name:44s} {val:>12s}")
+
+
+if __name__ == "__main__":
+    main()

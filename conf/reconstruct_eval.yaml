@@ -1,0 +1,32 @@
+# Score reconstructions against the ground truth (reconstruct/eval.py).
+#   python -m reconstruct.eval scene=DIR [methods=[sfm,o]] [cut=0.10] [n=10000] [seed=0]
+# For every DIR/recon/METHOD/mesh.ply: the paper's chamfer (mm) and normal (deg) errors
+# against DIR/mesh.obj, written to DIR/recon/METHOD/metrics.json, and a table on stdout.
+defaults:
+  - _self_
+  - override hydra/hydra_logging: disabled
+  - override hydra/job_logging: disabled
+
+scene: data/scene
+methods: null           # null = every recon/METHOD folder
+cut: 0.10               # metres above the floor
+n: 10000                # samples per mesh
+seed: 0
+
+hydra:
+  output_subdir: null
+  run:
+    dir: .
+  job:
+    chdir: false
+  help:
+    app_name: reconstruct.eval
+    template: |-
+      python -m reconstruct.eval: score every DIR/recon/METHOD/mesh.ply against DIR/mesh.obj
+      (cut at 10 cm, 10,000 samples per mesh, closest-point pairs both ways: chamfer mm and
+      normal deg, mean / median / RMSE), write recon/METHOD/metrics.json, print a table.
+
+      Usage: python -m reconstruct.eval scene=DIR [methods=[sfm,o]] [cut=0.10] [n=10000] [seed=0]
+
+      == Config ==
+      $CONFIG

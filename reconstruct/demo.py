@@ -1,0 +1,247 @@
+"""``make demo``: the whole pipeline on the built-in data, ending in ``demo/report.html``.
+
+``python -m reconstruct.demo [config=conf/demo.yaml] [key=value ...]`` runs, each stage as
+the command a user would type (``sys.executable -m ...``), its output in ``OUT/logs/``:
+
+1. assets       foot model and the 8 stand-in scans (cached in the cache folder)
+2. dataset      ``python -m synth.dataset``: training shards from every scan but the held-out one
+3. train        ``python -m train``: the TOC / normal / mask predictor
+4. scene        ``python -m synth.scene``: an eval scene of the held-out scan
+5. predict      ``python -m train.predict``: predictions on the eval images
+6. reconstruct  ``python -m reconstruct``: every method from predictions and from oracle labels,
+                scored against the true mesh (``OUT/recon/METHOD-INPUTS/``)
+7. measure      ``python -m reconstruct.measure``: foot measurements of the truth and each mesh
+8. report       ``OUT/report.html`` (self-contained) and ``OUT/screenshot.png`` (headless Chromium)
+
+A stage whose stamp (``OUT/stamps/STAGE.json``) matches its settings and inputs and whose
+outputs are intact is skipped, so a second run is quick; changing a setting redoes that
+stage and the stages that read its outputs (:mod:`reconstruct.stages`).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from reconstruct.demo_config import DemoConfig, DemoLayout, config_dict, load_config
+from reconstruct.runcmd import CommandError, run_command, stage_env
+from reconstruct.stages import Stage, StageResult, run_pipeline
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "demo.yaml"
+NOT_HASHED = ("workers", "device")  # change speed, not results
+
+
+def _settings(group) -> dict:
+    return {k: v for k, v in asdict(group).items() if k not in NOT_HASHED}
+
+
+def cache_dir(cfg: DemoConfig) -> Path:
+    from foot.model import default_cache_dir  # noqa: PLC0415
+
+    return Path(cfg.cache_dir) if cfg.cache_dir else default_cache_dir()
+
+
+def prepare_assets(cache: str, out: str) -> None:
+    """Build (or load) the foot model and the 8 stand-in scans in ``cache``; write ``out``
+    (JSON: the model digest and the scan folders), atomically."""
+    from foot.model import default_model  # noqa: PLC0415
+    from foot.scans import ensure_scans  # noqa: PLC0415
+
+    model = default_model(cache)
+    folders = [str(getattr(f, "folder", f)) for f in ensure_scans(cache, model)]
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps({"model_digest": model.meta.get("digest"), "scans": folders}, indent=1))
+    os.replace(tmp, out)
+    print(f"model {model.meta.get('digest')}: {len(folders)} scans in {Path(folders[0]).parent}")
+
+
+class Runner:
+    """Runs the demo's commands with a fixed interpreter, environment and log folder."""
+
+    def __init__(self, cfg: DemoConfig, layout: DemoLayout, python: str = sys.executable):
+        self.cfg, self.layout, self.python = cfg, layout, python
+        self.env = stage_env(cfg.threads)
+
+    def module(self, stage: str, module: str, *args: str, log=print) -> float:
+        """``python -m MODULE ARGS`` with the stage's log file."""
+        return run_command([self.python, "-m", module, *args], self.layout.logs / f"{stage}.log", log,
+                           self.cfg.progress_s, self.env)
+
+
+def _assets(r: Runner, cache: Path):
+    code = "import sys; from reconstruct.demo import prepare_assets; prepare_assets(sys.argv[1], sys.argv[2])"
+
+    def run(log):
+        run_command([r.python, "-c", code, str(cache), str(r.layout.assets)], r.layout.logs / "assets.log", log,
+                    r.cfg.progress_s, r.env)
+    return run
+
+
+def _dataset(r: Runner, cache_arg: list):
+    d = r.cfg.data
+
+    def run(log):
+        r.module("dataset", "synth.dataset", f"out={r.layout.shards}", f"n={d.n}", f"shard_size={d.shard_size}",
+                 f"width={d.width}", f"height={d.height}", f"spp={d.spp}", f"seed={d.seed}",
+                 f"exclude=[{r.cfg.held_out}]", f"workers={d.workers}", f"threads={r.cfg.threads}",
+                 *cache_arg, log=log)
+    return run
+
+
+def _train(r: Runner):
+    t = r.cfg.train
+
+    def run(log):
+        val = "[" + ",".join(t.val_scans) + "]"
+        r.module("train", "train", f"data={r.layout.shards}", f"out={r.layout.train}", f"steps={t.steps}",
+                 f"width={t.width}", f"height={t.height}", f"batch_size={t.batch_size}", f"seed={t.seed}",
+                 f"workers={t.workers}", f"device={t.device}", f"val_scans={val}", log=log)
+    return run
+
+
+def _scene(r: Runner, cache_arg: list):
+    s = r.cfg.scene
+
+    def run(log):
+        r.module("scene", "synth.scene", f"out={r.layout.scene}", f"views={s.views}", f"width={s.width}",
+                 f"height={s.height}", f"spp={s.spp}", f"scan={r.cfg.held_out}", f"seed={s.seed}",
+                 f"threads={r.cfg.threads}", *cache_arg, log=log)
+    return run
+
+
+def _predict(r: Runner):
+    def run(log):
+        r.module("predict", "train.predict", f"ckpt={r.layout.train / 'last.ckpt'}", f"scene={r.layout.scene}",
+                 f"device={r.cfg.train.device}", log=log)
+    return run
+
+
+def _reconstruct(r: Runner):
+    """Each input in turn; ``scene/recon/METHOD`` moves to ``recon/METHOD-INPUTS``. A failing
+    input (e.g. predictions too poor to match) is recorded in ``recon/errors.json``."""
+    def run(log):
+        scene_recon, errors = r.layout.scene / "recon", {}
+        r.layout.recon.mkdir(parents=True, exist_ok=True)
+        for inputs in r.cfg.recon.inputs:
+            shutil.rmtree(scene_recon, ignore_errors=True)
+            try:
+                r.module("reconstruct", "reconstruct", f"scene={r.layout.scene}", f"method={r.cfg.recon.method}",
+                         f"inputs={inputs}", log=log)
+            except CommandError as e:
+                log(f"warning: reconstruction from {inputs} failed ({e.last}); see {r.layout.logs / 'reconstruct.log'}")
+                errors[inputs] = e.last
+                continue
+            for d in sorted(p for p in scene_recon.iterdir() if p.is_dir() and not p.name.startswith(".")):
+                os.replace(d, r.layout.recon / f"{d.name}-{inputs}")
+        shutil.rmtree(scene_recon, ignore_errors=True)
+        if errors:
+            (r.layout.recon / "errors.json").write_text(json.dumps(errors, indent=1))
+        if len(errors) == len(r.cfg.recon.inputs):
+            raise RuntimeError(f"every reconstruction failed: {errors}")
+    return run
+
+
+def _measure(r: Runner):
+    """The true mesh and every reconstruction; a mesh that cannot be measured is logged."""
+    def run(log):
+        meshes = [("truth", r.layout.scene / "mesh.obj")]
+        meshes += [(d.name, d / "mesh.ply") for d in sorted(r.layout.recon.glob("*-*")) if (d / "mesh.ply").is_file()]
+        for name, mesh in meshes:
+            try:
+                r.module("measure", "reconstruct.measure", f"mesh={mesh}", f"out={r.layout.measure / name}", log=log)
+            except CommandError as e:
+                log(f"warning: could not measure {mesh} ({e.last}); see {r.layout.logs / 'measure.log'}")
+    return run
+
+
+def _report(r: Runner, ran: dict):
+    def run(log):
+        from reconstruct.report import build_report, chromium, screenshot  # noqa: PLC0415
+
+        path = build_report(r.layout, r.cfg.report, ran)
+        log(f"wrote {path}")
+        if r.cfg.report.screenshot and chromium():
+            log(f"wrote {screenshot(path, r.layout.screenshot, r.cfg.report.window)}")
+        elif r.cfg.report.screenshot:
+            log("warning: chromium not installed: no screenshot (`make browser` installs it)")
+    return run
+
+
+def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sys.executable) -> list[Stage]:
+    """The demo's stages in order (see the module doc); ``ran`` is filled in as they run."""
+    r, cache = Runner(cfg, layout, python), cache_dir(cfg)
+    cache_arg = [f"cache_dir={cache}"] if cfg.cache_dir else []
+    held = {"held_out": cfg.held_out}
+    return [
+        Stage("assets", {"cache": str(cache.resolve())}, _assets(r, cache), outputs=(layout.assets,),
+              required=(layout.assets,), always=True),
+        Stage("dataset", _settings(cfg.data) | held, _dataset(r, cache_arg), ("assets",), (layout.shards,),
+              (layout.shards / "dataset.json",)),
+        Stage("train", _settings(cfg.train), _train(r), ("dataset",), (layout.train,), (layout.train / "last.ckpt",)),
+        Stage("scene", _settings(cfg.scene) | held, _scene(r, cache_arg), ("assets",), (layout.scene,),
+              (layout.scene / "cameras.json", layout.scene / "mesh.obj")),
+        Stage("predict", {}, _predict(r), ("train", "scene"), (layout.scene / "pred",)),
+        Stage("reconstruct", _settings(cfg.recon), _reconstruct(r), ("scene", "predict"), (layout.recon,)),
+        Stage("measure", {}, _measure(r), ("scene", "reconstruct"), (layout.measure,)),
+        Stage("report", _settings(cfg.report), _report(r, ran),
+              ("dataset", "train", "scene", "predict", "reconstruct", "measure"),
+              (layout.report, layout.screenshot), (layout.report,)),
+    ]
+
+
+def write_config(cfg: DemoConfig, layout: DemoLayout) -> None:
+    layout.root.mkdir(parents=True, exist_ok=True)
+    tmp = layout.config.with_name(f".{layout.config.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(config_dict(cfg), indent=1))
+    os.replace(tmp, layout.config)
+
+
+def run_demo(cfg: DemoConfig, log=print) -> list[StageResult]:
+    """Run (or skip) every stage; returns what happened to each."""
+    layout = DemoLayout(Path(cfg.out))
+    write_config(cfg, layout)
+    ran: dict = {}
+    t0 = time.perf_counter()
+    results = run_pipeline(demo_stages(cfg, layout, ran), layout.root, layout.stamps, log, ran)
+    log(f"demo finished in {time.perf_counter() - t0:.0f} s: open {layout.report}")
+    return results
+
+
+USAGE = f"""usage: python -m reconstruct.demo [config=PATH] [key=value ...]
+
+Run the whole pipeline on the built-in data (see `make demo`), skipping every stage whose
+outputs are present and up to date, and write OUT/report.html. Settings come from
+config=PATH (default {DEFAULT_CONFIG}, every key documented there) and key=value overrides,
+e.g.  out=/tmp/demo data.n=16 train.steps=50 scene.views=5 scene.width=240 scene.height=320
+Stage outputs: OUT/data/shards, OUT/train, OUT/scene, OUT/recon, OUT/measure, OUT/logs,
+OUT/stamps; the report embeds everything and opens offline.
+"""
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in argv):
+        print(USAGE)
+        return 0
+    path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
+    overrides = [a for a in argv if not a.startswith("config=")]
+    try:
+        yaml_path = Path(path) if path else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
+        cfg = load_config(yaml_path, overrides)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"error: {e}") from None
+    try:
+        run_demo(cfg)
+    except RuntimeError as e:
+        raise SystemExit(f"error: {e}") from None
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

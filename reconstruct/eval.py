@@ -1,0 +1,83 @@
+"""``python -m reconstruct.eval scene=DIR``: score every recon/METHOD/mesh.ply against mesh.obj.
+
+Writes ``recon/METHOD/metrics.json`` (mesh metrics of :func:`foot.metrics.evaluate`, plus
+the oriented point cloud's accuracy when ``points.ply`` exists) and prints a table.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+from foot import mesh_io
+from foot.metrics import evaluate
+from foot.scene import Scene
+
+from .run import point_metrics
+
+
+def score_scene(folder, methods=None, cut: float = 0.10, n: int = 10000, seed: int = 0) -> dict:
+    """{method: metrics} for the reconstructions of scene ``folder`` (see module doc)."""
+    scene = Scene(folder)
+    gt = scene.gt_mesh()
+    if gt is None:
+        raise FileNotFoundError(f"{scene.folder}: no ground truth mesh.obj / mesh.ply")
+    recon = scene.folder / "recon"
+    found = sorted(p.name for p in recon.glob("*") if (p / "mesh.ply").is_file()) if recon.is_dir() else []
+    methods = list(methods) if methods else found
+    missing = [m for m in methods if m not in found]
+    if missing or not methods:
+        raise FileNotFoundError(f"{recon}: no mesh.ply for {missing or 'any method'} (found {found})")
+    out = {}
+    for m in methods:
+        d = recon / m
+        metrics = {"mesh": evaluate(mesh_io.load_mesh(d / "mesh.ply"), gt, cut=cut, n=n, seed=seed)}
+        if (d / "points.ply").is_file():
+            pts, nrm = mesh_io.load_points_ply(d / "points.ply")
+            if nrm is not None:
+                metrics["points"] = point_metrics(pts, nrm, gt)
+        _write_json(d / "metrics.json", metrics)
+        out[m] = metrics
+    return out
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def format_table(scores: dict) -> str:
+    """Paper-style table: chamfer (mm) and normal (deg) mean / median / RMSE per method."""
+    head = f"{'method':<10} {'chamfer mean':>12} {'median':>8} {'rmse':>8} {'normal mean':>12} {'median':>8} {'rmse':>8}"
+    rows = [head, "-" * len(head)]
+    for m, s in scores.items():
+        c, a = s["mesh"]["chamfer_mm"], s["mesh"]["normal_deg"]
+        rows.append(f"{m:<10} {c['mean']:>12.3f} {c['median']:>8.3f} {c['rmse']:>8.3f} "
+                    f"{a['mean']:>12.2f} {a['median']:>8.2f} {a['rmse']:>8.2f}")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    import hydra
+    from omegaconf import OmegaConf
+
+    @hydra.main(config_path="../conf", config_name="reconstruct_eval", version_base=None)
+    def _run(cfg) -> None:
+        c = OmegaConf.to_container(cfg, resolve=True)
+        methods = c["methods"]
+        if isinstance(methods, str):
+            methods = [m.strip() for m in methods.split(",")]
+        try:
+            scores = score_scene(c["scene"], methods, float(c["cut"]), int(c["n"]), int(c["seed"]))
+        except (ValueError, FileNotFoundError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+        print(format_table(scores))
+
+    _run()
+
+
+if __name__ == "__main__":
+    main()

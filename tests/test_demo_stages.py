@@ -1,0 +1,137 @@
+"""Stage stamps of the demo: skip what is done, redo what changed (fake quick stages)."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from reconstruct.demo import demo_stages
+from reconstruct.demo_config import DemoLayout, load_config
+from reconstruct.stages import Stage, read_stamp, run_pipeline
+
+
+def _pipeline(root, calls, settings=None, fail=(), sizes=None):
+    """a -> b -> c, and d reading only a. Each stage writes one file and counts its runs."""
+    settings = settings or {}
+    sizes = sizes or {}
+
+    def make(name, src):
+        def run(log):
+            calls.append(name)
+            if src:
+                assert (root / f"{src}.txt").is_file(), f"{name} ran before its input {src}"
+            (root / name).mkdir(exist_ok=True)
+            (root / name / "part.txt").write_text("x")  # a partial output, kept on resume
+            if name in fail:
+                raise RuntimeError(f"{name} interrupted")
+            (root / f"{name}.txt").write_text(name * sizes.get(name, 1))
+        return run
+    deps = {"a": (), "b": ("a",), "c": ("b",), "d": ("a",)}
+    src = {"a": None, "b": "a", "c": "b", "d": "a"}
+    return [Stage(n, settings.get(n, {"v": 1}), make(n, src[n]), deps[n],
+                  (root / f"{n}.txt", root / n), (root / f"{n}.txt",)) for n in "abcd"]
+
+
+def _run(root, **kw):
+    calls, record = [], {}
+    run_pipeline(_pipeline(root, calls, **kw), root, root / "stamps", lambda m: None, record)
+    return calls, record
+
+
+def test_second_run_skips_everything(tmp_path):
+    assert _run(tmp_path)[0] == ["a", "b", "c", "d"]
+    calls, record = _run(tmp_path)
+    assert calls == []
+    assert all(v == "skipped (up to date)" for v in record.values())
+    stamp = read_stamp(tmp_path / "stamps" / "b.json")
+    assert stamp["status"] == "done" and sorted(stamp["outputs"]) == ["b.txt", "b/part.txt"]
+    assert stamp["outputs"]["b.txt"]["size"] == 1
+    assert stamp["wall_s"] >= 0 and set(stamp["inputs"]) == {"a"}
+
+
+def test_changed_settings_redo_the_stage_and_its_dependents(tmp_path):
+    _run(tmp_path)
+    calls, record = _run(tmp_path, settings={"b": {"v": 2}})
+    assert calls == ["b", "c"]  # d reads only a: kept
+    assert record["b"] == "ran (settings changed)" and record["c"] == "ran (settings changed)"
+    assert _run(tmp_path, settings={"b": {"v": 2}})[0] == []
+    assert _run(tmp_path, settings={"a": {"v": 3}, "b": {"v": 2}})[0] == ["a", "b", "c", "d"]
+
+
+def test_missing_or_changed_outputs_are_redone(tmp_path):
+    _run(tmp_path)
+    (tmp_path / "c.txt").unlink()
+    calls, record = _run(tmp_path)
+    assert calls == ["c"] and record["c"] == "ran (output missing: c.txt)"
+    (tmp_path / "b.txt").write_text("e")  # same size, other content
+    calls, record = _run(tmp_path)
+    assert calls == ["b"] and record["b"] == "ran (output changed: b.txt)"
+    assert record["c"] == "skipped (up to date)"  # b redone with the same content: c still valid
+    (tmp_path / "b.txt").touch()  # a new time alone is not a change
+    assert _run(tmp_path)[0] == []
+    (tmp_path / "a.txt").write_text("xyz")  # a redone with a different result: its readers too
+    calls, record = _run(tmp_path, sizes={"a": 5})
+    assert calls == ["a", "b", "d"] and record["b"] == record["d"] == "ran (inputs changed: a)"
+    assert record["c"] == "skipped (up to date)"  # b's result did not change with a's
+
+
+def test_interrupted_stage_resumes_without_clearing(tmp_path):
+    calls = []
+    with pytest.raises(RuntimeError, match="b interrupted"):
+        run_pipeline(_pipeline(tmp_path, calls, fail=("b",)), tmp_path, tmp_path / "stamps", lambda m: None)
+    assert calls == ["a", "b"]
+    assert read_stamp(tmp_path / "stamps" / "b.json")["status"] == "running"
+    (tmp_path / "b" / "resume.txt").write_text("work done before the interruption")
+    calls, record = _run(tmp_path)
+    assert calls == ["b", "c", "d"] and record["b"] == "ran (interrupted: resuming)"
+    assert (tmp_path / "b" / "resume.txt").is_file()  # same settings: kept for resuming
+    calls, _ = _run(tmp_path, settings={"b": {"v": 9}})
+    assert calls == ["b", "c"] and not (tmp_path / "b" / "resume.txt").exists()  # fresh run: cleared
+
+
+def test_broken_stamp_and_missing_required_file(tmp_path):
+    _run(tmp_path)
+    (tmp_path / "stamps" / "d.json").write_text("{not json")
+    assert _run(tmp_path)[0] == ["d"]
+    bad = Stage("e", {}, lambda log: None, (), (tmp_path / "e",), (tmp_path / "e" / "out.bin",))
+    with pytest.raises(RuntimeError, match="did not write"):
+        run_pipeline([bad], tmp_path, tmp_path / "stamps", lambda m: None)
+
+
+def test_outputs_outside_the_root_are_never_deleted(tmp_path):
+    outside = tmp_path / "precious.txt"
+    outside.write_text("keep")
+    root = tmp_path / "root"
+    root.mkdir()
+    stage = Stage("x", {}, lambda log: None, (), (outside,))
+    with pytest.raises(ValueError, match="refusing to delete"):
+        run_pipeline([stage], root, root / "stamps", lambda m: None)
+    assert outside.read_text() == "keep"
+
+
+def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
+    """The real stage list: training excludes the held-out scan, the eval scene shows it,
+    and each stage reads the previous one's folder; commands are recorded, not run."""
+    import reconstruct.demo as demo
+
+    cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7",
+                             "recon.inputs=[oracle]", "report.screenshot=false"])
+    layout = DemoLayout(tmp_path)
+    commands = []
+    monkeypatch.setattr(demo, "run_command", lambda argv, *a, **k: commands.append(argv) or 0.0)
+    stages = {s.name: s for s in demo_stages(cfg, layout, {}, python="PY")}
+    assert list(stages) == ["assets", "dataset", "train", "scene", "predict", "reconstruct", "measure", "report"]
+    for name in ("assets", "dataset", "train", "scene", "predict"):
+        stages[name].run(lambda m: None)
+    _, ds, tr, sc, pr = commands
+    assert ds[:3] == ["PY", "-m", "synth.dataset"] and "exclude=[scan_05]" in ds and f"out={layout.shards}" in ds
+    assert tr[:3] == ["PY", "-m", "train"] and f"data={layout.shards}" in tr and "steps=7" in tr
+    assert "val_scans=[]" in tr
+    assert "scan=scan_05" in sc and f"out={layout.scene}" in sc
+    assert f"ckpt={layout.train / 'last.ckpt'}" in pr and f"scene={layout.scene}" in pr
+    # settings that only change speed do not invalidate a stage
+    fast = {s.name: s for s in demo_stages(load_config(None, [f"out={tmp_path}", "held_out=scan_05",
+                                                              "train.steps=7", "data.workers=2"]),
+                                           layout, {}, python="PY")}
+    assert fast["dataset"].settings == stages["dataset"].settings
+    assert json.dumps(fast["train"].settings) == json.dumps(stages["train"].settings)

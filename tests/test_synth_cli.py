@@ -1,0 +1,121 @@
+"""The command lines: ``python -m synth.dataset`` (determinism, kill + resume) and
+``python -m synth.scene`` (a calibrated scene that the core's readers accept)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("bpy")
+
+from foot.raster import render_labels  # noqa: E402
+from foot.scene import Scene  # noqa: E402
+from foot.shards import complete_shards, iter_shard  # noqa: E402
+from synth.toy import write_toy_scan  # noqa: E402
+
+pytestmark = pytest.mark.blender
+REPO = Path(__file__).resolve().parents[1]
+TINY = ["width=64", "height=48", "spp=1", "workers=0", "threads=2"]
+
+
+@pytest.fixture(scope="module")
+def scans(tmp_path_factory):
+    root = tmp_path_factory.mktemp("scans")
+    write_toy_scan(root / "toy_a")
+    write_toy_scan(root / "toy_b")
+    return root
+
+
+def _cmd(module, *args):
+    return [sys.executable, "-m", module, *args]
+
+
+def _env():
+    return {**os.environ, "OMP_NUM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}
+
+
+def _run(module, *args, timeout=240):
+    p = subprocess.run(_cmd(module, *args), cwd=REPO, env=_env(), capture_output=True, text=True,
+                       timeout=timeout)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p
+
+
+def _samples(out):
+    got = {}
+    for k in sorted(complete_shards(out)):
+        for key, maps, label in iter_shard(Path(out) / f"shard-{k:06d}.tar"):
+            assert key not in got, f"duplicate sample {key}"
+            got[key] = (maps, label)
+    return got
+
+
+def test_killed_run_resumes_to_the_same_dataset(tmp_path, scans):
+    args = ["n=6", "shard_size=3", "seed=4", f"scans={scans}", *TINY]
+    a, b = tmp_path / "a", tmp_path / "b"
+    _run("synth.dataset", f"out={a}", *args)
+    # start b, kill it once the first sample of shard 0 is staged
+    proc = subprocess.Popen(_cmd("synth.dataset", f"out={b}", *args), cwd=REPO, env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stage = b / ".partial" / "shard-000000"
+    deadline = time.time() + 180
+    while time.time() < deadline and not list(stage.glob("*.exr")) and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert len(complete_shards(b)) < 2, "the run was killed too late to test resuming"
+    resumed = _run("synth.dataset", f"out={b}", *args)
+    assert "already there" in resumed.stdout and not resumed.stdout.startswith("done: 6 rendered")
+    sa, sb = _samples(a), _samples(b)
+    assert sorted(sa) == sorted(sb) == [f"{i:08d}" for i in range(6)]
+    for key in sa:
+        (ma, la), (mb, lb) = sa[key], sb[key]
+        assert la == lb  # identical JSON labels
+        for m in ("mask", "toc", "normal", "depth"):
+            np.testing.assert_array_equal(ma[m], mb[m])
+    assert {la["foot"]["scan"] for _, la in sa.values()} <= {"toy_a", "toy_b"}
+    assert not (b / ".partial").exists()
+    # a different configuration into the same folder is refused
+    p = subprocess.run(_cmd("synth.dataset", f"out={b}", *args[:-1], "seed=5"), cwd=REPO, env=_env(),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0 and "another configuration" in p.stderr
+
+
+def test_bad_input_cli_message(tmp_path, scans):
+    p = subprocess.run(_cmd("synth.dataset", f"out={tmp_path / 'o'}", f"scans={scans}",
+                            f"hdri_dir={tmp_path / 'missing'}", *TINY), cwd=REPO, env=_env(),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0
+    assert "HDRI folder not found" in p.stderr and "missing" in p.stderr
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_scene_cli_writes_a_calibrated_scene(tmp_path, scans):
+    out = tmp_path / "scene"
+    _run("synth.scene", f"out={out}", "views=3", "width=64", "height=48", "spp=1", "scan=toy_b",
+         "seed=1", f"scans={scans}", "threads=2")
+    sc = Scene(out)
+    cams = sc.cameras()
+    assert [c.name for c in cams] == ["0000", "0001", "0002"]
+    verts, faces = sc.gt_mesh()
+    assert abs(verts[:, 2].min()) < 1e-6  # sole on the floor
+    for cam in cams:
+        img = sc.image(cam.name)
+        assert img.shape[:2] == (48, 64)
+        oracle = sc.oracle(cam.name)
+        ref = render_labels(verts, faces, np.zeros_like(verts), cam)
+        mo, mr = oracle["mask"] > 0.5, ref["mask"] > 0.5
+        assert mo.sum() > 20
+        assert (mo & mr).sum() / (mo | mr).sum() >= 0.99
+        both = mo & mr
+        assert np.abs(oracle["depth"][both] - ref["depth"][both]).max() < 1e-4
+    again = _run("synth.scene", f"out={out}", "views=3", "width=64", "height=48", "spp=1", "scan=toy_b",
+                 "seed=1", f"scans={scans}", "threads=2")
+    assert "up to date" in again.stdout
