@@ -4,18 +4,19 @@
 #       [device=cpu|gpu|auto] [workers=W] [shards=[0,3]]
 #   cluster (one job per shard, resumable):
 #   python -m synth.dataset -m hydra/launcher=render_slurm out=DIR n=N 'shards=[0],[1],[2]'
-# The defaults render ~200 samples in about 15 minutes on a 2-core CPU.
+# The defaults (64 samples, 480x640, 4 spp + denoising) take about 15 minutes on a loaded
+# 2-core CPU (~12 CPU-s per sample; see benchmarks/render.py).
 defaults:
   - _self_
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
 
 out: data/shards        # output folder: shard-XXXXXX.tar + .json index, dataset.json
-n: 160                  # number of samples
-shard_size: 40          # samples per shard (= per job)
+n: 64                   # number of samples
+shard_size: 16          # samples per shard (= per job)
 width: 480
 height: 640
-spp: 8                  # Cycles samples per pixel (OpenImageDenoise on top)
+spp: 4                  # Cycles samples per pixel (OpenImageDenoise on top)
 seed: 0                 # run seed: sample i is drawn from SeedSequence([seed, i])
 scans: null             # folder of scan folders (mesh.obj + texture + baked.npz); null = built-in stand-ins
 scan_ids: null          # keep only these scan ids
@@ -47,17 +48,33 @@ appearance:             # synth.config.Appearance
   left_prob: 0.5
   pose_scale: 1.0
   hdri_strength: [0.5, 1.5]
-  sky_strength: [0.3, 1.0]
+  sky_strength: [0.2, 0.8]
   sun_elevation_deg: [10.0, 80.0]
   sky_types: [PREETHAM, HOSEK_WILKIE]
   n_lights: [0, 3]
-  light_energy: [5.0, 60.0]
-  skin_tint: 0.25
+  light_energy: [2.0, 25.0]
+  skin_tint: 0.08
+  skin_brightness: [0.5, 1.25]
   skin_roughness: [0.45, 0.8]
   skin_subsurface: [0.0, 0.3]
   floor_scale: [1.0, 8.0]
+  n_distractors: [0, 2]  # clutter objects around the foot (may occlude it)
 
 hydra:
+  help:
+    app_name: synth.dataset
+    template: |-
+      python -m synth.dataset: render SynFoot2-style training shards (webdataset tars of
+      one EXR + one JSON label per sample) with headless Blender/Cycles.
+
+      Usage: python -m synth.dataset [KEY=VALUE ...]
+        e.g. python -m synth.dataset out=data/shards n=64 shard_size=16 width=480 height=640 spp=4 seed=0
+             python -m synth.dataset hdri_dir=~/hdris texture_dir=~/floors device=gpu
+             python -m synth.dataset -m hydra/launcher=render_slurm n=100000 shard_size=500 'shards=range(0,200)'
+      Rerunning the same command resumes: complete shards and staged samples are kept.
+      Keys (defaults from conf/dataset.yaml; nested ones as camera.distance=[0.3,0.5]):
+
+      $CONFIG
   output_subdir: null   # no .hydra/ folders in the repository
   run:
     dir: .

@@ -24,9 +24,11 @@ sfm:                    # SfmConfig (reconstruct/config.py documents every key)
     subpixel: "exact"
     upsample: 8
     prefilter: 3.0
+    visibility_cos: 0.0
+    threads: 2
     max_std: 0.0
   min_views: 2
-  refine_iters: 2
+  refine_iters: 1
   max_reproj_px: 3.0
   floor_tol: 0.001
   outlier_k: 16
@@ -38,7 +40,8 @@ sfm:                    # SfmConfig (reconstruct/config.py documents every key)
   crop_margin: 0.001
   height_range: [0.0, 0.15]
   sole: false
-  sole_contact: 0.006
+  sole_height: 0.02
+  sole_inset: 0.003
   sole_spacing: 0.002
   fill_radius: 0.003
   fill_spacing: 0.0015

@@ -33,8 +33,21 @@ render:
 appearance:
   sky_types: [PREETHAM, HOSEK_WILKIE]
   n_lights: [0, 2]
+  n_distractors: [0, 0]
 
 hydra:
+  help:
+    app_name: synth.scene
+    template: |-
+      python -m synth.scene: render a calibrated eval scene of one foot (rgb/*.png,
+      cameras.json in the OpenCV convention, mesh.obj ground truth, oracle/*.exr labels).
+
+      Usage: python -m synth.scene [KEY=VALUE ...]
+        e.g. python -m synth.scene out=data/scene views=30 width=480 height=640 spp=16 scan=scan_07 seed=0
+      An existing complete scene rendered with the same configuration is kept as is.
+      Keys (defaults from conf/scene.yaml):
+
+      $CONFIG
   output_subdir: null
   run:
     dir: .

@@ -12,7 +12,7 @@ seed: 0
 device: auto               # auto | cpu | cuda
 amp: true                  # mixed precision on CUDA (bfloat16 when supported)
 workers: 2                 # DataLoader worker processes (0 = in the main process)
-shuffle_buffer: 64
+shuffle_buffer: 32        # raw samples held per stream for shuffling (~2-5 MB each at 480x640)
 val_scans: null            # held-out scan ids; null = the last scan id in sorted order
 val_every: 250
 val_max_samples: 64
@@ -53,6 +53,7 @@ loss:
   toc: 1.0
   normal: 0.2
   fg_threshold: 0.5
+  toc_beta: 0.0              # 0 = the paper's NLL; 0.5 = beta-NLL (mean keeps learning under large sigma)
 optim:
   lr: 0.002
   weight_decay: 0.0001

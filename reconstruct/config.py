@@ -29,6 +29,12 @@ class MatchConfig:
     """Upsampling factor of the 3x3 neighbourhood for subpixel='grid' (step 1/upsample px)."""
     prefilter: float = 3.0
     """Only refine candidates whose pixel-centre TOC distance is below prefilter * max_toc_dist."""
+    visibility_cos: float = 0.0
+    """Look a sample up only in views whose camera its normal faces: cosine between the
+    normal and the direction to the camera (from the scene centre) above this; -1 = all views."""
+    threads: int = 2
+    """Threads matching into different views at once (the heavy numpy and KD-tree calls
+    release the GIL)."""
     max_std: float = 0.0
     """With predictions: drop samples whose mean TOC std exceeds this (0 = keep all)."""
 
@@ -40,7 +46,7 @@ class SfmConfig:
     match: MatchConfig = field(default_factory=MatchConfig)
     min_views: int = 2
     """A track needs this many views (the sampled one included) to be triangulated."""
-    refine_iters: int = 2
+    refine_iters: int = 1
     """Gauss-Newton steps on the reprojection error after the linear DLT (0 = DLT only)."""
     max_reproj_px: float = 3.0
     """Reprojection filter: drop points whose largest reprojection error exceeds this (px)."""
@@ -64,8 +70,10 @@ class SfmConfig:
     """Keep the surface within this Z interval (metres)."""
     sole: bool = False
     """Sole completion: add floor-plane points under the foot before Poisson."""
-    sole_contact: float = 0.006
-    """Points below this height (metres) outline the sole contact region."""
+    sole_height: float = 0.02
+    """Sole completion: points below this height (metres) outline the footprint."""
+    sole_inset: float = 0.003
+    """Sole completion: the footprint is shrunk by this (metres) inside the seen walls."""
     sole_spacing: float = 0.002
     """Grid spacing of the added sole points (metres)."""
     fill_radius: float = 0.003

@@ -122,7 +122,7 @@ def _predict(r: Runner):
     return run
 
 
-def _reconstruct(r: Runner):
+def _reconstruct(r: Runner, cache_arg: list):
     """Each input in turn; ``scene/recon/METHOD`` moves to ``recon/METHOD-INPUTS``. A failing
     input (e.g. predictions too poor to match) is recorded in ``recon/errors.json``."""
     def run(log):
@@ -132,14 +132,17 @@ def _reconstruct(r: Runner):
             shutil.rmtree(scene_recon, ignore_errors=True)
             try:
                 r.module("reconstruct", "reconstruct", f"scene={r.layout.scene}", f"method={r.cfg.recon.method}",
-                         f"inputs={inputs}", log=log)
+                         f"inputs={inputs}", *cache_arg, log=log)
             except CommandError as e:
                 log(f"warning: reconstruction from {inputs} failed ({e.last}); see {r.layout.logs / 'reconstruct.log'}")
                 errors[inputs] = e.last
                 continue
             for d in sorted(p for p in scene_recon.iterdir() if p.is_dir() and not p.name.startswith(".")):
-                os.replace(d, r.layout.recon / f"{d.name}-{inputs}")
+                target = r.layout.recon / f"{d.name}-{inputs}"
+                shutil.rmtree(target, ignore_errors=True)  # a resumed run replaces its old result
+                os.replace(d, target)
         shutil.rmtree(scene_recon, ignore_errors=True)
+        (r.layout.recon / "errors.json").unlink(missing_ok=True)
         if errors:
             (r.layout.recon / "errors.json").write_text(json.dumps(errors, indent=1))
         if len(errors) == len(r.cfg.recon.inputs):
@@ -187,7 +190,7 @@ def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sy
         Stage("scene", _settings(cfg.scene) | held, _scene(r, cache_arg), ("assets",), (layout.scene,),
               (layout.scene / "cameras.json", layout.scene / "mesh.obj")),
         Stage("predict", {}, _predict(r), ("train", "scene"), (layout.scene / "pred",)),
-        Stage("reconstruct", _settings(cfg.recon), _reconstruct(r), ("scene", "predict"), (layout.recon,)),
+        Stage("reconstruct", _settings(cfg.recon), _reconstruct(r, cache_arg), ("scene", "predict"), (layout.recon,)),
         Stage("measure", {}, _measure(r), ("scene", "reconstruct"), (layout.measure,)),
         Stage("report", _settings(cfg.report), _report(r, ran),
               ("dataset", "train", "scene", "predict", "reconstruct", "measure"),

@@ -8,13 +8,14 @@ interpolant), and accepted when the TOC distance is below ``max_toc_dist``. Pixe
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .config import MatchConfig
-from .views import View, interior
+from .views import View, axes_center, interior
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,12 @@ def refine_grid(patches: np.ndarray, query: np.ndarray, upsample: int = 8,
 
 
 def refine_exact(patches: np.ndarray, query: np.ndarray, iters: int = 3) -> np.ndarray:
+    """(N, 3, 3, C) patches, (N, C) queries -> (N, 2) offsets; see :func:`refine_exact_cf`."""
+    P = np.ascontiguousarray(patches.transpose(3, 1, 2, 0), dtype=np.float64)
+    return refine_exact_cf(P, np.ascontiguousarray(query.T, dtype=np.float64), iters)[0]
+
+
+def refine_exact_cf(P: np.ndarray, q: np.ndarray, iters: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Exact minimiser of ||bilerp(patch, d) - query|| over d in [-1, 1]^2 (the limit of the
     grid search as the upsampling factor grows).
 
@@ -114,12 +121,10 @@ def refine_exact(patches: np.ndarray, query: np.ndarray, iters: int = 3) -> np.n
     [0, 1], f(a, b) = p00 + a e1 + b e2 + a b e3 is solved by Gauss-Newton, clamped to the cell.
 
     Args:
-        patches: (N, 3, 3, C) values around each centre pixel; query: (N, C).
+        P: (C, 3, 3, N) channel-first patches around each centre pixel; q: (C, N) queries.
     Returns:
-        (N, 2) offsets (dx, dy) in px.
+        (N, 2) offsets (dx, dy) in px, (N,) distance ||bilerp(patch, offset) - query||.
     """
-    P = np.ascontiguousarray(patches.transpose(3, 1, 2, 0), dtype=np.float64)  # (C, 3, 3, N)
-    q = np.ascontiguousarray(query.T, dtype=np.float64)  # (C, N)
 
     def dot(x, y):
         return sum(x[k] * y[k] for k in range(len(x)))
@@ -143,9 +148,10 @@ def refine_exact(patches: np.ndarray, query: np.ndarray, iters: int = 3) -> np.n
         h11, h12, h22 = dot(ja, ja), dot(ja, jb), dot(jb, jb)
         g1, g2 = dot(ja, res), dot(jb, res)
         det = h11 * h22 - h12 * h12 + 1e-30
-        a = np.clip(a - (h22 * g1 - h12 * g2) / det, 0.0, 1.0)
-        b = np.clip(b - (h11 * g2 - h12 * g1) / det, 0.0, 1.0)
-    return np.stack([a * sx, b * sy], 1)
+        a, b = (np.clip(a - (h22 * g1 - h12 * g2) / det, 0.0, 1.0),
+                np.clip(b - (h11 * g2 - h12 * g1) / det, 0.0, 1.0))
+    res = r0 + a * e1 + b * e2 + (a * b) * e3
+    return np.stack([a * sx, b * sy], 1), np.sqrt(dot(res, res))
 
 
 def _patches(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -157,17 +163,41 @@ def _patches(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     return img[rr, cc]
 
 
+def _patches_cf(img_cf: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(C, 3, 3, N) float64 neighbourhoods of channel-first (C, H, W) ``img_cf``, edge-clamped."""
+    _, H, W = img_cf.shape
+    o = np.arange(-1, 2)
+    rr = np.clip(rows[None, None, :] + o[:, None, None], 0, H - 1)
+    cc = np.clip(cols[None, None, :] + o[None, :, None], 0, W - 1)
+    return img_cf[:, rr, cc].astype(np.float64)
+
+
+def sample_bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples (N, C) of (H, W, C) ``img`` at continuous pixel coordinates (x, y)
+    (pixel centres at +0.5), edge-clamped."""
+    H, W = img.shape[:2]
+    fx, fy = x - 0.5, y - 0.5
+    x0, y0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
+    ax, ay = (fx - x0)[:, None], (fy - y0)[:, None]
+    x0c, x1c = np.clip(x0, 0, W - 1), np.clip(x0 + 1, 0, W - 1)
+    y0c, y1c = np.clip(y0, 0, H - 1), np.clip(y0 + 1, 0, H - 1)
+    return ((1 - ay) * ((1 - ax) * img[y0c, x0c] + ax * img[y0c, x1c])
+            + ay * ((1 - ax) * img[y1c, x0c] + ax * img[y1c, x1c]))
+
+
 @dataclass(frozen=True)
 class _Index:
     tree: cKDTree
     rows: np.ndarray
     cols: np.ndarray
+    toc_cf: np.ndarray  # (3, H, W) channel-first TOC
 
 
 def _index(view: View, cfg: MatchConfig) -> _Index:
     inner = interior(view.mask, cfg.erode)
     rows, cols = np.nonzero(inner)
-    return _Index(cKDTree(view.toc[rows, cols].astype(np.float64)), rows, cols)
+    return _Index(cKDTree(view.toc[rows, cols].astype(np.float64)), rows, cols,
+                  np.ascontiguousarray(view.toc.transpose(2, 0, 1)))
 
 
 def match_in_view(query: np.ndarray, view: View, index: _Index, cfg: MatchConfig):
@@ -187,13 +217,14 @@ def match_in_view(query: np.ndarray, view: View, index: _Index, cfg: MatchConfig
     dist, idx = index.tree.query(query, k=1, distance_upper_bound=bound)
     cand = np.nonzero(np.isfinite(dist))[0]
     r, c = index.rows[idx[cand]], index.cols[idx[cand]]
-    if cfg.subpixel != "none":
+    if cfg.subpixel == "exact":
+        off, d = refine_exact_cf(_patches_cf(index.toc_cf, r, c), np.ascontiguousarray(query[cand].T))
+        n_c = sample_bilinear(view.normal, c + 0.5 + off[:, 0], r + 0.5 + off[:, 1])
+    elif cfg.subpixel == "grid":
         toc_p = _patches(view.toc, r, c).astype(np.float64)
-        q = query[cand]
-        off = (refine_exact(toc_p, q) if cfg.subpixel == "exact"
-               else refine_grid(toc_p, q, cfg.upsample))
-        d = np.linalg.norm(bilerp_patch(toc_p, off[:, 0], off[:, 1]) - q, axis=1)
-        n_c = bilerp_patch(_patches(view.normal, r, c).astype(np.float64), off[:, 0], off[:, 1])
+        off = refine_grid(toc_p, query[cand], cfg.upsample)
+        d = np.linalg.norm(bilerp_patch(toc_p, off[:, 0], off[:, 1]) - query[cand], axis=1)
+        n_c = sample_bilinear(view.normal, c + 0.5 + off[:, 0], r + 0.5 + off[:, 1])
     else:
         off, d = np.zeros((len(cand), 2)), dist[cand]
         n_c = view.normal[r, c].astype(np.float64)
@@ -207,7 +238,12 @@ def match_in_view(query: np.ndarray, view: View, index: _Index, cfg: MatchConfig
 
 
 def match_views(views: list[View], cfg: MatchConfig, rng: np.random.Generator) -> Tracks:
-    """Sample P pixels in every view and match them in all the other views -> :class:`Tracks`."""
+    """Sample P pixels in every view and match them in the other views -> :class:`Tracks`.
+
+    A sample is only looked up in views that can see its surface: its normal (world frame)
+    must face the view's camera, as seen from the point nearest to all optical axes, with
+    cosine above ``cfg.visibility_cos`` (-1 looks everywhere).
+    """
     V = len(views)
     samples = []
     for view in views:
@@ -229,8 +265,16 @@ def match_views(views: list[View], cfg: MatchConfig, rng: np.random.Generator) -
         n0 = view.normal[r, c].astype(np.float64)
         nrm[own, i] = n0 / np.maximum(np.linalg.norm(n0, axis=1, keepdims=True), 1e-12)
         valid[own, i] = True
-    for j, view in enumerate(views):
-        others = np.nonzero(ref != j)[0]
-        uv[others, j], valid[others, j], nrm[others, j] = match_in_view(
-            toc[others], view, _index(view, cfg), cfg)
+    n_world = np.einsum("mji,mj->mi", np.stack([v.camera.R for v in views])[ref], nrm[np.arange(M), ref])
+    center = axes_center([v.camera for v in views])
+
+    def one(j):
+        toward = views[j].camera.center - center
+        facing = n_world @ (toward / np.linalg.norm(toward)) > cfg.visibility_cos
+        others = np.nonzero((ref != j) & facing)[0]
+        return j, others, match_in_view(toc[others], views[j], _index(views[j], cfg), cfg)
+
+    with ThreadPoolExecutor(max(1, cfg.threads)) as pool:  # numpy and cKDTree release the GIL
+        for j, others, (uv_j, ok_j, n_j) in pool.map(one, range(V)):
+            uv[others, j], valid[others, j], nrm[others, j] = uv_j, ok_j, n_j
     return Tracks(uv, valid, nrm, toc, std, ref)

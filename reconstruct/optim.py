@@ -147,16 +147,46 @@ class PointModel:
                 ts.append(Rs[p] @ t_local + ts[p])
         return torch.stack(Rs), torch.stack(ts)
 
-    def local(self, z_s: torch.Tensor, z_p: torch.Tensor):
-        """(K,), (5,) -> skinned, unmirrored points (N, 3) and blended rotations (N, 3, 3)."""
+    def shaped(self, z_s: torch.Tensor) -> torch.Tensor:
+        """(K,) -> (N, B*3) bone-weighted rest positions q_b of the points."""
+        return self.q0 + (self.Q @ z_s).reshape(self.q0.shape)
+
+    def skin(self, q: torch.Tensor, Rg: torch.Tensor, tg: torch.Tensor) -> torch.Tensor:
+        """(N, B*3) q, (B, 3, 3) rotations, (B, 3) translations -> (N, 3) skinned points."""
+        return q @ Rg.transpose(1, 2).reshape(self.B * 3, 3) + self.omega @ tg
+
+    def local(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
+        """(K,), (5,) -> skinned, unmirrored points (N, 3)."""
+        return self.skin(self.shaped(z_s), *self.bones(z_s, z_p))
+
+    def blended_rotation(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
+        """(N, 3, 3) sum_b omega_b R_b: the local linear part of the skinning at the points."""
+        return torch.einsum("nb,bij->nij", self.omega, self.bones(z_s, z_p)[0])
+
+    def local_jacobian(self, z_s: torch.Tensor, z_p: torch.Tensor, h: float = 1e-6):
+        """Skinned points x (N, 3) and d x / d [z_s, z_p] (N, 3, K + 5).
+
+        x is affine in z_s for a fixed pose: sum_b R_b Q_b plus the joints' shift of the
+        bone translations (forward differences of the tiny bone chain, exact up to rounding);
+        the pose columns are forward differences of the skinning with q fixed.
+        """
+        q = self.shaped(z_s)
         Rg, tg = self.bones(z_s, z_p)
-        q = self.q0 + (self.Q @ z_s).reshape(self.q0.shape)  # (N, B*3)
-        x = q @ Rg.transpose(1, 2).reshape(self.B * 3, 3) + self.omega @ tg
-        return x, torch.einsum("nb,bij->nij", self.omega, Rg)
+        x0 = self.skin(q, Rg, tg)
+        K = len(z_s)
+        N = q.shape[0]
+        d_shape = torch.einsum("bji,nbik->njk", Rg, self.Q.reshape(N, self.B, 3, K))
+        eye = torch.eye(K, dtype=z_s.dtype) * h
+        dt = torch.stack([(self.bones(z_s + eye[k], z_p)[1] - tg) / h for k in range(K)], -1)  # (B, 3, K)
+        d_shape = d_shape + torch.einsum("nb,bik->nik", self.omega, dt)
+        eye5 = torch.eye(5, dtype=z_p.dtype) * h
+        d_pose = torch.stack([(self.skin(q, *self.bones(z_s, z_p + eye5[d])) - x0) / h
+                              for d in range(5)], -1)
+        return x0, torch.cat([d_shape, d_pose], -1)
 
     def __call__(self, z_s, z_p, r, s, t, sign: float) -> torch.Tensor:
         """(1, K), (1, 5), (1, 3), (1,), (1, 3) -> (N, 3) world points."""
-        x, _ = self.local(z_s[0], z_p[0])
+        x = self.local(z_s[0], z_p[0])
         if sign < 0:
             x = x * torch.tensor([1.0, -1.0, 1.0], dtype=x.dtype)
         return s * x @ axis_angle_to_matrix(r)[0].T + t[0]
@@ -230,7 +260,7 @@ class Problem:
     def _pixel_covariance(self, theta: torch.Tensor) -> torch.Tensor:
         """(N, 2, 2) Sigma_px = J Sigma_toc J^T + s0^2 I, J = d pixel / d TOC (see module doc)."""
         z_s, z_p, r, s, t = self.unpack(theta)
-        _, A = self.pm.local(z_s[0], z_p[0])
+        A = self.pm.blended_rotation(z_s[0], z_p[0])
         if self.sign < 0:
             A = torch.diag(torch.tensor([1.0, -1.0, 1.0], dtype=A.dtype)) @ A
         A = s * axis_angle_to_matrix(r)[0] @ A  # (N, 3, 3) d world / d template
@@ -256,20 +286,13 @@ class Problem:
     def jacobian(self, theta: torch.Tensor, fd_step: float = 1e-6) -> torch.Tensor:
         """(2N + K + 5, K + 12) Jacobian of :meth:`residuals` in the LM parameterisation:
         columns [z_s, z_p, omega, log s, t], with omega a left rotation increment
-        (Rot(r) <- Rot(omega) Rot(r)). Skinned points are affine in z_s and smooth in z_p:
-        their columns come from forward differences of :meth:`PointModel.local` (15 cheap
-        evaluations); the rest is analytic."""
+        (Rot(r) <- Rot(omega) Rot(r)); skinning columns from
+        :meth:`PointModel.local_jacobian`, the rest analytic."""
         K = self.K
         with torch.no_grad():
             z_s, z_p, r, s, t = self.unpack(theta)
             zz = theta[:K + 5]
-            x0, _ = self.pm.local(zz[:K], zz[K:])
-            cols = []
-            for k in range(K + 5):
-                dz = zz.clone()
-                dz[k] += fd_step
-                cols.append((self.pm.local(dz[:K], dz[K:])[0] - x0) / fd_step)
-            dx = torch.stack(cols, -1)  # (N, 3, K + 5) local
+            x0, dx = self.pm.local_jacobian(zz[:K], zz[K:], fd_step)  # (N, 3), (N, 3, K + 5)
             mirror = torch.tensor([1.0, self.sign, 1.0], dtype=x0.dtype)
             Rm = axis_angle_to_matrix(r)[0]
             y = x0 * mirror

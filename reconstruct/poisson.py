@@ -5,7 +5,6 @@ Meshes are (verts (V, 3) float64 metres, faces (F, 3) int64) in the world frame.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 
 def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 8,
@@ -52,29 +51,30 @@ def crop_to_points(verts: np.ndarray, faces: np.ndarray, points: np.ndarray, mar
     return crop_box(verts, faces, lo, hi)
 
 
-def sole_points(points: np.ndarray, contact: float, spacing: float,
-                close_px: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """Floor-plane points under the foot's contact region (sole completion).
+def sole_points(points: np.ndarray, height: float, spacing: float,
+                inset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Floor-plane points under the foot (sole completion).
 
-    The sole is never seen by the cameras, but the foot stands on Z = 0: the XY footprint of
-    the points below ``contact`` metres is rasterised at ``spacing``, closed and hole-filled,
-    and each filled cell centre becomes a point at Z = 0 with normal (0, 0, -1).
+    The sole is never seen by the cameras, but the foot stands on Z = 0: the footprint is
+    the 2-D convex hull of the points below ``height`` metres, shrunk by ``inset`` (so the
+    floor patch meets the seen side walls from inside); a grid of step ``spacing`` inside it
+    becomes points at Z = 0 with normal (0, 0, -1).
 
     Returns:
         points (S, 3), normals (S, 3) in the world frame.
     """
-    low = points[points[:, 2] < contact]
-    if len(low) < 3:
+    from scipy.spatial import ConvexHull, QhullError
+
+    low = points[points[:, 2] < height, :2]
+    try:
+        hull = ConvexHull(low)
+    except (QhullError, ValueError):  # fewer than 3 points, or all on a line
         return np.zeros((0, 3)), np.zeros((0, 3))
-    lo = low[:, :2].min(0) - 2 * spacing
-    ij = np.floor((low[:, :2] - lo) / spacing).astype(int)
-    shape = ij.max(0) + 3
-    grid = np.zeros(shape, bool)
-    grid[ij[:, 0], ij[:, 1]] = True
-    grid = ndimage.binary_closing(grid, structure=np.ones((3, 3), bool), iterations=close_px)
-    grid = ndimage.binary_fill_holes(grid)
-    ci, cj = np.nonzero(grid)
-    xy = lo + (np.stack([ci, cj], 1) + 0.5) * spacing
+    lo, hi = low.min(0), low.max(0)
+    gx, gy = np.meshgrid(np.arange(lo[0], hi[0], spacing), np.arange(lo[1], hi[1], spacing))
+    xy = np.stack([gx.ravel(), gy.ravel()], 1)
+    # hull.equations: (F, 3) with n . p + c <= 0 inside, n unit: the inset is a margin
+    margin = xy @ hull.equations[:, :2].T + hull.equations[:, 2]
+    xy = xy[np.all(margin <= -inset, axis=1)]
     pts = np.concatenate([xy, np.zeros((len(xy), 1))], 1)
-    nrm = np.tile([0.0, 0.0, -1.0], (len(pts), 1))
-    return pts, nrm
+    return pts, np.tile([0.0, 0.0, -1.0], (len(pts), 1))

@@ -12,7 +12,7 @@ import io
 import numpy as np
 from PIL import Image, ImageDraw
 
-from foot.preview import colormap, render_views
+from foot.preview import colormap, view_camera
 from foot.toc import SurfaceQuery
 
 
@@ -78,11 +78,33 @@ def vertex_errors_mm(verts: np.ndarray, gt_verts: np.ndarray, gt_faces: np.ndarr
     return SurfaceQuery(gt_verts, gt_faces).closest(np.asarray(verts, float))[3] * 1000.0
 
 
+def shaded_view(verts: np.ndarray, faces: np.ndarray, camera, colors: np.ndarray | None = None,
+                supersample: int = 2, background=(255, 255, 255)) -> Image.Image:
+    """A mesh (verts (V, 3) metres) seen by ``camera``, exact ray casts (:mod:`foot.raster`),
+    smooth-shaded by a headlight; ``colors`` (V, 3) uint8 per vertex (grey when None).
+
+    Rendered at ``supersample`` times the camera's size and averaged down (anti-aliasing).
+    """
+    from foot.raster import render_labels  # noqa: PLC0415
+
+    base = np.full((len(verts), 3), 200.0) if colors is None else np.asarray(colors, float)
+    cam = camera.scaled(supersample) if supersample > 1 else camera
+    m = render_labels(verts, faces, base / 255.0, cam)
+    shade = np.abs(m["normal"][..., 2:3]) * 0.75 + 0.25  # |cos| to the viewing axis
+    img = np.where(m["mask"][..., None] > 0.5, m["toc"] * shade * 255.0, np.asarray(background, float))
+    pic = Image.fromarray(np.clip(img + 0.5, 0, 255).astype(np.uint8))
+    return pic.resize((camera.width, camera.height), Image.BOX) if supersample > 1 else pic
+
+
 def mesh_views(verts: np.ndarray, faces: np.ndarray, errors_mm: np.ndarray | None,
                vmax_mm: float, size: int, views=("top", "medial", "lateral")) -> Image.Image:
-    """The mesh from three sides, coloured by ``errors_mm`` (V,) (grey when None)."""
+    """The mesh from three sides (:data:`foot.preview.VIEWS`) side by side, coloured by
+    ``errors_mm`` (V,) on [0, vmax_mm] (grey when None)."""
     colors = None if errors_mm is None else colormap(errors_mm, vmax_mm)
-    return render_views(verts, faces, views=views, vertex_colors=colors, size=(size, size))
+    out = Image.new("RGB", (size * len(views), size), (255, 255, 255))
+    for i, view in enumerate(views):
+        out.paste(shaded_view(verts, faces, view_camera(verts, view, (size, size)), colors), (i * size, 0))
+    return out
 
 
 def colorbar(vmax: float, unit: str = "mm", width: int = 420, height: int = 46,

@@ -66,6 +66,15 @@ def first_samples(shards: Path, n: int) -> list:
     return out
 
 
+def sample_words(label: dict) -> str:
+    """'scan_05, left foot, pitch -27 deg, ...' from a shard label (synth's ``foot`` record)."""
+    foot = label.get("foot") if isinstance(label.get("foot"), dict) else label
+    words = [str(foot.get("scan", label.get("scan_id", "scan ?"))), f"{foot.get('side', '?')} foot"]
+    pose = foot.get("pose") if isinstance(foot.get("pose"), dict) else {}
+    words += [f"{k} {np.degrees(v):.0f} deg" for k, v in pose.items() if isinstance(v, (int, float))]
+    return ", ".join(words)
+
+
 def training_section(shards: Path, n: int, tile_px: int) -> str:
     samples = first_samples(shards, n) if Path(shards).is_dir() else []
     if not samples:
@@ -77,7 +86,7 @@ def training_section(shards: Path, n: int, tile_px: int) -> str:
                  img_tag(fig.toc_image(maps["toc"]), "TOC", tile_px),
                  img_tag(fig.normal_image(maps["normal"], mask), "normal", tile_px),
                  img_tag(fig.gray_image(mask), "mask", tile_px)]
-        what = f"{key}: {label.get('scan_id', label.get('scan', '?'))}, {label.get('side', '')}"
+        what = f"sample {key}: {sample_words(label)}"
         rows.append(f'<div class="row"><div class="rowlabel">{esc(what)}</div>{"".join(tiles)}</div>')
     return "".join(rows)
 
@@ -154,6 +163,15 @@ def mesh_section(entries: list[dict], gt_mesh, vmax_mm: float, size: int) -> str
     return "".join(parts)
 
 
+def recon_seconds(timing: dict):
+    """Wall seconds of a run's ``timing.json`` without its evaluation stages (None if unknown)."""
+    total = (timing.get("total") or {}).get("wall_s")
+    if total is None:
+        return None
+    return total - sum(v.get("wall_s", 0.0) for k, v in (timing.get("stages") or {}).items()
+                       if k.split(".")[0] == "eval")
+
+
 def metrics_section(entries: list[dict]) -> str:
     """The paper-style table: chamfer (mm) and normal error (deg), mean / median / RMSE."""
     rows = []
@@ -164,13 +182,13 @@ def metrics_section(entries: list[dict]) -> str:
             continue
         m = m.get("mesh", m)  # reconstruct writes {"mesh": ..., "points": ...}
         cells = [f"<td>{fmt(m.get(k, {}).get(s))}</td>" for k, _ in METRIC_KEYS for s in ("mean", "median", "rmse")]
-        wall = (t.get("total") or {}).get("wall_s")
+        wall = recon_seconds(t)
         rows.append(f'<tr data-run="{esc(e["name"])}"><th>{esc(METHOD_WORDS.get(e["method"], e["method"]))}</th>'
                     f'<td>{esc(e["inputs"])}</td>{"".join(cells)}<td>{fmt(wall, 1)}</td></tr>')
     if not rows:
         return missing("metrics (recon/*/metrics.json)")
     head = ('<tr><th rowspan="2">method</th><th rowspan="2">inputs</th><th colspan="3">chamfer error (mm)</th>'
-            '<th colspan="3">normal error (deg)</th><th rowspan="2">time (s)</th></tr>'
+            '<th colspan="3">normal error (deg)</th><th rowspan="2">time (s)<br>w/o eval</th></tr>'
             '<tr><th>mean</th><th>median</th><th>RMSE</th><th>mean</th><th>median</th><th>RMSE</th></tr>')
     return f'<table id="metrics" class="numbers">{head}{"".join(rows)}</table>'
 
@@ -180,14 +198,18 @@ def measurement_section(measure_dir: Path, entries: list[dict], width: int) -> s
     """Table of the foot measurements of the true mesh and of each reconstruction, and the
     landmark picture of the true mesh."""
     cols = [("truth", Path(measure_dir) / "truth")] + [(e["name"], Path(measure_dir) / e["name"]) for e in entries]
+    words = {e["name"]: f"{METHOD_WORDS.get(e['method'], e['method'])} ({e['inputs']})" for e in entries}
     data = [(name, read_json(d / "measurements.json")) for name, d in cols]
+    failed = [words.get(n, n) for n, m in data if not m]
     data = [(n, m) for n, m in data if m]
     if not data:
         return missing(f"measurements in {measure_dir}")
-    head = "".join(f"<th>{esc(n)}</th>" for n, _ in data)
+    head = "".join(f"<th>{esc(words.get(n, n))}</th>" for n, _ in data)
     rows = "".join(f"<tr><th>{esc(word)} (mm)</th>" + "".join(f"<td>{fmt(m.get(k), 1)}</td>" for _, m in data)
                    + "</tr>" for k, word in MEASURE_KEYS)
     parts = [f'<table id="measurements" class="numbers"><tr><th></th>{head}</tr>{rows}</table>']
+    if failed:
+        parts.append(f'<p class="note">Could not be measured (see logs/measure.log): {esc(", ".join(failed))}.</p>')
     for name, d in cols[:2]:
         png = d / "landmarks.png"
         if png.is_file():

@@ -69,7 +69,7 @@ def mesh_from_points(points: np.ndarray, normals: np.ndarray, cfg: SfmConfig,
     timer = timer or StageTimer()
     P, N = [points], [normals]
     if cfg.sole:
-        sp, sn = sole_points(points, cfg.sole_contact, cfg.sole_spacing)
+        sp, sn = sole_points(points, cfg.sole_height, cfg.sole_spacing, cfg.sole_inset)
         P.append(sp)
         N.append(sn)
     if extra is not None:

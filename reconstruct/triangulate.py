@@ -1,7 +1,9 @@
-"""Batched multi-view triangulation: linear DLT (SVD) plus Gauss-Newton on reprojection error.
+"""Batched multi-view triangulation: linear DLT plus Gauss-Newton on reprojection error.
 
 Tracks are given as ``uv`` (M, V, 2) pixel coordinates with ``valid`` (M, V) flags over V
-cameras; every operation is vectorised over all M tracks at once (no Python loop over points).
+cameras. Per-track sums are accumulated view by view over the tracks each view observes
+(a loop over the V views, vectorised over points): the work is proportional to the number
+of observations, with no Python loop over points.
 """
 from __future__ import annotations
 
@@ -10,26 +12,32 @@ import numpy as np
 from foot.camera import Camera
 
 
-def _stack(cameras: list[Camera]):
-    K = np.stack([c.K for c in cameras])  # (V, 3, 3)
-    Rt = np.stack([np.concatenate([c.R, c.t[:, None]], 1) for c in cameras])  # (V, 3, 4)
-    return K, Rt
+def _per_view(valid: np.ndarray):
+    """For each view v: the indices (n_v,) of the tracks observed in it."""
+    return [np.nonzero(valid[:, v])[0] for v in range(valid.shape[1])]
 
 
-def _to_cam(X: np.ndarray, Rt: np.ndarray) -> np.ndarray:
-    """(M, 3) world points -> (M, V, 3) camera-frame points for stacked (V, 3, 4) [R | t]."""
-    V = len(Rt)
-    return (X @ Rt[:, :, :3].reshape(3 * V, 3).T).reshape(len(X), V, 3) + Rt[None, :, :, 3]
+def _sym_sum(ids: list, parts: list, M: int, n: int) -> np.ndarray:
+    """Per-track sums of symmetric n x n outer products: ``parts`` are (k, n) row blocks whose
+    rows belong to tracks ``ids`` (k,); returns (M, n, n) = sum over rows of a a^T."""
+    ids = np.concatenate(ids)
+    A = np.concatenate(parts)
+    out = np.empty((M, n, n))
+    for i in range(n):
+        for j in range(i, n):
+            out[:, i, j] = out[:, j, i] = np.bincount(ids, A[:, i] * A[:, j], minlength=M)
+    return out
 
 
 def dlt(uv: np.ndarray, valid: np.ndarray, cameras: list[Camera], homogeneous: bool = False) -> np.ndarray:
     """Linear multi-view triangulation (DLT).
 
     Each view contributes the rows x P3 - P1 and y P3 - P2 in normalised image coordinates
-    (K^-1 applied), each row scaled to unit norm; unobserved views contribute zero rows.
-    The homogeneous solution is the smallest eigenvector of A^T A (= the SVD's smallest right
-    singular vector); the default fixes w = 1 and solves the 3x3 normal equations, which is
-    exact on noiseless data, 10x faster, and is polished by :func:`refine` anyway.
+    (K^-1 applied), each row scaled to unit norm. The homogeneous solution is the smallest
+    eigenvector of A^T A (= the SVD's smallest right singular vector of A); the default fixes
+    w = 1 and solves the 3x3 normal equations, which is exact on noiseless data, faster, and
+    is polished by :func:`refine` anyway. A^T A is accumulated over the observations with
+    ``np.bincount``, so the work is proportional to the number of observations.
 
     Args:
         uv: (M, V, 2) pixels (anything where ``valid`` is False).
@@ -38,16 +46,16 @@ def dlt(uv: np.ndarray, valid: np.ndarray, cameras: list[Camera], homogeneous: b
     Returns:
         (M, 3) world points, metres.
     """
-    K, Rt = _stack(cameras)
-    Kinv = np.linalg.inv(K)
-    uv = np.where(valid[..., None], uv, 0.0)
-    x = (np.einsum("vij,mvj->mvi", Kinv[:, :2, :2], uv, optimize=True)
-         + Kinv[None, :, :2, 2])  # (M, V, 2) normalised coordinates
-    A = np.concatenate([x[..., 0:1] * Rt[None, :, 2] - Rt[None, :, 0],
-                        x[..., 1:2] * Rt[None, :, 2] - Rt[None, :, 1]], axis=1)  # (M, 2V, 4)
-    norm = np.sqrt(A[..., 0] ** 2 + A[..., 1] ** 2 + A[..., 2] ** 2 + A[..., 3] ** 2)
-    A *= (np.concatenate([valid, valid], axis=1) / np.maximum(norm, 1e-12))[..., None]
-    AtA = np.matmul(A.transpose(0, 2, 1), A)
+    ids, rows = [], []
+    for v, (cam, idx) in enumerate(zip(cameras, _per_view(valid))):
+        Kinv = np.linalg.inv(cam.K)
+        P = np.concatenate([cam.R, cam.t[:, None]], 1)
+        x = uv[idx, v] @ Kinv[:2, :2].T + Kinv[:2, 2]  # (n, 2) normalised coordinates
+        for k in range(2):
+            row = x[:, k:k + 1] * P[2] - P[k]  # (n, 4)
+            rows.append(row / np.sqrt(np.square(row).sum(1, keepdims=True)))
+            ids.append(idx)
+    AtA = _sym_sum(ids, rows, len(uv), 4)
     if homogeneous:
         _, vec = np.linalg.eigh(AtA)
         Xh = vec[:, :, 0]
@@ -57,24 +65,45 @@ def dlt(uv: np.ndarray, valid: np.ndarray, cameras: list[Camera], homogeneous: b
 
 def project_all(X: np.ndarray, cameras: list[Camera]) -> tuple[np.ndarray, np.ndarray]:
     """(M, 3) world points -> pixels (M, V, 2) and depths (M, V) in every camera."""
-    K, Rt = _stack(cameras)
-    Xc = _to_cam(X, Rt)
-    z = Xc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x, y = Xc[..., 0] / z, Xc[..., 1] / z
-    u = K[None, :, 0, 0] * x + K[None, :, 0, 1] * y + K[None, :, 0, 2]
-    v = K[None, :, 1, 1] * y + K[None, :, 1, 2]
-    return np.stack([u, v], -1), z
+    out = [c.project(X) for c in cameras]
+    return np.stack([o[0] for o in out], 1), np.stack([o[1] for o in out], 1)
 
 
 def reprojection_errors(X: np.ndarray, uv: np.ndarray, valid: np.ndarray,
                         cameras: list[Camera]) -> np.ndarray:
-    """(M, V) pixel distance between projected ``X`` and ``uv`` (NaN where not valid)."""
-    proj, z = project_all(X, cameras)
-    with np.errstate(invalid="ignore"):
-        err = np.linalg.norm(proj - uv, axis=-1)
-    err[z <= 0] = np.inf
-    return np.where(valid, err, np.nan)
+    """(M, V) pixel distance between projected ``X`` and ``uv`` (NaN where not valid; inf
+    where the point is behind the camera)."""
+    out = np.full(valid.shape, np.nan)
+    for v, (cam, idx) in enumerate(zip(cameras, _per_view(valid))):
+        proj, z = cam.project(X[idx])
+        err = np.sqrt(np.square(proj - uv[idx, v]).sum(1))
+        err[~(z > 0)] = np.inf
+        out[idx, v] = err
+    return out
+
+
+def _normal_equations(X, uv, cameras, per_view):
+    """Gauss-Newton normal equations of the reprojection error: JtJ (M, 3, 3), Jtr (M, 3),
+    cost (M,) (inf where a point is behind one of its cameras). Zero skew assumed."""
+    M = len(X)
+    ids, rows, rhs, cost_ids, costs = [], [], [], [], []
+    for v, (cam, idx) in enumerate(zip(cameras, per_view)):
+        Xc = X[idx] @ cam.R.T + cam.t
+        iz = 1.0 / Xc[:, 2:3]
+        proj = (Xc[:, :2] * iz) @ cam.K[:2, :2].T + cam.K[:2, 2]
+        r = proj - uv[idx, v]
+        costs.append(np.where(Xc[:, 2] > 0, np.square(r).sum(1), np.inf))
+        cost_ids.append(idx)
+        for k in range(2):
+            Jk = (cam.R[k] - Xc[:, k:k + 1] * iz * cam.R[2]) * (cam.K[k, k] * iz)  # (n, 3)
+            rows.append(Jk)
+            rhs.append(Jk * r[:, k:k + 1])
+            ids.append(idx)
+    JtJ = _sym_sum(ids, rows, M, 3)
+    flat_ids, g = np.concatenate(ids), np.concatenate(rhs)
+    Jtr = np.stack([np.bincount(flat_ids, g[:, i], minlength=M) for i in range(3)], 1)
+    cost = np.bincount(np.concatenate(cost_ids), np.concatenate(costs), minlength=M)
+    return JtJ, Jtr, np.nan_to_num(cost, nan=np.inf)
 
 
 def refine(X: np.ndarray, uv: np.ndarray, valid: np.ndarray, cameras: list[Camera],
@@ -82,37 +111,18 @@ def refine(X: np.ndarray, uv: np.ndarray, valid: np.ndarray, cameras: list[Camer
     """Gauss-Newton steps on the summed squared reprojection error of each track.
 
     Args/returns as :func:`dlt`; ``X`` (M, 3) is the start. A step is kept only where it
-    lowers the error. Cameras have zero skew (K[0, 1] = 0 is assumed in the Jacobian).
+    lowers the error and keeps the point in front of its cameras.
     """
-    K, Rt = _stack(cameras)
-    R = Rt[:, :, :3]
-    w = valid.astype(np.float64)
-    uvz = np.where(valid[..., None], uv, 0.0)
-    f = np.stack([K[:, 0, 0], K[:, 1, 1]], -1)[None]  # (1, V, 2)
-
-    def residual(P):
-        proj, z = project_all(P, cameras)
-        return (proj - uvz) * w[..., None], z
-
-    r, _ = residual(X)
-    c0 = np.square(r).sum((1, 2))
+    per_view = _per_view(valid)
+    JtJ, Jtr, c0 = _normal_equations(X, uv, cameras, per_view)
     for _ in range(iters):
-        Xc = _to_cam(X, Rt)  # (M, V, 3)
-        iz = 1.0 / Xc[..., 2:3]
-        # d(u, v)/d(X) = f * (R_k - (Xc_k / z) R_2) / z, zero for unobserved views
-        J = np.concatenate([(R[None, :, k] - Xc[..., k:k + 1] * iz * R[None, :, 2])
-                            * (iz * f[..., k:k + 1] * w[..., None]) for k in range(2)], 1)
-        rr = np.concatenate([r[..., 0], r[..., 1]], 1)[..., None]  # (M, 2V, 1)
-        Jt = J.transpose(0, 2, 1)
-        JtJ = np.matmul(Jt, J) + 1e-9 * np.eye(3)
-        Jtr = np.matmul(Jt, rr)[..., 0]
-        Xn = X - np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
-        rn, zn = residual(Xn)
-        c1 = np.square(rn).sum((1, 2))
-        better = np.isfinite(c1) & (c1 < c0) & np.all((zn > 0) | ~valid, 1)
+        Xn = X - np.linalg.solve(JtJ + 1e-9 * np.eye(3), Jtr[..., None])[..., 0]
+        JtJ1, Jtr1, c1 = _normal_equations(Xn, uv, cameras, per_view)
+        better = c1 < c0
         X = np.where(better[:, None], Xn, X)
-        r = np.where(better[:, None, None], rn, r)
         c0 = np.where(better, c1, c0)
+        JtJ = np.where(better[:, None, None], JtJ1, JtJ)
+        Jtr = np.where(better[:, None], Jtr1, Jtr)
     return X
 
 

@@ -191,6 +191,13 @@ def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str
     return keep
 
 
+def resolve_path(p) -> str | None:
+    """``~`` expanded absolute path as str; None/"" stay None."""
+    import os  # noqa: PLC0415
+
+    return None if p in (None, "") else str(Path(os.path.expanduser(str(p))).resolve())
+
+
 def _info_folder(info) -> Path:
     for attr in ("folder", "path", "dir"):
         if hasattr(info, attr):

@@ -112,11 +112,12 @@ def select_device(device: str) -> str:
 
 def configure_render(width: int, height: int, spp: int, adaptive_threshold: float,
                      denoise: bool, max_bounces: int, filter_width: float, threads: int,
-                     device: str, seed: int) -> str:
-    """Cycles engine, film, passes and output format. Returns the device used."""
+                     device: str | None, seed: int) -> str | None:
+    """Cycles engine, film, passes and output format; ``device`` (cpu/gpu/auto) is selected
+    when given (None keeps the current one). Returns the device selected, or None."""
     sc = scene()
     sc.render.engine = "CYCLES"
-    used = select_device(device)
+    used = select_device(device) if device is not None else None
     c = sc.cycles
     c.samples = int(spp)
     c.use_adaptive_sampling = adaptive_threshold > 0

@@ -66,24 +66,29 @@ class Appearance:
             SINGLE_SCATTERING, MULTIPLE_SCATTERING cost ~1 CPU-s more per render).
         n_lights: (min, max) number of extra random area/point lights (procedural sky only).
         light_energy: (min, max) watts of an extra light.
-        skin_tint: max per-channel deviation of the multiplicative skin tint from 1.
+        skin_tint: max per-channel deviation of the multiplicative skin tint (hue shift).
+        skin_brightness: (min, max) overall multiplier of the skin texture (skin tone).
         skin_roughness: (min, max) skin roughness.
         skin_subsurface: (min, max) subsurface weight.
         floor_scale: (min, max) texture scale (repeats per metre) of the floor.
+        n_distractors: (min, max) number of clutter objects (boxes, balls, cylinders) on the
+            floor around the foot; they may occlude it (labels stay exact: mask 0 there).
     """
 
     left_prob: float = 0.5
     pose_scale: float = 1.0
     hdri_strength: tuple[float, float] = (0.5, 1.5)
-    sky_strength: tuple[float, float] = (0.3, 1.0)
+    sky_strength: tuple[float, float] = (0.2, 0.8)
     sun_elevation_deg: tuple[float, float] = (10.0, 80.0)
     sky_types: tuple[str, ...] = ("PREETHAM", "HOSEK_WILKIE")
     n_lights: tuple[int, int] = (0, 3)
-    light_energy: tuple[float, float] = (5.0, 60.0)
-    skin_tint: float = 0.25
+    light_energy: tuple[float, float] = (2.0, 25.0)
+    skin_tint: float = 0.08
+    skin_brightness: tuple[float, float] = (0.5, 1.25)
     skin_roughness: tuple[float, float] = (0.45, 0.8)
     skin_subsurface: tuple[float, float] = (0.0, 0.3)
     floor_scale: tuple[float, float] = (1.0, 8.0)
+    n_distractors: tuple[int, int] = (0, 2)
 
     def validate(self) -> None:
         if not 0.0 <= self.left_prob <= 1.0:
@@ -91,7 +96,7 @@ class Appearance:
         if not 0.0 <= self.pose_scale <= 1.0:
             raise ValueError(f"appearance.pose_scale must be in [0, 1], got {self.pose_scale}")
         for name in ("hdri_strength", "sky_strength", "light_energy", "skin_roughness",
-                     "skin_subsurface", "floor_scale", "n_lights"):  # (min, max) pairs
+                     "skin_subsurface", "floor_scale", "n_lights", "n_distractors", "skin_brightness"):  # (min, max) pairs
             _check_range(f"appearance.{name}", getattr(self, name), 0.0)
         _check_range("appearance.sun_elevation_deg", self.sun_elevation_deg, -10.0, 90.0)
         known = ("SINGLE_SCATTERING", "MULTIPLE_SCATTERING", "PREETHAM", "HOSEK_WILKIE")
@@ -117,7 +122,7 @@ class RenderSettings:
 
     width: int = 480
     height: int = 640
-    spp: int = 16
+    spp: int = 4
     adaptive_threshold: float = 0.05
     denoise: bool = True
     max_bounces: int = 4

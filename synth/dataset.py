@@ -20,6 +20,8 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from synth.assets import resolve_path as _path
+
 CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
 
 
@@ -53,10 +55,6 @@ def gather_inputs(cfg) -> tuple[list[str], list[str], list[str]]:
     hdris = hdri_files(_path(cfg.hdri_dir)) if cfg.hdri_dir else []
     textures = texture_files(_path(cfg.texture_dir)) if cfg.texture_dir else []
     return scans, hdris, textures
-
-
-def _path(p):
-    return None if p in (None, "") else str(Path(os.path.expanduser(str(p))).resolve())
 
 
 def _check_dataset_record(out: Path, record: dict) -> None:
@@ -113,14 +111,18 @@ def build_jobs(cfg) -> tuple[list, int, dict]:
     return jobs, sum(len(s) for _, s in plan), record
 
 
-def run(cfg) -> dict:
-    """Render the dataset of ``cfg`` (an omegaconf node); returns a summary dict."""
+def run(cfg, in_process: bool = False) -> dict:
+    """Render the dataset of ``cfg`` (an omegaconf node); returns a summary dict.
+
+    ``in_process`` renders in this process whatever ``workers`` says (a launcher job is
+    already its own process).
+    """
     from synth.jobs import run_pool  # noqa: PLC0415
 
     jobs, total, record = build_jobs(cfg)
     out = Path(_path(cfg.out))
     _check_dataset_record(out, record)
-    stats = run_pool(jobs, int(cfg.workers), total, desc=f"synth -> {out}")
+    stats = run_pool(jobs, 0 if in_process else int(cfg.workers), total, desc=f"synth -> {out}")
     summary = {k: sum(s[k] for s in stats) for k in ("rendered", "skipped", "failed")}
     summary.update(shards=len(stats), out=str(out))
     return summary
@@ -128,8 +130,11 @@ def run(cfg) -> dict:
 
 @hydra.main(config_path="../conf", config_name="dataset", version_base=None)
 def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
+    from hydra.types import RunMode  # noqa: PLC0415
+
     try:
-        summary = run(cfg)
+        summary = run(cfg, in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
     except (FileNotFoundError, ValueError) as e:
         raise SystemExit(f"error: {e}") from None
     print(f"done: {summary['rendered']} rendered, {summary['skipped']} already there, "

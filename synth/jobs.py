@@ -99,17 +99,42 @@ def _staged(stage: Path, key: str) -> str | None:
     return None
 
 
-def _make_renderer(job: ShardJob):
-    from synth.render import Renderer  # noqa: PLC0415 - imports bpy lazily, in the worker
+class LazyRenderer:
+    """A :class:`synth.render.Renderer` made on the first render (so that a process whose
+    shards are all complete never starts Blender), with a scan cache shared across shards."""
 
-    return Renderer(labels=job.labels, reset_every=job.reset_every)
+    def __init__(self, labels: str, reset_every: int):
+        self.labels, self.reset_every = labels, reset_every
+        self._renderer = None
+        self._scans: dict = {}
+
+    def scan(self, folder: str):
+        from synth.assets import load_scan  # noqa: PLC0415
+
+        if folder not in self._scans:
+            self._scans[folder] = load_scan(folder)
+        return self._scans[folder]
+
+    def render(self, spec: dict):
+        if self._renderer is None:
+            from synth.render import Renderer  # noqa: PLC0415 - imports bpy, in the worker
+
+            self._renderer = Renderer(labels=self.labels, reset_every=self.reset_every)
+            self._renderer._scans = self._scans
+        return self._renderer.render(spec)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
 def run_shard(job: ShardJob, progress=None, renderer=None) -> dict:
     """Render (or finish) one shard; returns ``{"index", "rendered", "skipped", "failed", "seconds"}``.
 
     ``progress`` is an optional queue that receives 1 per finished sample; ``renderer`` an
-    optional object with ``render(spec) -> maps`` (tests), else a :class:`synth.render.Renderer`.
+    object with ``render(spec) -> maps`` (and optionally ``scan(folder)``), shared across
+    shards by :func:`run_shards`; by default a :class:`LazyRenderer` for this shard only.
     """
     t0 = time.perf_counter()
     stats = {"index": job.index, "rendered": 0, "skipped": 0, "failed": 0, "seconds": 0.0}
@@ -120,19 +145,18 @@ def run_shard(job: ShardJob, progress=None, renderer=None) -> dict:
     stage = staging_dir(job.out, job.index)
     stage.mkdir(parents=True, exist_ok=True)
     own = renderer is None
+    renderer = LazyRenderer(job.labels, job.reset_every) if own else renderer
     try:
         for idx in job.samples:
             key = sample_key(idx)
             if _staged(stage, key):
                 stats["skipped"] += 1
             else:
-                if renderer is None:
-                    renderer = _make_renderer(job)
                 ok = _render_sample(job, idx, key, stage, renderer)
                 stats["rendered" if ok else "failed"] += 1
             _tick(progress, 1)
     finally:
-        if own and renderer is not None:
+        if own:
             renderer.close()
     _pack(job, stage)
     stats["seconds"] = time.perf_counter() - t0
@@ -202,9 +226,20 @@ def _pack(job: ShardJob, stage: Path) -> None:
         pass
 
 
-def _worker(args) -> dict:
-    job, q = args
-    return run_shard(job, q)
+def run_shards(jobs: list[ShardJob], progress=None) -> list[dict]:
+    """Run shard jobs one after the other with one Blender scene (and scan cache)."""
+    if not jobs:
+        return []
+    renderer = LazyRenderer(jobs[0].labels, jobs[0].reset_every)
+    try:
+        return [run_shard(job, progress, renderer) for job in jobs]
+    finally:
+        renderer.close()
+
+
+def _worker(args) -> list[dict]:
+    jobs, q = args
+    return run_shards(jobs, q)
 
 
 def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render") -> list[dict]:
@@ -217,28 +252,36 @@ def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render
     bar = tqdm(total=total, desc=desc, unit="sample", smoothing=0.1)
     try:
         if workers <= 0:
-            q = queue_mod.SimpleQueue()
-            out = []
-            for job in jobs:
-                out.append(run_shard(job, q))
-                _drain(q, bar)
-            return out
+            q = _BarQueue(bar)
+            return run_shards(jobs, q)
+        workers = min(workers, len(jobs))
+        groups = [jobs[w::workers] for w in range(workers)]  # one Blender per worker process
         ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager, ctx.Pool(min(workers, len(jobs))) as pool:
+        with ctx.Manager() as manager, ctx.Pool(workers) as pool:
             q = manager.Queue()
-            res = pool.map_async(_worker, [(j, q) for j in jobs], chunksize=1)
+            res = pool.map_async(_worker, [(g, q) for g in groups], chunksize=1)
             while not res.ready():
                 res.wait(0.5)
                 _drain(q, bar)
             _drain(q, bar)
-            return res.get()
+            return sorted((s for group in res.get() for s in group), key=lambda s: s["index"])
     finally:
         bar.close()
+
+
+class _BarQueue:
+    """In-process stand-in for the progress queue: ``put`` advances the bar at once."""
+
+    def __init__(self, bar):
+        self.bar = bar
+
+    def put(self, k: int) -> None:
+        self.bar.update(k)
 
 
 def _drain(q, bar) -> None:
     while True:
         try:
-            bar.update(q.get_nowait() if hasattr(q, "get_nowait") else q.get(False))
+            bar.update(q.get_nowait())
         except (queue_mod.Empty, EOFError):
             return

@@ -6,10 +6,12 @@ camera and renders:
 
 1. the beauty pass (Cycles, the spec's spp, pixel filter, denoised) -> ``rgb``;
 2. the label pass (``labels="pass"``, default): 1 spp, point filter (0.01 px), no bounces,
-   the same materials -> exact pixel-centre ``mask`` (Object
-   Index), ``toc``, ``normal``, ``depth``, never blended at the silhouette. ``labels=
-   "single"`` instead takes the labels from the beauty render (TOC = AOV / coverage; a
-   footprint average, cheaper, measured in ``benchmarks/render.py``).
+   a black world, the same materials -> exact pixel-centre ``mask`` (Object Index),
+   ``toc`` (AOV), ``normal``, ``depth``, never blended at the silhouette (about 15 % of the
+   time per sample at 480x640, 4 spp). ``labels="single"`` instead takes the labels from the
+   beauty render (TOC = AOV / coverage: foreground-only, but a footprint average, so only
+   ~45 % of interior pixels are within 0.002 of the pixel-centre TOC at 160x120, 4 spp;
+   see ``benchmarks/labels.py``).
 
 Every ``reset_every`` samples the whole Blender state is reset (flat memory).
 """
@@ -52,6 +54,7 @@ class Renderer:
         self._dynamic: list = []
         self._floor = None
         self.device = None
+        self._device_request = None
         self.timings: dict[str, float] = {}
 
     def close(self) -> None:
@@ -107,27 +110,32 @@ class Renderer:
         for ob in self._dynamic:
             bpy.data.objects.remove(ob, do_unlink=True)
         self._dynamic = []
-        for coll in (bpy.data.materials, bpy.data.worlds, bpy.data.lights):
+        for coll in (bpy.data.materials, bpy.data.worlds, bpy.data.lights, bpy.data.meshes):
             for block in list(coll):
                 if block.users == 0:
                     coll.remove(block)
 
-    def prepare(self, spec: dict, cameras: list[dict] | None = None):
+    def prepare(self, spec: dict):
         """Build the spec's scene (foot, world, floor, skin, lights); return the foot object."""
+        from synth.props import add_distractors  # noqa: PLC0415
         from synth.rigs.armature import pose_rig  # noqa: PLC0415
         from synth.shaders.floor import floor_material  # noqa: PLC0415
         from synth.shaders.skin import skin_material  # noqa: PLC0415
         from synth.shaders.world import add_lights, world_from_spec  # noqa: PLC0415
 
-        if self._count % self.reset_every == 0 or not self._scene_alive():
+        fresh = self._count % self.reset_every == 0 or not self._scene_alive()
+        if fresh:
             self._reset()
             B.purge_orphans()
         self._count += 1
         self._clear_dynamic()
         r = spec["render"]
-        self.device = B.configure_render(r["width"], r["height"], r["spp"], r["adaptive_threshold"],
-                                         r["denoise"], r["max_bounces"], r["filter_width"],
-                                         r["threads"], r["device"], r["cycles_seed"])
+        device = r["device"] if fresh or self._device_request != r["device"] else None
+        used = B.configure_render(r["width"], r["height"], r["spp"], r["adaptive_threshold"],
+                                  r["denoise"], r["max_bounces"], r["filter_width"],
+                                  r["threads"], device, r["cycles_seed"])
+        if used is not None:
+            self.device, self._device_request = used, r["device"]
         foot = spec["foot"]
         scan = self.scan(foot["scan_folder"])
         ob, arm = self._scan_objects(scan)
@@ -140,7 +148,7 @@ class Renderer:
         self._floor.data.materials.clear()
         self._floor.data.materials.append(floor_material(spec["floor"]))
         world_from_spec(spec["world"])
-        self._dynamic = add_lights(spec["lights"])
+        self._dynamic = add_lights(spec["lights"]) + add_distractors(spec.get("distractors", []))
         return ob
 
     def render_view(self, camera: dict, spec: dict) -> dict[str, np.ndarray]:

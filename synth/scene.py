@@ -29,7 +29,7 @@ def scene_spec(cfg) -> dict:
     """The eval scene's job spec from a hydra config (validates inputs first)."""
     from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
     from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping  # noqa: PLC0415
-    from synth.dataset import _path  # noqa: PLC0415
+    from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.spec import sample_scene_spec  # noqa: PLC0415
 
     render = from_mapping(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
@@ -121,7 +121,7 @@ def is_complete(out: Path, spec: dict) -> bool:
 
 @hydra.main(config_path="../conf", config_name="scene", version_base=None)
 def main(cfg: DictConfig) -> None:
-    from synth.dataset import _path  # noqa: PLC0415
+    from synth.assets import resolve_path as _path  # noqa: PLC0415
 
     try:
         spec = scene_spec(cfg)

@@ -96,9 +96,30 @@ def sample_floor(rng, cfg: SynthConfig, textures: Sequence[str]) -> dict:
     return {"kind": FLOOR_KINDS[int(rng.integers(len(FLOOR_KINDS)))], "params": params}
 
 
+def sample_distractors(rng, cfg: SynthConfig, bbox) -> list[dict]:
+    """Clutter on the floor outside the foot's bbox (+3 cm): ``{"shape": box|ball|cylinder,
+    "location" (3,), "size" (3,) half-extents m, "yaw_deg", "color" (3,), "roughness"}``."""
+    lo, hi = np.asarray(bbox[0]), np.asarray(bbox[1])
+    centre, radius = (lo + hi) / 2, 0.5 * np.linalg.norm((hi - lo)[:2]) + 0.03
+    out = []
+    for _ in range(int(rng.integers(cfg.appearance.n_distractors[0], cfg.appearance.n_distractors[1] + 1))):
+        size = rng.uniform(0.015, 0.08, 3)
+        shape = ("box", "ball", "cylinder")[int(rng.integers(3))]
+        if shape == "ball":
+            size[:] = size[0]
+        elif shape == "cylinder":
+            size[1] = size[0]
+        ang, dist = rng.uniform(0, 2 * math.pi), radius + np.max(size[:2]) + rng.uniform(0.0, 0.25)
+        loc = [centre[0] + dist * math.cos(ang), centre[1] + dist * math.sin(ang), float(size[2])]
+        out.append({"shape": shape, "location": loc, "size": size.tolist(),
+                    "yaw_deg": float(rng.uniform(0, 360)), "color": rng.uniform(0.02, 0.9, 3).tolist(),
+                    "roughness": float(rng.uniform(0.2, 0.9))})
+    return out
+
+
 def sample_skin(rng, cfg: SynthConfig, scan: ScanAsset) -> dict:
     a = cfg.appearance
-    tint = np.clip(1.0 + rng.uniform(-a.skin_tint, a.skin_tint, 3), 0.0, 2.0)
+    tint = _u(rng, a.skin_brightness) * np.clip(1.0 + rng.uniform(-a.skin_tint, a.skin_tint, 3), 0.0, 2.0)
     return {"texture": scan.texture, "tint": tint.tolist(), "roughness": _u(rng, a.skin_roughness),
             "subsurface": _u(rng, a.skin_subsurface)}
 
@@ -154,6 +175,7 @@ def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[st
     return {"version": SPEC_VERSION, "key": f"{index:08d}", "seed": int(seed), "index": int(index),
             "foot": foot, "camera": {**cam.to_dict(), **desc}, "world": world, "lights": lights,
             "floor": sample_floor(rng, cfg, textures), "skin": sample_skin(rng, cfg, scan),
+            "distractors": sample_distractors(rng, cfg, foot["bbox"]),
             "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))},
             "config": {"camera": to_dict(cfg.camera), "appearance": to_dict(cfg.appearance)}}
 
@@ -191,4 +213,5 @@ def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], t
     world, lights = sample_world(rng, cfg, hdris)
     return {"version": SPEC_VERSION, "seed": int(seed), "foot": foot, "cameras": cams, "world": world,
             "lights": lights, "floor": sample_floor(rng, cfg, textures), "skin": sample_skin(rng, cfg, scan),
+            "distractors": sample_distractors(rng, cfg, foot["bbox"]),
             "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))}}

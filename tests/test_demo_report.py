@@ -31,7 +31,7 @@ def _fake_shards(folder, rng):
     for i, (cam, maps) in enumerate(zip(cams, label_maps(v, f, toc, cams))):
         maps["rgb"] = (rng.uniform(0, 1, (H, W, 3)) * 0.3 + 0.5 * maps["mask"][..., None]).astype(np.float32)
         samples.append({"__key__": f"s{i:05d}", "exr": encode_maps(maps),
-                        "json": {"scan_id": f"scan_0{i}", "side": "right", "seed": i}})
+                        "json": {"foot": {"scan": f"scan_0{i}", "side": "right", "pose": {"pitch": 0.5}}}})
     write_shard(folder, 0, samples)
 
 
@@ -63,7 +63,7 @@ def _fake_recon(layout, gt):
         rv[:, 2] -= rv[:, 2].min()
         save_mesh(d / "mesh.ply", rv, f)
         (d / "metrics.json").write_text(json.dumps({"mesh": evaluate((rv, f), gt, n=2000)}))
-        (d / "timing.json").write_text(json.dumps({"stages": {}, "total": {"wall_s": 1.5, "cpu_s": 1.4}}))
+        (d / "timing.json").write_text(json.dumps({"stages": {"eval": {"wall_s": 0.5}}, "total": {"wall_s": 1.5, "cpu_s": 1.4}}))
         assert measure_cli.main([f"mesh={d / 'mesh.ply'}", f"out={layout.measure / name}"]) == 0
     assert measure_cli.main([f"mesh={layout.scene / 'mesh.obj'}", f"out={layout.measure / 'truth'}"]) == 0
 
@@ -110,7 +110,9 @@ def test_report_is_self_contained_and_complete(fake_demo):
         cells = re.findall(r"<td>([^<]*)</td>", row)
         assert cells[1:4] == [f"{m['chamfer_mm'][k]:.2f}" for k in ("mean", "median", "rmse")]
         assert cells[4:7] == [f"{m['normal_deg'][k]:.2f}" for k in ("mean", "median", "rmse")]
+        assert cells[7] == "1.0"  # wall time without the evaluation
     assert 'id="measurements"' in text and 'id="timings"' in text
+    assert "sample s00001: scan_01, right foot, pitch 29 deg" in text
     assert "Not available" not in text
 
 

@@ -135,3 +135,20 @@ def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
                                            layout, {}, python="PY")}
     assert fast["dataset"].settings == stages["dataset"].settings
     assert json.dumps(fast["train"].settings) == json.dumps(stages["train"].settings)
+
+
+def test_run_command_logs_progress_and_failures(tmp_path):
+    import sys
+
+    from reconstruct.runcmd import CommandError, run_command
+
+    lines = []
+    code = "import time\nfor i in range(3):\n    print(f'step {i}', flush=True); time.sleep(0.4)"
+    run_command([sys.executable, "-c", code], tmp_path / "ok.log", lines.append, progress_s=0.25)
+    assert lines[0].startswith("$ ") and any(line.split()[-2] == "step" for line in lines[1:])
+    assert "step 2" in (tmp_path / "ok.log").read_text()
+    with pytest.raises(CommandError) as err:
+        run_command([sys.executable, "-c", "print('working'); raise SystemExit('error: no foot')"],
+                    tmp_path / "bad.log", lambda m: None, progress_s=0)
+    assert err.value.last == "error: no foot" and "exit status 1" in str(err.value)
+    assert "working" in str(err.value)  # the log's tail is in the message

@@ -18,7 +18,7 @@ from foot.raster import render_labels  # noqa: E402
 from foot.scans import pose_scan  # noqa: E402
 from synth import blender as B  # noqa: E402
 from synth.assets import load_scan  # noqa: E402
-from synth.config import RenderSettings, SynthConfig  # noqa: E402
+from synth.config import Appearance, RenderSettings, SynthConfig  # noqa: E402
 from synth.labels import labels_from_channels  # noqa: E402
 from synth.render import Renderer  # noqa: E402
 from synth.shaders.toc import toc_emission_material  # noqa: E402
@@ -40,7 +40,9 @@ def renderer():
 
 
 def _cfg(w, h, spp):
-    return SynthConfig(render=RenderSettings(width=w, height=h, spp=spp, threads=2, denoise=False))
+    """Tiny renders; no clutter (the reference rasteriser sees the foot only)."""
+    return SynthConfig(render=RenderSettings(width=w, height=h, spp=spp, threads=2, denoise=False),
+                       appearance=Appearance(n_distractors=(0, 0)))
 
 
 def compare_with_reference(maps, verts, faces, toc, cam):
@@ -137,3 +139,52 @@ def test_same_spec_same_labels(scan):
     for k in ("mask", "toc", "normal", "depth"):
         np.testing.assert_array_equal(outs[0][k], outs[1][k])
     np.testing.assert_allclose(outs[0]["rgb"], outs[1]["rgb"], atol=1e-3)
+
+
+def test_hdri_and_texture_folders_are_used(scan, tmp_path):
+    from PIL import Image
+
+    from foot.exr import write_exr
+    from synth.assets import hdri_files, texture_files
+
+    (tmp_path / "hdri").mkdir()
+    (tmp_path / "tex").mkdir()
+    h, w = 16, 32
+    sky = np.linspace(0.2, 3.0, h, dtype=np.float32)[:, None] * np.ones((h, w), np.float32)
+    write_exr(tmp_path / "hdri" / "grad.exr", {"R": sky, "G": sky * 0.9, "B": sky * 1.1})
+    Image.fromarray((np.indices((32, 32)).sum(0) % 2 * 200 + 30).astype(np.uint8)).convert("RGB").save(
+        tmp_path / "tex" / "check.png")
+    hdris, textures = hdri_files(tmp_path / "hdri"), texture_files(tmp_path / "tex")
+    spec = sample_spec(_cfg(64, 48, 2), [scan], hdris, textures, seed=1, index=0)
+    assert spec["world"]["kind"] == "hdri" and spec["world"]["path"].endswith("grad.exr")
+    assert spec["floor"]["kind"] == "image" and spec["floor"]["path"].endswith("check.png")
+    assert spec["lights"] == []
+    with Renderer() as r:
+        maps = r.render(spec)
+    assert np.isfinite(maps["rgb"]).all() and maps["rgb"].mean() > 0.01
+    assert maps["mask"].sum() > 20
+
+
+def test_gpu_request_without_gpu_is_a_clear_error():
+    B.reset()
+    if B.select_device("auto") != "CPU":
+        pytest.skip("a GPU is present")
+    with pytest.raises(RuntimeError, match="device=gpu but Cycles found no"):
+        B.select_device("gpu")
+
+
+def test_distractors_occlude_without_corrupting_labels(scan, renderer):
+    spec = sample_spec(_cfg(96, 72, 1), [scan], [], [], seed=3, index=0)
+    cam = Camera.from_dict(spec["camera"])
+    lo, hi = np.asarray(spec["foot"]["bbox"])
+    between = 0.6 * cam.center + 0.4 * (lo + hi) / 2  # on the line of sight to the foot
+    spec["distractors"] = [{"shape": "ball", "location": between.tolist(), "size": [0.012] * 3,
+                            "yaw_deg": 0.0, "color": [0.8, 0.1, 0.1], "roughness": 0.5}]
+    maps = renderer.render(spec)
+    verts, faces = renderer.foot_mesh(spec)
+    ref = render_labels(verts, faces, scan.toc, cam)
+    mb, mr = maps["mask"] > 0.5, ref["mask"] > 0.5
+    assert not (mb & ~mr).any()  # clutter only removes foot pixels
+    assert (mr & ~mb).sum() > 10  # and it does hide some
+    inner = binary_erosion(mb, iterations=1)
+    assert np.abs(maps["toc"] - ref["toc"]).max(-1)[inner].max() <= 0.002

@@ -81,10 +81,19 @@ def test_killed_run_resumes_to_the_same_dataset(tmp_path, scans):
             np.testing.assert_array_equal(ma[m], mb[m])
     assert {la["foot"]["scan"] for _, la in sa.values()} <= {"toy_a", "toy_b"}
     assert not (b / ".partial").exists()
-    # a different configuration into the same folder is refused
-    p = subprocess.run(_cmd("synth.dataset", f"out={b}", *args[:-1], "seed=5"), cwd=REPO, env=_env(),
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode != 0 and "another configuration" in p.stderr
+
+
+def test_other_configuration_in_the_same_folder_is_refused(tmp_path, scans):
+    from test_synth_spec import dataset_cfg
+
+    from synth.dataset import run
+
+    out = tmp_path / "d"
+    tiny = dict(width=16, height=16, spp=1, workers=0, threads=1, n=1, shard_size=1, scans=str(scans))
+    assert run(dataset_cfg(out=str(out), seed=1, **tiny))["rendered"] == 1
+    assert run(dataset_cfg(out=str(out), seed=1, **tiny))["skipped"] == 1
+    with pytest.raises(SystemExit, match="another configuration"):
+        run(dataset_cfg(out=str(out), seed=2, **tiny))
 
 
 def test_bad_input_cli_message(tmp_path, scans):

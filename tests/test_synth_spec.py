@@ -70,6 +70,11 @@ def test_spec_respects_ranges_and_places_the_foot(scans):
         uv, z = camera.project(wv.mean(0, keepdims=True))
         assert z[0] > 0 and 0 <= uv[0, 0] <= camera.width and 0 <= uv[0, 1] <= camera.height
         assert camera.center[2] >= cfg.camera.min_height - 1e-9
+        for d in s["distractors"]:  # clutter stands on the floor, clear of the foot
+            lo, hi = np.asarray(foot["bbox"])
+            assert abs(d["location"][2] - d["size"][2]) < 1e-12
+            gap = np.linalg.norm(np.asarray(d["location"][:2]) - (lo + hi)[:2] / 2)
+            assert gap > 0.5 * np.linalg.norm((hi - lo)[:2]) + max(d["size"][:2])
         sides.add(foot["side"])
         floors.add(s["floor"]["kind"])
     assert sides == {"left", "right"}

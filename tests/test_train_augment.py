@@ -113,3 +113,18 @@ def test_make_example_shapes_ranges_and_clean_edges():
         # foreground-only resampling: no blend of 0.7 with the background at the silhouette
         torch.testing.assert_close(ex["toc"][:, v], torch.full_like(ex["toc"][:, v], 0.7), atol=1e-5, rtol=0)
         assert (ex["toc"][:, ~v] == 0).all()
+
+
+def test_prefilter_keeps_the_geometry():
+    from train.augment import _warp, prefilter
+    hw, out_hw = (400, 300), (64, 48)
+    jj, ii = np.meshgrid(np.arange(hw[1]) + 0.5, np.arange(hw[0]) + 0.5)
+    ramp = torch.from_numpy(np.stack([jj, ii, jj + ii]).astype(np.float32))  # linear: exact
+    m = crop_matrix(hw, out_hw, zoom=1.2, center=(140.0, 210.0), theta=0.4)
+    small, m2 = prefilter(ramp, m)
+    assert small.shape[-2] < hw[0] / 3
+    direct = _warp(ramp, m, out_hw, "bilinear")
+    filtered = _warp(small, m2, out_hw, "bilinear")
+    inner = (slice(8, -8), slice(8, -8))  # away from the zero padding at the borders
+    torch.testing.assert_close(filtered[:, inner[0], inner[1]], direct[:, inner[0], inner[1]],
+                               atol=0.05, rtol=0)

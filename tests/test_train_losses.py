@@ -85,3 +85,16 @@ def test_calibration_fractions_of_a_calibrated_gaussian():
     assert abs(r["toc_within_1sigma"] - 0.683) < 0.02 and abs(r["toc_within_2sigma"] - 0.954) < 0.01
     assert r["mask_iou"] == 1.0 and r["normal_err_mean_deg"] < 0.1
     assert r["toc_err_mm_mean"] > r["toc_err_mean"] * 100  # mm of a ~0.1-0.27 m box
+
+
+def test_beta_nll_scales_the_mean_gradient_by_sigma_to_2beta():
+    mu, logvar, toc, valid = _toc_inputs()
+    grads = []
+    for beta in (0.0, 0.5):
+        m = mu.clone().requires_grad_(True)
+        toc_nll(m, logvar, toc, valid, beta=beta).backward()
+        grads.append(m.grad)
+    ratio = torch.exp(0.5 * logvar).expand_as(mu)  # sigma^(2 * 0.5)
+    v = valid.expand_as(mu)
+    torch.testing.assert_close(grads[1][v], grads[0][v] * ratio[v])
+    assert (grads[0][~v] == 0).all()

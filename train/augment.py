@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from kornia.enhance import adjust_brightness, adjust_contrast, adjust_hue, adjust_saturation
 from kornia.filters import gaussian_blur2d
 from kornia.geometry.transform import warp_affine
@@ -142,6 +143,21 @@ def quantise(img: torch.Tensor, rng: np.random.Generator | None = None,
     return torch.from_numpy(np.array(u8, dtype=np.uint8)).permute(2, 0, 1).float() / 255.0
 
 
+def prefilter(img: torch.Tensor, m: np.ndarray, limit: float = 0.75) -> tuple[torch.Tensor, np.ndarray]:
+    """Antialiased downscaling of an image (C, H, W) that ``m`` shrinks by more than
+    ``1 / limit``, to about the output's resolution; returns it and the affine for it
+    (``m`` composed with the rescale), as predict's antialiased resize does."""
+    s = math.sqrt(abs(np.linalg.det(m[:, :2])))  # output pixels per source pixel
+    if s >= limit:
+        return img, m
+    h, w = img.shape[-2:]
+    hs, ws = max(1, round(h * s)), max(1, round(w * s))
+    small = F.interpolate(img[None], size=(hs, ws), mode="bilinear", align_corners=False,
+                          antialias=True)[0]
+    scale = np.diag([w / ws, h / hs])  # small-image pixels -> source pixels (centres exact)
+    return small, np.concatenate([m[:, :2] @ scale, m[:, 2:]], axis=1)
+
+
 def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugConfig,
                  rng: np.random.Generator | None, fg_threshold: float = 0.5) -> dict[str, torch.Tensor]:
     """One training/validation example from decoded EXR maps.
@@ -157,7 +173,8 @@ def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugC
     rgb = torch.from_numpy(np.ascontiguousarray(maps["rgb"], dtype=np.float32)).permute(2, 0, 1)
     if jitter:
         rgb = rgb * float(2.0 ** rng.uniform(-cfg.exposure_stops, cfg.exposure_stops))
-    img = linear_to_srgb(_warp(rgb, m, out_hw, "bilinear"))
+    rgb, m_rgb = prefilter(rgb, m)
+    img = linear_to_srgb(_warp(rgb, m_rgb, out_hw, "bilinear"))
     if jitter:
         img = photometric(img, rng, cfg)
     img = quantise(img, rng if jitter else None, cfg)

@@ -68,11 +68,13 @@ class LossConfig:
     """Loss weights. mask: BCE on coverage; toc: Gaussian NLL; normal: angular vMF NLL.
 
     fg_threshold: label coverage from which a pixel counts as foot for the TOC/normal losses.
+    toc_beta: 0 = the paper's TOC NLL; > 0 = beta-NLL weighting (see train.losses.toc_nll).
     """
     mask: float = 1.0
     toc: float = 1.0
     normal: float = 0.2
     fg_threshold: float = 0.5
+    toc_beta: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,7 @@ class TrainConfig:
     device: str = "auto"
     amp: bool = True
     workers: int = 2
-    shuffle_buffer: int = 64
+    shuffle_buffer: int = 32
     val_scans: Optional[tuple[str, ...]] = None
     val_every: int = 250
     val_max_samples: int = 64

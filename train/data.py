@@ -70,7 +70,7 @@ class StreamSpec:
     batch_size: int
     seed: int
     fg_threshold: float = 0.5
-    shuffle_buffer: int = 64
+    shuffle_buffer: int = 32
     scans: Optional[frozenset] = None
     exclude: bool = False
     augment: bool = True

@@ -24,13 +24,17 @@ def _masked_mean(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
 
 
 def toc_nll(mu: torch.Tensor, logvar: torch.Tensor, toc: torch.Tensor,
-            valid: torch.Tensor) -> torch.Tensor:
+            valid: torch.Tensor, beta: float = 0.0) -> torch.Tensor:
     """Gaussian NLL (without the constant and the 1/2) of TOC, mean over valid pixels.
 
-    mu, logvar, toc: (B, 3, H, W); valid (B, 1, H, W) bool -> scalar.
+    mu, logvar, toc: (B, 3, H, W); valid (B, 1, H, W) bool -> scalar. ``beta`` > 0 weights
+    each term by the detached ``sigma^(2 beta)`` (beta-NLL, Seitzer et al. 2022), which keeps
+    the mean learning where the predicted variance is large; 0 is the plain NLL.
     """
-    per_pixel = ((mu - toc) ** 2 * torch.exp(-logvar) + logvar).sum(1, keepdim=True)
-    return _masked_mean(per_pixel, valid)
+    per_axis = (mu - toc) ** 2 * torch.exp(-logvar) + logvar
+    if beta:
+        per_axis = per_axis * torch.exp(beta * logvar.detach())
+    return _masked_mean(per_axis.sum(1, keepdim=True), valid)
 
 
 def angle_between(n_pred: torch.Tensor, n_true: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
@@ -64,7 +68,7 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
     valid = batch["valid"]
     terms = {
         "mask": mask_bce(out["mask_logit"], batch["mask"]),
-        "toc": toc_nll(out["toc"], out["toc_logvar"], batch["toc"], valid),
+        "toc": toc_nll(out["toc"], out["toc_logvar"], batch["toc"], valid, cfg.toc_beta),
         "normal": normal_nll(out["normal"], out["kappa"], batch["normal"], valid),
     }
     loss = cfg.mask * terms["mask"] + cfg.toc * terms["toc"] + cfg.normal * terms["normal"]

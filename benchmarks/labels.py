@@ -1,0 +1,72 @@
+"""Accuracy of Blender's labels against the CPU reference rasteriser (foot.raster).
+
+    python benchmarks/labels.py                       # 4 samples, 160x120, both label modes
+    python benchmarks/labels.py --n 8 --width 480 --height 640 --spp 4 --toy
+
+For each sample the posed foot (Blender's own deformed vertices) is ray cast at pixel
+centres by :func:`foot.raster.render_labels` with the same camera; the table gives the
+mask IoU, the fraction of interior pixels (mask eroded by 1 px) whose TOC error is
+<= 0.002, the 99th percentile TOC error, and the median / 99th percentile normal error.
+"""
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import binary_erosion
+
+
+def metrics(maps, ref) -> dict:
+    mb, mr = maps["mask"] > 0.5, ref["mask"] > 0.5
+    both = mb & mr
+    interior = binary_erosion(both, iterations=1)
+    err = np.abs(maps["toc"] - ref["toc"]).max(-1)[interior]
+    ang = np.degrees(np.arccos(np.clip((maps["normal"] * ref["normal"]).sum(-1)[both], -1, 1)))
+    return {"iou": (both.sum() / max((mb | mr).sum(), 1)), "toc_ok": (err <= 0.002).mean(),
+            "toc_p99": np.percentile(err, 99), "n_med": np.median(ang), "n_p99": np.percentile(ang, 99),
+            "depth_max_mm": 1000 * np.abs(maps["depth"] - ref["depth"])[both].max()}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--n", type=int, default=4)
+    p.add_argument("--width", type=int, default=160)
+    p.add_argument("--height", type=int, default=120)
+    p.add_argument("--spp", type=int, default=4)
+    p.add_argument("--toy", action="store_true", help="a toy scan instead of the built-in stand-ins")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+
+    from foot.camera import Camera
+    from foot.raster import render_labels
+    from synth.assets import load_scan, scan_folders
+    from synth.config import RenderSettings, SynthConfig
+    from synth.render import Renderer
+    from synth.spec import sample_spec
+    from synth.toy import write_toy_scan
+
+    tmp = tempfile.TemporaryDirectory()
+    folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(None)
+    scans = [load_scan(f) for f in folders]
+    cfg = SynthConfig(render=RenderSettings(width=args.width, height=args.height, spp=args.spp, device="cpu"))
+    print(f"Blender labels vs foot.raster, {args.width}x{args.height}, {args.spp} spp, n={args.n}")
+    print(f"{'labels':8s} {'IoU':>7s} {'TOC<=.002':>10s} {'TOC p99':>9s} {'n med°':>7s} {'n p99°':>7s} {'depth mm':>9s}")
+    for mode in ("pass", "single"):
+        rows = []
+        with Renderer(labels=mode) as r:
+            for i in range(args.n):
+                spec = sample_spec(cfg, scans, [], [], args.seed, i)
+                maps = r.render(spec)
+                verts, faces = r.foot_mesh(spec)
+                scan = r.scan(spec["foot"]["scan_folder"])
+                rows.append(metrics(maps, render_labels(verts, faces, scan.toc, Camera.from_dict(spec["camera"]))))
+        m = {k: np.mean([row[k] for row in rows]) for k in rows[0]}
+        worst_iou = min(row["iou"] for row in rows)
+        print(f"{mode:8s} {m['iou']:7.4f} {m['toc_ok']:10.4f} {m['toc_p99']:9.5f} {m['n_med']:7.3f} "
+              f"{m['n_p99']:7.2f} {m['depth_max_mm']:9.4f}   (worst IoU {worst_iou:.4f})")
+
+
+if __name__ == "__main__":
+    main()
