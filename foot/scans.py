@@ -165,17 +165,25 @@ def _remesh(verts: np.ndarray, faces: np.ndarray, edge: float) -> tuple[np.ndarr
     return np.asarray(m.vertex_matrix(), float), np.asarray(m.face_matrix(), np.int64)
 
 
-def _spherical_uv(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-corner UVs (3F, 2) by a spherical projection about the mesh centre; seams wrapped."""
-    c = 0.5 * (verts.min(0) + verts.max(0))
-    d = verts - c
-    u = (np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2 * np.pi)
-    v = 1.0 - np.arccos(np.clip(d[:, 2] / np.linalg.norm(d, axis=1), -1, 1)) / np.pi
-    fu = u[faces]
-    wrap = (fu.max(1) - fu.min(1)) > 0.5
-    fu[wrap] = np.where(fu[wrap] < 0.5, fu[wrap] + 1.0, fu[wrap])
-    uv = np.stack([fu.reshape(-1), v[faces].reshape(-1)], 1)
-    return uv, np.arange(3 * len(faces)).reshape(-1, 3)
+#: texture cell (column, row) of each box-projection chart, on a 3 x 2 grid
+_CHARTS = {(2, 1): (0, 0), (2, -1): (1, 0), (0, 1): (2, 0), (0, -1): (0, 1), (1, 1): (1, 1), (1, -1): (2, 1)}
+
+
+def _box_uv(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-corner UVs (3F, 2) by box projection: each face goes to the chart of its dominant
+    normal axis (top, sole, front, back, medial, lateral), laid out on a 3 x 2 texture grid."""
+    tri = verts[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    axis = np.argmax(np.abs(n), axis=1)
+    sign = np.sign(n[np.arange(len(n)), axis]).astype(int)
+    lo, ext = verts.min(0), np.ptp(verts, axis=0).max()
+    uv = np.zeros((len(faces), 3, 2))
+    for (a, sg), (col, row) in _CHARTS.items():
+        sel = (axis == a) & (sign == sg)
+        other = [k for k in range(3) if k != a]
+        local = (tri[sel][..., other] - lo[other]) / ext          # in [0, 1]
+        uv[sel] = (np.array([col, row]) + 0.04 + 0.92 * local) / np.array([3.0, 2.0])
+    return uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)
 
 
 def _nail_points(model: FootModel) -> np.ndarray:
@@ -203,7 +211,7 @@ def make_standin(folder, k: int, model: FootModel, cfg: StandInConfig = StandInC
     verts, faces = _remesh(mv, mf, edge)
     face, bary, _, _ = SurfaceQuery(mv, mf).closest(verts)
     toc_true = np.einsum("nk,nki->ni", bary, model.vertex_toc()[model.faces[face]])
-    uv, face_uv = _spherical_uv(verts, faces)
+    uv, face_uv = _box_uv(verts, faces)
     nails = SurfaceQuery(verts, faces).closest(mv[_nail_points(model)])[0]
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

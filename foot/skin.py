@@ -38,7 +38,8 @@ def skin_texture(rng: np.random.Generator, nail_uvs: np.ndarray, size: int = 102
 def _veins(draw: ImageDraw.ImageDraw, rng, size: int, tone: np.ndarray) -> None:
     colour = tuple(int(c) for c in np.clip(tone * np.array([0.75, 0.8, 1.05]), 0, 255)) + (70,)
     for _ in range(rng.integers(4, 9)):
-        x, y = rng.uniform(0, size), rng.uniform(0.1 * size, 0.6 * size)
+        # the dorsum: the top chart of the box projection (left third, lower half of the image)
+        x, y = rng.uniform(0.05 * size, 0.30 * size), rng.uniform(0.6 * size, 0.9 * size)
         heading = rng.uniform(0, 2 * np.pi)
         pts = []
         for _ in range(30):
@@ -57,6 +58,6 @@ def _freckles(draw: ImageDraw.ImageDraw, rng, size: int, tone: np.ndarray) -> No
 
 
 def _nail(draw: ImageDraw.ImageDraw, x: float, y: float, size: int, rng) -> None:
-    r = size * rng.uniform(0.010, 0.016)
+    r = size * rng.uniform(0.006, 0.009)
     draw.ellipse([x - r, y - 0.8 * r, x + r, y + 0.8 * r], fill=(238, 205, 200, 230),
                  outline=(200, 150, 140, 255))
