@@ -39,6 +39,9 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
 
+    from synth.blender import require_bpy
+
+    require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
     from foot.camera import Camera
     from foot.raster import render_labels
     from synth.assets import load_scan, scan_folders

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +23,7 @@ from reconstruct.config import MatchConfig, OptimConfig, SfmConfig
 from reconstruct.optim import fit_model
 from reconstruct.run import point_metrics
 from reconstruct.sfm import mesh_from_points, oriented_points
-from reconstruct.synthetic import label_views, ring_cameras
+from reconstruct.synthetic import add_noise, label_views, ring_cameras
 from reconstruct.timing import StageTimer
 from reconstruct.views import spread_views
 
@@ -38,24 +37,6 @@ def make_scene(model, n_views: int, rng: np.random.Generator):
     target = (float(v[:, 0].mean()), float(v[:, 1].mean()), 0.05)
     cams = ring_cameras(n_views, target=target, radius=0.45, elevations=(25.0, 50.0))
     return (v, f), label_views(v, f, model.vertex_toc(), cams), {"z_s": z_s, "z_p": z_p}
-
-
-def add_noise(views, rng, toc_std=(0.0005, 0.004), normal_deg: float = 4.0):
-    """Heteroscedastic TOC noise: per-pixel std drawn log-uniformly in ``toc_std`` (TOC units),
-    larger towards the silhouette; the true std is supplied as ``toc_std``. Normals get
-    isotropic noise of about ``normal_deg`` degrees."""
-    out = []
-    lo, hi = np.log(toc_std[0]), np.log(toc_std[1])
-    for v in views:
-        grazing = 1.0 - np.abs(v.normal[..., 2])
-        u = np.clip(0.5 * rng.random(v.mask.shape) + 0.5 * grazing, 0, 1)
-        std = np.exp(lo + (hi - lo) * u)[..., None].repeat(3, -1).astype(np.float32)
-        toc = np.clip(v.toc + rng.normal(size=v.toc.shape) * std, 0, 1) * v.mask[..., None]
-        n = v.normal + rng.normal(0, np.deg2rad(normal_deg) / np.sqrt(2), v.normal.shape)
-        n /= np.linalg.norm(n, axis=-1, keepdims=True)
-        out.append(replace(v, toc=toc.astype(np.float32), normal=n.astype(np.float32),
-                           toc_std=np.where(v.mask[..., None], std, 0).astype(np.float32)))
-    return out
 
 
 def run_sfm(views, gt, cfg: SfmConfig, seed: int, mesh: bool = True):
@@ -201,6 +182,7 @@ def plot(xs, curves, path: Path, size=(640, 420)) -> Path:
     d.text((W // 2 - 40, H - 20), "number of views", fill="black")
     d.text((L, 8), "chamfer mean (mm) vs views, oracle labels", fill="black")
     for (name, c), col in zip(curves.items(), [(200, 40, 40), (40, 80, 200)]):
+        name = {"sfm": "FOCUS-SfM", "o": "FOCUS-O"}.get(name, name)
         pts = [(px(x), py(y)) for x, y in zip(xs, c)]
         d.line(pts, fill=col, width=3)
         for p in pts:

@@ -45,6 +45,7 @@ def parse_args():
     p.add_argument("--spp", type=int, default=d.spp)
     p.add_argument("--labels", choices=("pass", "single"), default=d.labels)
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0 = all cores)")
+    p.add_argument("--device", choices=("cpu", "gpu", "auto"), default="cpu", help="Cycles device")
     p.add_argument("--reset-every", type=int, default=d.reset_every)
     p.add_argument("--scans", default=None, help="folder of scan folders (default: built-in stand-ins)")
     p.add_argument("--toy", action="store_true", help="render a toy scan (fast, no stand-in build)")
@@ -54,6 +55,9 @@ def parse_args():
 
 def main() -> None:
     args = parse_args()
+    from synth.blender import require_bpy
+
+    require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
     from foot.exr import encode_maps
     from synth.assets import load_scan, scan_folders
     from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping
@@ -64,7 +68,7 @@ def main() -> None:
 
     d = OmegaConf.load(CONF)
     render = from_mapping(RenderSettings, {**dict(d.render), "width": args.width, "height": args.height,
-                                           "spp": args.spp, "device": "cpu", "threads": args.threads})
+                                           "spp": args.spp, "device": args.device, "threads": args.threads})
     cfg = SynthConfig(camera=from_mapping(CameraShell, d.camera), appearance=from_mapping(Appearance, d.appearance),
                       render=render)
     tmp = tempfile.TemporaryDirectory()
@@ -88,7 +92,7 @@ def main() -> None:
     wall, cpu, cyc, lab = med(0), med(1), med(2), med(3)
     warm = rss[min(len(rss) - 1, 4)]
     print(f"\nsynth render benchmark: {args.width}x{args.height}, {args.spp} spp, labels={args.labels}, "
-          f"{len(scans)} scan(s), device=CPU ({r.device}), n={args.n}")
+          f"{len(scans)} scan(s), device={r.device}, n={args.n}")
     print(f"{'metric':44s} {'value':>12s}")
     for name, val in [("wall s / image (median)", f"{wall:.2f}"),
                       ("CPU s / image (median, all threads)", f"{cpu:.2f}"),

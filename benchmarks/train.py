@@ -5,8 +5,8 @@
 Uses the shards in ``--data`` (default ``data/shards`` when it holds complete shards), else
 writes temporary shards of random 480x640 label maps (decoding cost does not depend on the
 content). The network and image sizes are those of ``conf/train.yaml``'s defaults
-(train.config.TrainConfig), in the channels-last layout training and predict use. Prints one table; wall seconds on a loaded machine are noisy, so
-CPU seconds are printed beside them.
+(train.config.TrainConfig), in the channels-last layout training and predict use. Prints
+one table; wall seconds on a loaded machine are noisy, so CPU seconds are printed beside them.
 """
 from __future__ import annotations
 

@@ -4,16 +4,17 @@
 #       [device=cpu|gpu|auto] [workers=W] [shards=[0,3]]
 #   cluster (one job per shard, resumable):
 #   python -m synth.dataset -m hydra/launcher=render_slurm out=DIR n=N 'shards=[0],[1],[2]'
-# The defaults (64 samples, 480x640, 4 spp + denoising) take about 15 minutes on a loaded
-# 2-core CPU (~12 CPU-s per sample; see benchmarks/render.py).
+# The defaults (48 samples, 480x640, 4 spp + denoising) take about 15 minutes on this shared
+# 2-core machine (~12 CPU-s per sample, ~20 s wall under the usual load; ~5 min when idle;
+# see benchmarks/render.py).
 defaults:
   - _self_
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
 
 out: data/shards        # output folder: shard-XXXXXX.tar + .json index, dataset.json
-n: 64                   # number of samples
-shard_size: 16          # samples per shard (= per job)
+n: 48                   # number of samples
+shard_size: 12          # samples per shard (= per job; keep shards >= train workers)
 width: 480
 height: 640
 spp: 4                  # Cycles samples per pixel (OpenImageDenoise on top)
@@ -26,7 +27,7 @@ hdri_dir: null          # folder of .hdr/.exr environment maps; null = procedura
 texture_dir: null       # folder of floor images; null = built-in procedural floors
 device: auto            # cpu | gpu | auto (CUDA/OptiX when present)
 workers: 1              # spawned render processes (0 = render in this process)
-threads: 0              # Cycles threads per process (0 = all cores)
+threads: 0              # Cycles threads per process (0 = all cores, shared out between workers)
 shards: null            # render only these shard indices (cluster jobs); null = all
 labels: pass            # pass: exact label pass (1 spp, point filter); single: labels from the beauty render
 retries: 2              # extra attempts before a sample is recorded as failed
@@ -68,7 +69,7 @@ hydra:
       one EXR + one JSON label per sample) with headless Blender/Cycles.
 
       Usage: python -m synth.dataset [KEY=VALUE ...]
-        e.g. python -m synth.dataset out=data/shards n=64 shard_size=16 width=480 height=640 spp=4 seed=0
+        e.g. python -m synth.dataset out=data/shards n=48 shard_size=12 width=480 height=640 spp=4 seed=0
              python -m synth.dataset hdri_dir=~/hdris texture_dir=~/floors device=gpu
              python -m synth.dataset -m hydra/launcher=render_slurm n=100000 shard_size=500 'shards=range(0,200)'
       Rerunning the same command resumes: complete shards and staged samples are kept.

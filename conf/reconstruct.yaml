@@ -18,6 +18,7 @@ model: null             # a foot model .npz (FootModel.save); null = the built-i
 sfm:                    # SfmConfig (reconstruct/config.py documents every key)
   match:
     n_samples: 3000
+    max_total: 45000
     mask_threshold: 0.5
     erode: 1
     max_toc_dist: 0.002
@@ -47,6 +48,7 @@ sfm:                    # SfmConfig (reconstruct/config.py documents every key)
   fill_spacing: 0.0015
 optim:                  # OptimConfig
   n_samples: 500
+  max_total: 7500
   init_samples: 300
   solver: "lm"
   iters_reg: 15

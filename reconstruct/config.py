@@ -15,6 +15,9 @@ class MatchConfig:
 
     n_samples: int = 3000
     """P: pixels sampled per view inside the (eroded) foot mask."""
+    max_total: int = 45000
+    """Cap on the samples of all views together (P is lowered to max_total / V for many
+    views, keeping the cloud's density and the cost near-linear in V); 0 = no cap."""
     mask_threshold: float = 0.5
     """A pixel is foot when its mask value (coverage or probability) is >= this."""
     erode: int = 1
@@ -89,6 +92,8 @@ class OptimConfig:
 
     n_samples: int = 500
     """TOC samples per view used as correspondences."""
+    max_total: int = 7500
+    """Cap on the correspondences of all views together (0 = no cap)."""
     init_samples: int = 300
     """Pixels per view matched and triangulated for the similarity initialisation (when no
     SfM point cloud is at hand)."""

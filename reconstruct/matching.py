@@ -245,12 +245,13 @@ def match_views(views: list[View], cfg: MatchConfig, rng: np.random.Generator) -
     cosine above ``cfg.visibility_cos`` (-1 looks everywhere).
     """
     V = len(views)
+    per_view = min(cfg.n_samples, cfg.max_total // V) if cfg.max_total > 0 else cfg.n_samples
     samples = []
     for view in views:
         inner = interior(view.mask, cfg.erode)
         if view.toc_std is not None and cfg.max_std > 0:
             inner &= view.toc_std.mean(-1) <= cfg.max_std
-        samples.append(sample_pixels(inner, cfg.n_samples, rng))
+        samples.append(sample_pixels(inner, per_view, rng))
     ref = np.concatenate([np.full(len(r), i) for i, (r, _) in enumerate(samples)])
     M = len(ref)
     toc = np.concatenate([v.toc[r, c] for v, (r, c) in zip(views, samples)]).astype(np.float64)

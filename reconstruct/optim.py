@@ -27,6 +27,8 @@ from foot.toc import TocDecoder
 
 from .config import OptimConfig
 from .matching import sample_pixels
+from .pointmodel import PointModel
+from .similarity import initial_registration, rotation_to_axis_angle
 from .views import View, interior
 
 
@@ -56,140 +58,6 @@ def sample_correspondences(views: list[View], decoder: TocDecoder, n: int, std_f
     face, bary, _ = decoder.decode(toc)
     return Correspondences(np.concatenate(vi), np.concatenate(uv), face, bary,
                            np.maximum(np.concatenate(std), std_floor))
-
-
-def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Least-squares similarity dst ~ s R src + t for (N, 3) point sets -> (s, R (3, 3), t (3,))."""
-    mu_s, mu_d = src.mean(0), dst.mean(0)
-    a, b = src - mu_s, dst - mu_d
-    U, S, Vt = np.linalg.svd(b.T @ a / len(src))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    R = U @ D @ Vt
-    s = float(np.trace(np.diag(S) @ D) / (a ** 2).sum(1).mean())
-    return s, R, mu_d - s * R @ mu_s
-
-
-def robust_similarity(src: np.ndarray, dst: np.ndarray, rounds: int = 3):
-    """:func:`umeyama` with trimming of pairs beyond 3 median residuals -> (s, R, t, rms)."""
-    keep = np.ones(len(src), bool)
-    for _ in range(rounds):
-        s, R, t = umeyama(src[keep], dst[keep])
-        res = np.linalg.norm(src @ R.T * s + t - dst, axis=1)
-        keep = res <= 3 * np.median(res) + 1e-9
-    return s, R, t, float(np.sqrt(np.mean(res[keep] ** 2)))
-
-
-def rotation_to_axis_angle(R: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation -> (3,) axis-angle (radians)."""
-    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
-    if angle < 1e-9:
-        return np.zeros(3)
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if np.linalg.norm(axis) < 1e-9:  # angle near pi
-        w, V = np.linalg.eigh(R)
-        axis = V[:, np.argmax(w)]
-        return axis / np.linalg.norm(axis) * angle
-    return axis / np.linalg.norm(axis) * angle
-
-
-def initial_registration(template_pts: np.ndarray, world_pts: np.ndarray, side: str):
-    """Similarity from template points (N, 3) to triangulated world points (N, 3).
-
-    ``side`` 'right', 'left' or 'auto' (the side with the lower trimmed residual; a left
-    foot's template points are mirrored in y first). Returns (side, r (3,), s, t (3,), rms m).
-    """
-    best = None
-    for sd in (("right", "left") if side == "auto" else (side,)):
-        src = template_pts * (np.array([1.0, -1.0, 1.0]) if sd == "left" else 1.0)
-        s, R, t, rms = robust_similarity(src, world_pts)
-        if best is None or rms < best[-1]:
-            best = (sd, rotation_to_axis_angle(R), s, t, rms)
-    return best
-
-
-class PointModel:
-    """F evaluated only at fixed template surface points, equal to :meth:`TorchFoot.points`
-    (bary-interpolation of linear-blend-skinned vertices; a test checks it to 1e-12 m) but
-    without deforming every template vertex:
-
-    x = sum_b R_b q_b(z_s) + omega_b t_b, with omega_b = sum_k bary_k w_kb and
-    q_b = sum_k bary_k w_kb v_k(z_s), linear in z_s (precomputed); the joints are linear in
-    z_s too; then mirror (left feet), s Rot(r), + t. Everything is a small matmul, so
-    forward-mode Jacobians are cheap.
-    """
-
-    def __init__(self, foot: TorchFoot, face: torch.Tensor, bary: torch.Tensor):
-        self.parents = foot.parents
-        self.pose_map = foot.pose_map
-        tri = foot.faces[face]  # (N, 3)
-        bw = bary[:, :, None] * foot.weights[tri]  # (N, 3, B)
-        N, _, B = bw.shape
-        self.B = B
-        self.omega = bw.sum(1)  # (N, B)
-        self.q0 = torch.einsum("nkb,nki->nbi", bw, foot.verts[tri]).reshape(N, B * 3)
-        Q = torch.einsum("nkb,cnki->nbic", bw, foot.shape_basis[:, tri])  # (N, B, 3, K)
-        self.Q = Q.reshape(N * B * 3, -1)
-        self.j0 = foot.joints_rest  # (B, 3)
-        self.JQ = torch.einsum("jv,kvi->jik", foot.joint_regressor, foot.shape_basis)  # (B, 3, K)
-
-    def bones(self, z_s: torch.Tensor, z_p: torch.Tensor):
-        """Global bone rotations (B, 3, 3) and translations (B, 3) for (K,) shape, (5,) pose."""
-        joints = self.j0 + self.JQ @ z_s
-        local = axis_angle_to_matrix(torch.einsum("d,dji->ji", z_p, self.pose_map))
-        Rs, ts = [], []
-        for j, p in enumerate(self.parents):
-            t_local = joints[j] - local[j] @ joints[j]
-            if p < 0:
-                Rs.append(local[j])
-                ts.append(t_local)
-            else:
-                Rs.append(Rs[p] @ local[j])
-                ts.append(Rs[p] @ t_local + ts[p])
-        return torch.stack(Rs), torch.stack(ts)
-
-    def shaped(self, z_s: torch.Tensor) -> torch.Tensor:
-        """(K,) -> (N, B*3) bone-weighted rest positions q_b of the points."""
-        return self.q0 + (self.Q @ z_s).reshape(self.q0.shape)
-
-    def skin(self, q: torch.Tensor, Rg: torch.Tensor, tg: torch.Tensor) -> torch.Tensor:
-        """(N, B*3) q, (B, 3, 3) rotations, (B, 3) translations -> (N, 3) skinned points."""
-        return q @ Rg.transpose(1, 2).reshape(self.B * 3, 3) + self.omega @ tg
-
-    def local(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
-        """(K,), (5,) -> skinned, unmirrored points (N, 3)."""
-        return self.skin(self.shaped(z_s), *self.bones(z_s, z_p))
-
-    def blended_rotation(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
-        """(N, 3, 3) sum_b omega_b R_b: the local linear part of the skinning at the points."""
-        return torch.einsum("nb,bij->nij", self.omega, self.bones(z_s, z_p)[0])
-
-    def local_jacobian(self, z_s: torch.Tensor, z_p: torch.Tensor, h: float = 1e-6):
-        """Skinned points x (N, 3) and d x / d [z_s, z_p] (N, 3, K + 5).
-
-        x is affine in z_s for a fixed pose: sum_b R_b Q_b plus the joints' shift of the
-        bone translations (forward differences of the tiny bone chain, exact up to rounding);
-        the pose columns are forward differences of the skinning with q fixed.
-        """
-        q = self.shaped(z_s)
-        Rg, tg = self.bones(z_s, z_p)
-        x0 = self.skin(q, Rg, tg)
-        K = len(z_s)
-        N = q.shape[0]
-        d_shape = torch.einsum("bji,nbik->njk", Rg, self.Q.reshape(N, self.B, 3, K))
-        eye = torch.eye(K, dtype=z_s.dtype) * h
-        dt = torch.stack([(self.bones(z_s + eye[k], z_p)[1] - tg) / h for k in range(K)], -1)  # (B, 3, K)
-        d_shape = d_shape + torch.einsum("nb,bik->nik", self.omega, dt)
-        eye5 = torch.eye(5, dtype=z_p.dtype) * h
-        d_pose = torch.stack([(self.skin(q, *self.bones(z_s, z_p + eye5[d])) - x0) / h
-                              for d in range(5)], -1)
-        return x0, torch.cat([d_shape, d_pose], -1)
-
-    def __call__(self, z_s, z_p, r, s, t, sign: float) -> torch.Tensor:
-        """(1, K), (1, 5), (1, 3), (1,), (1, 3) -> (N, 3) world points."""
-        x = self.local(z_s[0], z_p[0])
-        if sign < 0:
-            x = x * torch.tensor([1.0, -1.0, 1.0], dtype=x.dtype)
-        return s * x @ axis_angle_to_matrix(r)[0].T + t[0]
 
 
 class Problem:
@@ -441,7 +309,8 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
         raise ValueError(f"FOCUS-O needs >= 3 triangulated matches to initialise, got {len(init_toc)}")
     _, _, tmpl = decoder.decode(init_toc)
     side, r0, s0, t0, rms0 = initial_registration(tmpl, init_world, cfg.side)
-    corr = sample_correspondences(views, decoder, cfg.n_samples, cfg.toc_std_floor, rng)
+    n = min(cfg.n_samples, cfg.max_total // len(views)) if cfg.max_total > 0 else cfg.n_samples
+    corr = sample_correspondences(views, decoder, n, cfg.toc_std_floor, rng)
     prob = Problem(model, views, corr, side, cfg)
     theta = _theta(model, r0, s0, t0)
     K = model.n_shape
@@ -462,3 +331,17 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
     return FitResult(z_s=th[:K].copy(), z_p=th[K:K + 5].copy(), r=th[K + 5:K + 8].copy(),
                      s=float(np.exp(th[K + 8])), t=th[K + 9:].copy(), side=side, losses=losses,
                      n_corr=prob.n)
+
+
+def region_faces(model: FootModel, band: float = 0.004, cos: float = 0.7) -> dict:
+    """Face indices of the fitted mesh's unobservable parts, picked on the rest template
+    (the same faces in every fit): ``sole`` (centroid below ``band`` metres, facing down)
+    and ``ankle_cap`` (within ``band`` of the top, facing up), e.g. to exclude them from an
+    evaluation."""
+    from foot.geometry import face_normals
+
+    v, f = np.asarray(model.verts), np.asarray(model.faces)
+    c, n = v[f].mean(1), face_normals(v, f)
+    top = v[:, 2].max()
+    return {"sole": np.nonzero((c[:, 2] < band) & (n[:, 2] < -cos))[0].tolist(),
+            "ankle_cap": np.nonzero((c[:, 2] > top - band) & (n[:, 2] > cos))[0].tolist()}

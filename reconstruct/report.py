@@ -57,9 +57,9 @@ are sampled uniformly by area on each, and every sample is paired with the close
 the other surface; over the 20,000 pairs the table gives the mean, median and root mean square
 distance in millimetres. <b>Normal error</b> is the angle between the surface normals of the
 same pairs, in degrees. Lower is better for both. The paper (FOCUS, Boyne &amp; Cipolla, 3DV
-2025) reports about 1.4-2 mm mean chamfer error on real Foot3D scans with a network trained
-on 50,000 SynFoot2 images; this demo trains a small network for minutes on a few hundred
-images, so expect several millimetres from predictions.</p>
+2025) trains its network far longer on a far larger synthetic set; this demo trains a small
+network for minutes on a few hundred images of seven stand-in scans, so expect much larger
+errors from predictions than from the oracle labels.</p>
 <p class="note"><b>Inputs</b>: <i>pred</i> reconstructs from the trained network's TOC, normal
 and mask predictions; <i>oracle</i> from the ground-truth labels rendered with the scene, the
 best case a perfect network would reach (it isolates the reconstruction from the learning).

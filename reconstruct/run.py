@@ -6,11 +6,12 @@ used by ``python -m reconstruct`` and the benchmarks.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
+from tqdm import tqdm
 
 from foot import mesh_io
 from foot.geometry import closest_point, face_areas, face_normals, sample_surface, vertex_normals
@@ -36,6 +37,7 @@ class Result:
     params: dict | None = None
     timer: StageTimer = field(default_factory=StageTimer)
     counts: dict = field(default_factory=dict)
+    regions: dict | None = None
 
 
 def parse_methods(method: str) -> list[str]:
@@ -74,24 +76,25 @@ def load_views(scene: Scene, inputs: str, n_views: int = 0, mask_threshold: floa
     return usable_views(views, min_views)
 
 
-def _sfm(views, cfg: ReconConfig, rng, timer) -> tuple[PointCloud, Result]:
+def _sfm(views, cfg: ReconConfig, rng, timer, mesh: bool = True) -> tuple[PointCloud, Result]:
     pc = oriented_points(views, cfg.sfm, rng, timer)
-    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, timer=timer)
+    v, f = (mesh_from_points(pc.points, pc.normals, cfg.sfm, timer=timer) if mesh
+            else (np.zeros((0, 3)), np.zeros((0, 3), np.int64)))
     return pc, Result(v, f, pc.points, pc.normals, timer=timer, counts=pc.counts)
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
-    from .optim import fit_model  # torch: imported only when FOCUS-O runs
+    from .optim import fit_model, region_faces  # torch: imported only when FOCUS-O runs
 
     if pc is None:
-        init_cfg = type(cfg.sfm.match)(**{**to_dict(cfg.sfm.match), "n_samples": cfg.optim.init_samples})
-        sfm_cfg = type(cfg.sfm)(**{**cfg.sfm.__dict__, "match": init_cfg})
+        init = replace(cfg.sfm, match=replace(cfg.sfm.match, n_samples=cfg.optim.init_samples))
         with timer("o.init_matches"):
-            pc = oriented_points(views, sfm_cfg, rng)
+            pc = oriented_points(views, init, rng)
     with timer("o.fit"):
         fit = fit_model(model, views, pc.tracks.toc, pc.points, cfg.optim, rng)
     v, f = fit.mesh(model)
-    return fit, Result(np.asarray(v), np.asarray(f), params=fit.to_dict(), timer=timer)
+    return fit, Result(np.asarray(v), np.asarray(f), params=fit.to_dict(), timer=timer,
+                       regions=region_faces(model))
 
 
 def _hybrid(pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> Result:
@@ -114,7 +117,7 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     out: dict[str, Result] = {}
     pc, sfm_res = None, None
     if "sfm" in methods or "sfm+o" in methods:
-        pc, sfm_res = _sfm(views, cfg, rng, StageTimer())
+        pc, sfm_res = _sfm(views, cfg, rng, StageTimer(), mesh="sfm" in methods)
         if "sfm" in methods:
             out["sfm"] = sfm_res
     if "o" in methods or "sfm+o" in methods:
@@ -145,8 +148,9 @@ def point_metrics(points: np.ndarray, normals: np.ndarray, gt) -> dict:
 
 
 def write_result(scene: Scene, method: str, res: Result, run_info: dict, gt=None) -> Path:
-    """Write ``recon/METHOD/`` atomically: mesh.ply, points.ply, params.json, timing.json,
-    config.json and, with ``gt`` (verts, faces), metrics.json."""
+    """Write ``recon/METHOD/`` atomically: mesh.ply, points.ply (SfM), params.json and
+    regions.json (FOCUS-O: sole / ankle-cap face indices), timing.json, config.json and,
+    with ``gt`` (verts, faces), metrics.json."""
     from foot.metrics import evaluate
 
     with scene.recon_writer(method) as tmp:
@@ -157,6 +161,8 @@ def write_result(scene: Scene, method: str, res: Result, run_info: dict, gt=None
             mesh_io.save_points_ply(tmp / "points.ply", res.points, res.normals)
         if res.params is not None:
             _dump(tmp / "params.json", res.params)
+        if res.regions is not None:
+            _dump(tmp / "regions.json", res.regions)
         _dump(tmp / "config.json", {**run_info, "method": method})
         if gt is not None:
             with res.timer("eval"):
@@ -197,7 +203,7 @@ def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_vie
     info = {"scene": str(scene.folder), "inputs": inputs, "views": [v.name for v in views],
             "config": to_dict(cfg)}
     written = {}
-    for name, res in results.items():
+    for name, res in tqdm(results.items(), desc="write + evaluate", unit="method", disable=None):
         res.timer.stages.update(load.stages)
         written[name] = write_result(scene, name, res, info, gt)
     return written

@@ -5,6 +5,8 @@ centres, barycentric TOC and smooth normals).
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from foot.camera import Camera, intrinsics
@@ -82,3 +84,21 @@ def write_scene(folder, verts, faces, vertex_toc, cameras: list[Camera], gt_mesh
     if gt_mesh:
         mesh_io.save_mesh(folder / "mesh.obj", verts, faces)
     return folder
+
+
+def add_noise(views, rng, toc_std=(0.0005, 0.004), normal_deg: float = 4.0):
+    """Heteroscedastic TOC noise: per-pixel std drawn log-uniformly in ``toc_std`` (TOC units),
+    larger towards the silhouette; the true std is supplied as ``toc_std``. Normals get
+    isotropic noise of about ``normal_deg`` degrees."""
+    out = []
+    lo, hi = np.log(toc_std[0]), np.log(toc_std[1])
+    for v in views:
+        grazing = 1.0 - np.abs(v.normal[..., 2])
+        u = np.clip(0.5 * rng.random(v.mask.shape) + 0.5 * grazing, 0, 1)
+        std = np.exp(lo + (hi - lo) * u)[..., None].repeat(3, -1).astype(np.float32)
+        toc = np.clip(v.toc + rng.normal(size=v.toc.shape) * std, 0, 1) * v.mask[..., None]
+        n = v.normal + rng.normal(0, np.deg2rad(normal_deg) / np.sqrt(2), v.normal.shape)
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        out.append(replace(v, toc=toc.astype(np.float32), normal=n.astype(np.float32),
+                           toc_std=np.where(v.mask[..., None], std, 0).astype(np.float32)))
+    return out

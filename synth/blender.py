@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from foot.camera import blender_from_opencv, blender_lens_mm
+from foot.camera import blender_from_opencv, blender_lens_mm, blender_shift
 
 #: name of the view-layer AOV that carries the per-vertex TOC (COLOR: alpha = coverage)
 TOC_AOV = "TOC"
@@ -24,10 +24,19 @@ FOOT_INDEX = 1
 
 
 def require_bpy():
-    """Import and return ``bpy``, or raise a RuntimeError that says how to get it."""
+    """Import and return ``bpy``, or raise a RuntimeError that says how to get it.
+
+    bpy and pymeshlab both bundle Embree under the same soname: once pymeshlab is loaded,
+    ``import bpy`` fails (undefined symbol ``rtcGetSceneTraversable``), while the other order
+    works. Processes that render call this first, before any mesh processing.
+    """
     try:
         import bpy  # noqa: PLC0415 - lazy on purpose: only synth renders
     except ImportError as e:
+        if "rtc" in str(e) and "pymeshlab" in sys.modules:
+            raise RuntimeError(
+                "cannot import bpy after pymeshlab (both bundle Embree): import bpy first "
+                "(synth.blender.require_bpy()) in a process that renders") from e
         raise RuntimeError(
             "synth needs Blender's Python module: `pip install bpy==5.0.1` (Python 3.11; "
             "see requirements.txt and `make setup`); on a minimal Debian it also needs "
@@ -178,7 +187,7 @@ def set_camera(K: np.ndarray, R: np.ndarray, t: np.ndarray, width: int, height: 
     """Create or update the scene camera from OpenCV intrinsics/extrinsics.
 
     ``sensor_fit='HORIZONTAL'``, ``sensor_width=36`` mm, ``lens = fx*36/width``; the principal
-    point goes to ``shift_x/shift_y`` (see :func:`shift_from_K`). fx must equal fy.
+    point goes to ``shift_x/shift_y`` (see :func:`foot.camera.blender_shift`). fx must equal fy.
     """
     bpy = require_bpy()
     K = np.asarray(K, dtype=np.float64)
@@ -195,23 +204,10 @@ def set_camera(K: np.ndarray, R: np.ndarray, t: np.ndarray, width: int, height: 
     d.sensor_fit = "HORIZONTAL"
     d.sensor_width = 36.0
     d.lens = blender_lens_mm(K, width)
-    d.shift_x, d.shift_y = shift_from_K(K, width, height)
+    d.shift_x, d.shift_y = blender_shift(K, width, height)
     d.clip_start, d.clip_end = 0.005, 200.0
     cam.matrix_world = _matrix(blender_from_opencv(R, t))
     return cam
-
-
-def shift_from_K(K: np.ndarray, width: int, height: int) -> tuple[float, float]:
-    """Blender ``(shift_x, shift_y)`` for the principal point of K, with ``sensor_fit='HORIZONTAL'``.
-
-    Shifts are fractions of the image width (the fitted side): a positive ``shift_x`` moves
-    the frame right (the scene, and so cx, moves left); a positive ``shift_y`` moves the
-    frame up (cy, measured downwards, grows). Verified against Cycles renders in
-    ``tests/test_synth_blender.py`` (``foot.camera.blender_shift`` had the x sign flipped
-    and divides by the larger side, which is wrong for portrait frames).
-    """
-    K = np.asarray(K, dtype=np.float64)
-    return float((width / 2.0 - K[0, 2]) / width), float((K[1, 2] - height / 2.0) / width)
 
 
 def _matrix(m: np.ndarray):

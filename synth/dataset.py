@@ -2,7 +2,7 @@
 
 Hydra config: ``conf/dataset.yaml`` (every key documented there). Examples::
 
-    python -m synth.dataset out=data/shards n=160 shard_size=40 width=480 height=640 spp=8 seed=0
+    python -m synth.dataset out=data/shards n=48 shard_size=12 width=480 height=640 spp=4 seed=0
     python -m synth.dataset out=/tmp/x n=8 shard_size=4 width=64 height=48 spp=2 workers=0
     python -m synth.dataset hdri_dir=~/hdris texture_dir=~/floors device=gpu workers=1
     python -m synth.dataset -m hydra/launcher=render_slurm n=100000 shard_size=500 'shards=range(0,200)'
@@ -95,6 +95,8 @@ def build_jobs(cfg) -> tuple[list, int, dict]:
     if cfg.labels not in ("pass", "single"):
         raise ValueError(f"labels must be pass or single, got {cfg.labels!r}")
     sconf = synth_config(cfg)
+    if int(cfg.workers) > 1 and int(cfg.threads) == 0:  # share the cores, do not oversubscribe
+        sconf["render"]["threads"] = max(1, (os.cpu_count() or 1) // int(cfg.workers))
     scans, hdris, textures = gather_inputs(cfg)
     plan = plan_shards(int(cfg.n), int(cfg.shard_size), _as_list(cfg.shards))
     ver = versions()
@@ -119,6 +121,10 @@ def run(cfg, in_process: bool = False) -> dict:
     """
     from synth.jobs import run_pool  # noqa: PLC0415
 
+    if in_process or int(cfg.workers) <= 0:  # load Blender before any mesh library (Embree clash)
+        from synth.blender import require_bpy  # noqa: PLC0415
+
+        require_bpy()
     jobs, total, record = build_jobs(cfg)
     out = Path(_path(cfg.out))
     _check_dataset_record(out, record)
@@ -135,7 +141,7 @@ def main(cfg: DictConfig) -> None:
 
     try:
         summary = run(cfg, in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
-    except (FileNotFoundError, ValueError) as e:
+    except (FileNotFoundError, ValueError, RuntimeError) as e:
         raise SystemExit(f"error: {e}") from None
     print(f"done: {summary['rendered']} rendered, {summary['skipped']} already there, "
           f"{summary['failed']} failed, {summary['shards']} shards in {summary['out']}")

@@ -238,6 +238,9 @@ def run_shards(jobs: list[ShardJob], progress=None) -> list[dict]:
 
 
 def _worker(args) -> list[dict]:
+    from synth.blender import require_bpy  # noqa: PLC0415
+
+    require_bpy()  # first: bpy must load before pymeshlab in a process (Embree clash)
     jobs, q = args
     return run_shards(jobs, q)
 

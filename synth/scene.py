@@ -122,8 +122,10 @@ def is_complete(out: Path, spec: dict) -> bool:
 @hydra.main(config_path="../conf", config_name="scene", version_base=None)
 def main(cfg: DictConfig) -> None:
     from synth.assets import resolve_path as _path  # noqa: PLC0415
+    from synth.blender import require_bpy  # noqa: PLC0415
 
     try:
+        require_bpy()  # before the stand-ins' mesh processing (bpy/pymeshlab Embree clash)
         spec = scene_spec(cfg)
         spec["config"] = OmegaConf.to_container(cfg, resolve=True)
         out = Path(_path(cfg.out))
@@ -131,7 +133,7 @@ def main(cfg: DictConfig) -> None:
             print(f"scene {out} is up to date ({len(spec['cameras'])} views)")
             return
         render_scene(spec, out)
-    except (FileNotFoundError, ValueError) as e:
+    except (FileNotFoundError, ValueError, RuntimeError) as e:
         raise SystemExit(f"error: {e}") from None
     print(f"done: {len(spec['cameras'])} views of {spec['foot']['scan']} in {out}")
 

@@ -13,6 +13,18 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
+def pytest_configure(config):
+    """Load bpy (when installed) before anything loads pymeshlab.
+
+    Both ship an Embree library under the same name; once pymeshlab's is loaded, ``import
+    bpy`` fails with ``undefined symbol: rtcGetSceneTraversable``. Loading bpy first works.
+    """
+    try:
+        import bpy  # noqa: F401
+    except ImportError:
+        pass
+
+
 @pytest.fixture(scope="session")
 def cache_dir() -> Path:
     path = Path(os.environ.get("FOCUS_CACHE", REPO / "cache"))

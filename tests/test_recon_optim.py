@@ -6,8 +6,9 @@ import torch
 from foot.model_torch import TorchFoot
 from foot.toc import TocDecoder
 from reconstruct.config import OptimConfig
-from reconstruct.optim import (PointModel, Problem, apply_step, fit_model, initial_registration,
-                               rotation_to_axis_angle, sample_correspondences, umeyama)
+from reconstruct.optim import Problem, apply_step, fit_model, sample_correspondences
+from reconstruct.pointmodel import PointModel
+from reconstruct.similarity import initial_registration, rotation_to_axis_angle, umeyama
 from reconstruct.synthetic import label_views, ring_cameras
 from foot.model_torch import axis_angle_to_matrix
 
@@ -115,3 +116,19 @@ def test_focus_o_fits_shape_and_pose_of_a_left_foot_from_sfm_init(foot_model):
     err = np.linalg.norm(v - v_true, axis=1)
     assert err.mean() < 3e-4, err.mean()
     assert np.abs(fit.z_p - z_p).max() < 0.01
+
+
+def test_hybrid_fills_unseen_regions_better_than_sfm(foot_model, similarity_scene):
+    from foot.metrics import evaluate
+    from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
+    from reconstruct.run import run_methods
+    _, v_true, views = similarity_scene
+    gt = (v_true, foot_model.faces)
+    cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7),
+                      optim=OptimConfig(n_samples=200))
+    out = run_methods(views, ["sfm", "sfm+o"], cfg, foot_model)
+    e_sfm = evaluate((out["sfm"].verts, out["sfm"].faces), gt, n=3000)
+    e_hyb = evaluate((out["sfm+o"].verts, out["sfm+o"].faces), gt, n=3000)
+    assert out["sfm+o"].counts["fill_points"] > 0
+    assert e_hyb["gt_to_pred"]["chamfer_mm"]["mean"] < 0.5 * e_sfm["gt_to_pred"]["chamfer_mm"]["mean"]
+    assert e_hyb["chamfer_mm"]["mean"] < 0.3, e_hyb["chamfer_mm"]

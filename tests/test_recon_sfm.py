@@ -185,3 +185,20 @@ def test_yaml_defaults_equal_the_dataclasses():
     from reconstruct.config import OptimConfig, to_dict
     conf = OmegaConf.to_container(OmegaConf.load(Path(__file__).parents[1] / "conf/reconstruct.yaml"))
     assert conf["sfm"] == to_dict(SfmConfig()) and conf["optim"] == to_dict(OptimConfig())
+
+
+def test_pred_inputs_with_uncertainty_are_read(small_scene):
+    from foot.scene import Scene
+    scene = Scene(small_scene)
+    rng = np.random.default_rng(0)
+    for name in scene.names():
+        o = scene.oracle(name)
+        std = np.where(o["mask"][..., None] > 0.5, 0.0005, 0.0).astype(np.float32) * np.ones(3, np.float32)
+        scene.write_maps("pred", name, {
+            "mask": np.clip(o["mask"] * 0.9 + 0.05, 0, 1), "toc": o["toc"], "toc_std": std,
+            "normal": o["normal"], "normal_unc": np.full(o["mask"].shape, 3.0, np.float32)},
+            float_normals=True)
+    out = reconstruct_scene(small_scene, "sfm", "pred", 0, ReconConfig(sfm=_cfg(poisson_depth=6)))
+    saved = json.loads((out["sfm"] / "config.json").read_text())
+    assert saved["inputs"] == "pred" and len(saved["views"]) == 5
+    assert json.loads((out["sfm"] / "metrics.json").read_text())["points"]["distance_mm"]["mean"] < 0.1

@@ -188,3 +188,29 @@ def test_distractors_occlude_without_corrupting_labels(scan, renderer):
     assert (mr & ~mb).sum() > 10  # and it does hide some
     inner = binary_erosion(mb, iterations=1)
     assert np.abs(maps["toc"] - ref["toc"]).max(-1)[inner].max() <= 0.002
+
+
+def test_every_procedural_floor_kind_builds_and_renders(tmp_path):
+    from synth.shaders.floor import FLOOR_KINDS, floor_material
+
+    assert len(FLOOR_KINDS) >= 20
+    B.reset()
+    B.configure_render(24, 16, 1, 0.0, False, 1, 1.5, 2, "cpu", 0)
+    plane = B.new_mesh_object("floor", np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float),
+                              np.array([[0, 1, 2], [0, 2, 3]]))
+    light = B.require_bpy().data.objects.new("sun", B.require_bpy().data.lights.new("sun", "SUN"))
+    B.scene().collection.objects.link(light)
+    cam = Camera.look_at([0.0, -0.3, 0.4], [0, 0, 0], intrinsics(30, 24, 16), 24, 16)
+    B.set_camera(cam.K, cam.R, cam.t, 24, 16)
+    means = []
+    params = {"scale": 3.0, "rotation_deg": 10.0, "c1": [0.1, 0.2, 0.6], "c2": [0.9, 0.8, 0.2],
+              "c3": [0.5, 0.1, 0.1], "roughness": 0.5, "bump": 0.2, "aux": 0.3}
+    for kind in FLOOR_KINDS:
+        plane.data.materials.clear()
+        plane.data.materials.append(floor_material({"kind": kind, "params": params}))
+        B.render_to_exr(str(tmp_path / "f.exr"))
+        rgb = np.stack([read_exr(tmp_path / "f.exr")[f"ViewLayer.Combined.{c}"] for c in "RGB"], -1)
+        assert np.isfinite(rgb).all() and rgb.mean() > 0, kind
+        means.append(rgb.mean(axis=(0, 1)))
+    # the kinds really differ (not one fallback pattern)
+    assert len({tuple(np.round(m, 3)) for m in means}) >= 15

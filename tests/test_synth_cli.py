@@ -128,3 +128,13 @@ def test_scene_cli_writes_a_calibrated_scene(tmp_path, scans):
     again = _run("synth.scene", f"out={out}", "views=3", "width=64", "height=48", "spp=1", "scan=toy_b",
                  "seed=1", f"scans={scans}", "threads=2")
     assert "up to date" in again.stdout
+
+
+def test_bpy_after_pymeshlab_gets_an_explanation():
+    """Blender and pymeshlab bundle Embree: bpy must come first; the error says so."""
+    code = "import pymeshlab\nfrom synth.blender import require_bpy\nrequire_bpy()"
+    p = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=_env(), capture_output=True, text=True,
+                       timeout=120)
+    if p.returncode == 0:
+        pytest.skip("this bpy/pymeshlab pair loads in either order")
+    assert "cannot import bpy after pymeshlab" in p.stderr

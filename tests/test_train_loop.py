@@ -139,3 +139,10 @@ def test_scan_split_rules():
     assert scan_of({"scan_id": "a"}) == "a" and scan_of({"scan": {"id": 7}}) == "7"
     with pytest.raises(ValueError, match="scan id"):
         scan_of({"camera": {}})
+
+
+def test_epochs_set_the_number_of_steps(shards, tmp_path):
+    # 3 scans x 4 views (+2 corrupt); scan_02 held out -> 8 training samples, batch 2 -> 4 steps
+    train_from_dict({**TINY, "data": shards, "out": str(tmp_path / "ep"), "epochs": 1, "workers": 0,
+                     "val_every": 0})
+    assert _ckpt(tmp_path / "ep")["step"] == 4

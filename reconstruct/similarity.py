@@ -1,0 +1,53 @@
+"""Similarity registration (Umeyama) of template points to world points, for FOCUS-O's start."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity dst ~ s R src + t for (N, 3) point sets -> (s, R (3, 3), t (3,))."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    U, S, Vt = np.linalg.svd(b.T @ a / len(src))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    s = float(np.trace(np.diag(S) @ D) / (a ** 2).sum(1).mean())
+    return s, R, mu_d - s * R @ mu_s
+
+
+def robust_similarity(src: np.ndarray, dst: np.ndarray, rounds: int = 3):
+    """:func:`umeyama` with trimming of pairs beyond 3 median residuals -> (s, R, t, rms)."""
+    keep = np.ones(len(src), bool)
+    for _ in range(rounds):
+        s, R, t = umeyama(src[keep], dst[keep])
+        res = np.linalg.norm(src @ R.T * s + t - dst, axis=1)
+        keep = res <= 3 * np.median(res) + 1e-9
+    return s, R, t, float(np.sqrt(np.mean(res[keep] ** 2)))
+
+
+def rotation_to_axis_angle(R: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation -> (3,) axis-angle (radians)."""
+    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
+    if angle < 1e-9:
+        return np.zeros(3)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if np.linalg.norm(axis) < 1e-9:  # angle near pi
+        w, V = np.linalg.eigh(R)
+        axis = V[:, np.argmax(w)]
+        return axis / np.linalg.norm(axis) * angle
+    return axis / np.linalg.norm(axis) * angle
+
+
+def initial_registration(template_pts: np.ndarray, world_pts: np.ndarray, side: str):
+    """Similarity from template points (N, 3) to triangulated world points (N, 3).
+
+    ``side`` 'right', 'left' or 'auto' (the side with the lower trimmed residual; a left
+    foot's template points are mirrored in y first). Returns (side, r (3,), s, t (3,), rms m).
+    """
+    best = None
+    for sd in (("right", "left") if side == "auto" else (side,)):
+        src = template_pts * (np.array([1.0, -1.0, 1.0]) if sd == "left" else 1.0)
+        s, R, t, rms = robust_similarity(src, world_pts)
+        if best is None or rms < best[-1]:
+            best = (sd, rotation_to_axis_angle(R), s, t, rms)
+    return best
