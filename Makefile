@@ -56,7 +56,7 @@ demo: setup browser
 	$(BIN)/python -m reconstruct.demo
 
 bench: setup
-	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python -P $$b || exit 1; done
 
 clean-demo:
 	rm -rf demo

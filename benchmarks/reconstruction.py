@@ -118,6 +118,7 @@ def ablation_table(model, gt, views, seed):
                           ("sfm no subpixel", SfmConfig(match=MatchConfig(subpixel="none"))),
                           ("sfm no normal aggregation", SfmConfig(aggregate_normals=False)),
                           ("sfm poisson weight 0 (ref)", SfmConfig(poisson_point_weight=0.0)),
+                          ("sfm poisson 1.5 samples/node", SfmConfig(poisson_samples_per_node=1.5)),
                           ("sfm + sole completion", SfmConfig(sole=True))]:
             r = run_sfm(vs, gt, cfg, seed)
             rows.append([label, name, f3(r["points"]["distance_mm"]["mean"]),

@@ -37,6 +37,7 @@ sfm:                    # SfmConfig (reconstruct/config.py documents every key)
   aggregate_normals: true
   poisson_depth: 8
   poisson_point_weight: 4.0
+  poisson_samples_per_node: 4.0
   poisson_threads: 1
   crop_margin: 0.001
   height_range: [0.0, 0.15]

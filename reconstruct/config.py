@@ -65,6 +65,9 @@ class SfmConfig:
     """Octree depth of screened Poisson reconstruction."""
     poisson_point_weight: float = 4.0
     """Screening weight (0 = unscreened, as the reference code)."""
+    poisson_samples_per_node: float = 4.0
+    """Minimum points per octree node (pymeshlab's default 1.5 costs 1.7x the CPU for the
+    same accuracy on our 15-view clouds, and meshes twice as large)."""
     poisson_threads: int = 1
     """OpenMP threads for Poisson (busy-waits badly on a loaded 2-core machine)."""
     crop_margin: float = 0.001

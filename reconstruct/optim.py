@@ -214,7 +214,7 @@ def apply_step(theta: torch.Tensor, delta: torch.Tensor, K: int,
 
 
 def levenberg_marquardt(prob: Problem, theta: torch.Tensor, free: torch.Tensor, iters: int,
-                        lam: float = 1e-3, rtol: float = 1e-6) -> torch.Tensor:
+                        lam: float = 1e-3, rtol: float = 1e-5) -> torch.Tensor:
     """LM over the ``free`` (P,) bool entries of theta, reweighting at every iteration;
     stops when an iteration lowers the objective by less than ``rtol`` (relative)."""
     theta = theta.clone()

@@ -78,6 +78,6 @@ def mesh_from_points(points: np.ndarray, normals: np.ndarray, cfg: SfmConfig,
     P, N = np.concatenate(P), np.concatenate(N)
     with timer("sfm.poisson"):
         verts, faces = screened_poisson(P, N, cfg.poisson_depth, cfg.poisson_point_weight,
-                                        cfg.poisson_threads)
+                                        cfg.poisson_threads, cfg.poisson_samples_per_node)
     with timer("sfm.crop"):
         return crop_to_points(verts, faces, P, cfg.crop_margin, cfg.height_range)

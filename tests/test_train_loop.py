@@ -142,7 +142,8 @@ def test_scan_split_rules():
 
 
 def test_epochs_set_the_number_of_steps(shards, tmp_path):
-    # 3 scans x 4 views (+2 corrupt); scan_02 held out -> 8 training samples, batch 2 -> 4 steps
+    # 3 scans x 4 views + 2 corrupt ones labelled scan_00 (counted: their JSON is fine);
+    # scan_02 held out -> 10 training samples, batch 2 -> 5 steps
     train_from_dict({**TINY, "data": shards, "out": str(tmp_path / "ep"), "epochs": 1, "workers": 0,
                      "val_every": 0})
-    assert _ckpt(tmp_path / "ep")["step"] == 4
+    assert _ckpt(tmp_path / "ep")["step"] == 5
