@@ -13,6 +13,7 @@ long_side: null      # network input long side; null = the training long side
 threshold: 0.5       # TOC and normal are 0 where the mask probability is below this
 previews: true       # OUT/previews/NAME.png
 channels_last: true  # NHWC memory layout (faster on CPU)
+refine: null         # second pass on the foot crop; null = when trained with aug.foot_crop_p > 0
 defaults:
   - _self_
   - override hydra/job_logging: stdout

@@ -5,7 +5,7 @@ pixels and TOC units (the template bounding box normalised to [0, 1]^3) as named
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
 
@@ -172,4 +172,4 @@ def from_dict(cls: type, d: dict | None) -> Any:
     return cls(**kwargs)
 
 
-__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "ReconConfig", "to_dict", "from_dict", "asdict"]
+__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "ReconConfig", "to_dict", "from_dict"]

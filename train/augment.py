@@ -70,6 +70,61 @@ def random_matrix(rng: np.random.Generator, in_hw: tuple[int, int], out_hw: tupl
     return crop_matrix(in_hw, out_hw, zoom, (cx, cy), theta, flip)
 
 
+def foot_box(mask: np.ndarray, threshold: float = 0.5) -> tuple[float, float, float, float] | None:
+    """Bounding box ``(x0, y0, x1, y1)`` (pixel edges, source pixels) of ``mask >= threshold``
+    for a mask (H, W); None when no pixel is set."""
+    rows = np.flatnonzero((mask >= threshold).any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero((mask >= threshold).any(axis=0))
+    return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
+
+
+def box_zoom(in_hw: tuple[int, int], out_hw: tuple[int, int], box: tuple[float, float, float, float],
+             margin: float, max_scale: float = 3.0) -> tuple[float, tuple[float, float]]:
+    """(zoom, centre) for :func:`crop_matrix` of the crop with the output's aspect that holds
+    ``box`` (x0, y0, x1, y1) enlarged ``margin`` times, at most ``max_scale`` output pixels
+    per source pixel."""
+    hi, wi = in_hw
+    ho, wo = out_hw
+    bw, bh = max(box[2] - box[0], 1.0), max(box[3] - box[1], 1.0)
+    scale = min(wo / (margin * bw), ho / (margin * bh), max_scale)
+    zoom = scale * min(wi / wo, hi / ho)
+    return zoom, ((box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0)
+
+
+def foot_matrix(in_hw: tuple[int, int], out_hw: tuple[int, int], box: tuple[float, float, float, float],
+                cfg: AugConfig, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Affine of a crop centred on the foot box: deterministic (margin the geometric mean of
+    ``cfg.foot_margin``, no rotation) when ``rng`` is None, else jittered (margin, centre,
+    rotation, flip) as documented in :class:`~train.config.AugConfig`."""
+    lo, hi = cfg.foot_margin
+    if rng is None:
+        zoom, centre = box_zoom(in_hw, out_hw, box, math.sqrt(lo * hi), cfg.foot_max_scale)
+        return crop_matrix(in_hw, out_hw, zoom, centre)
+    margin = float(np.exp(rng.uniform(math.log(lo), math.log(hi))))
+    zoom, (cx, cy) = box_zoom(in_hw, out_hw, box, margin, cfg.foot_max_scale)
+    s = min(in_hw[1] / out_hw[1], in_hw[0] / out_hw[0]) / zoom  # source pixels per output pixel
+    cx += rng.uniform(-1, 1) * cfg.foot_shift * out_hw[1] * s
+    cy += rng.uniform(-1, 1) * cfg.foot_shift * out_hw[0] * s
+    theta = math.radians(rng.uniform(-cfg.rotate_deg, cfg.rotate_deg))
+    flip = bool(rng.random() < cfg.flip_p)
+    return crop_matrix(in_hw, out_hw, zoom, (cx, cy), theta, flip)
+
+
+def example_matrix(mask: np.ndarray, out_hw: tuple[int, int], cfg: AugConfig,
+                   rng: np.random.Generator | None, fg_threshold: float = 0.5) -> np.ndarray:
+    """The sample's geometric affine: a foot crop (with ``cfg.foot_crop_p``; always without
+    ``rng`` when it is > 0), else the random frame crop, else (no ``rng``) the identity crop."""
+    hw = mask.shape[:2]
+    jitter = rng is not None and cfg.enabled
+    use_foot = cfg.enabled and cfg.foot_crop_p > 0 and (not jitter or rng.random() < cfg.foot_crop_p)
+    box = foot_box(mask, fg_threshold) if use_foot else None
+    if box is not None:
+        return foot_matrix(hw, out_hw, box, cfg, rng if jitter else None)
+    return random_matrix(rng, hw, out_hw, cfg) if jitter else crop_matrix(hw, out_hw)
+
+
 def normal_rotation(m: np.ndarray) -> np.ndarray:
     """(2, 2) orthogonal part (rotation or mirror) of the affine's linear part, via the SVD."""
     u, _, vt = np.linalg.svd(m[:, :2])
@@ -163,13 +218,13 @@ def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugC
     """One training/validation example from decoded EXR maps.
 
     maps: ``rgb`` (H, W, 3) linear, ``mask`` (H, W), ``toc`` (H, W, 3), ``normal`` (H, W, 3).
-    rng None (or cfg.enabled False): the identity crop, no jitter (validation).
+    rng None (or cfg.enabled False): the identity crop (the foot crop when cfg.foot_crop_p > 0
+    and cfg.enabled), no jitter (validation).
     Returns ``image`` (3, h, w) display sRGB in [0, 1] (8-bit values), ``mask`` (1, h, w),
     ``toc`` (3, h, w), ``normal`` (3, h, w), ``valid`` (1, h, w) bool, with (h, w) = out_hw.
     """
-    hw = maps["rgb"].shape[:2]
     jitter = rng is not None and cfg.enabled
-    m = random_matrix(rng, hw, out_hw, cfg) if jitter else crop_matrix(hw, out_hw)
+    m = example_matrix(maps["mask"], out_hw, cfg, rng, fg_threshold)
     rgb = torch.from_numpy(np.ascontiguousarray(maps["rgb"], dtype=np.float32)).permute(2, 0, 1)
     if jitter:
         rgb = rgb * float(2.0 ** rng.uniform(-cfg.exposure_stops, cfg.exposure_stops))

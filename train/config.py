@@ -44,6 +44,13 @@ class AugConfig:
     blur_p, blur_sigma: Gaussian blur probability and sigma range (pixels).
     noise_p, noise_std: additive Gaussian noise probability and max std (display units).
     jpeg_p, jpeg_quality: JPEG re-encoding probability and quality range.
+    foot_crop_p: probability that the crop is centred on the foot (label mask bounding box)
+        instead of the frame: the crop then spans ``margin`` times the box (log-uniform in
+        ``foot_margin``), its centre jittered by ``foot_shift`` of the crop size; zoom, shift
+        are not used for it. When > 0, validation uses the deterministic foot crop of margin
+        ``sqrt(foot_margin[0] * foot_margin[1])`` (about the label box) and ``train.predict``
+        refines each image in a second pass on the crop around its predicted mask.
+    foot_max_scale: upper bound of the foot crop's output pixels per source pixel (tiny feet).
     """
     enabled: bool = True
     zoom: tuple[float, float] = (0.9, 1.6)
@@ -61,6 +68,10 @@ class AugConfig:
     noise_std: float = 0.02
     jpeg_p: float = 0.5
     jpeg_quality: tuple[int, int] = (40, 95)
+    foot_crop_p: float = 0.0
+    foot_margin: tuple[float, float] = (1.3, 1.9)
+    foot_shift: float = 0.08
+    foot_max_scale: float = 3.0
 
 
 @dataclass(frozen=True)

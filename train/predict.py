@@ -10,7 +10,9 @@ predicted in batches, cropped and resized back to the image size. EXR channels (
 foot.exr): ``mask`` probability, ``toc`` (0 where mask < ``threshold``), ``toc_std``,
 ``normal`` (unit, OpenCV camera frame; 0 off the foot), ``normal_unc`` (expected angular
 error, degrees), all floats. PNG previews go to ``OUT/previews/NAME.png``; the settings and
-checkpoint facts to ``OUT/predict.json``.
+checkpoint facts to ``OUT/predict.json``. A checkpoint trained on foot crops
+(``aug.foot_crop_p > 0``) gets a second pass on the crop around the first pass's mask, at
+the training size (train.refine; ``refine=false`` turns it off).
 """
 from __future__ import annotations
 
@@ -33,10 +35,12 @@ from tqdm import tqdm
 
 from foot.exr import write_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint
+from train.config import AugConfig, from_dict
 from train.loop import pick_device
 from train.losses import expected_angle
 from train.network import FootNet
 from train.ops import unit
+from train.refine import RAW_KEYS, refine
 from train.validate import autocast
 from train.viz import grid, panels, save_png
 
@@ -52,7 +56,9 @@ class PredictConfig:
     """ckpt: checkpoint; scene | images | video: the input; out: output folder (scene: default
     SCENE/pred). long_side: network input long side (None = training long side).
     threshold: mask probability below which TOC and normal are written as 0.
-    channels_last: NHWC memory layout (faster on CPU)."""
+    channels_last: NHWC memory layout (faster on CPU). refine: second pass on a crop around
+    the first pass's mask, at the training size (train.refine); None = when the checkpoint
+    was trained on foot crops (aug.foot_crop_p > 0)."""
     ckpt: str
     scene: Optional[str] = None
     images: Optional[str] = None
@@ -65,6 +71,16 @@ class PredictConfig:
     threshold: float = 0.5
     previews: bool = True
     channels_last: bool = True
+    refine: Optional[bool] = None
+
+
+def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tuple[int, int], AugConfig]]:
+    """``((h, w), aug)`` of the refinement pass for a checkpoint, or None (no refinement)."""
+    aug = from_dict((ckpt.get("config") or {}).get("aug") or {}, AugConfig)
+    if refine_flag is False or (refine_flag is None and aug.foot_crop_p <= 0):
+        return None
+    h, w = ckpt.get("train_size", [256, 192])
+    return (int(h), int(w)), aug
 
 
 def load_image(path: Path) -> np.ndarray:
@@ -88,27 +104,39 @@ def input_size(hw: tuple[int, int], long_side: int, multiple: int) -> tuple[tupl
 
 
 @torch.no_grad()
-def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
-                  device: torch.device, amp: bool = True, threshold: float = 0.5,
-                  channels_last: bool = False) -> list[dict]:
-    """Images (H, W, 3) of one size -> per image maps at that size (see module doc)."""
-    hw = images[0].shape[:2]
+def full_frame(model: FootNet, x: torch.Tensor, long_side: int, device: torch.device,
+               amp: bool = True, channels_last: bool = False) -> dict[str, torch.Tensor]:
+    """Images (B, 3, H, W) -> head maps (train.refine.RAW_KEYS) resized back to (H, W)."""
+    hw = tuple(x.shape[-2:])
     (h, w), (ph, pw) = input_size(hw, long_side, model.multiple)
-    x = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).to(device)
     x = F.interpolate(x, size=(h, w), mode="bilinear", align_corners=False, antialias=True)
     x = F.pad(x.clamp(0, 1), (0, pw - w, 0, ph - h))
     if channels_last:
         x = x.contiguous(memory_format=torch.channels_last)
     with autocast(device, amp):
         out = model(x)
-    back = lambda t: F.interpolate(t[:, :, :h, :w].float(), size=hw, mode="bilinear",  # noqa: E731
-                                   align_corners=False)
-    prob = torch.sigmoid(back(out["mask_logit"]))
+    return {k: F.interpolate(out[k][:, :, :h, :w].float(), size=hw, mode="bilinear",
+                             align_corners=False) for k in RAW_KEYS}
+
+
+@torch.no_grad()
+def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
+                  device: torch.device, amp: bool = True, threshold: float = 0.5,
+                  channels_last: bool = False, crop: Optional[tuple[tuple[int, int], AugConfig]] = None
+                  ) -> list[dict]:
+    """Images (H, W, 3) of one size -> per image maps at that size (see module doc).
+
+    crop: ``((h, w), aug)`` to refine on foot crops of the training size (train.refine)."""
+    x = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).to(device)
+    raw = full_frame(model, x, long_side, device, amp, channels_last)
+    if crop is not None:
+        raw = refine(model, x, raw, crop[0], crop[1], threshold, amp, channels_last)
+    prob = torch.sigmoid(raw["mask_logit"])
     fg = (prob >= threshold).float()
-    toc = back(out["toc"]).clamp(0, 1) * fg
-    std = torch.exp(0.5 * back(out["toc_logvar"]))
-    normal = unit(back(out["normal"]), dim=1) * fg
-    unc = torch.rad2deg(expected_angle(back(out["kappa"])))
+    toc = raw["toc"].clamp(0, 1) * fg
+    std = torch.exp(0.5 * raw["toc_logvar"])
+    normal = unit(raw["normal"], dim=1) * fg
+    unc = torch.rad2deg(expected_angle(raw["kappa"]))
     hwc = lambda t: np.ascontiguousarray(t.permute(0, 2, 3, 1).cpu().numpy())  # noqa: E731
     res = []
     for i in range(len(images)):
@@ -166,6 +194,7 @@ def run_predict(cfg: PredictConfig) -> dict:
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
+    crop = crop_setting(ckpt, cfg.refine)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     by_size: dict[tuple, list[tuple[Path, np.ndarray]]] = {}
@@ -177,7 +206,7 @@ def run_predict(cfg: PredictConfig) -> dict:
         for i in range(0, len(items), cfg.batch_size):
             chunk = items[i:i + cfg.batch_size]
             preds = predict_batch(model, [im for _, im in chunk], long_side, device, cfg.amp,
-                                  cfg.threshold, cfg.channels_last)
+                                  cfg.threshold, cfg.channels_last, crop)
             for (p, img), maps in zip(chunk, preds):
                 write_maps(out / f"{p.stem}.exr", maps, float_normals=True)
                 if cfg.previews:
@@ -187,7 +216,7 @@ def run_predict(cfg: PredictConfig) -> dict:
     seconds = time.perf_counter() - t0
     summary = {"config": asdict(cfg), "n_images": len(paths), "seconds": seconds,
                "ckpt_step": int(ckpt["step"]), "train_config": ckpt.get("config"),
-               "long_side": long_side, "outputs": [f"{p.stem}.exr" for p in paths]}
+               "long_side": long_side, "refine": crop is not None, "outputs": [f"{p.stem}.exr" for p in paths]}
     tmp = out / f".predict.json.tmp{os.getpid()}"
     tmp.write_text(json.dumps(summary, indent=1))
     os.replace(tmp, out / "predict.json")
