@@ -107,9 +107,10 @@ def closest_point(verts: np.ndarray, faces: np.ndarray,
 
     Returns ``(closest (N, 3), distance (N,), face_idx (N,))``, metres.
     """
-    mesh = trimesh.Trimesh(verts, faces, process=False, validate=False)
-    closest, dist, tri = trimesh.proximity.closest_point(mesh, np.asarray(points, np.float64))
-    return np.asarray(closest), np.asarray(dist), np.asarray(tri, dtype=np.int64)
+    from .toc import SurfaceQuery
+
+    face, _, closest, dist = SurfaceQuery(verts, faces).closest(np.asarray(points, np.float64))
+    return closest, dist, face
 
 
 def cut_below(verts: np.ndarray, faces: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:

@@ -57,7 +57,12 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
 
 
 class SurfaceQuery:
-    """Exact closest points on a triangle mesh, vectorised (KD-tree over face candidates)."""
+    """Exact closest points on a triangle mesh, vectorised.
+
+    Candidate faces come from a KD-tree over face centroids; a query is provably exact because
+    any face not examined has its centroid farther than (best distance + largest centroid-to-
+    corner distance).
+    """
 
     def __init__(self, verts: np.ndarray, faces: np.ndarray, k: int = 16):
         self.verts = np.asarray(verts, float)
@@ -81,8 +86,26 @@ class SurfaceQuery:
         return tuple(np.concatenate(parts) for parts in zip(*out))
 
     def _closest(self, p: np.ndarray):
-        _, cand = self.tree.query(p, k=self.k)
-        cand = cand.reshape(len(p), -1)
+        face, bary, pts, d = (np.zeros(len(p), np.int64), np.zeros((len(p), 3)),
+                              np.zeros((len(p), 3)), np.zeros(len(p)))
+        todo, k = np.arange(len(p)), self.k
+        # exactness: a face whose centroid lies beyond d + reach cannot be closer, so a row is
+        # settled once its k-th candidate centroid is that far; the others retry with more
+        while len(todo):
+            unsure = []
+            for rows in np.array_split(todo, max(1, len(todo) * k // 2_000_000)):  # bound memory
+                dist_c, cand = self.tree.query(p[rows], k=k)
+                cand, dist_c = cand.reshape(len(rows), -1), dist_c.reshape(len(rows), -1)
+                f, b, c, dd = self._best_of(p[rows], cand)
+                face[rows], bary[rows], pts[rows], d[rows] = f, b, c, dd
+                unsure.append(rows[dist_c[:, -1] <= dd + self.reach])
+            if k >= len(self.faces):
+                break
+            todo, k = np.concatenate(unsure), min(4 * k, len(self.faces))
+        return face, bary, pts, d
+
+    def _best_of(self, p: np.ndarray, cand: np.ndarray):
+        """Closest point of each p (N, 3) over its candidate faces cand (N, k)."""
         tri = self.verts[self.faces[cand]]  # (N, k, 3, 3)
         pp = np.repeat(p, cand.shape[1], axis=0)
         pts, bary = closest_on_triangles(pp, *(tri[:, :, i].reshape(-1, 3) for i in range(3)))
