@@ -381,3 +381,14 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def scene_model_digest(folder) -> str | None:
+    """The foot-model digest a synthetic scene's TOCs were made with (``scene.json``), if known."""
+    path = Path(folder) / "scene.json"
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text()).get("foot", {}).get("model_digest") or None
+    except (json.JSONDecodeError, AttributeError):
+        return None

@@ -27,6 +27,7 @@ LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
 def scene_spec(cfg) -> dict:
     """The eval scene's job spec from a hydra config (validates inputs first)."""
+    from foot.scans import load_baked  # noqa: PLC0415
     from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
     from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping  # noqa: PLC0415
     from synth.assets import resolve_path as _path  # noqa: PLC0415
@@ -51,9 +52,12 @@ def scene_spec(cfg) -> dict:
     focal = 500.0 * int(cfg.width) / 480.0 if cfg.focal_px is None else float(cfg.focal_px)
     if focal <= 0:
         raise ValueError(f"focal_px must be > 0, got {cfg.focal_px}")
-    return sample_scene_spec(sc, scan, hdris, textures, int(cfg.seed), int(cfg.views),
+    spec = sample_scene_spec(sc, scan, hdris, textures, int(cfg.seed), int(cfg.views),
                              list(cfg.elevations_deg), (float(lo), float(hi)), focal,
                              side=str(cfg.side), pose_scale=float(cfg.pose_scale))
+    # the TOC space the labels live in: reconstruction checks it against its own model
+    spec["foot"]["model_digest"] = str(load_baked(by_id[str(scan_id)]).get("model_digest", ""))
+    return spec
 
 
 def ground_truth_mesh(spec: dict, scan) -> tuple[np.ndarray, np.ndarray]:

@@ -257,3 +257,12 @@ def test_check_scene_cli(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "image of view '0001' not found" in out and "mesh.obj is empty" in out
     assert main([str(tmp_path / "nope")]) == 1
+
+
+def test_scene_model_digest(tmp_path):
+    from foot.scene import scene_model_digest
+    assert scene_model_digest(tmp_path) is None
+    (tmp_path / "scene.json").write_text('{"foot": {"model_digest": "abc123"}}')
+    assert scene_model_digest(tmp_path) == "abc123"
+    (tmp_path / "scene.json").write_text('not json')
+    assert scene_model_digest(tmp_path) is None
