@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from .atomic import write_bytes_atomic
+
 _FORMATS = (".obj", ".ply")
 
 
@@ -82,17 +84,6 @@ def _check_arrays(verts, faces=None, normals=None, colors=None, what: str = "mes
     return verts, faces, normals, colors
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def _export_atomic(geom, path: Path, ext: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{ext}")
@@ -117,7 +108,7 @@ def save_mesh(path, verts, faces, normals=None, colors=None) -> Path:
     mesh = None if ext == ".obj" else trimesh.Trimesh(
         vertices=verts, faces=faces, vertex_normals=normals, vertex_colors=colors, process=False)
     if ext == ".obj":
-        _write_atomic(path, _obj_text(verts, faces, normals, colors).encode("ascii"))
+        write_bytes_atomic(path, _obj_text(verts, faces, normals, colors).encode("ascii"))
     else:
         _export_atomic(mesh, path, ext)
     return path
@@ -137,24 +128,11 @@ def _obj_text(verts, faces, normals, colors) -> str:
 
 
 def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Minimal OBJ reader: ``v`` and ``f`` records only, vertex order kept, polygons fanned."""
-    verts, faces = [], []
-    with open(path, "r", errors="replace") as fh:
-        for n, line in enumerate(fh, start=1):
-            el = line.split()
-            if not el:
-                continue
-            try:
-                if el[0] == "v":
-                    verts.append([float(x) for x in el[1:4]])
-                elif el[0] == "f":
-                    idx = [int(tok.split("/")[0]) for tok in el[1:]]
-                    idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
-                    faces += [[idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1)]
-            except (ValueError, IndexError) as e:
-                raise ValueError(f"{path}:{n}: malformed OBJ record {line.strip()!r}") from e
-    v = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
-    return v, np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    """OBJ positions and triangles, vertex order kept (see :func:`foot.objfile.read_obj`)."""
+    from .objfile import read_obj
+
+    obj = read_obj(path)
+    return obj.verts, obj.faces
 
 
 def save_points_ply(path, points, normals=None, colors=None) -> Path:
@@ -182,7 +160,7 @@ def save_points_ply(path, points, normals=None, colors=None) -> Path:
         for k, n in enumerate(("red", "green", "blue", "alpha")[: colors.shape[1]]):
             rec[n] = colors[:, k]
     data = ("\n".join(header + ["end_header"]) + "\n").encode("ascii") + rec.tobytes()
-    _write_atomic(path, data)
+    write_bytes_atomic(path, data)
     return path
 
 

@@ -5,11 +5,12 @@ seams: positions are indexed by ``faces``, texture coordinates by ``face_uv``.
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -63,12 +64,12 @@ def read_obj(path) -> ObjMesh:
             elif tok[0] == "mtllib":
                 mtllib = " ".join(tok[1:])
     if not verts or not faces:
-        raise ValueError(f"{path}: no vertices or no faces")
+        raise ValueError(f"{path} is empty: no vertices or no faces")
     verts, faces = np.asarray(verts, np.float64), np.asarray(faces, np.int64)
     if verts.shape[1] != 3 or not np.all(np.isfinite(verts)):
         raise ValueError(f"{path}: vertices must be 3 finite numbers")
     if faces.min() < 0 or faces.max() >= len(verts):
-        raise ValueError(f"{path}: face index out of range (have {len(verts)} vertices)")
+        raise ValueError(f"{path}: face indices out of range (have {len(verts)} vertices)")
     uv, face_uv = None, None
     if uvs and all(t is not None for f in fuvs for t in f):
         uv, face_uv = np.asarray(uvs, np.float64), np.asarray(fuvs, np.int64)
@@ -95,9 +96,7 @@ def write_obj(path, mesh: ObjMesh, material: str = "skin") -> None:
     lines = []
     if mesh.texture:
         mtl = path.with_suffix(".mtl")
-        tmp = mtl.with_name(f".{mtl.name}.tmp{os.getpid()}")
-        tmp.write_text(f"newmtl {material}\nKd 1 1 1\nmap_Kd {Path(mesh.texture).name}\n")
-        os.replace(tmp, mtl)
+        write_text_atomic(mtl, f"newmtl {material}\nKd 1 1 1\nmap_Kd {Path(mesh.texture).name}\n")
         lines += [f"mtllib {mtl.name}", f"usemtl {material}"]
     lines += [f"v {x:.7f} {y:.7f} {z:.7f}" for x, y, z in mesh.verts]
     if mesh.uv is not None:
@@ -106,6 +105,4 @@ def write_obj(path, mesh: ObjMesh, material: str = "skin") -> None:
                   for (a, b, c), (ta, tb, tc) in zip(mesh.faces, mesh.face_uv)]
     else:
         lines += [f"f {a+1} {b+1} {c+1}" for a, b, c in mesh.faces]
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(path, "\n".join(lines) + "\n")

@@ -28,6 +28,7 @@ from PIL import Image
 
 from foot import colmap, mesh_io
 from foot.camera import Camera
+from foot.atomic import write_bytes_atomic
 from foot.exr import read_maps, write_maps
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".PNG", ".JPG", ".JPEG")
@@ -89,17 +90,6 @@ def read_cameras_json(path) -> tuple[list[Camera], dict[str, str]]:
     return cams, images
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def _png_bytes(rgb: np.ndarray) -> bytes:
     buf = io.BytesIO()
     Image.fromarray(rgb).save(buf, format="PNG")
@@ -123,10 +113,10 @@ def write_cameras(folder, cameras: list[Camera], images: list[np.ndarray] | None
             if rgb.dtype != np.uint8 or rgb.shape != (cam.height, cam.width, 3):
                 raise ValueError(f"{folder}: image of view {cam.name!r} must be uint8 "
                                  f"{(cam.height, cam.width, 3)}, got {rgb.dtype} {rgb.shape}")
-            _write_atomic(folder / "rgb" / f"{cam.name}.png", _png_bytes(rgb))
+            write_bytes_atomic(folder / "rgb" / f"{cam.name}.png", _png_bytes(rgb))
     views = [{"name": c.name, "image": f"rgb/{c.name}.png", **c.to_dict()} for c in cameras]
     path = folder / "cameras.json"
-    _write_atomic(path, json.dumps({"views": views}, indent=1).encode("utf-8"))
+    write_bytes_atomic(path, json.dumps({"views": views}, indent=1).encode("utf-8"))
     return path
 
 

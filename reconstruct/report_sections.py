@@ -113,10 +113,12 @@ def prediction_section(scene_dir: Path, n_views: int, tile_px: int) -> str:
     for name in spread(names, n_views):
         gt, pr = scene.oracle(name), scene.pred(name)
         std = np.linalg.norm(pr.get("toc_std", np.zeros_like(pr["toc"])), axis=-1)
+        fg = std[pr["mask"] >= 0.5]
+        top = float(max(np.percentile(fg, 95) if fg.size else 0.0, 1e-3))  # colour scale of this view
         tiles = [img_tag(Image.fromarray(scene.image(name)), "input image", tile_px),
                  img_tag(fig.toc_image(gt["toc"]), "TOC, truth", tile_px),
                  img_tag(fig.toc_image(pr["toc"]), "TOC, predicted", tile_px),
-                 img_tag(fig.heat_image(std, 0.05, pr["mask"]), "TOC std (0-0.05)", tile_px),
+                 img_tag(fig.heat_image(std, top, pr["mask"]), f"TOC std (0-{top:.3f})", tile_px),
                  img_tag(fig.normal_image(gt["normal"], gt["mask"]), "normal, truth", tile_px),
                  img_tag(fig.normal_image(pr["normal"], pr["mask"]), "normal, predicted", tile_px),
                  img_tag(fig.gray_image(pr["mask"]), "mask probability", tile_px)]

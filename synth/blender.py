@@ -256,34 +256,29 @@ def set_world_matrix(ob, matrix: np.ndarray) -> None:
     ob.matrix_world = _matrix(matrix)
 
 
-def evaluated_vertices(ob) -> np.ndarray:
-    """(V, 3) float64 object-frame vertices after modifiers (armature deformation)."""
+def _evaluated(ob, collection: str, attr: str) -> np.ndarray:
+    """(V, 3) float64 per-vertex ``attr`` of ``mesh.<collection>`` after modifiers."""
     bpy = require_bpy()
     deps = bpy.context.evaluated_depsgraph_get()
     deps.update()
     ev = ob.evaluated_get(deps)
     me = ev.to_mesh()
     try:
-        co = np.empty(len(me.vertices) * 3, dtype=np.float32)
-        me.vertices.foreach_get("co", co)
+        out = np.empty(len(me.vertices) * 3, dtype=np.float32)
+        getattr(me, collection).foreach_get(attr, out)
     finally:
         ev.to_mesh_clear()
-    return co.reshape(-1, 3).astype(np.float64)
+    return out.reshape(-1, 3).astype(np.float64)
+
+
+def evaluated_vertices(ob) -> np.ndarray:
+    """(V, 3) float64 object-frame vertices after modifiers (armature deformation)."""
+    return _evaluated(ob, "vertices", "co")
 
 
 def evaluated_normals(ob) -> np.ndarray:
     """(V, 3) object-frame smooth vertex normals after modifiers."""
-    bpy = require_bpy()
-    deps = bpy.context.evaluated_depsgraph_get()
-    deps.update()
-    ev = ob.evaluated_get(deps)
-    me = ev.to_mesh()
-    try:
-        n = np.empty(len(me.vertices) * 3, dtype=np.float32)
-        me.vertex_normals.foreach_get("vector", n)
-    finally:
-        ev.to_mesh_clear()
-    return n.reshape(-1, 3).astype(np.float64)
+    return _evaluated(ob, "vertex_normals", "vector")
 
 
 def render_to_exr(path: str, quiet: bool = True) -> None:

@@ -1,0 +1,32 @@
+"""Atomic file writes: write to a hidden temporary name in the same folder, then rename.
+
+A reader never sees a half-written file, and a failed write leaves nothing behind.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def temp_path(path: Path, suffix: str = "") -> Path:
+    """A hidden temporary sibling of ``path`` (``suffix`` keeps a file type for writers that need one)."""
+    return path.with_name(f".{path.name}.tmp{os.getpid()}{suffix}")
+
+
+def write_bytes_atomic(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (parent folders are created)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(path)
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
