@@ -63,7 +63,8 @@ def _fake_recon(layout, gt):
         rv[:, 2] -= rv[:, 2].min()
         save_mesh(d / "mesh.ply", rv, f)
         (d / "metrics.json").write_text(json.dumps({"mesh": evaluate((rv, f), gt, n=2000)}))
-        (d / "timing.json").write_text(json.dumps({"stages": {"eval": {"wall_s": 0.5}}, "total": {"wall_s": 1.5, "cpu_s": 1.4}}))
+        timing = {"stages": {"eval": {"wall_s": 0.5}}, "total": {"wall_s": 1.5, "cpu_s": 1.4}}
+        (d / "timing.json").write_text(json.dumps(timing))
         assert measure_cli.main([f"mesh={d / 'mesh.ply'}", f"out={layout.measure / name}"]) == 0
     assert measure_cli.main([f"mesh={layout.scene / 'mesh.obj'}", f"out={layout.measure / 'truth'}"]) == 0
 
