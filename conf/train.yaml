@@ -48,7 +48,7 @@ aug:
   noise_std: 0.02
   jpeg_p: 0.5
   jpeg_quality: [40, 95]
-  foot_crop_p: 0.0           # > 0: crop on the foot box (prob.); predict then refines on the foot crop
+  foot_crop_p: 0.8           # > 0: crop on the foot box (prob.); predict then refines on the foot crop
   foot_margin: [1.3, 1.9]    # foot crop size / foot box size (log-uniform)
   foot_shift: 0.08           # foot crop centre jitter (fraction of the crop)
   foot_max_scale: 3.0        # at most this many output pixels per source pixel

@@ -42,7 +42,7 @@ def test_random_foot_crops_keep_the_foot_in_view():
         centre = _apply(m, np.array([[70.0, 110.0]]))[0]
         assert 0.3 * 48 < centre[0] < 0.7 * 48 and 0.3 * 64 < centre[1] < 0.7 * 64
     # p = 0 keeps the frame crop; validation (no rng) uses the deterministic foot crop
-    m0 = example_matrix(mask, (64, 48), AugConfig(), None)
+    m0 = example_matrix(mask, (64, 48), AugConfig(foot_crop_p=0.0), None)
     assert np.allclose(m0[:, :2], np.eye(2) * 0.4)
     mv = example_matrix(mask, (64, 48), aug, None)
     assert np.allclose(mv, foot_matrix(mask.shape, (64, 48), foot_box(mask), aug))

@@ -68,7 +68,7 @@ class AugConfig:
     noise_std: float = 0.02
     jpeg_p: float = 0.5
     jpeg_quality: tuple[int, int] = (40, 95)
-    foot_crop_p: float = 0.0
+    foot_crop_p: float = 0.8
     foot_margin: tuple[float, float] = (1.3, 1.9)
     foot_shift: float = 0.08
     foot_max_scale: float = 3.0
