@@ -3,10 +3,10 @@
 #   torchrun --nproc_per_node=2 -m train data=DIR out=DIR ...   (DDP: gloo on CPU, nccl on GPU)
 data: data/shards          # folder of shard-*.tar (+ index .json), from `make dataset`
 out: runs/train            # run folder: last.ckpt, tb/, grids/, metrics.json(l)
-steps: 1500                # optimiser steps per process
+steps: 2000                # optimiser steps per process
 epochs: null               # when set, overrides steps (counts training samples)
-width: 192                 # training image size, multiples of 2^len(model.widths)
-height: 256
+width: 96                  # training image size, multiples of 2^len(model.widths)
+height: 128
 batch_size: 8              # per process
 seed: 0
 device: auto               # auto | cpu | cuda

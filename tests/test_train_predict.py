@@ -44,9 +44,11 @@ def _images(folder, rng):
 def test_round_trip_writes_valid_float_exrs(ckpt, tmp_path):
     _images(tmp_path / "img", np.random.default_rng(0))
     out = tmp_path / "out"
+    # refine=False: the first pass alone, so the training-size image must equal the network
     summary = run_predict(PredictConfig(ckpt=ckpt, images=str(tmp_path / "img"), out=str(out),
-                                        batch_size=2, device="cpu"))
+                                        batch_size=2, device="cpu", refine=False))
     assert summary["n_images"] == 5 and (out / "predict.json").is_file()
+    assert summary["refine"] is False
     for p in sorted((tmp_path / "img").iterdir()):
         w, h = Image.open(p).size
         raw = read_exr(out / f"{p.stem}.exr")
@@ -82,7 +84,9 @@ def test_scene_layout_via_the_cli(ckpt, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     names = sorted(p.name for p in (scene / "pred").glob("*.exr"))
     assert names == ["alpha.exr", "grey.exr", "odd.exr", "same.exr", "wide.exr"]
-    assert json.loads((scene / "pred" / "predict.json").read_text())["ckpt_step"] == 2
+    summary = json.loads((scene / "pred" / "predict.json").read_text())
+    assert summary["ckpt_step"] == 2
+    assert summary["refine"] is True  # trained with the default foot crops: second pass on
     assert not (tmp_path / "outputs").exists()  # hydra leaves no run folders behind
     bad = subprocess.run([sys.executable, "-m", "train.predict", f"ckpt={scene / 'rgb' / 'odd.png'}",
                           f"scene={scene}"], capture_output=True, text=True, env=env, cwd=tmp_path)

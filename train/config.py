@@ -114,13 +114,15 @@ class TrainConfig:
     again to continue). stop_at: stop (checkpoint, no validation) at this step, as if
     interrupted; the schedule still runs to ``steps``. channels_last: NHWC memory layout
     (about a third faster convolutions on CPU; same results).
+    The defaults (96x128, 2000 steps of 8, foot crops) fit about 15 CPU-minutes on 2 cores
+    (0.43 CPU-s/step with the loader): at equal CPU they beat 192x256 (train/README.md).
     """
     data: str = "data/shards"
     out: str = "runs/train"
-    steps: int = 1500
+    steps: int = 2000
     epochs: Optional[int] = None
-    width: int = 192
-    height: int = 256
+    width: int = 96
+    height: int = 128
     batch_size: int = 8
     seed: int = 0
     device: str = "auto"
