@@ -20,9 +20,9 @@ data:                     # python -m synth.dataset (training shards)
   workers: 1              # render processes (1 is fastest on 2 cores)
 
 train:                    # python -m train
-  steps: 600
-  width: 192
-  height: 256
+  steps: 2000
+  width: 96
+  height: 128
   batch_size: 8
   seed: 0
   workers: 1              # DataLoader processes

@@ -34,9 +34,9 @@ class DataSettings:
 class TrainSettings:
     """The predictor's training run (``python -m train``)."""
 
-    steps: int = 600
-    width: int = 192
-    height: int = 256
+    steps: int = 2000
+    width: int = 96
+    height: int = 128
     batch_size: int = 8
     seed: int = 0
     workers: int = 1

@@ -182,7 +182,7 @@ def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str
         if not folders:
             raise ValueError(f"scans folder {root} contains no scan folders")
     by_id = {Path(f).name: f for f in folders}
-    unknown = sorted(set(ids or []) | set(exclude or []) - set(by_id))
+    unknown = sorted((set(ids or []) | set(exclude or [])) - set(by_id))
     if unknown:
         raise ValueError(f"unknown scan ids {unknown}; available: {sorted(by_id)}")
     keep = [f for i, f in by_id.items() if (not ids or i in ids) and i not in set(exclude or [])]

@@ -227,3 +227,12 @@ def test_broken_scan_is_named(tmp_path, damage):
         (folder / "mesh.obj").unlink()
     with pytest.raises((FileNotFoundError, ValueError), match="toy_b"):
         load_scan(folder)
+
+
+def test_scan_ids_and_exclude_select_folders(tmp_path):
+    for name in ("scan_a", "scan_b", "scan_c"):
+        (tmp_path / name).mkdir()
+    assert [Path(f).name for f in scan_folders(tmp_path, ids=["scan_a", "scan_c"])] == ["scan_a", "scan_c"]
+    assert [Path(f).name for f in scan_folders(tmp_path, exclude=["scan_b"])] == ["scan_a", "scan_c"]
+    with pytest.raises(ValueError, match="scan_z"):
+        scan_folders(tmp_path, ids=["scan_z"])
