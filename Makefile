@@ -10,7 +10,7 @@ export PYTHONDONTWRITEBYTECODE = 1
 # Debian libraries that `import bpy` needs on a minimal system.
 DEB_LIBS := libx11-6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1
 
-.PHONY: setup test test-slow test-all demo dataset train scene reconstruct eval bench clean-demo browser
+.PHONY: setup test test-slow test-all demo dataset train scene predict reconstruct eval bench clean-demo browser
 
 setup: $(STAMP)
 
@@ -45,6 +45,9 @@ scene: setup
 
 train: setup
 	$(BIN)/python -m train
+
+predict: setup
+	$(BIN)/python -m train.predict scene=data/scene
 
 reconstruct: setup
 	$(BIN)/python -m reconstruct

@@ -158,8 +158,8 @@ def footprint_axis(v: np.ndarray, f: np.ndarray, sole_height: float) -> np.ndarr
     cross = face_cross(v, f)
     tri = v[f]
     sole = (cross[:, 2] < 0) & (tri[:, :, 2].max(axis=1) <= v[:, 2].min() + sole_height)
-    if not np.any(sole):
-        raise ValueError("measure: no down-facing sole surface near the floor")
+    if not np.any(sole):  # an open sole (e.g. SfM never saw it): the whole mesh's floor projection
+        sole = cross[:, 2] != 0
     t2 = tri[sole][:, :, :2]
     area = 0.5 * np.abs(cross[sole, 2])
     s = t2.sum(axis=1)
@@ -209,6 +209,8 @@ def underside_at(v, f, frame: FootFrame, frac: float, inset: float, medial: floa
     w0, w1, s = w[cross, 0], w[cross, 1], seg[cross]
     lam = np.divide(wq - w0, w1 - w0, out=np.zeros_like(w0), where=np.abs(w1 - w0) > 1e-15)
     pts = s[:, 0] + lam[:, None] * (s[:, 1] - s[:, 0])
+    if len(pts) == 0:
+        raise ValueError(f"measure: no underside at {100 * frac:.0f} % of the foot length")
     return pts[np.argmin(pts[:, 2])]
 
 
