@@ -30,3 +30,10 @@ def write_bytes_atomic(path, data: bytes) -> Path:
 def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path, obj, indent: int = 1, default=None) -> Path:
+    """Write ``obj`` as JSON to ``path`` atomically (``default`` as for :func:`json.dumps`)."""
+    import json
+
+    return write_text_atomic(path, json.dumps(obj, indent=indent, default=default))

@@ -6,12 +6,13 @@ parameters (z_s, z_p, r, s, t). Regularisers keep z_s and z_p near zero.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from .geometry import face_normals, sample_surface
 from .model import FootModel, side_sign
 from .model_torch import TorchFoot
 
@@ -51,21 +52,6 @@ class FitResult:
     def to_dict(self) -> dict:
         return {"z_s": self.z_s.tolist(), "z_p": self.z_p.tolist(), "r": self.r.tolist(),
                 "s": self.s, "t": self.t.tolist(), "side": self.side, "rms": self.rms}
-
-
-def sample_surface(verts: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator):
-    """Area-uniform samples (n, 3) and their face normals (n, 3)."""
-    tri = verts[faces]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = np.linalg.norm(cross, axis=1)
-    if area.sum() <= 0:
-        raise ValueError("mesh has zero surface area")
-    f = rng.choice(len(faces), size=n, p=area / area.sum())
-    u, v = rng.random(n), rng.random(n)
-    flip = u + v > 1
-    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
-    p = tri[f, 0] + u[:, None] * (tri[f, 1] - tri[f, 0]) + v[:, None] * (tri[f, 2] - tri[f, 0])
-    return p, cross[f] / np.maximum(area[f, None], 1e-20)
 
 
 def _vertex_normals(v: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
@@ -146,9 +132,11 @@ def fit_to_surface(model: FootModel, verts: np.ndarray, faces: np.ndarray, side:
                    cfg: FitConfig = FitConfig()) -> FitResult:
     """Fit the model to a mesh (verts (V, 3) metres, world frame) of a ``side`` foot."""
     rng = np.random.default_rng(cfg.seed)
-    pts, nrm = sample_surface(np.asarray(verts, float), np.asarray(faces), cfg.n_points, rng)
+    verts, faces = np.asarray(verts, float), np.asarray(faces)
+    pts, face_idx = sample_surface(verts, faces, cfg.n_points, rng)
+    nrm = face_normals(verts, faces)[face_idx]
     prob = _Problem(model, side, pts, nrm, cfg)
-    s0, t0 = initial_alignment(model, np.asarray(verts, float), side)
+    s0, t0 = initial_alignment(model, verts, side)
     theta = torch.zeros(model.n_shape + 12, dtype=torch.float64)
     theta[model.n_shape + 8] = np.log(s0)
     theta[model.n_shape + 9:] = torch.as_tensor(t0)
@@ -161,6 +149,3 @@ def fit_to_surface(model: FootModel, verts: np.ndarray, faces: np.ndarray, side:
     return FitResult(z_s=th[:K], z_p=th[K:K + 5], r=th[K + 5:K + 8], s=float(np.exp(th[K + 8])),
                      t=th[K + 9:], side=side, rms=float(np.sqrt(cost / 2)))
 
-
-def fit_config_dict(cfg: FitConfig) -> dict:
-    return asdict(cfg)

@@ -5,11 +5,10 @@ the oriented point cloud's accuracy when ``points.ply`` exists) and prints a tab
 """
 from __future__ import annotations
 
-import json
-import os
 import sys
 from pathlib import Path
 
+from foot.atomic import write_json_atomic
 from foot import mesh_io
 from foot.metrics import evaluate
 from foot.scene import Scene
@@ -37,15 +36,11 @@ def score_scene(folder, methods=None, cut: float = 0.10, n: int = 10000, seed: i
             pts, nrm = mesh_io.load_points_ply(d / "points.ply")
             if nrm is not None:
                 metrics["points"] = point_metrics(pts, nrm, gt)
-        _write_json(d / "metrics.json", metrics)
+        write_json_atomic(d / "metrics.json", metrics)
         out[m] = metrics
     return out
 
 
-def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=1))
-    os.replace(tmp, path)
 
 
 def format_table(scores: dict) -> str:

@@ -23,14 +23,13 @@ All outputs are millimetres. ``measure`` is pure; the CLI is a thin wrapper.
 """
 from __future__ import annotations
 
-import json
-import os
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from foot.atomic import write_json_atomic
 from foot.geometry import check_mesh, clip_plane, cut_below, face_cross, plane_segments
 
 
@@ -272,10 +271,6 @@ def parse_args(argv: list[str]) -> dict:
     return args
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
 
 
 def main(argv=None) -> int:
@@ -288,7 +283,7 @@ def main(argv=None) -> int:
     m = measure(verts, faces, side=args["side"])
     out = Path(args["out"]) if args["out"] else mesh.parent / "measure"
     out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "measurements.json", {"mesh": str(mesh), **m.to_dict()})
+    write_json_atomic(out / "measurements.json", {"mesh": str(mesh), **m.to_dict()}, indent=2)
     draw_landmarks(verts, faces, m, out / "landmarks.png")
     for key in ("length", "ball_width", "heel_width", "ball_girth", "instep_height", "arch_height"):
         print(f"{key:>14}: {getattr(m, key + '_mm'):7.1f} mm")

@@ -21,6 +21,7 @@ import torch.distributed as dist
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from foot.atomic import write_json_atomic
 from foot.shards import shard_urls
 from train.checkpoint import load_checkpoint, save_checkpoint
 from train.config import TrainConfig, to_dict
@@ -200,7 +201,7 @@ class Run:
             m.update(step=self.step, toc_box_m=list(self.box), val_scans=sorted(self.val_scans),
                      train_skipped=self.skipped)
             self.metrics = m
-            _write_json(self.out / "metrics.json", {"metrics": m, "config": to_dict(self.cfg)})
+            write_json_atomic(self.out / "metrics.json", {"metrics": m, "config": to_dict(self.cfg)}, default=float)
             with open(self.out / "metrics.jsonl", "a") as f:
                 f.write(json.dumps(m) + "\n")
             if picture is not None:
@@ -215,10 +216,6 @@ class Run:
             dist.barrier()
 
 
-def _write_json(path: Path, doc: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(doc, indent=1, default=float))
-    os.replace(tmp, path)
 
 
 def _due(step: int, every: int, last: int) -> bool:
