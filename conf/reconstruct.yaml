@@ -52,17 +52,15 @@ optim:                  # OptimConfig
   max_total: 7500
   init_samples: 300
   solver: "lm"
-  iters_reg: 15
-  iters_all: 25
+  iters_reg: 5
+  iters_all: 15
   adam_lr: 0.001
   adam_steps: [500, 500]
   uncertainty: true
   toc_std_floor: 0.0001
   px_std_floor: 0.25
-  shape_reg: 0.001
-  pose_reg: 0.001
-  shape_bound: 5.0
-  pose_margin: 0.2
+  shape_reg: 0.0001
+  pose_reg: 0.0001
   robust_px: 3.0
   side: "auto"
 

@@ -1,8 +1,10 @@
-"""Fit the foot model to a surface (a scan) by surface distance, as for baking a real scan.
+"""Fit FIND to a surface (a scan) by surface distance, as for baking a real scan.
 
-Iterative closest points: correspondences between the model's vertices and points sampled
-on the scan are refreshed between Levenberg-Marquardt solves of a point-to-plane objective over all
-parameters (z_s, z_p, r, s, t). Regularisers keep z_s and z_p near zero.
+Iterative closest points: each round pairs fixed model samples with their nearest scan
+samples (point-to-plane on the scan's normal) and scan samples with their closest point on
+the current model surface (point-to-plane on the model's normal), then runs a few
+Levenberg-Marquardt iterations (:mod:`foot.solver`) over (z_s, z_p, r, s, t) with the latent
+priors. The first rounds move only (r, s, t).
 """
 from __future__ import annotations
 
@@ -12,58 +14,40 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from .geometry import face_normals, sample_surface
-from .model import FootModel, side_sign
+from .geometry import face_normals, sample_surface, vertex_normals
+from .model import FootModel
 from .model_torch import TorchFoot
+from .solver import FitResult, Layout, levenberg_marquardt, prior_matrix, world_jacobian
+from .toc import SurfaceQuery
 
 
 @dataclass(frozen=True)
 class FitConfig:
-    """Hyperparameters of the surface fit."""
+    """Hyperparameters of the surface fit (saved with every bake)."""
 
-    n_points: int = 8000
-    """Points sampled on the scan surface."""
-    rounds: int = 12
+    n_points: int = 3000
+    """Points sampled on the scan surface (and as many fixed samples on the model)."""
+    rounds: int = 10
     """ICP rounds (correspondences refreshed each round)."""
-    lm_iters: int = 3
+    rigid_rounds: int = 2
+    """First rounds that fit only rotation, scale and translation."""
+    lm_iters: int = 4
     """Levenberg-Marquardt iterations per round."""
-    shape_reg: float = 1e-8
-    """Weight of ||z_s||^2 (squared metres per unit^2)."""
-    pose_reg: float = 1e-8
-    """Weight of ||z_p||^2."""
+    shape_weight: float = 1e-9
+    """Weight of the whitened shape latent's squared norm (squared metres per unit^2)."""
+    pose_weight: float = 1e-9
+    """Weight of the whitened pose latent's squared norm."""
     max_dist: float = 0.02
-    """Correspondences farther than this (metres) are ignored."""
+    """Pairs farther apart than this (metres) are ignored."""
+    level: int = 2
+    """Subdivision level of the model surface the scan samples are matched to."""
     seed: int = 0
     """Seed of the surface sampling."""
 
 
-@dataclass
-class FitResult:
-    """Fitted parameters (numpy) and the final RMS surface distance (metres)."""
-
-    z_s: np.ndarray
-    z_p: np.ndarray
-    r: np.ndarray
-    s: float
-    t: np.ndarray
-    side: str
-    rms: float
-
-    def to_dict(self) -> dict:
-        return {"z_s": self.z_s.tolist(), "z_p": self.z_p.tolist(), "r": self.r.tolist(),
-                "s": self.s, "t": self.t.tolist(), "side": self.side, "rms": self.rms}
-
-
-def _vertex_normals(v: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
-    tri = v[faces]
-    fn = torch.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], dim=1)
-    vn = torch.zeros_like(v).index_add_(0, faces.reshape(-1), fn.repeat_interleave(3, 0))
-    return vn / vn.norm(dim=1, keepdim=True).clamp_min(1e-20)
-
-
 def initial_alignment(model: FootModel, verts: np.ndarray, side: str) -> tuple[float, np.ndarray]:
     """Scale and translation that match bounding boxes (heel, midline, floor)."""
-    mv, _ = model.posed(side=side)
+    mv, _ = model.posed(side=side, level=0)
     s = float(np.ptp(verts[:, 0]) / np.ptp(mv[:, 0]))
     t = np.array([verts[:, 0].min() - s * mv[:, 0].min(),
                   np.median(verts[:, 1]) - s * np.median(mv[:, 1]),
@@ -71,81 +55,86 @@ def initial_alignment(model: FootModel, verts: np.ndarray, side: str) -> tuple[f
     return s, t
 
 
-class _Problem:
-    """Point-to-plane ICP residuals of the model against scan samples, as a function of theta.
+class SurfaceProblem:
+    """Two-way point-to-plane residuals of FIND against scan samples (see module doc)."""
 
-    theta = [z_s (K), z_p (5), r (3), log s (1), t (3)].
-    """
-
-    def __init__(self, model: FootModel, side: str, pts: np.ndarray, nrm: np.ndarray, cfg: FitConfig):
-        self.foot = TorchFoot(model, torch.float64)
-        self.sign = side_sign(side)
-        self.faces = self.foot.faces_for(self.sign)
-        self.K = model.n_shape
-        self.P, self.N = torch.as_tensor(pts), torch.as_tensor(nrm)
+    def __init__(self, model: FootModel, side: str, pts: np.ndarray, nrm: np.ndarray,
+                 cfg: FitConfig, rng: np.random.Generator):
+        self.model, self.cfg = model, cfg
+        self.foot = TorchFoot(model, torch.float64, field_dtype=torch.float32)
+        self.layout = Layout(len(model.shape.mean))
+        self.sign = model.mirror_sign(side)
+        self.P, self.N = pts, nrm
         self.tree = cKDTree(pts)
-        self.cfg = cfg
+        self.dense_v, self.dense_f = model.surface(cfg.level)
+        self.dense = self.foot.fixed(torch.as_tensor(self.dense_v))
+        self.pick = rng.choice(len(self.dense_v), size=min(cfg.n_points, len(self.dense_v)), replace=False)
+        self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_weight, cfg.pose_weight)
 
-    def vertices(self, theta: torch.Tensor) -> torch.Tensor:
-        K = self.K
-        z_s, z_p, r = theta[None, :K], theta[None, K:K + 5], theta[None, K + 5:K + 8]
-        return self.foot.vertices(z_s, z_p, r, theta[K + 8:K + 9].exp(), theta[None, K + 9:], self.sign)[0]
+    def surface_mesh(self, theta: torch.Tensor) -> np.ndarray:
+        """(V', 3) world vertices of the dense model surface at theta."""
+        with torch.no_grad():
+            return self.dense.world(*self.layout.unpack(theta), self.sign).numpy()
 
     def match(self, theta: torch.Tensor) -> None:
-        """Refresh correspondences (model vertex <-> nearest scan sample, both ways)."""
-        v = self.vertices(theta).detach().numpy()
-        d_ms, self.i_ms = self.tree.query(v)
-        d_sm, self.i_sm = cKDTree(v).query(self.P.numpy())
-        self.keep_ms, self.keep_sm = d_ms < self.cfg.max_dist, d_sm < self.cfg.max_dist
-        self.normals = _vertex_normals(self.vertices(theta).detach(), self.faces)
+        """Refresh both sets of pairs at theta (scan samples pair with the nearest vertex of
+        the dense model surface, on its vertex normal)."""
+        faces = self.dense_f if self.sign > 0 else self.dense_f[:, ::-1]
+        mesh = self.surface_mesh(theta)
+        d_sm, i_sm = cKDTree(mesh).query(self.P)
+        keep_s = d_sm < self.cfg.max_dist
+        d_ms, i_ms = self.tree.query(mesh[self.pick])
+        keep_m = d_ms < self.cfg.max_dist
+        # rows: model samples (target scan point, scan normal), then scan samples (model normal)
+        self.target = torch.as_tensor(np.concatenate([self.P[i_ms[keep_m]], self.P[keep_s]]))
+        self.normal = torch.as_tensor(np.concatenate([self.N[i_ms[keep_m]],
+                                                      vertex_normals(mesh, faces)[i_sm[keep_s]]]))
+        n_m, n_s = max(int(keep_m.sum()), 1), max(int(keep_s.sum()), 1)
+        self.w = torch.as_tensor(np.concatenate([np.full(keep_m.sum(), 1 / np.sqrt(n_m)),
+                                                 np.full(keep_s.sum(), 1 / np.sqrt(n_s))]))
+        self.pts = self.dense.subset(np.concatenate([self.pick[keep_m], i_sm[keep_s]]))
+
+    def update(self, theta: torch.Tensor) -> None:
+        """Weights are fixed within a round."""
 
     def residuals(self, theta: torch.Tensor) -> torch.Tensor:
-        mv = self.vertices(theta)
-        ims, ism = self.i_ms[self.keep_ms], self.i_sm[self.keep_sm]
-        r1 = ((mv[self.keep_ms] - self.P[ims]) * self.N[ims]).sum(1) / np.sqrt(len(ims))
-        r2 = ((self.P[self.keep_sm] - mv[ism]) * self.normals[ism]).sum(1) / np.sqrt(len(ism))
-        reg = torch.cat([np.sqrt(self.cfg.shape_reg) * theta[:self.K],
-                         np.sqrt(self.cfg.pose_reg) * theta[self.K:self.K + 5]])
-        return torch.cat([r1, r2, reg])
+        X = self.pts.world(*self.layout.unpack(theta), self.sign)
+        r = ((X - self.target) * self.normal).sum(1) * self.w
+        return torch.cat([r, self.prior_A @ theta - self.prior_b])
 
+    def jacobian(self, theta: torch.Tensor, latents: bool = True) -> torch.Tensor:
+        _, dX = world_jacobian(self.pts, self.layout, theta, self.sign, latents)
+        J = torch.einsum("ni,nip->np", self.normal, dX) * self.w[:, None]
+        return torch.cat([J, self.prior_A])
 
-def levenberg_marquardt(fun, theta: torch.Tensor, iters: int, lam: float = 1e-3) -> tuple[torch.Tensor, float]:
-    """Minimise ||fun(theta)||^2 by Levenberg-Marquardt with forward-mode Jacobians."""
-    r = fun(theta)
-    cost = float(r @ r)
-    for _ in range(iters):
-        J = torch.func.jacfwd(fun)(theta)
-        JtJ, g = J.T @ J, J.T @ r
-        damp = torch.diag(torch.diag(JtJ).clamp_min(1e-12))
-        while lam < 1e8:
-            step = torch.linalg.solve(JtJ + lam * damp, -g)
-            r_new = fun(theta + step)
-            new_cost = float(r_new @ r_new)
-            if new_cost < cost:
-                theta, r, cost, lam = theta + step, r_new, new_cost, max(lam / 3, 1e-9)
-                break
-            lam *= 4
-    return theta, cost
+    def distances(self, theta: torch.Tensor) -> np.ndarray:
+        """(Ns,) distance of every scan sample to the model surface at theta."""
+        faces = self.dense_f if self.sign > 0 else self.dense_f[:, ::-1]
+        return SurfaceQuery(self.surface_mesh(theta), faces).closest(self.P)[3]
 
 
 def fit_to_surface(model: FootModel, verts: np.ndarray, faces: np.ndarray, side: str,
                    cfg: FitConfig = FitConfig()) -> FitResult:
-    """Fit the model to a mesh (verts (V, 3) metres, world frame) of a ``side`` foot."""
+    """Fit FIND to a mesh (verts (V, 3) metres, world frame) of a ``side`` foot.
+
+    ``losses`` of the result holds the scan samples' distance to the fitted surface
+    (``median_mm``, ``p95_mm``, ``rms_mm``), the objective (``cost``) and the settings.
+    """
     rng = np.random.default_rng(cfg.seed)
     verts, faces = np.asarray(verts, float), np.asarray(faces)
     pts, face_idx = sample_surface(verts, faces, cfg.n_points, rng)
-    nrm = face_normals(verts, faces)[face_idx]
-    prob = _Problem(model, side, pts, nrm, cfg)
+    prob = SurfaceProblem(model, side, pts, face_normals(verts, faces)[face_idx], cfg, rng)
+    lay = prob.layout
     s0, t0 = initial_alignment(model, verts, side)
-    theta = torch.zeros(model.n_shape + 12, dtype=torch.float64)
-    theta[model.n_shape + 8] = np.log(s0)
-    theta[model.n_shape + 9:] = torch.as_tensor(t0)
+    theta = lay.pack(model.shape.mean, model.pose.mean, np.zeros(3), s0, t0)
+    rigid, every = lay.mask("r", "s", "t"), torch.ones(lay.size, dtype=torch.bool)
     cost = np.inf
-    for _ in range(cfg.rounds):
+    for k in range(cfg.rounds):
         prob.match(theta)
-        theta, cost = levenberg_marquardt(prob.residuals, theta, cfg.lm_iters)
-    th = theta.numpy()
-    K = model.n_shape
-    return FitResult(z_s=th[:K], z_p=th[K:K + 5], r=th[K + 5:K + 8], s=float(np.exp(th[K + 8])),
-                     t=th[K + 9:], side=side, rms=float(np.sqrt(cost / 2)))
+        theta, cost = levenberg_marquardt(prob, theta, rigid if k < cfg.rigid_rounds else every, cfg.lm_iters)
+    d = prob.distances(theta) * 1000
+    losses = {"cost": float(cost), "median_mm": float(np.median(d)), "p95_mm": float(np.percentile(d, 95)),
+              "rms_mm": float(np.sqrt(np.mean(d ** 2)))}
+    return FitResult.from_theta(lay, theta, side, losses, len(pts))
+
 

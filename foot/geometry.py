@@ -164,3 +164,20 @@ def plane_segments(verts: np.ndarray, faces: np.ndarray, origin,
 def _unit(v: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+
+
+def subdivide_midpoint(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One flat 1-to-4 midpoint subdivision: the surface is unchanged, every new vertex lies on
+    an edge of the input. Returns ``(verts (V + E, 3), faces (4F, 3))``; the input vertices keep
+    their indices, and the orientation of every face is kept."""
+    verts, faces = np.asarray(verts, np.float64), np.asarray(faces, np.int64)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(edges, axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    mid = len(verts) + inv.reshape(3, -1).T  # (F, 3): midpoints of edges 01, 12, 20
+    new_verts = np.concatenate([verts, 0.5 * (verts[uniq[:, 0]] + verts[uniq[:, 1]])])
+    a, b, c = faces.T
+    m01, m12, m20 = mid.T
+    new_faces = np.concatenate([np.stack(f, 1) for f in
+                                ((a, m01, m20), (m01, b, m12), (m20, m12, c), (m01, m12, m20))])
+    return new_verts, new_faces

@@ -1,9 +1,12 @@
 """The foot model in torch: F(x1, z_s, z_p, r, s, t), batched and differentiable.
 
-Shapes: B = batch of parameter sets, V = template vertices, N = query points, K = shape dims.
-All tensors are in metres and radians. ``side`` is +1 (right) or -1 (left; mirrored y).
+``F = s Rot(r) mirror(place(x1 + disp(x1; z_s, z_p))) + t`` (see :mod:`foot.model`).
+Shapes: B parameter sets, N template points, L = 100 latent dims. Metres and radians.
+``sign`` is +1 for the template's own footedness, -1 for the mirrored one (y -> -y).
 """
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 import torch
@@ -28,65 +31,111 @@ def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
 
 
 class TorchFoot(nn.Module):
-    """Buffers of a :class:`FootModel` on a device, and the deformation F."""
+    """FIND's field and the model's placement on a device, and the deformation F."""
 
-    def __init__(self, model: FootModel, dtype=torch.float32, device=None):
+    def __init__(self, model: FootModel, dtype=torch.float32, device=None, field_dtype=None):
         super().__init__()
-        self.parents = [int(p) for p in model.parents]
-        self.n_shape = model.n_shape
-        for name in ("verts", "shape_basis", "weights", "joints_rest", "joint_regressor", "pose_map",
-                     "toc_lo", "toc_hi"):
+        self.field = copy.deepcopy(model.field).to(dtype=field_dtype or dtype, device=device)
+        self.n_latent = int(model.shape.mean.shape[0])
+        for name in ("verts", "place_R", "place_t", "toc_lo", "toc_hi"):
             self.register_buffer(name, torch.as_tensor(np.asarray(getattr(model, name)), dtype=dtype,
                                                        device=device))
         self.register_buffer("faces", torch.as_tensor(model.faces, dtype=torch.long, device=device))
 
-    def _check(self, z_s, z_p, r, s, t) -> int:
-        B = z_s.shape[0]
-        want = {"z_s": (z_s, (B, self.n_shape)), "z_p": (z_p, (B, 5)), "r": (r, (B, 3)),
-                "s": (s, (B,)), "t": (t, (B, 3))}
+    def template_points(self, face_idx: torch.Tensor, bary: torch.Tensor) -> torch.Tensor:
+        """Template surface points given as (face (N,), barycentric (N, 3)): (N, 3)."""
+        if bary.shape != (face_idx.shape[0], 3):
+            raise ValueError(f"bary must be (N, 3) with N = {face_idx.shape[0]}, got {tuple(bary.shape)}")
+        return torch.einsum("nk,nki->ni", bary.to(self.verts.dtype), self.verts[self.faces[face_idx]])
+
+    def canonical(self, points: torch.Tensor, z_s: torch.Tensor, z_p: torch.Tensor,
+                  feat: torch.Tensor | None = None) -> torch.Tensor:
+        """(N, 3) template points, (B, L) latents -> (B, N, 3) world points, native side, rest
+        placement. ``feat`` = ``self.field.encode(points)`` when the caller has it."""
+        points = points.to(self.verts.dtype)
+        feat = self.field.encode(points.to(self.B_dtype)) if feat is None else feat
+        B, N = z_s.shape[0], points.shape[0]
+        zs = z_s[:, None].expand(B, N, -1).reshape(B * N, -1)
+        zp = z_p[:, None].expand(B, N, -1).reshape(B * N, -1)
+        disp = self.field.displacement(feat.repeat(B, 1), zs.to(feat.dtype), zp.to(feat.dtype))
+        disp = disp.reshape(B, N, 3).to(points.dtype)
+        return (points + disp) @ self.place_R.T + self.place_t
+
+    @property
+    def B_dtype(self) -> torch.dtype:
+        """The field's dtype (float32 fields run fits twice as fast; the rest stays float64)."""
+        return self.field.B.dtype
+
+    @staticmethod
+    def transform(x: torch.Tensor, r: torch.Tensor, s: torch.Tensor, t: torch.Tensor,
+                  sign: float = 1.0) -> torch.Tensor:
+        """(B, N, 3) native-side points -> ``s Rot(r) mirror(x) + t`` for (B, 3), (B,), (B, 3)."""
+        if sign < 0:
+            x = x * torch.tensor([1.0, -1.0, 1.0], dtype=x.dtype, device=x.device)
+        return s[:, None, None] * torch.einsum("bij,bnj->bni", axis_angle_to_matrix(r), x) + t[:, None]
+
+    def _check(self, z_s, z_p, r, s, t) -> None:
+        B, L = z_s.shape[0], self.n_latent
+        want = {"z_s": (z_s, (B, L)), "z_p": (z_p, (B, L)), "r": (r, (B, 3)), "s": (s, (B,)), "t": (t, (B, 3))}
         for name, (x, shape) in want.items():
             if tuple(x.shape) != shape:
                 raise ValueError(f"{name} must have shape {shape}, got {tuple(x.shape)}")
-        return B
 
-    def shaped(self, z_s: torch.Tensor) -> torch.Tensor:
-        """(B, K) -> (B, V, 3) rest-pose vertices."""
-        return self.verts + torch.einsum("bk,kvi->bvi", z_s, self.shape_basis)
-
-    def bone_transforms(self, z_s: torch.Tensor, z_p: torch.Tensor, v_shaped: torch.Tensor):
-        """Global bone rotations (B, J, 3, 3) and translations (B, J, 3)."""
-        joints = self.joints_rest + torch.einsum("jv,bvi->bji", self.joint_regressor, v_shaped - self.verts)
-        local = axis_angle_to_matrix(torch.einsum("bd,dji->bji", z_p, self.pose_map))
-        Rs, ts = [], []
-        for j, p in enumerate(self.parents):
-            t_local = joints[:, j] - (local[:, j] @ joints[:, j, :, None])[..., 0]
-            if p < 0:
-                Rs.append(local[:, j]); ts.append(t_local)
-            else:
-                Rs.append(Rs[p] @ local[:, j]); ts.append((Rs[p] @ t_local[..., None])[..., 0] + ts[p])
-        return torch.stack(Rs, 1), torch.stack(ts, 1)
-
-    def vertices(self, z_s, z_p, r, s, t, side: float = 1.0) -> torch.Tensor:
-        """All deformed vertices: (B, V, 3) in the world frame."""
+    def forward(self, points: torch.Tensor, z_s, z_p, r, s, t, sign: float = 1.0) -> torch.Tensor:
+        """F at (N, 3) template-surface points for B parameter sets: (B, N, 3) world points."""
         self._check(z_s, z_p, r, s, t)
-        v = self.shaped(z_s)
-        Rg, tg = self.bone_transforms(z_s, z_p, v)
-        per_bone = torch.einsum("bjik,bvk->bvji", Rg, v) + tg[:, None]
-        v = torch.einsum("vj,bvji->bvi", self.weights, per_bone)
-        if side < 0:
-            v = v * torch.tensor([1.0, -1.0, 1.0], dtype=v.dtype, device=v.device)
-        R = axis_angle_to_matrix(r)
-        return s[:, None, None] * torch.einsum("bij,bvj->bvi", R, v) + t[:, None]
+        return self.transform(self.canonical(points, z_s, z_p), r, s, t, sign)
 
     def points(self, face_idx: torch.Tensor, bary: torch.Tensor, z_s, z_p, r, s, t,
-               side: float = 1.0) -> torch.Tensor:
-        """Deformed template surface points given as (face (N,), barycentric (N, 3)): (B, N, 3)."""
-        if bary.shape != (face_idx.shape[0], 3):
-            raise ValueError(f"bary must be (N, 3) with N = {face_idx.shape[0]}, got {tuple(bary.shape)}")
-        v = self.vertices(z_s, z_p, r, s, t, side)
-        tri = v[:, self.faces[face_idx]]  # (B, N, 3, 3)
-        return torch.einsum("nk,bnki->bni", bary.to(v.dtype), tri)
+               sign: float = 1.0) -> torch.Tensor:
+        """F at template points given as (face (N,), barycentric (N, 3)): (B, N, 3)."""
+        return self(self.template_points(face_idx, bary), z_s, z_p, r, s, t, sign)
 
-    def faces_for(self, side: float = 1.0) -> torch.Tensor:
-        """(F, 3) faces with outward winding for the given side."""
-        return self.faces if side > 0 else self.faces.flip(1)
+    def fixed(self, points: torch.Tensor) -> "FixedPoints":
+        """F restricted to fixed template points, with their features computed once."""
+        return FixedPoints(self, points)
+
+
+class FixedPoints:
+    """F at fixed template points (features cached) with exact latent Jacobians, for fits.
+
+    ``local(z_s, z_p)`` (L,), (L,) -> (N, 3) native-side world points at the rest placement;
+    ``local_jacobian`` adds d local / d [z_s, z_p] (N, 3, 2L).
+    """
+
+    def __init__(self, foot: TorchFoot, points: torch.Tensor, feat: torch.Tensor | None = None):
+        self.foot = foot
+        self.points = points
+        if feat is None:
+            with torch.no_grad():
+                feat = foot.field.encode(points.to(foot.B_dtype))
+        self.feat = feat
+        self._memo = None
+
+    def subset(self, idx) -> "FixedPoints":
+        """The points ``idx`` (index array), features reused."""
+        idx = torch.as_tensor(idx, dtype=torch.long)
+        return FixedPoints(self.foot, self.points[idx], self.feat[idx])
+
+    def local(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
+        if z_s.requires_grad or z_p.requires_grad:
+            return self._local(z_s, z_p)
+        key = torch.cat([z_s, z_p])
+        if self._memo is None or not torch.equal(self._memo[0], key):  # rigid-only steps reuse it
+            self._memo = (key.clone(), self._local(z_s, z_p))
+        return self._memo[1]
+
+    def _local(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
+        f, dt = self.foot, self.feat.dtype
+        disp = f.field.displacement(self.feat, z_s.to(dt), z_p.to(dt)).to(self.points.dtype)
+        return (self.points + disp) @ f.place_R.T + f.place_t
+
+    def local_jacobian(self, z_s: torch.Tensor, z_p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        f, dt = self.foot, self.feat.dtype
+        disp, J = f.field.displacement_jacobian(self.feat, z_s.to(dt), z_p.to(dt))
+        disp, J = disp.to(self.points.dtype), J.to(self.points.dtype)
+        return (self.points + disp) @ f.place_R.T + f.place_t, torch.einsum("ij,njk->nik", f.place_R, J)
+
+    def world(self, z_s, z_p, r, s, t, sign: float = 1.0) -> torch.Tensor:
+        """(L,), (L,), (3,), scalar, (3,) -> (N, 3) world points."""
+        return TorchFoot.transform(self.local(z_s, z_p)[None], r[None], s.reshape(1), t[None], sign)[0]

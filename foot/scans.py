@@ -7,8 +7,11 @@ scan vertex, the TOC and skinning weights of the fitted model's closest surface 
 result, ``baked.npz``, also holds the skeleton in the scan's frame, so that
 :func:`pose_scan` articulates the scan (pose angles are relative to the captured pose).
 
-The stand-ins are generated from the model itself with known correspondence
-(``truth.npz``), then remeshed, so the baking can be tested against the truth.
+The stand-ins are 8 FIND feet (shape and texture latents spread over FIND's published
+directions, a range of sizes, both footednesses), each made as a scan would arrive: the field
+evaluated on the subdivided template (32,000 faces), remeshed to its own topology, box-projected
+UVs and a texture whose base colour is FIND's colour head, with procedural detail. Their
+correspondence is known (``truth.npz``), so the baking can be tested against it.
 """
 from __future__ import annotations
 
@@ -21,9 +24,9 @@ import numpy as np
 
 from . import skeleton as sk
 from .fit import FitConfig, fit_to_surface
-from .model import FootModel, side_sign
+from .model import FootModel
 from .objfile import ObjMesh, read_obj, write_obj
-from .skin import skin_texture
+from .skin import SKIN_TONES, skin_texture
 from .toc import SurfaceQuery
 
 BAKED = "baked.npz"
@@ -36,12 +39,16 @@ class StandInConfig:
     n_scans: int = 8
     seed: int = 7
     """Seed of all stand-in randomness (shapes, poses, textures)."""
-    shape_scale: float = 1.2
-    """Standard deviation of the sampled z_s."""
-    pose_jitter: float = 0.05
-    """Half-range of the near-neutral pose angles, radians."""
-    edge_min: float = 0.0022
-    edge_max: float = 0.0034
+    coef_range: float = 2.0
+    """Shape and texture coefficients lie within +-this many std along FIND's directions."""
+    pose_range: float = 0.6
+    """Pose-latent coefficients lie within +-this many std (near-neutral captured poses)."""
+    scale_range: tuple = (0.92, 1.08)
+    """Overall scale factors s, spread evenly over the scans (foot lengths about 240-285 mm)."""
+    level: int = 2
+    """Subdivision level of the template the field is evaluated on (2: 32,000 faces)."""
+    edge_min: float = 0.0020
+    edge_max: float = 0.0030
     """Target edge lengths (metres) of the remeshing: each scan gets its own topology."""
     texture_size: int = 1024
 
@@ -101,34 +108,37 @@ def _check_image(path: Path) -> None:
 # ---- baking -------------------------------------------------------------------------------
 def skeleton_in_scan_frame(model: FootModel, fit) -> tuple[np.ndarray, np.ndarray]:
     """Joints (B, 3) and pose map (5, B, 3) of the fitted model in the scan's world frame."""
-    joints = model.joints(fit.z_s)
-    Rg, tg = sk.bone_transforms(joints, fit.z_p, model.pose_map, model.parents)
-    posed = np.stack([joints[b] if p < 0 else Rg[p] @ joints[b] + tg[p]
-                      for b, p in enumerate(model.parents)])
-    M = np.diag([1.0, side_sign(fit.side), 1.0])
-    R = sk.rodrigues(np.asarray(fit.r))
-    # a reflection turns axis-angle (a pseudovector) into -M a
-    pm = model.pose_map @ M.T * (1.0 if fit.side == "right" else -1.0)
-    return fit.s * (posed @ M.T) @ R.T + fit.t, pm @ R.T
+    sign = model.mirror_sign(fit.side)
+    joints = model.place(model.joints(fit.z_s, fit.z_p), fit.r, fit.s, fit.t, fit.side)
+    pm = model.pose_map if sign > 0 else sk.reflect_axis_angles(model.pose_map)
+    return joints, pm @ sk.rodrigues(np.asarray(fit.r)).T
+
+
+def transfer(model: FootModel, fit, verts: np.ndarray, level: int) -> dict:
+    """TOC, skinning weights and distance of each point (N, 3) from the closest point of the
+    fitted model surface (subdivision ``level``)."""
+    fv, ff = fit.mesh(model, level)
+    face, bary, _, dist = SurfaceQuery(fv, ff).closest(verts)
+    tmpl_v, tmpl_f = model.surface(level)
+    corners = tmpl_f[face]
+    toc = model.toc(np.einsum("nk,nki->ni", bary, tmpl_v[corners]))
+    weights = np.einsum("nk,nkb->nb", bary, model.surface_weights(level)[corners])
+    return {"toc": toc, "weights": weights, "surface_dist": dist}
 
 
 def bake(folder, model: FootModel, side: str | None = None, cfg: FitConfig = FitConfig()) -> dict:
-    """Fit the model to the scan in ``folder`` and write ``baked.npz``; returns its content."""
+    """Fit FIND to the scan in ``folder`` and write ``baked.npz``; returns its content."""
     scan = load_scan(folder)
     side = side or scan.side
     sides = [side] if side in ("right", "left") else ["right", "left"]
     fits = [fit_to_surface(model, scan.mesh.verts, scan.mesh.faces, s, cfg) for s in sides]
-    fit = min(fits, key=lambda f: f.rms)
-    fv, ff = model.posed(fit.z_s, fit.z_p, fit.r, fit.s, fit.t, fit.side)
-    face, bary, _, dist = SurfaceQuery(fv, ff).closest(scan.mesh.verts)
-    corners = model.faces[face]
-    toc = np.einsum("nk,nki->ni", bary, model.vertex_toc()[corners])
-    weights = np.einsum("nk,nkb->nb", bary, model.weights[corners])
+    fit = min(fits, key=lambda f: f.losses["rms_mm"])
+    out = transfer(model, fit, scan.mesh.verts, cfg.level)
     joints, pmap = skeleton_in_scan_frame(model, fit)
-    out = {"toc": toc, "weights": weights, "joints": joints, "parents": model.parents,
-           "pose_map": pmap, "pose_limits": model.pose_limits,
-           "bone_names": np.array(model.bone_names), "fit_json": np.array(json.dumps(fit.to_dict())),
-           "surface_dist": dist, "model_digest": np.array(model.meta.get("digest", ""))}
+    out.update({"joints": joints, "parents": model.parents, "pose_map": pmap, "pose_limits": model.pose_limits,
+                "bone_names": np.array(model.bone_names),
+                "fit_json": np.array(json.dumps({**fit.to_dict(), "config": asdict(cfg)})),
+                "model_digest": np.array(model.digest)})
     path = Path(folder) / BAKED
     tmp = path.with_name(f".baked.tmp{os.getpid()}.npz")
     np.savez_compressed(tmp, **out)
@@ -189,46 +199,81 @@ def _box_uv(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def _nail_points(model: FootModel) -> np.ndarray:
     """(5,) template vertex indices on top of each toe tip."""
     toe_w = model.weights[:, 2:]
+    world = model.to_world(model.verts)
     idx = []
     for k in range(toe_w.shape[1]):
-        cand = np.flatnonzero(toe_w[:, k] > 0.9)
-        score = model.verts[cand, 0] + 0.8 * model.verts[cand, 2]
+        cand = np.flatnonzero(toe_w[:, k] >= 0.8 * toe_w[:, k].max())
+        score = world[cand, 0] + 0.8 * world[cand, 2]
         idx.append(cand[np.argmax(score)])
     return np.array(idx)
 
 
+def standin_params(k: int, model: FootModel, cfg: StandInConfig = StandInConfig()) -> dict:
+    """FIND parameters of stand-in ``k``: latents, scale, side, placement (deterministic)."""
+    rng = np.random.default_rng([cfg.seed, k])
+    # a Latin-hypercube-like spread: every scan has a distinct level on each shape direction
+    levels = np.linspace(-cfg.coef_range, cfg.coef_range, cfg.n_scans)
+    c_s = np.array([levels[(k * m + j) % cfg.n_scans] for j, m in enumerate((1, 3, 5))])
+    c_t = rng.uniform(-cfg.coef_range, cfg.coef_range, 3)
+    c_p = rng.uniform(-cfg.pose_range, cfg.pose_range, 3)
+    scales = np.linspace(*cfg.scale_range, cfg.n_scans)
+    return {"c_shape": c_s, "c_pose": c_p, "c_tex": c_t, "s": float(scales[(5 * k + 2) % cfg.n_scans]),
+            "side": "right" if k % 2 == 0 else "left", "r": np.array([0.0, 0.0, rng.uniform(-0.15, 0.15)]),
+            "t_xy": rng.uniform(-0.03, 0.03, 2), "tone": int(k % len(SKIN_TONES))}
+
+
 def make_standin(folder, k: int, model: FootModel, cfg: StandInConfig = StandInConfig()) -> None:
     """Generate stand-in scan ``k`` into ``folder`` (mesh.obj, texture.png, meta.json, truth.npz)."""
-    rng = np.random.default_rng([cfg.seed, k])
-    z_s = rng.standard_normal(model.n_shape) * cfg.shape_scale
-    z_s[0] = np.linspace(-1.8, 1.8, cfg.n_scans)[(3 * k) % cfg.n_scans]
-    z_p = rng.uniform(-cfg.pose_jitter, cfg.pose_jitter, 5)
-    side = "right" if k % 2 == 0 else "left"
-    r = np.array([0.0, 0.0, rng.uniform(-0.15, 0.15)])
-    t = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.0])
-    mv, mf = model.posed(z_s, z_p, r, 1.0, t, side)
-    edge = cfg.edge_min + (cfg.edge_max - cfg.edge_min) * k / max(cfg.n_scans - 1, 1)
+    rng = np.random.default_rng([cfg.seed, k, 1])
+    p = standin_params(k, model, cfg)
+    z_s, z_p, z_t = model.shape.latent(p["c_shape"]), model.pose.latent(p["c_pose"]), model.tex.latent(p["c_tex"])
+    mv, mf = model.posed(z_s, z_p, p["r"], p["s"], [*p["t_xy"], 0.0], p["side"], level=cfg.level)
+    t = np.array([*p["t_xy"], -mv[:, 2].min()])
+    mv[:, 2] += t[2]
+    edge = cfg.edge_min + (cfg.edge_max - cfg.edge_min) * ((3 * k) % cfg.n_scans) / max(cfg.n_scans - 1, 1)
     verts, faces = _remesh(mv, mf, edge)
     face, bary, _, _ = SurfaceQuery(mv, mf).closest(verts)
-    toc_true = np.einsum("nk,nki->ni", bary, model.vertex_toc()[model.faces[face]])
+    tmpl_v, tmpl_f = model.surface(cfg.level)
+    tmpl = np.einsum("nk,nki->ni", bary, tmpl_v[tmpl_f[face]])
     uv, face_uv = _box_uv(verts, faces)
-    nails = SurfaceQuery(verts, faces).closest(mv[_nail_points(model)])[0]
+    nail_world = model.place(model.deform(model.verts[_nail_points(model)], z_s, z_p), p["r"], p["s"], t, p["side"])
+    nails = SurfaceQuery(verts, faces).closest(nail_world)[0]
+    base = find_albedo(model.colours(tmpl, z_t), uv, face_uv, faces, cfg.texture_size, SKIN_TONES[p["tone"]])
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    skin_texture(rng, uv[face_uv[nails, 0]], cfg.texture_size).save(folder / "texture.png")
+    skin_texture(rng, uv[face_uv[nails, 0]], cfg.texture_size, base=base).save(folder / "texture.png")
     write_obj(folder / "mesh.obj", ObjMesh(verts, faces, uv, face_uv, texture=str(folder / "texture.png")))
-    np.savez_compressed(folder / "truth.npz", toc=toc_true, z_s=z_s, z_p=z_p, r=r, t=t)
-    meta = {"id": scan_id(k), "side": side, "edge": edge, "generator": asdict(cfg),
-            "model_digest": model.meta.get("digest", "")}
+    np.savez_compressed(folder / "truth.npz", toc=model.toc(tmpl), z_s=z_s, z_p=z_p, z_t=z_t, r=p["r"],
+                        s=p["s"], t=t)
+    meta = {"id": scan_id(k), "side": p["side"], "edge": edge, "generator": asdict(cfg),
+            "find": {key: (val.tolist() if isinstance(val, np.ndarray) else val) for key, val in p.items()},
+            "model_digest": model.digest}
     (folder / "meta.json").write_text(json.dumps(meta, indent=1))
+
+
+def find_albedo(colours: np.ndarray, uv: np.ndarray, face_uv: np.ndarray, faces: np.ndarray, size: int,
+                tone: np.ndarray) -> np.ndarray:
+    """(size, size, 3) sRGB 0-255 base colour texture from per-vertex FIND colours (V, 3) in
+    (0, 1): interpolated over each UV chart, rescaled so its mean is the skin ``tone``."""
+    from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+
+    corner_uv = uv[face_uv].reshape(-1, 2)
+    corner_col = colours[faces].reshape(-1, 3)
+    ys, xs = np.mgrid[0:size, 0:size]
+    texel = np.stack([(xs.ravel() + 0.5) / size, 1.0 - (ys.ravel() + 0.5) / size], 1)
+    img = LinearNDInterpolator(corner_uv, corner_col)(texel)
+    holes = ~np.isfinite(img[:, 0])
+    img[holes] = NearestNDInterpolator(corner_uv, corner_col)(texel[holes])
+    img = img.reshape(size, size, 3) * 255.0
+    return np.clip(img * (np.asarray(tone, float) / img.reshape(-1, 3).mean(0)), 0, 255)
 
 
 def standin_digest(model: FootModel, cfg: StandInConfig) -> str:
     """Hash of the model, the generator settings and the generating/baking code."""
     import hashlib
 
-    h = hashlib.sha1(json.dumps([model.meta.get("digest", ""), asdict(cfg)], sort_keys=True).encode())
-    for name in ("scans.py", "fit.py", "skin.py", "objfile.py", "toc.py"):
+    h = hashlib.sha1(json.dumps([model.digest, asdict(cfg)], sort_keys=True).encode())
+    for name in ("scans.py", "fit.py", "solver.py", "find.py", "skin.py", "objfile.py", "toc.py"):
         h.update((Path(__file__).parent / name).read_bytes())
     return h.hexdigest()[:12]
 
@@ -249,7 +294,7 @@ def ensure_scans(cache_dir=None, model: FootModel | None = None,
     from .model import default_cache_dir, default_model
 
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    model = model or default_model(cache)
+    model = model or default_model()
     root = cache / "scans" / standin_digest(model, cfg)
     ids = list(range(cfg.n_scans)) if ids is None else [int(k) for k in ids]
     bad = [k for k in ids if not 0 <= k < cfg.n_scans]

@@ -1,4 +1,9 @@
-"""The 5-DoF skeleton of the foot model: bones, skinning weights, pose map, LBS (numpy).
+"""The 5-DoF rig of the foot model (FIND's template): bones, skinning weights, pose map, LBS.
+
+The rig articulates scans in Blender, as the paper rigs its scans; FIND itself has no
+skeleton. Joints are placed on FIND's template (a left foot, world frame after the model's
+placement: heel at x = 0, sole on z = 0, medial side -y), read off its mean shape; FIND's
+lesser toes are one block, so toes 2-5 share it by their distance to four toe axes.
 
 Bones (world-aligned rest frames, each rotating about its joint):
 
@@ -16,7 +21,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .template import ANKLE, TOES
+#: template frame -> world frame translation (the model's one rigid placement): the mean
+#: FIND foot's heel at x = 0 and its sole at z = 0
+PLACEMENT_T = np.array([0.130, 0.0, 0.0547])
+#: toe name, MTP joint (x, y, z), tip (x, y, z), radius; native (left) foot, world frame, metres
+TOES: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], float], ...] = (
+    ("hallux", (0.192, -0.016, 0.024), (0.258, -0.010, 0.022), 0.0130),
+    ("toe2", (0.188, 0.008, 0.021), (0.248, 0.012, 0.018), 0.0090),
+    ("toe3", (0.182, 0.020, 0.019), (0.240, 0.025, 0.016), 0.0085),
+    ("toe4", (0.174, 0.031, 0.017), (0.228, 0.036, 0.015), 0.0080),
+    ("toe5", (0.164, 0.040, 0.015), (0.212, 0.046, 0.013), 0.0075),
+)
+ANKLE = (0.060, -0.004, 0.075)  #: ankle joint centre (pitch/yaw/roll pivot), world frame
 
 POSE_NAMES = ("pitch", "yaw", "roll", "toe_flex", "toe_abd")
 #: anatomical ranges (radians) used for sampling poses
@@ -33,15 +49,21 @@ def rest_joints() -> np.ndarray:
     return np.stack([np.asarray(ANKLE), np.asarray(ANKLE)] + toes)
 
 
-def pose_map() -> np.ndarray:
-    """(5, B, 3) axis-angle per bone per radian of each DoF."""
+def pose_map(side: str = "left") -> np.ndarray:
+    """(5, B, 3) axis-angle per bone per radian of each DoF, for a ``side`` foot (the signs
+    below are written for a right foot; a left foot reflects them)."""
     pm = np.zeros((5, len(BONE_NAMES), 3))
     pm[0, 1] = (0.0, 1.0, 0.0)    # dorsiflexion: the shin tilts forward
     pm[1, 1] = (0.0, 0.0, -1.0)   # foot internal rotation = leg turns the other way
     pm[2, 1] = (-1.0, 0.0, 0.0)   # inversion = leg rolls the other way
     pm[3, 2:] = (0.0, -1.0, 0.0)  # extension lifts the toe tips
     pm[4, 2:, 2] = TOE_SPREAD
-    return pm
+    return pm if side == "right" else reflect_axis_angles(pm)
+
+
+def reflect_axis_angles(aa: np.ndarray) -> np.ndarray:
+    """Axis-angles (..., 3) of the mirror image (y -> -y): a pseudovector becomes -M a."""
+    return -np.asarray(aa) * np.array([1.0, -1.0, 1.0])
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -89,6 +111,18 @@ def rodrigues(aa: np.ndarray) -> np.ndarray:
     K = K - np.swapaxes(K, -1, -2)
     th = theta[..., None]
     return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
+
+
+def rotation_to_axis_angle(R: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation -> (3,) axis-angle (radians)."""
+    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
+    if angle < 1e-9:
+        return np.zeros(3)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if np.linalg.norm(axis) < 1e-9:  # angle near pi
+        w, V = np.linalg.eigh(R)
+        axis = V[:, np.argmax(w)]
+    return axis / np.linalg.norm(axis) * angle
 
 
 def bone_transforms(joints: np.ndarray, z_p: np.ndarray, pmap: np.ndarray,

@@ -18,15 +18,20 @@ def _smooth_noise(rng: np.random.Generator, size: int, scale: int) -> np.ndarray
     return a / max(np.abs(a).max(), 1e-6)
 
 
-def skin_texture(rng: np.random.Generator, nail_uvs: np.ndarray, size: int = 1024) -> Image.Image:
-    """A skin albedo texture: a random tone with mottling, veins, freckles and toenails.
+def skin_texture(rng: np.random.Generator, nail_uvs: np.ndarray, size: int = 1024,
+                 base: np.ndarray | None = None) -> Image.Image:
+    """A skin albedo texture: a base colour with mottling, veins, freckles and toenails.
 
-    ``nail_uvs`` (N, 2) are texture coordinates (OBJ convention, v up) of toenail centres.
+    ``nail_uvs`` (N, 2) are texture coordinates (OBJ convention, v up) of toenail centres;
+    ``base`` (size, size, 3) sRGB 0-255 is the base colour (e.g. FIND's colour head), else a
+    random tone of :data:`SKIN_TONES`.
     """
-    tone = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.92, 1.08, 3)
+    if base is None:
+        base = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.92, 1.08, 3)
+    tone = np.asarray(base, float).reshape(-1, 3).mean(0)
     mottle = _smooth_noise(rng, size, 24)[..., None] * rng.uniform(6, 14)
     redness = _smooth_noise(rng, size, 8)[..., None] * np.array([10.0, -3.0, -3.0])
-    img = Image.fromarray(np.clip(tone + mottle + redness, 0, 255).astype(np.uint8))
+    img = Image.fromarray(np.clip(base + mottle + redness, 0, 255).astype(np.uint8))
     draw = ImageDraw.Draw(img, "RGBA")
     _veins(draw, rng, size, tone)
     _freckles(draw, rng, size, tone)

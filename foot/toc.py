@@ -56,22 +56,45 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
     return pts, bary
 
 
+def _subcentroid_bary(level: int) -> np.ndarray:
+    """(4^level, 3) barycentric centroids of a triangle's ``level``-times midpoint subdivision."""
+    tris = np.eye(3)[None]  # (T, 3 corners, 3 bary)
+    for _ in range(level):
+        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        tris = np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return tris.mean(1)
+
+
 class SurfaceQuery:
     """Exact closest points on a triangle mesh, vectorised.
 
-    Candidate faces come from a KD-tree over face centroids; a query is provably exact because
-    any face not examined has its centroid farther than (best distance + largest centroid-to-
-    corner distance).
+    Candidate faces come from a KD-tree over sample points of the faces: each face's centroid,
+    or for a face larger than the typical one the centroids of its midpoint subdivision (every
+    point of a face lies within ``reach`` of one of its samples). A query is provably exact:
+    a face none of whose samples was examined is farther than (k-th sample distance - reach).
     """
 
     def __init__(self, verts: np.ndarray, faces: np.ndarray, k: int = 16):
         self.verts = np.asarray(verts, float)
         self.faces = np.asarray(faces, np.int64)
         tri = self.verts[self.faces]
-        self.centroids = tri.mean(1)
-        self.reach = np.linalg.norm(tri - self.centroids[:, None], axis=-1).max()
-        self.tree = cKDTree(self.centroids)
-        self.k = min(k, len(self.faces))
+        centroids = tri.mean(1)
+        reach = np.linalg.norm(tri - centroids[:, None], axis=-1).max(1)
+        target = max(float(np.median(reach)) if len(reach) else 0.0, 1e-12)
+        level = np.clip(np.ceil(np.log2(np.maximum(reach, 1e-300) / target)), 0, 6).astype(int)
+        samples, parent, reaches = [], [], []
+        for lv in np.unique(level):
+            sel = np.flatnonzero(level == lv)
+            b = _subcentroid_bary(int(lv))
+            samples.append(np.einsum("sk,fki->fsi", b, tri[sel]).reshape(-1, 3))
+            parent.append(np.repeat(sel, len(b)))
+            reaches.append(reach[sel] / 2 ** lv)
+        self.samples = np.concatenate(samples) if samples else np.zeros((0, 3))
+        self.parent = np.concatenate(parent) if parent else np.zeros(0, np.int64)
+        self.reach = float(np.concatenate(reaches).max()) if reaches else 0.0
+        self.tree = cKDTree(self.samples)
+        self.k = min(k, len(self.samples))
 
     def closest(self, points: np.ndarray, chunk: int = 20000):
         """(N, 3) -> (face (N,), bary (N, 3), closest point (N, 3), distance (N,))."""
@@ -89,19 +112,19 @@ class SurfaceQuery:
         face, bary, pts, d = (np.zeros(len(p), np.int64), np.zeros((len(p), 3)),
                               np.zeros((len(p), 3)), np.zeros(len(p)))
         todo, k = np.arange(len(p)), self.k
-        # exactness: a face whose centroid lies beyond d + reach cannot be closer, so a row is
-        # settled once its k-th candidate centroid is that far; the others retry with more
+        # exactness: a face whose samples all lie beyond d + reach cannot be closer, so a row is
+        # settled once its k-th candidate sample is that far; the others retry with more
         while len(todo):
             unsure = []
             for rows in np.array_split(todo, max(1, len(todo) * k // 2_000_000)):  # bound memory
                 dist_c, cand = self.tree.query(p[rows], k=k)
                 cand, dist_c = cand.reshape(len(rows), -1), dist_c.reshape(len(rows), -1)
-                f, b, c, dd = self._best_of(p[rows], cand)
+                f, b, c, dd = self._best_of(p[rows], self.parent[cand])
                 face[rows], bary[rows], pts[rows], d[rows] = f, b, c, dd
                 unsure.append(rows[dist_c[:, -1] <= dd + self.reach])
-            if k >= len(self.faces):
+            if k >= len(self.samples):
                 break
-            todo, k = np.concatenate(unsure), min(4 * k, len(self.faces))
+            todo, k = np.concatenate(unsure), min(4 * k, len(self.samples))
         return face, bary, pts, d
 
     def _best_of(self, p: np.ndarray, cand: np.ndarray):

@@ -102,9 +102,9 @@ class OptimConfig:
     SfM point cloud is at hand)."""
     solver: str = "lm"
     """'lm' (Levenberg-Marquardt, default) or 'adam' (the paper's schedule)."""
-    iters_reg: int = 15
+    iters_reg: int = 5
     """LM iterations of stage 1 (r, s, t)."""
-    iters_all: int = 25
+    iters_all: int = 15
     """LM iterations of stage 2 (all parameters)."""
     adam_lr: float = 1e-3
     """Adam learning rate (solver='adam')."""
@@ -116,14 +116,11 @@ class OptimConfig:
     """Smallest TOC std used in Sigma_toc (TOC units), also the oracle's std."""
     px_std_floor: float = 0.25
     """Added isotropic pixel std (px) so that Sigma_px is never singular."""
-    shape_reg: float = 1e-3
-    """Weight of ||z_s||^2 (z_s ~ N(0, I)) relative to the mean weighted squared residual."""
-    pose_reg: float = 1e-3
-    """Weight of ||z_p||^2 (radians^2)."""
-    shape_bound: float = 5.0
-    """|z_s| is kept below this (standard deviations) by the LM steps."""
-    pose_margin: float = 0.2
-    """z_p is kept within the model's pose limits widened by this (radians)."""
+    shape_reg: float = 1e-4
+    """Weight of FIND's whitened shape latent's squared norm (its prior) relative to the mean
+    whitened squared residual."""
+    pose_reg: float = 1e-4
+    """Weight of FIND's whitened pose latent's squared norm."""
     robust_px: float = 3.0
     """Huber scale on whitened residuals (in sigmas) against outlying matches."""
     side: str = "auto"

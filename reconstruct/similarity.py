@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from foot.skeleton import rotation_to_axis_angle
+
 
 def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """Least-squares similarity dst ~ s R src + t for (N, 3) point sets -> (s, R (3, 3), t (3,))."""
@@ -25,28 +27,16 @@ def robust_similarity(src: np.ndarray, dst: np.ndarray, rounds: int = 3):
     return s, R, t, float(np.sqrt(np.mean(res[keep] ** 2)))
 
 
-def rotation_to_axis_angle(R: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation -> (3,) axis-angle (radians)."""
-    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
-    if angle < 1e-9:
-        return np.zeros(3)
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if np.linalg.norm(axis) < 1e-9:  # angle near pi
-        w, V = np.linalg.eigh(R)
-        axis = V[:, np.argmax(w)]
-        return axis / np.linalg.norm(axis) * angle
-    return axis / np.linalg.norm(axis) * angle
+def initial_registration(model_pts: np.ndarray, world_pts: np.ndarray, side: str, native_side: str):
+    """Similarity from the model's rest points (N, 3; world frame, ``native_side`` foot) to
+    triangulated world points (N, 3).
 
-
-def initial_registration(template_pts: np.ndarray, world_pts: np.ndarray, side: str):
-    """Similarity from template points (N, 3) to triangulated world points (N, 3).
-
-    ``side`` 'right', 'left' or 'auto' (the side with the lower trimmed residual; a left
-    foot's template points are mirrored in y first). Returns (side, r (3,), s, t (3,), rms m).
+    ``side`` 'right', 'left' or 'auto' (the side with the lower trimmed residual; the other
+    side's points are mirrored in y first). Returns (side, r (3,), s, t (3,), rms m).
     """
     best = None
     for sd in (("right", "left") if side == "auto" else (side,)):
-        src = template_pts * (np.array([1.0, -1.0, 1.0]) if sd == "left" else 1.0)
+        src = model_pts * (np.array([1.0, -1.0, 1.0]) if sd != native_side else 1.0)
         s, R, t, rms = robust_similarity(src, world_pts)
         if best is None or rms < best[-1]:
             best = (sd, rotation_to_axis_angle(R), s, t, rms)

@@ -35,7 +35,7 @@ def cache_dir() -> Path:
 @pytest.fixture(scope="session")
 def foot_model(cache_dir):
     from foot.model import default_model
-    return default_model(cache_dir)
+    return default_model()
 
 
 @pytest.fixture(scope="session")
