@@ -13,8 +13,7 @@ method: all             # sfm | o | sfm+o | all (comma-separated lists work too)
 inputs: oracle          # oracle (ground-truth labels) | pred (network predictions)
 views: 0                # >0: use that many views spread evenly around the foot
 seed: 0                 # pixel sampling seed
-cache_dir: null         # foot model cache (null: $FOCUS_CACHE or ./cache)
-model: null             # a foot model .npz (FootModel.save); null = the built-in model
+model: null             # a FIND export folder (template.obj, model.onnx, latents.json); null = the vendored FIND
 sfm:                    # SfmConfig (reconstruct/config.py documents every key)
   match:
     n_samples: 3000

@@ -1,8 +1,8 @@
-"""``python -m foot``: build the foot model and the stand-in scans, bake user scans.
+"""``python -m foot``: the foot model (FIND), the stand-in scans, baking user scans.
 
-  python -m foot model [--cache DIR] [--export-obj PATH] [--template OBJ --out NPZ]
+  python -m foot model [--export-obj PATH] [--shape C1 C2 C3] [--side right|left]
   python -m foot scans [--cache DIR] [--ids 0 3 ...]
-  python -m foot bake FOLDER [--side right|left] [--cache DIR]
+  python -m foot bake FOLDER [--side right|left]
   python -m foot preview MESH [--out PNG]
 """
 from __future__ import annotations
@@ -13,21 +13,16 @@ from pathlib import Path
 
 
 def _model_cmd(args) -> None:
-    from .model import default_model, model_from_template_obj
-    from .objfile import ObjMesh, write_obj
+    from .mesh_io import save_mesh
+    from .model import default_model
 
-    if args.template:
-        model = model_from_template_obj(args.template)
-        out = Path(args.out or Path(args.template).with_suffix(".npz"))
-        model.save(out)
-        print(f"model with TOC space of {args.template} -> {out}")
-    else:
-        model = default_model(args.cache)
-        print(f"built-in model: {len(model.verts)} vertices, {len(model.faces)} faces, "
-              f"{model.n_shape} shape dims, digest {model.meta.get('digest')}")
+    model = default_model()
+    print(f"FIND: template {len(model.verts)} vertices, {len(model.faces)} faces; latents "
+          f"{len(model.shape.mean)}-d shape, pose, texture; digest {model.digest}")
     if args.export_obj:
-        write_obj(args.export_obj, ObjMesh(model.verts, model.faces))
-        print(f"template mesh -> {args.export_obj}")
+        v, f = model.posed(model.shape.latent(args.shape), side=args.side)
+        save_mesh(args.export_obj, v, f)
+        print(f"{args.side} foot at shape coefficients {args.shape} -> {args.export_obj}")
 
 
 def _scans_cmd(args) -> None:
@@ -43,9 +38,9 @@ def _bake_cmd(args) -> None:
     from .model import default_model
     from .scans import bake
 
-    out = bake(args.folder, default_model(args.cache), side=args.side)
+    out = bake(args.folder, default_model(), side=args.side)
     d = out["surface_dist"] * 1000
-    print(f"baked {args.folder}: {len(d)} vertices, distance to the fitted model "
+    print(f"baked {args.folder}: {len(d)} vertices, distance to the fitted FIND surface "
           f"median {np.median(d):.2f} mm, 95% {np.percentile(d, 95):.2f} mm")
 
 
@@ -62,18 +57,17 @@ def _preview_cmd(args) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m foot", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    m = sub.add_parser("model", help="build (or load) the built-in model; or build one on a user template OBJ")
-    m.add_argument("--cache", default=None, help="cache folder (default $FOCUS_CACHE or ./cache)")
-    m.add_argument("--export-obj", help="write the template mesh as OBJ")
-    m.add_argument("--template", help="user template OBJ (right foot, metres) defining the TOC space")
-    m.add_argument("--out", help="output .npz for --template")
+    m = sub.add_parser("model", help="describe the foot model (FIND); optionally export a foot mesh")
+    m.add_argument("--export-obj", help="write a FIND foot (world frame, metres) to this OBJ/PLY")
+    m.add_argument("--shape", type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                   help="shape coefficients along FIND's 3 published directions, in std (default 0 0 0)")
+    m.add_argument("--side", choices=["right", "left"], default="right")
     s = sub.add_parser("scans", help="generate and bake the 8 stand-in scans (cached)")
     s.add_argument("--cache", default=None)
     s.add_argument("--ids", type=int, nargs="*", default=None, help="only these scan numbers (0-7)")
-    b = sub.add_parser("bake", help="fit the model to a scan folder (OBJ + texture) and bake TOC")
+    b = sub.add_parser("bake", help="fit FIND to a scan folder (OBJ + texture) and bake TOC and skinning")
     b.add_argument("folder")
-    b.add_argument("--side", choices=["right", "left"], default=None, help="default: meta.json or auto")
-    b.add_argument("--cache", default=None)
+    b.add_argument("--side", choices=["right", "left"], default=None, help="default: meta.json or both")
     v = sub.add_parser("preview", help="PNG of a mesh from four sides")
     v.add_argument("mesh")
     v.add_argument("--out")

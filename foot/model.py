@@ -5,8 +5,9 @@ x1 on FIND's template surface (the template's own frame, metres), where
 
 * ``disp`` is FIND's field (:mod:`foot.find`), z_s and z_p its 100-d shape and pose latents;
 * ``place`` is the one rigid transform from the template frame to the world frame
-  (:attr:`FootModel.place_R`, :attr:`FootModel.place_t`: sole on Z = 0, heel at X = 0, long
-  axis X, Z up); the template frame is already Z up and X long, so it is a translation;
+  (:attr:`FootModel.place_R`, :attr:`FootModel.place_t`, from :func:`foot.skeleton.placement`):
+  the template frame is already Z up, so it is a turn about Z (11.5 deg, which puts the mean
+  foot's footprint axis on X) and a shift (heel at X = 0, sole on Z = 0);
 * ``mirror`` flips world y for the other footedness. FIND's template is a **left** foot (its
   medial side is -y); a right foot is its mirror image and keeps the TOC of the mirrored point.
 
@@ -246,11 +247,11 @@ def load_model(folder=MODEL_DIR) -> FootModel:
         raise ValueError(f"{lat_path}: not JSON ({e})") from None
     priors = {k: _prior(lat, k, lat_path) for k in ("shape", "pose", "tex")}
     field_ = FindField.from_onnx(folder / "model.onnx")
-    place_R, place_t = np.eye(3), sk.PLACEMENT_T.copy()
-    world = verts @ place_R.T + place_t
+    place_R, place_t = sk.placement()
+    joints, pmap = sk.rig_in_world(NATIVE_SIDE)
     return FootModel(verts=verts, faces=faces, field=field_, **priors, place_R=place_R, place_t=place_t,
-                     toc_lo=verts.min(0), toc_hi=verts.max(0), weights=sk.skinning_weights(world),
-                     joints_rest=sk.rest_joints(), parents=sk.PARENTS.copy(), pose_map=sk.pose_map(),
+                     toc_lo=verts.min(0), toc_hi=verts.max(0), weights=sk.skinning_weights(verts + sk.RIG_T),
+                     joints_rest=joints, parents=sk.PARENTS.copy(), pose_map=pmap,
                      pose_limits=sk.POSE_LIMITS.copy(), digest=model_digest(folder))
 
 

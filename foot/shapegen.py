@@ -1,15 +1,13 @@
-"""The project's own foot-shape generator, and the PCA shape space learned from it.
+"""Out-of-model test feet: the procedural template (:mod:`foot.template`) under named warps.
 
-A shape is a smooth, anatomically named warp of the template's vertices: overall length and
-width, ball and heel width, arch height, instep height, toe length, the big toe's length
-relative to the second toe, hallux valgus angle, ankle girth, heel prominence. Each factor is
-a standard normal number; :func:`warp` turns factors into vertex positions. Sampling many
-warps and running PCA over the vertex displacements gives the model's shape basis, so
-z_s ~ N(0, I) are plausible feet and z_s = 0 is the mean foot.
+These feet are not FIND's: they test fits, baking and reconstruction on shapes the model did
+not generate. A shape is a smooth, anatomically named warp of the procedural template's
+vertices: overall length and width, ball and heel width, arch height, instep height, toe
+length, the big toe's length relative to the second toe, hallux valgus angle, ankle girth,
+heel prominence. Each factor is a standard normal number; :func:`warp` turns factors into
+vertex positions. The procedural foot is a right foot (big toe at +y), heel near x = 0.
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,18 +15,6 @@ from .template import TOES
 
 FACTORS = ("length", "width", "ball_width", "heel_width", "arch", "instep", "toe_length",
            "hallux_length", "hallux_angle", "ankle_girth", "heel_back", "toe_spread")
-
-
-@dataclass(frozen=True)
-class ShapeSpaceConfig:
-    """How the shape space is learned."""
-
-    n_samples: int = 400
-    """Number of generated feet the PCA sees."""
-    n_components: int = 10
-    """Dimension K of z_s (>= 8)."""
-    seed: int = 20250301
-    """Seed of the generator's samples (the space is deterministic given this)."""
 
 
 def _bump(x: np.ndarray, centre: float, width: float) -> np.ndarray:
@@ -79,19 +65,18 @@ def sample_factors(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.clip(rng.standard_normal((n, len(FACTORS))), -3, 3)
 
 
-def learn_shape_space(verts: np.ndarray, cfg: ShapeSpaceConfig = ShapeSpaceConfig()
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """PCA over generated feet.
+def out_of_model_foot(factors=None, side: str = "right", voxel: float = 0.002,
+                      faces: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+    """A procedural (non-FIND) foot: (verts (V, 3) metres, world frame, sole on z = 0;
+    faces (F, 3) outward). ``factors`` (len(FACTORS),) standard normal, None = the template."""
+    from .template import TemplateConfig, build_template
 
-    Returns (mean (V, 3), basis (K, V, 3) scaled so z_s ~ N(0, I), explained variance ratio (K,)).
-    """
-    rng = np.random.default_rng(cfg.seed)
-    feet = np.stack([warp(verts, f) for f in sample_factors(rng, cfg.n_samples)])
-    disp = (feet - verts[None]).reshape(cfg.n_samples, -1)
-    mean = disp.mean(0)
-    _, s, vt = np.linalg.svd(disp - mean, full_matrices=False)
-    std = s / np.sqrt(cfg.n_samples - 1)
-    k = cfg.n_components
-    basis = (vt[:k] * std[:k, None]).reshape(k, -1, 3)
-    ratio = (s[:k] ** 2) / np.sum(s ** 2)
-    return verts + mean.reshape(-1, 3), basis, ratio
+    v, f = build_template(TemplateConfig(voxel=voxel, faces=faces))
+    if factors is not None:
+        v = warp(v, np.asarray(factors, float))
+    v[:, 2] -= v[:, 2].min()
+    if side == "left":
+        return v * np.array([1.0, -1.0, 1.0]), f[:, ::-1].copy()
+    if side != "right":
+        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+    return v, f

@@ -21,10 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
-#: template frame -> world frame translation (the model's one rigid placement): the mean
-#: FIND foot's heel at x = 0 and its sole at z = 0
-PLACEMENT_T = np.array([0.130, 0.0, 0.0547])
-#: toe name, MTP joint (x, y, z), tip (x, y, z), radius; native (left) foot, world frame, metres
+#: template frame -> rig frame: a translation (the mean FIND foot's heel near x = 0, sole on z = 0)
+RIG_T = np.array([0.130, 0.0, 0.0547])
+#: rig frame -> world frame: a turn about z by PLACE_YAW (radians) that puts the mean foot's
+#: footprint axis on X, then PLACE_SHIFT (metres): heel at x = 0, sole on z = 0, centred in y
+PLACE_YAW = -0.19994336
+PLACE_SHIFT = np.array([0.00366207, 0.0321, -0.00086625])
+#: toe name, MTP joint (x, y, z), tip (x, y, z), radius; native (left) foot, rig frame, metres
 TOES: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], float], ...] = (
     ("hallux", (0.192, -0.016, 0.024), (0.258, -0.010, 0.022), 0.0130),
     ("toe2", (0.188, 0.008, 0.021), (0.248, 0.012, 0.018), 0.0090),
@@ -32,7 +35,19 @@ TOES: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], f
     ("toe4", (0.174, 0.031, 0.017), (0.228, 0.036, 0.015), 0.0080),
     ("toe5", (0.164, 0.040, 0.015), (0.212, 0.046, 0.013), 0.0075),
 )
-ANKLE = (0.060, -0.004, 0.075)  #: ankle joint centre (pitch/yaw/roll pivot), world frame
+ANKLE = (0.060, -0.004, 0.075)  #: ankle joint centre (pitch/yaw/roll pivot), rig frame
+
+
+def placement() -> tuple[np.ndarray, np.ndarray]:
+    """The model's one rigid placement, template frame -> world: (R (3, 3), t (3,))."""
+    R = rodrigues(np.array([0.0, 0.0, PLACE_YAW]))
+    return R, R @ RIG_T + PLACE_SHIFT
+
+
+def rig_in_world(side: str = "left") -> tuple[np.ndarray, np.ndarray]:
+    """Rest joints (B, 3) and pose map (5, B, 3) of the rig in the world frame."""
+    R = rodrigues(np.array([0.0, 0.0, PLACE_YAW]))
+    return rest_joints() @ R.T + PLACE_SHIFT, pose_map(side) @ R.T
 
 POSE_NAMES = ("pitch", "yaw", "roll", "toe_flex", "toe_abd")
 #: anatomical ranges (radians) used for sampling poses

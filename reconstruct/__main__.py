@@ -13,16 +13,16 @@ from .config import OptimConfig, ReconConfig, SfmConfig, from_dict
 from .views import InputError
 
 
-def _model_loader(cache_dir, path, scene):
+def _model_loader(path, scene):
     def load():
-        from foot.model import FootModel, default_model
+        from foot.model import default_model, load_model
         from foot.scene import scene_model_digest
 
-        model = FootModel.load(path) if path else default_model(cache_dir)
+        model = load_model(path) if path else default_model()
         want = scene_model_digest(scene)
-        if want and want != model.meta.get("digest"):
+        if want and want != model.digest:
             print(f"warning: {scene} was rendered with foot model {want}, but this run uses "
-                  f"{model.meta.get('digest')}: TOCs may not match the template (pass model=PATH)",
+                  f"{model.digest}: TOCs may not match the template (pass model=FOLDER)",
                   file=sys.stderr)
         return model
     return load
@@ -38,7 +38,7 @@ def main(cfg: DictConfig) -> None:
                          optim=from_dict(OptimConfig, c.get("optim")), seed=int(c["seed"]))
         written = reconstruct_scene(c["scene"], str(c["method"]), str(c["inputs"]),
                                     int(c["views"] or 0), rc,
-                                    _model_loader(c.get("cache_dir"), c.get("model"), c["scene"]))
+                                    _model_loader(c.get("model"), c["scene"]))
     except (InputError, ValueError, FileNotFoundError, KeyError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -46,19 +46,19 @@ def cache_dir(cfg: DemoConfig) -> Path:
 
 
 def prepare_assets(cache: str, out: str) -> None:
-    """Build (or load) the foot model and the 8 stand-in scans in ``cache``; write ``out``
+    """Load the foot model and build (or load) the 8 stand-in scans in ``cache``; write ``out``
     (JSON: the model digest and the scan folders), atomically."""
     from foot.model import default_model  # noqa: PLC0415
     from foot.scans import ensure_scans  # noqa: PLC0415
 
-    model = default_model(cache)
+    model = default_model()
     folders = [str(getattr(f, "folder", f)) for f in ensure_scans(cache, model)]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps({"model_digest": model.meta.get("digest"), "scans": folders}, indent=1))
+    tmp.write_text(json.dumps({"model_digest": model.digest, "scans": folders}, indent=1))
     os.replace(tmp, out)
-    print(f"model {model.meta.get('digest')}: {len(folders)} scans in {Path(folders[0]).parent}")
+    print(f"model {model.digest}: {len(folders)} scans in {Path(folders[0]).parent}")
 
 
 class Runner:
@@ -122,7 +122,7 @@ def _predict(r: Runner):
     return run
 
 
-def _reconstruct(r: Runner, cache_arg: list):
+def _reconstruct(r: Runner):
     """Each input in turn; ``scene/recon/METHOD`` moves to ``recon/METHOD-INPUTS``. A failing
     input (e.g. predictions too poor to match) is recorded in ``recon/errors.json``."""
     def run(log):
@@ -132,7 +132,7 @@ def _reconstruct(r: Runner, cache_arg: list):
             shutil.rmtree(scene_recon, ignore_errors=True)
             try:
                 r.module("reconstruct", "reconstruct", f"scene={r.layout.scene}", f"method={r.cfg.recon.method}",
-                         f"inputs={inputs}", *cache_arg, log=log)
+                         f"inputs={inputs}", log=log)
             except CommandError as e:
                 log(f"warning: reconstruction from {inputs} failed ({e.last}); see {r.layout.logs / 'reconstruct.log'}")
                 errors[inputs] = e.last
@@ -190,7 +190,7 @@ def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sy
         Stage("scene", _settings(cfg.scene) | held, _scene(r, cache_arg), ("assets",), (layout.scene,),
               (layout.scene / "cameras.json", layout.scene / "mesh.obj")),
         Stage("predict", {}, _predict(r), ("train", "scene"), (layout.scene / "pred",)),
-        Stage("reconstruct", _settings(cfg.recon), _reconstruct(r, cache_arg), ("scene", "predict"), (layout.recon,)),
+        Stage("reconstruct", _settings(cfg.recon), _reconstruct(r), ("scene", "predict"), (layout.recon,)),
         Stage("measure", {}, _measure(r), ("scene", "reconstruct"), (layout.measure,)),
         Stage("report", _settings(cfg.report), _report(r, ran),
               ("dataset", "train", "scene", "predict", "reconstruct", "measure"),

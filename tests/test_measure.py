@@ -75,7 +75,7 @@ def model():
 
 @pytest.mark.parametrize("shape_seed, side", [(None, "right"), (11, "left")])
 def test_model_feet_length_and_width_within_1mm(model, shape_seed, side):
-    z_s = None if shape_seed is None else 1.5 * np.random.default_rng(shape_seed).normal(size=model.n_shape)
+    z_s = None if shape_seed is None else model.shape.latent(np.random.default_rng(shape_seed).uniform(-2, 2, 3))
     v, f = model.posed(z_s=z_s, side=side)
     m = measure(v, f)
     assert m.side == side and m.side_source == "auto"
@@ -91,9 +91,8 @@ def test_model_feet_length_and_width_within_1mm(model, shape_seed, side):
 
 
 def test_two_model_shapes_differ_and_yaw_invariant(model):
-    big = np.zeros(model.n_shape)
-    big[0] = 2.0
-    a, b = measure(*model.posed()), measure(*model.posed(z_s=big))
+    small, big = model.shape.latent([0, -2, 0]), model.shape.latent([0, 2, 0])
+    a, b = measure(*model.posed(z_s=small)), measure(*model.posed(z_s=big))
     assert abs(a.length_mm - b.length_mm) > 5.0
     v, f = model.posed(z_s=big)
     turned = measure(_yaw(v, np.radians(-70.0), (0.3, 0.1)), f)

@@ -185,11 +185,11 @@ def test_model_foot_toc_decodes_to_the_hit_point():
 
     model = default_model()
     cam = _cam((0.35, -0.3, 0.25), target=(0.13, 0.0, 0.03))
-    out = render_labels(model.verts, model.faces, model.vertex_toc(), cam)
+    out = render_labels(model.to_world(model.verts), model.faces, model.vertex_toc(), cam)
     hit = out["mask"] > 0
     assert hit.sum() > 2000
     X = cam.unproject(cam.pixel_centers()[hit.ravel()], out["depth"][hit].astype(np.float64))
-    # rest pose: the world point IS the template point, so TOC -> point is the identity
-    p = model.toc_lo + out["toc"][hit].astype(np.float64) * (model.toc_hi - model.toc_lo)
+    # the bare template placed in the world: TOC -> template point -> placement is the identity
+    p = model.to_world(model.toc_lo + out["toc"][hit].astype(np.float64) * (model.toc_hi - model.toc_lo))
     assert np.abs(p - X).max() < 2e-5  # float32 TOC over a ~0.27 m box
     assert np.all(out["toc"][hit] >= 0) and np.all(out["toc"][hit] <= 1)
