@@ -66,7 +66,7 @@ class SurfaceProblem:
         self.sign = model.mirror_sign(side)
         self.P, self.N = pts, nrm
         self.tree = cKDTree(pts)
-        self.dense_v, self.dense_f = model.surface(cfg.level)
+        self.dense_v, self.faces = model.surface(cfg.level)[0], model.surface_faces(cfg.level, side)
         self.dense = self.foot.fixed(torch.as_tensor(self.dense_v))
         self.pick = rng.choice(len(self.dense_v), size=min(cfg.n_points, len(self.dense_v)), replace=False)
         self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_weight, cfg.pose_weight)
@@ -79,7 +79,7 @@ class SurfaceProblem:
     def match(self, theta: torch.Tensor) -> None:
         """Refresh both sets of pairs at theta (scan samples pair with the nearest vertex of
         the dense model surface, on its vertex normal)."""
-        faces = self.dense_f if self.sign > 0 else self.dense_f[:, ::-1]
+        faces = self.faces
         mesh = self.surface_mesh(theta)
         d_sm, i_sm = cKDTree(mesh).query(self.P)
         keep_s = d_sm < self.cfg.max_dist
@@ -109,7 +109,7 @@ class SurfaceProblem:
 
     def distances(self, theta: torch.Tensor) -> np.ndarray:
         """(Ns,) distance of every scan sample to the model surface at theta."""
-        faces = self.dense_f if self.sign > 0 else self.dense_f[:, ::-1]
+        faces = self.faces
         return SurfaceQuery(self.surface_mesh(theta), faces).closest(self.P)[3]
 
 

@@ -185,9 +185,14 @@ class FootModel:
               level: int = MESH_LEVEL) -> tuple[np.ndarray, np.ndarray]:
         """(verts (V', 3), faces (F', 3)) of the model on :meth:`surface` ``level``, world frame,
         outward winding for either side."""
-        v, f = self.surface(level)
-        verts = self.place(self.deform(v, z_s, z_p), r, s, t, side)
-        return verts, (f if self.mirror_sign(side) > 0 else f[:, ::-1].copy())
+        v, _ = self.surface(level)
+        return self.place(self.deform(v, z_s, z_p), r, s, t, side), self.surface_faces(level, side)
+
+    def surface_faces(self, level: int = MESH_LEVEL, side: str = "left") -> np.ndarray:
+        """(F', 3) faces of :meth:`surface` wound outwards for a ``side`` foot (the mirrored side
+        reverses the corner order: barycentric coordinates on them follow that order)."""
+        f = self.surface(level)[1]
+        return f if self.mirror_sign(side) > 0 else f[:, ::-1].copy()
 
     def joints(self, z_s=None, z_p=None) -> np.ndarray:
         """(B, 3) rig joints of a shape, world frame, native side: the rest joints moved by the

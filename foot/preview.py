@@ -74,3 +74,16 @@ def render_views(verts: np.ndarray, faces: np.ndarray, views=("top", "medial", "
     for i, tile in enumerate(tiles):
         out.paste(tile, (i * size[0], 0))
     return out
+
+
+def texture_vertex_colours(mesh, texture) -> np.ndarray:
+    """(V, 3) uint8 colour of each vertex of an OBJ mesh (:class:`foot.objfile.ObjMesh` with
+    UVs) looked up in its texture image (path), for previews."""
+    tex = np.asarray(Image.open(texture).convert("RGB"))
+    h, w = tex.shape[:2]
+    uv = np.asarray(mesh.uv)[np.asarray(mesh.face_uv)]          # (F, 3, 2), v up
+    col = np.zeros((len(mesh.verts), 3), np.uint8)
+    rows = np.clip(((1.0 - uv[..., 1]) * h).astype(int), 0, h - 1)
+    cols = np.clip((uv[..., 0] * w).astype(int), 0, w - 1)
+    col[np.asarray(mesh.faces)] = tex[rows, cols]
+    return col

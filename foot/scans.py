@@ -119,8 +119,8 @@ def transfer(model: FootModel, fit, verts: np.ndarray, level: int) -> dict:
     fitted model surface (subdivision ``level``)."""
     fv, ff = fit.mesh(model, level)
     face, bary, _, dist = SurfaceQuery(fv, ff).closest(verts)
-    tmpl_v, tmpl_f = model.surface(level)
-    corners = tmpl_f[face]
+    tmpl_v = model.surface(level)[0]
+    corners = ff[face]  # the posed mesh's vertices are the subdivided template's, in its order
     toc = model.toc(np.einsum("nk,nki->ni", bary, tmpl_v[corners]))
     weights = np.einsum("nk,nkb->nb", bary, model.surface_weights(level)[corners])
     return {"toc": toc, "weights": weights, "surface_dist": dist}
@@ -233,8 +233,7 @@ def make_standin(folder, k: int, model: FootModel, cfg: StandInConfig = StandInC
     edge = cfg.edge_min + (cfg.edge_max - cfg.edge_min) * ((3 * k) % cfg.n_scans) / max(cfg.n_scans - 1, 1)
     verts, faces = _remesh(mv, mf, edge)
     face, bary, _, _ = SurfaceQuery(mv, mf).closest(verts)
-    tmpl_v, tmpl_f = model.surface(cfg.level)
-    tmpl = np.einsum("nk,nki->ni", bary, tmpl_v[tmpl_f[face]])
+    tmpl = np.einsum("nk,nki->ni", bary, model.surface(cfg.level)[0][mf[face]])
     uv, face_uv = _box_uv(verts, faces)
     nail_world = model.place(model.deform(model.verts[_nail_points(model)], z_s, z_p), p["r"], p["s"], t, p["side"])
     nails = SurfaceQuery(verts, faces).closest(nail_world)[0]

@@ -1,0 +1,56 @@
+"""Baking = fitting FIND: TOC error against the known correspondence and surface distance.
+
+For the 8 stand-in scans (FIND feet remeshed to their own topology; their correspondence is
+known) and for out-of-model feet (the project's procedural feet, which FIND did not generate:
+no correspondence, so only the fit's surface distance), on this machine:
+
+    python -P benchmarks/bake.py [--out-of-model N]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from foot.fit import fit_to_surface
+from foot.model import default_model
+from foot.scans import ensure_scans, load_baked, load_scan, transfer
+from foot.shapegen import out_of_model_foot, sample_factors
+
+
+def _row(name, side, toc_mm, dist_mm, secs) -> str:
+    toc = "-" if toc_mm is None else f"{np.median(toc_mm):.2f} / {np.percentile(toc_mm, 95):.2f}"
+    return (f"| {name} | {side} | {toc} | {np.median(dist_mm):.3f} / {np.percentile(dist_mm, 95):.3f} | "
+            f"{secs:.1f} |")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out-of-model", type=int, default=4, help="procedural feet to fit (default 4)")
+    args = p.parse_args()
+    model = default_model()
+    box = (model.toc_hi - model.toc_lo) * 1000
+    print("| scan | side | TOC error median / p95 (mm) | surface distance median / p95 (mm) | fit s |")
+    print("|---|---|---|---|---|")
+    for folder in ensure_scans(model=model):
+        scan, truth = load_scan(folder), np.load(folder / "truth.npz")
+        t0 = time.perf_counter()
+        fit = fit_to_surface(model, scan.mesh.verts, scan.mesh.faces, scan.side)
+        secs = time.perf_counter() - t0
+        out = transfer(model, fit, scan.mesh.verts, 2)
+        err = np.linalg.norm((out["toc"] - truth["toc"]) * box, axis=1)
+        print(_row(folder.name, scan.side, err, out["surface_dist"] * 1000, secs))
+        assert np.allclose(load_baked(folder)["toc"].shape, out["toc"].shape)
+    rng = np.random.default_rng(0)
+    for k, factors in enumerate(sample_factors(rng, args.out_of_model)):
+        side = ("right", "left")[k % 2]
+        v, f = out_of_model_foot(factors, side)
+        t0 = time.perf_counter()
+        fit = fit_to_surface(model, v, f, side)
+        secs = time.perf_counter() - t0
+        print(_row(f"procedural {k}", side, None, transfer(model, fit, v, 2)["surface_dist"] * 1000, secs))
+
+
+if __name__ == "__main__":
+    main()
