@@ -2,8 +2,11 @@
 
 Usage: python benchmarks/reconstruction.py [--seed N] [--quick] [--out DIR] [--skip adam,views]
 
-Scenes: a foot drawn from the model's own shape and pose space (right foot, sole on the
-floor), oracle labels ray-cast at 480x640 by foot.raster from cameras on two rings.
+Scenes (``--foot``): ``find``, a FIND foot (right, sole on the floor) with shape and pose
+coefficients drawn within +-2 std, that no stand-in scan uses; or ``procedural``, an
+out-of-model foot (the project's procedural foot, which FIND did not generate) whose TOC is
+baked the way a real scan's is (FIND fitted to it, TOC transferred). Oracle labels are
+ray-cast at 480x640 by foot.raster from cameras on two rings.
 Tables: (1) SfM point cloud and mesh at 15 and 30 views with wall/CPU seconds per stage;
 (2) FOCUS-O (LM default vs the paper's Adam schedule); (3) ablations with heteroscedastic TOC
 noise (true std given as the prediction's uncertainty) and normal noise; (4) the
@@ -28,15 +31,28 @@ from reconstruct.timing import StageTimer
 from reconstruct.views import spread_views
 
 
-def make_scene(model, n_views: int, rng: np.random.Generator):
-    """A model foot (z_s ~ N(0, I), z_p uniform in half the limits) seen by n_views cameras."""
-    z_s = rng.normal(size=model.n_shape)
-    lim = model.pose_limits
-    z_p = rng.uniform(lim[:, 0] / 2, lim[:, 1] / 2)
-    v, f = model.posed(z_s, z_p, [0.0, 0.0, rng.uniform(-0.5, 0.5)], 1.0, [0.0, 0.0, 0.0])
+def make_foot(model, foot: str, rng: np.random.Generator):
+    """(verts, faces, per-vertex TOC, description) of the benchmark foot (see module doc)."""
+    if foot == "find":
+        c_s, c_p = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
+        v, f = model.posed(model.shape.latent(c_s), model.pose.latent(c_p), [0.0, 0.0, rng.uniform(-0.5, 0.5)])
+        v[:, 2] -= v[:, 2].min()
+        return v, f, model.surface_toc(), f"FIND foot, shape {np.round(c_s, 2).tolist()} std"
+    from foot.fit import fit_to_surface
+    from foot.scans import transfer
+    from foot.shapegen import out_of_model_foot, sample_factors
+
+    v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.0015, faces=60000)
+    fit = fit_to_surface(model, v, f, "right")
+    return v, f, transfer(model, fit, v, 2)["toc"], "procedural (out-of-model) foot, TOC baked by a FIND fit"
+
+
+def make_scene(model, n_views: int, rng: np.random.Generator, foot: str = "find"):
+    """The benchmark foot seen by n_views ring cameras: (gt mesh, views, description)."""
+    v, f, toc, what = make_foot(model, foot, rng)
     target = (float(v[:, 0].mean()), float(v[:, 1].mean()), 0.05)
     cams = ring_cameras(n_views, target=target, radius=0.45, elevations=(25.0, 50.0))
-    return (v, f), label_views(v, f, model.vertex_toc(), cams), {"z_s": z_s, "z_p": z_p}
+    return (v, f), label_views(v, f, toc, cams), what
 
 
 def run_sfm(views, gt, cfg: SfmConfig, seed: int, mesh: bool = True):
@@ -55,7 +71,8 @@ def run_o(model, views, gt, pc, cfg: OptimConfig, seed: int):
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     v, f = fit.mesh(model)
     return {"fit": fit, "wall": wall, "cpu": cpu, "mesh": evaluate((v, f), gt),
-            "vertex_mm": float(np.linalg.norm(v - gt[0], axis=1).mean() * 1e3)}
+            "vertex_mm": float(np.linalg.norm(v - gt[0], axis=1).mean() * 1e3) if v.shape == gt[0].shape
+            else float("nan")}
 
 
 def init_cloud(views, seed: int, n: int = 300):
@@ -201,13 +218,15 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="15-view tables only (no 30 views, no views study)")
     ap.add_argument("--skip", default="", help="comma list of parts to skip: sfm,o,adam,ablation,views")
     ap.add_argument("--out", type=Path, default=Path("outputs/bench"), help="folder for the PNG plot")
+    ap.add_argument("--foot", choices=["find", "procedural"], default="find",
+                    help="a FIND foot no scan uses, or an out-of-model procedural foot")
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     model = default_model()
-    gt, views30, params = make_scene(model, 30, np.random.default_rng(args.seed))
+    gt, views30, what = make_scene(model, 30, np.random.default_rng(args.seed), args.foot)
     cams = [v.camera for v in views30]
     views15 = [views30[i] for i in spread_views(cams, 15)]
-    print(f"scene: model foot z_p={np.round(params['z_p'], 3).tolist()}, 480x640, "
+    print(f"scene: {what}, {len(gt[1])} faces, 480x640, "
           f"{int(np.mean([v.mask.sum() for v in views15]))} foot pixels per view")
     scenes = {15: (gt, views15, None)} if args.quick else {15: (gt, views15, None), 30: (gt, views30, None)}
     if "sfm" not in skip:

@@ -47,12 +47,12 @@ sfm:                    # SfmConfig (reconstruct/config.py documents every key)
   fill_radius: 0.003
   fill_spacing: 0.0015
 optim:                  # OptimConfig
-  n_samples: 500
+  n_samples: 200
   max_total: 7500
   init_samples: 300
   solver: "lm"
   iters_reg: 5
-  iters_all: 15
+  iters_all: 30
   adam_lr: 0.001
   adam_steps: [500, 500]
   uncertainty: true

@@ -93,8 +93,9 @@ class SfmConfig:
 class OptimConfig:
     """FOCUS-O: model fitting by uncertainty-weighted reprojection error (paper section 3.5)."""
 
-    n_samples: int = 500
-    """TOC samples per view used as correspondences."""
+    n_samples: int = 200
+    """TOC samples per view used as correspondences (200 x 15 views: 2.7 s for 0.03 mm on exact
+    labels of a FIND foot; 500 costs twice the time for no gain there)."""
     max_total: int = 7500
     """Cap on the correspondences of all views together (0 = no cap)."""
     init_samples: int = 300
@@ -104,7 +105,7 @@ class OptimConfig:
     """'lm' (Levenberg-Marquardt, default) or 'adam' (the paper's schedule)."""
     iters_reg: int = 5
     """LM iterations of stage 1 (r, s, t)."""
-    iters_all: int = 15
+    iters_all: int = 30
     """LM iterations of stage 2 (all parameters)."""
     adam_lr: float = 1e-3
     """Adam learning rate (solver='adam')."""

@@ -76,6 +76,23 @@ def test_bad_scan_folders(tmp_path, standin_scan, foot_model):
         load_baked(empty)
 
 
+def test_bake_fits_a_foot_find_did_not_generate(foot_model):
+    """An out-of-model (procedural) foot: no known correspondence, so the fit's surface
+    distance is what is checked; TOC stays in the box and follows the foot's long axis."""
+    from foot.fit import FitConfig, fit_to_surface
+    from foot.scans import transfer
+    from foot.shapegen import out_of_model_foot
+
+    v, f = out_of_model_foot(None, "left", voxel=0.003, faces=8000)
+    fit = fit_to_surface(foot_model, v, f, "left", FitConfig(rounds=6, n_points=2000))
+    out = transfer(foot_model, fit, v, 1)
+    d = out["surface_dist"] * 1000
+    assert np.median(d) < 5.0 and fit.losses["median_mm"] < 5.0, fit.losses
+    assert np.all((out["toc"] > -0.05) & (out["toc"] < 1.05))
+    heel, toes = v[:, 0] < np.percentile(v[:, 0], 5), v[:, 0] > np.percentile(v[:, 0], 95)
+    assert out["toc"][heel, 0].mean() < 0.2 and out["toc"][toes, 0].mean() > 0.8
+
+
 @pytest.mark.slow
 def test_all_eight_standins(cache_dir, foot_model):
     from foot.scans import ensure_scans
@@ -86,7 +103,10 @@ def test_all_eight_standins(cache_dir, foot_model):
         baked, truth = load_baked(f), np.load(f / "truth.npz")
         err = _template_mm(foot_model, baked["toc"], truth["toc"])
         assert np.median(err) <= 1.0 and np.percentile(err, 95) <= 3.0, f
+        assert np.median(baked["surface_dist"]) <= 0.3e-3, f       # the fit's surface distance
         sides.append(json.loads((f / "meta.json").read_text())["side"])
         lengths.append(np.ptp(read_obj(f / "mesh.obj").verts[:, 0]))
     assert set(sides) == {"left", "right"}
     assert np.ptp(lengths) > 0.015  # clearly different sizes
+    tones = [np.asarray(Image.open(f / "texture.png").convert("RGB"), float).mean() for f in folders]
+    assert np.ptp(tones) > 40       # clearly different skin tones
