@@ -1,9 +1,9 @@
 """A small rigged scan folder made in a second, for tests, benchmarks and smoke runs.
 
 It has the layout of :func:`foot.scans.ensure_scans`' stand-ins (``mesh.obj`` + ``mesh.mtl``
-+ ``texture.png`` + ``baked.npz`` + ``meta.json``) but skips the model fit: the mesh is a
-coarse procedural template (:func:`foot.template.build_template`), its TOC is the normalised
-template box, and its skeleton/weights are the model's own (:mod:`foot.skeleton`).
++ ``texture.png`` + ``baked.npz`` + ``meta.json``) but skips the fit: the mesh is the mean FIND
+foot on its coarse template (a left foot, ``level`` subdivisions), so its TOC, skinning weights
+and skeleton are the model's own, exactly.
 """
 from __future__ import annotations
 
@@ -34,13 +34,13 @@ def write_toy_scan(folder, cfg: ToyScanConfig = ToyScanConfig()) -> Path:
     """Write a toy scan folder (overwrites its files atomically) and return its path."""
     from PIL import Image  # noqa: PLC0415
 
-    from foot import skeleton as sk  # noqa: PLC0415
+    from foot.model import default_model  # noqa: PLC0415
     from foot.objfile import ObjMesh, write_obj  # noqa: PLC0415
-    from foot.template import TemplateConfig, build_template  # noqa: PLC0415
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    v, f = build_template(TemplateConfig(voxel=cfg.voxel, faces=cfg.faces))
+    model = default_model()
+    v, f = model.posed(side=model.native_side, level=cfg.level)
     c = 0.5 * (v.min(0) + v.max(0))
     d = v - c
     uv = np.stack([(np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2 * np.pi),
@@ -51,14 +51,14 @@ def write_toy_scan(folder, cfg: ToyScanConfig = ToyScanConfig()) -> Path:
     Image.fromarray(tex.astype(np.uint8)).save(tmp)
     os.replace(tmp, folder / "texture.png")
     write_obj(folder / "mesh.obj", ObjMesh(v, f, uv, f, str(folder / "texture.png")))
-    lo, hi = v.min(0), v.max(0)
-    fit = {"z_s": [], "z_p": [0.0] * 5, "r": [0.0] * 3, "s": 1.0, "t": [0.0] * 3, "side": "right",
-           "toy": asdict(cfg)}
-    baked = {"toc": (v - lo) / (hi - lo), "weights": sk.skinning_weights(v), "joints": sk.rest_joints(),
-             "parents": sk.PARENTS, "pose_map": sk.pose_map(), "pose_limits": sk.POSE_LIMITS,
-             "bone_names": np.array(sk.BONE_NAMES), "fit_json": np.array(json.dumps(fit))}
+    fit = {"z_s": model.shape.mean.tolist(), "z_p": model.pose.mean.tolist(), "r": [0.0] * 3, "s": 1.0,
+           "t": [0.0] * 3, "side": model.native_side, "toy": asdict(cfg)}
+    baked = {"toc": model.surface_toc(cfg.level), "weights": model.surface_weights(cfg.level),
+             "joints": model.joints(), "parents": model.parents, "pose_map": model.pose_map,
+             "pose_limits": model.pose_limits, "bone_names": np.array(model.bone_names),
+             "fit_json": np.array(json.dumps(fit)), "model_digest": np.array(model.digest)}
     tmp = folder / f".baked.tmp{os.getpid()}.npz"
     np.savez(tmp, **baked)
     os.replace(tmp, folder / "baked.npz")
-    (folder / "meta.json").write_text(json.dumps({"side": "right", "toy": True}))
+    (folder / "meta.json").write_text(json.dumps({"side": model.native_side, "toy": True}))
     return folder
