@@ -22,9 +22,9 @@ import numpy as np
 
 from foot.metrics import evaluate
 from foot.model import default_model
-from reconstruct.config import MatchConfig, OptimConfig, SfmConfig
+from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
 from reconstruct.optim import fit_model
-from reconstruct.run import point_metrics
+from reconstruct.run import point_metrics, run_methods
 from reconstruct.sfm import mesh_from_points, oriented_points
 from reconstruct.synthetic import add_noise, label_views, ring_cameras
 from reconstruct.timing import StageTimer
@@ -120,9 +120,14 @@ def o_table(model, gt, views, seed, adam: bool):
         rows.append([name, f"{r['fit'].losses['all']:.3e}", f"{r['vertex_mm']:.4f}",
                      f3(r["mesh"]["chamfer_mm"]["mean"]), f"{r['mesh']['normal_deg']['mean']:.2f}",
                      f"{r['wall'] + t_init:.2f}", f"{r['cpu']:.2f}"])
-    table(f"FOCUS-O on oracle labels, 15 views (targets: vertex <= 0.3 mm, chamfer <= 0.5 mm, "
-          f"<= 3 s; wall includes {t_init:.2f} s of init matching)",
-          ["solver", "final loss", "vertex mm", "chamfer mm", "normal deg", "wall s", "fit cpu s"], rows)
+    w0, c0 = time.perf_counter(), time.process_time()
+    hyb = run_methods(views, ["sfm+o"], ReconConfig(seed=seed), model)["sfm+o"]
+    e = evaluate((hyb.verts, hyb.faces), gt)
+    rows.append(["sfm+o (hybrid)", "-", "-", f3(e["chamfer_mm"]["mean"]), f"{e['normal_deg']['mean']:.2f}",
+                 f"{time.perf_counter() - w0:.2f}", f"{time.process_time() - c0:.2f}"])
+    table(f"FOCUS-O on oracle labels, 15 views (targets: chamfer <= 0.3 mm, normal <= 3 deg, <= 5 s; "
+          f"sfm+o <= 0.5 mm; wall includes {t_init:.2f} s of init matching)",
+          ["solver", "final loss", "vertex mm", "chamfer mm", "normal deg", "wall s", "cpu s"], rows)
 
 
 def ablation_table(model, gt, views, seed):

@@ -18,14 +18,12 @@ import numpy as np
 @dataclass(frozen=True)
 class ToyScanConfig:
     """Attributes:
-        voxel: marching-cubes voxel, metres (coarse = fast).
-        faces: face count after decimation.
+        level: subdivisions of FIND's 2000-face template (0: 2000 faces, 1: 8000).
         texture_size: texture side, pixels.
         seed: texture noise seed.
     """
 
-    voxel: float = 0.004
-    faces: int = 3000
+    level: int = 1
     texture_size: int = 64
     seed: int = 0
 

@@ -65,7 +65,7 @@ def test_spec_respects_ranges_and_places_the_foot(scans):
         P = np.asarray(foot["placement"])
         wv = world_vertices(posed_vertices(scans[0], foot["z_p"]), P)
         assert abs(wv[:, 2].min()) < 1e-9  # sole on the floor
-        assert (np.linalg.det(P[:3, :3]) < 0) == (foot["side"] == "left")
+        assert (np.linalg.det(P[:3, :3]) < 0) == (foot["side"] != scans[0].side)  # mirrored side
         camera = Camera.from_dict(cam)
         uv, z = camera.project(wv.mean(0, keepdims=True))
         assert z[0] > 0 and 0 <= uv[0, 0] <= camera.width and 0 <= uv[0, 1] <= camera.height
