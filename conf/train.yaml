@@ -21,6 +21,7 @@ log_every: 10
 resume: true               # continue from OUT/last.ckpt when present
 toc_box_m: null            # template box (m) for TOC errors in mm; null = foot.model's
 toc_box_fallback_m: [0.27, 0.11, 0.15]
+max_bad_fraction: 0.25     # more unreadable shards than this fraction stop the run before training
 budget_s: null             # wall-clock budget of this invocation (s): validate, checkpoint, stop
 stop_at: null              # stop at this step as if interrupted (checkpoint; resume later)
 channels_last: true        # NHWC memory layout: faster convolutions, same results

@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .errors import cli_errors
+
 
 def _model_cmd(args) -> None:
     from .mesh_io import save_mesh
@@ -72,11 +74,8 @@ def main(argv=None) -> int:
     v.add_argument("mesh")
     v.add_argument("--out")
     args = p.parse_args(argv)
-    try:
+    with cli_errors():
         {"model": _model_cmd, "scans": _scans_cmd, "bake": _bake_cmd, "preview": _preview_cmd}[args.cmd](args)
-    except (FileNotFoundError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
     return 0
 
 

@@ -5,7 +5,9 @@ A reader never sees a half-written file, and a failed write leaves nothing behin
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 
 def temp_path(path: Path, suffix: str = "") -> Path:
@@ -15,16 +17,9 @@ def temp_path(path: Path, suffix: str = "") -> Path:
 
 def write_bytes_atomic(path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (parent folders are created)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(path)
-    try:
+    with atomic_path(path) as tmp:
         tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return Path(path)
 
 
 def write_text_atomic(path, text: str) -> Path:
@@ -37,3 +32,19 @@ def write_json_atomic(path, obj, indent: int = 1, default=None) -> Path:
     import json
 
     return write_text_atomic(path, json.dumps(obj, indent=indent, default=default))
+
+
+@contextmanager
+def atomic_path(path, suffix: str = "") -> Iterator[Path]:
+    """Yield a hidden temporary sibling of ``path`` to write; on success it is renamed onto
+    ``path``, on any error it is removed, so ``path`` is never half-written. Parent folders
+    are created. ``suffix`` keeps a file type for writers that need one (``.npz``, ``.png``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(path, suffix)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

@@ -127,6 +127,43 @@ def _check_method(method: str) -> str:
 
 
 @contextmanager
+def recon_writers(folder, methods: list[str]) -> Iterator[dict[str, Path]]:
+    """Build several ``folder/recon/METHOD/`` together: yields ``{method: temporary folder}``;
+    only when every one was written are they all renamed into place (a failure removes them
+    all, so no run leaves some methods new beside others old)."""
+    recon = Path(folder) / "recon"
+    tmps = {m: recon / f".{_check_method(m)}.tmp" for m in methods}
+    for p in tmps.values():
+        if p.exists():
+            shutil.rmtree(p)
+        p.mkdir(parents=True)
+    try:
+        yield tmps
+    except BaseException:
+        for p in tmps.values():
+            shutil.rmtree(p, ignore_errors=True)
+        raise
+    for m, tmp in tmps.items():
+        final, old = recon / m, recon / f".{m}.old"
+        if old.exists():
+            shutil.rmtree(old)
+        if final.exists():
+            os.replace(final, old)
+        os.replace(tmp, final)
+        if old.exists():
+            shutil.rmtree(old)
+
+
+def check_writable(folder) -> None:
+    """OSError naming ``folder`` (created if missing) when files cannot be written there."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / f".probe{os.getpid()}"
+    probe.write_bytes(b"")
+    probe.unlink()
+
+
+@contextmanager
 def recon_writer(folder, method: str) -> Iterator[Path]:
     """Build ``folder/recon/METHOD/`` atomically.
 
@@ -285,6 +322,11 @@ class Scene:
         """Predicted maps (``pred/NAME.exr``): toc, toc_std, normal, normal_unc, mask."""
         return self._maps("pred", name)
 
+    def map_names(self, kind: str) -> list[str]:
+        """Views that have ``kind`` (``oracle``/``pred``) EXRs, by file stem (sorted)."""
+        folder = self.folder / kind
+        return sorted(p.stem for p in folder.glob("*.exr")) if folder.is_dir() else []
+
     def has(self, kind: str, name: str) -> bool:
         """Whether ``oracle``/``pred`` maps exist for view ``name``."""
         return (self.folder / kind / f"{name}.exr").is_file()
@@ -343,6 +385,8 @@ def main(argv: list[str] | None = None) -> int:
     """CLI: validate a scene folder; exit status 1 when anything is wrong."""
     import argparse
 
+    from .errors import error_line
+
     ap = argparse.ArgumentParser(prog="python -m foot.scene",
                                  description="Check a scene folder (cameras.json, Foot3D colmap.json or a "
                                              "COLMAP model): every camera, image, oracle/pred EXR and mesh.obj.")
@@ -352,8 +396,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         sc = Scene(args.folder, rescale_to_images=args.rescale_to_images)
-    except FileNotFoundError as e:
-        print(e)
+    except (OSError, ValueError) as e:
+        print(error_line(e))
         return 1
     problems = check_scene(sc)
     try:

@@ -258,7 +258,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-verify", action="store_true",
                     help="trust the index files without listing the tars' members")
     args = ap.parse_args(argv)
-    s = summary(args.folder, verify=not args.no_verify)
+    from .errors import cli_errors
+
+    with cli_errors():
+        s = summary(args.folder, verify=not args.no_verify)
     print(f"{args.folder}: {s['complete']} complete shards, {s['samples']} samples, "
           f"{s['failed']} failed renders, {len(s['incomplete'])} incomplete")
     for name in s["incomplete"]:

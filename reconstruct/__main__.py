@@ -9,8 +9,19 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from foot.errors import cli_errors
+
 from .config import OptimConfig, ReconConfig, SfmConfig, from_dict
 from .views import InputError
+
+
+def whole_number(key: str, value) -> int:
+    """A command-line count: an integer >= 0 (None = 0); ValueError naming ``key`` otherwise."""
+    if value is None:
+        return 0
+    if isinstance(value, bool) or not isinstance(value, (int, str)) or not str(value).strip().isdigit():
+        raise ValueError(f"{key}: expected a whole number >= 0, got {value!r}")
+    return int(value)
 
 
 def _model_loader(path, scene):
@@ -33,15 +44,12 @@ def main(cfg: DictConfig) -> None:
     from .run import reconstruct_scene
 
     c = OmegaConf.to_container(cfg, resolve=True)
-    try:
+    with cli_errors(InputError, KeyError):
         rc = ReconConfig(sfm=from_dict(SfmConfig, c.get("sfm")),
-                         optim=from_dict(OptimConfig, c.get("optim")), seed=int(c["seed"]))
+                         optim=from_dict(OptimConfig, c.get("optim")), seed=whole_number("seed", c["seed"]))
         written = reconstruct_scene(c["scene"], str(c["method"]), str(c["inputs"]),
-                                    int(c["views"] or 0), rc,
+                                    whole_number("views", c["views"]), rc,
                                     _model_loader(c.get("model"), c["scene"]))
-    except (InputError, ValueError, FileNotFoundError, KeyError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
     for name, path in written.items():
         print(f"{name}: {path}")
 

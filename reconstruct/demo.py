@@ -234,15 +234,11 @@ def main(argv=None) -> int:
         return 0
     path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
     overrides = [a for a in argv if not a.startswith("config=")]
-    try:
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors(RuntimeError):
         yaml_path = Path(path) if path else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
-        cfg = load_config(yaml_path, overrides)
-    except (ValueError, FileNotFoundError) as e:
-        raise SystemExit(f"error: {e}") from None
-    try:
-        run_demo(cfg)
-    except RuntimeError as e:
-        raise SystemExit(f"error: {e}") from None
+        run_demo(load_config(yaml_path, overrides))
     return 0
 
 

@@ -5,7 +5,6 @@ the oriented point cloud's accuracy when ``points.ply`` exists) and prints a tab
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from foot.atomic import write_json_atomic
@@ -64,11 +63,10 @@ def main() -> None:
         methods = c["methods"]
         if isinstance(methods, str):
             methods = [m.strip() for m in methods.split(",")]
-        try:
+        from foot.errors import cli_errors
+
+        with cli_errors(KeyError):
             scores = score_scene(c["scene"], methods, float(c["cut"]), int(c["n"]), int(c["seed"]))
-        except (ValueError, FileNotFoundError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            sys.exit(2)
         print(format_table(scores))
 
     _run()

@@ -273,23 +273,74 @@ def parse_args(argv: list[str]) -> dict:
 
 
 
-def main(argv=None) -> int:
+#: what a human foot in metres measures (mm): length, height of the mesh kept by the cut, and
+#: length / ball width
+PLAUSIBLE = {"length": (150.0, 350.0), "height": (30.0, 200.0), "aspect": (1.8, 4.5)}
+
+
+def check_units(verts: np.ndarray, where: str) -> None:
+    """ValueError saying what was found when the mesh's footprint is not foot-sized in metres
+    (before measuring: a mesh in millimetres would be cut at 0.1 mm)."""
+    span = 1000.0 * float(np.ptp(np.asarray(verts)[:, :2], axis=0).max())
+    if not 100.0 <= span <= 500.0:
+        unit = " (millimetres? meshes are read as metres)" if span > 5000 else \
+               " (centimetres or another scale?)" if span < 100 else ""
+        raise ValueError(f"{where}: the mesh spans {span:.1f} mm across; a foot spans 150-350 mm{unit}")
+
+
+def check_plausible(verts: np.ndarray, m: Measurements, where: str) -> None:
+    """ValueError saying what was found when the mesh is not a foot in metres."""
+    length, height = m.length_mm, 1000.0 * float(np.ptp(verts[:, 2]))
+    aspect = m.length_mm / max(m.ball_width_mm, 1e-9)
+    found = f"{where}: length {length:.1f} mm, height {height:.1f} mm, length/width {aspect:.2f}"
+    lo, hi = PLAUSIBLE["length"]
+    if not lo <= length <= hi:
+        hint = " (millimetres? meshes are read as metres)" if length > hi else ""
+        raise ValueError(f"{found}: a foot is {lo:.0f}-{hi:.0f} mm long{hint}")
+    if not PLAUSIBLE["height"][0] <= height <= PLAUSIBLE["height"][1]:
+        raise ValueError(f"{found}: a foot mesh is {PLAUSIBLE['height'][0]:.0f}-{PLAUSIBLE['height'][1]:.0f} mm high")
+    if not PLAUSIBLE["aspect"][0] <= aspect <= PLAUSIBLE["aspect"][1]:
+        raise ValueError(f"{found}: a foot is {PLAUSIBLE['aspect'][0]}-{PLAUSIBLE['aspect'][1]} times longer than wide")
+
+
+def load_foot_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh file for measuring; ValueError naming the file when it is not a triangle mesh."""
     from foot.mesh_io import load_mesh
+
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh not found: {path}")
+    if path.stat().st_size == 0:
+        raise ValueError(f"{path}: the file is empty")
+    verts, faces = load_mesh(path)
+    if len(faces) == 0:
+        raise ValueError(f"{path}: {len(verts)} points and no faces: measure needs a surface mesh")
+    return verts, faces
+
+
+def main(argv=None) -> int:
+    from foot.errors import cli_errors
     from reconstruct.measure_png import draw_landmarks
 
     args = parse_args(sys.argv[1:] if argv is None else argv)
     mesh = Path(args["mesh"])
-    verts, faces = load_mesh(mesh)
-    m = measure(verts, faces, side=args["side"])
-    out = Path(args["out"]) if args["out"] else mesh.parent / "measure"
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "measurements.json", {"mesh": str(mesh), **m.to_dict()}, indent=2)
-    draw_landmarks(verts, faces, m, out / "landmarks.png")
+    with cli_errors():
+        verts, faces = load_foot_mesh(mesh)
+        check_units(verts, str(mesh))
+        m = measure(verts, faces, side=args["side"])
+        check_plausible(verts, m, str(mesh))
+        out = Path(args["out"]) if args["out"] else mesh.parent / "measure"
+        _write(out, mesh, verts, faces, m, draw_landmarks)
     for key in ("length", "ball_width", "heel_width", "ball_girth", "instep_height", "arch_height"):
         print(f"{key:>14}: {getattr(m, key + '_mm'):7.1f} mm")
     print(f"{'side':>14}: {m.side} ({m.side_source})\nwrote {out / 'measurements.json'} "
           f"and {out / 'landmarks.png'}")
     return 0
+
+
+def _write(out: Path, mesh: Path, verts, faces, m: Measurements, draw_landmarks) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "measurements.json", {"mesh": str(mesh), **m.to_dict()}, indent=2)
+    draw_landmarks(verts, faces, m, out / "landmarks.png")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from foot import mesh_io
 from foot.geometry import closest_point, face_areas, face_normals, sample_surface, vertex_normals
-from foot.scene import Scene
+from foot.scene import Scene, check_writable, recon_writers
 
 from .config import ReconConfig, to_dict
 from .sfm import PointCloud, mesh_from_points, oriented_points
@@ -62,8 +62,12 @@ def load_views(scene: Scene, inputs: str, n_views: int = 0, mask_threshold: floa
         cams = scene.cameras()
     except (ValueError, KeyError) as e:
         raise InputError(str(e)) from e
+    if n_views > len(cams):
+        raise InputError(f"views={n_views}, but {scene.folder} has {len(cams)} cameras (views=0 uses all)")
     if n_views:
         cams = [cams[i] for i in spread_views(cams, int(n_views))]
+    if inputs == "pred":
+        check_pred_files(scene, [c.name for c in cams])
     views = []
     for cam in cams:
         if not scene.has(inputs, cam.name):
@@ -147,31 +151,28 @@ def point_metrics(points: np.ndarray, normals: np.ndarray, gt) -> dict:
     return {"distance_mm": stat(d * 1e3), "normal_deg": stat(ang), "n": int(len(points))}
 
 
-def write_result(scene: Scene, method: str, res: Result, run_info: dict, gt=None) -> Path:
-    """Write ``recon/METHOD/`` atomically: mesh.ply, points.ply (SfM), params.json and
-    regions.json (FOCUS-O: sole / ankle-cap face indices), timing.json, config.json and,
-    with ``gt`` (verts, faces), metrics.json."""
+def write_result(tmp: Path, method: str, res: Result, run_info: dict, gt=None) -> None:
+    """Write one result folder ``tmp`` (a staging ``recon/.METHOD.tmp``): mesh.ply, points.ply
+    (SfM), params.json and regions.json (FOCUS-O: sole / ankle-cap face indices), timing.json,
+    config.json and, with ``gt`` (verts, faces), metrics.json."""
     from foot.metrics import evaluate
 
-    with scene.recon_writer(method) as tmp:
-        tmp = Path(tmp)
-        mesh_io.save_mesh(tmp / "mesh.ply", res.verts, res.faces,
-                          normals=vertex_normals(res.verts, res.faces))
-        if res.points is not None:
-            mesh_io.save_points_ply(tmp / "points.ply", res.points, res.normals)
-        if res.params is not None:
-            _dump(tmp / "params.json", res.params)
-        if res.regions is not None:
-            _dump(tmp / "regions.json", res.regions)
-        _dump(tmp / "config.json", {**run_info, "method": method})
-        if gt is not None:
-            with res.timer("eval"):
-                metrics = {"mesh": evaluate((res.verts, res.faces), gt)}
-                if res.points is not None:
-                    metrics["points"] = point_metrics(res.points, res.normals, gt)
-            _dump(tmp / "metrics.json", metrics)
-        _dump(tmp / "timing.json", {**res.timer.as_dict(), "counts": res.counts})
-    return scene.recon_dir(method)
+    mesh_io.save_mesh(tmp / "mesh.ply", res.verts, res.faces,
+                      normals=vertex_normals(res.verts, res.faces))
+    if res.points is not None:
+        mesh_io.save_points_ply(tmp / "points.ply", res.points, res.normals)
+    if res.params is not None:
+        _dump(tmp / "params.json", res.params)
+    if res.regions is not None:
+        _dump(tmp / "regions.json", res.regions)
+    _dump(tmp / "config.json", {**run_info, "method": method})
+    if gt is not None:
+        with res.timer("eval"):
+            metrics = {"mesh": evaluate((res.verts, res.faces), gt)}
+            if res.points is not None:
+                metrics["points"] = point_metrics(res.points, res.normals, gt)
+        _dump(tmp / "metrics.json", metrics)
+    _dump(tmp / "timing.json", {**res.timer.as_dict(), "counts": res.counts})
 
 
 def _dump(path: Path, obj) -> None:
@@ -190,10 +191,12 @@ def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_vie
                       cfg: ReconConfig = ReconConfig(), model_loader=None) -> dict[str, Path]:
     """The whole command: read, reconstruct every method, then write each result folder.
 
-    Nothing is written unless every requested method succeeded.
+    The output folder is checked before any work; nothing is written unless every requested
+    method succeeded, and then all methods replace their earlier results together.
     """
     scene = Scene(folder)
     methods = parse_methods(method)
+    check_writable(scene.folder / "recon")
     load = StageTimer()
     with load("load"):
         views = load_views(scene, inputs, n_views, cfg.sfm.match.mask_threshold, cfg.sfm.min_views)
@@ -202,8 +205,17 @@ def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_vie
     gt = scene.gt_mesh()
     info = {"scene": str(scene.folder), "inputs": inputs, "views": [v.name for v in views],
             "config": to_dict(cfg)}
-    written = {}
-    for name, res in tqdm(results.items(), desc="write + evaluate", unit="method", disable=None):
-        res.timer.stages.update(load.stages)
-        written[name] = write_result(scene, name, res, info, gt)
-    return written
+    with recon_writers(scene.folder, list(results)) as tmps:
+        for name, res in tqdm(results.items(), desc="write + evaluate", unit="method", disable=None):
+            res.timer.stages.update(load.stages)
+            write_result(tmps[name], name, res, info, gt)
+    return {name: scene.recon_dir(name) for name in results}
+
+
+def check_pred_files(scene: Scene, names: list[str]) -> None:
+    """Refuse ``pred/`` EXRs of views the scene does not have (left from an earlier scene or
+    run: predict replaces ``pred/`` as a whole, so they cannot be its own)."""
+    extra = sorted(set(scene.map_names("pred")) - set(scene.names()))
+    if extra:
+        raise InputError(f"{scene.folder / 'pred'} holds predictions for views the scene does not have: "
+                         f"{extra[:5]} (stale files? rerun python -m train.predict scene={scene.folder})")

@@ -160,10 +160,24 @@ def from_mapping(cls, mapping) -> Any:
     for k, v in mapping.items():
         if isinstance(v, (list, tuple)) or type(v).__name__ == "ListConfig":
             v = tuple(v)
-        kw[k] = v
+        kw[k] = _scalar(k, v, str(names[k].type))
     obj = cls(**kw)
     obj.validate()
     return obj
+
+
+def _scalar(key: str, value, annotation: str):
+    """``value`` as the ``int`` / ``float`` / ``bool`` field ``key`` wants; ValueError naming
+    the key otherwise (other annotations pass through)."""
+    kinds = {"int": int, "float": float, "bool": bool}
+    want = kinds.get(annotation)
+    if want is None or value is None or (type(value) is want):
+        return value
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if want is int and isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        return int(value)
+    raise ValueError(f"{key}: expected {'an integer' if want is int else 'a ' + want.__name__}, got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -139,10 +139,10 @@ def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
     from hydra.types import RunMode  # noqa: PLC0415
 
-    try:
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors(RuntimeError):
         summary = run(cfg, in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
-    except (FileNotFoundError, ValueError, RuntimeError) as e:
-        raise SystemExit(f"error: {e}") from None
     print(f"done: {summary['rendered']} rendered, {summary['skipped']} already there, "
           f"{summary['failed']} failed, {summary['shards']} shards in {summary['out']}")
 

@@ -20,8 +20,11 @@ import json
 import os
 import queue as queue_mod
 import shutil
+import signal
+import threading
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -237,12 +240,49 @@ def run_shards(jobs: list[ShardJob], progress=None) -> list[dict]:
         renderer.close()
 
 
-def _worker(args) -> list[dict]:
+def _worker(jobs: list[ShardJob]) -> list[dict]:
     from synth.blender import require_bpy  # noqa: PLC0415
 
     require_bpy()  # first: bpy must load before pymeshlab in a process (Embree clash)
-    jobs, q = args
-    return run_shards(jobs, q)
+    return run_shards(jobs, _WorkerProgress.queue)
+
+
+class _WorkerProgress:
+    """The progress queue of a pool worker, handed over once when the worker starts (a queue
+    can only reach a spawned process that way)."""
+
+    queue = None
+
+
+def _init_worker(q) -> None:
+    """Pool initialiser: keep the progress queue, and die with the parent (Linux
+    PR_SET_PDEATHSIG), so a killed ``synth.dataset`` leaves no render process behind."""
+    _WorkerProgress.queue = q
+    try:
+        import ctypes  # noqa: PLC0415
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the SIGTERM handler of the parent still works
+        pass
+
+
+@contextmanager
+def stop_on_signals():
+    """SIGTERM / SIGHUP raise SystemExit in the main thread, so pools shut down their workers
+    (as Ctrl-C does) instead of the process vanishing and leaving them to run on."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render") -> list[dict]:
@@ -260,9 +300,9 @@ def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render
         workers = min(workers, len(jobs))
         groups = [jobs[w::workers] for w in range(workers)]  # one Blender per worker process
         ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager, ctx.Pool(workers) as pool:
-            q = manager.Queue()
-            res = pool.map_async(_worker, [(g, q) for g in groups], chunksize=1)
+        q = ctx.Queue()
+        with stop_on_signals(), ctx.Pool(workers, initializer=_init_worker, initargs=(q,)) as pool:
+            res = pool.map_async(_worker, groups, chunksize=1)
             while not res.ready():
                 res.wait(0.5)
                 _drain(q, bar)

@@ -128,7 +128,9 @@ def main(cfg: DictConfig) -> None:
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.blender import require_bpy  # noqa: PLC0415
 
-    try:
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors(RuntimeError):
         require_bpy()  # before the stand-ins' mesh processing (bpy/pymeshlab Embree clash)
         spec = scene_spec(cfg)
         spec["config"] = OmegaConf.to_container(cfg, resolve=True)
@@ -137,8 +139,6 @@ def main(cfg: DictConfig) -> None:
             print(f"scene {out} is up to date ({len(spec['cameras'])} views)")
             return
         render_scene(spec, out)
-    except (FileNotFoundError, ValueError, RuntimeError) as e:
-        raise SystemExit(f"error: {e}") from None
     print(f"done: {len(spec['cameras'])} views of {spec['foot']['scan']} in {out}")
 
 

@@ -138,3 +138,47 @@ def test_bpy_after_pymeshlab_gets_an_explanation():
     if p.returncode == 0:
         pytest.skip("this bpy/pymeshlab pair loads in either order")
     assert "cannot import bpy after pymeshlab" in p.stderr
+
+
+def _children(pid: int) -> set[int]:
+    """PIDs of all descendants of ``pid`` (from /proc)."""
+    kids, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                found = {int(c) for c in (task / "children").read_text().split()}
+            except OSError:
+                continue
+            todo.extend(found - kids)
+            kids |= found
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
+def test_killing_the_launcher_stops_its_render_workers(tmp_path, scans):
+    out = tmp_path / "k"
+    proc = subprocess.Popen(_cmd("synth.dataset", f"out={out}", "n=40", "shard_size=10", f"scans={scans}",
+                                 "width=64", "height=48", "spp=1", "workers=2", "threads=1"),
+                            cwd=REPO, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 180
+    while time.time() < deadline and not list((out / ".partial").glob("*/*.exr")) and proc.poll() is None:
+        time.sleep(0.1)
+    kids = _children(proc.pid)
+    assert kids and proc.poll() is None, "the run ended before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    deadline = time.time() + 30
+    while time.time() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.2)
+    assert not [k for k in kids if _alive(k)], "render workers outlived the killed launcher"
+    n_staged = len(list((out / ".partial").glob("*/*.exr")))
+    time.sleep(2)
+    assert len(list((out / ".partial").glob("*/*.exr"))) == n_staged  # nothing renders on

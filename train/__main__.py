@@ -1,11 +1,10 @@
 """``python -m train data=DIR out=DIR steps=N width=W height=H``: see ``conf/train.yaml``."""
 from __future__ import annotations
 
-import sys
-
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from foot.errors import cli_errors
 from train.config import from_dict
 from train.loop import train
 
@@ -13,11 +12,8 @@ from train.loop import train
 @hydra.main(config_path="../conf", config_name="train", version_base=None)
 def main(cfg: DictConfig) -> None:
     """Resolve the hydra config into a TrainConfig and train; bad input -> one error line."""
-    try:
+    with cli_errors():
         train(from_dict(OmegaConf.to_container(cfg, resolve=True)))
-    except (ValueError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -137,6 +137,9 @@ class TrainConfig:
     resume: bool = True
     toc_box_m: Optional[tuple[float, float, float]] = None
     toc_box_fallback_m: tuple[float, float, float] = (0.27, 0.11, 0.15)
+    max_bad_fraction: float = 0.25
+    """Unreadable shards (truncated, empty, without an index) are left out, named and counted;
+    more than this fraction of all shards stops the run before training."""
     budget_s: Optional[float] = None
     stop_at: Optional[int] = None
     channels_last: bool = True

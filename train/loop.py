@@ -89,6 +89,45 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
         return tuple(cfg.toc_box_fallback_m)
 
 
+def bad_shards(cfg: TrainConfig, n_good: int) -> list[str]:
+    """Names of the shard tars in ``cfg.data`` that cannot be read (no index, truncated, empty);
+    ValueError when they are more than ``cfg.max_bad_fraction`` of all shards."""
+    from foot.shards import summary
+
+    bad = summary(cfg.data)["incomplete"]
+    total = n_good + len(bad)
+    if bad:
+        log.warning("%d of %d shards in %s are unreadable and left out: %s", len(bad), total, cfg.data,
+                    ", ".join(bad[:10]) + (" ..." if len(bad) > 10 else ""))
+    if total and len(bad) / total > cfg.max_bad_fraction:
+        raise ValueError(f"{len(bad)} of {total} shards in {cfg.data} are unreadable ({', '.join(bad[:5])}), "
+                         f"more than max_bad_fraction={cfg.max_bad_fraction}")
+    return bad
+
+
+def finite_json(x):
+    """``x`` with NaN / inf floats as None (strict JSON readers refuse NaN)."""
+    if isinstance(x, dict):
+        return {k: finite_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite_json(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+#: settings a resumed run must share with its checkpoint (data order, sizes, schedule, losses)
+RESUME_KEYS = ("data", "steps", "epochs", "width", "height", "batch_size", "seed", "shuffle_buffer",
+               "val_scans", "aug", "loss", "optim")
+
+
+def changed_settings(saved: dict, now: dict) -> list[str]:
+    """``key: saved -> now`` for each of :data:`RESUME_KEYS` that differs."""
+    norm = lambda v: json.loads(json.dumps(v, default=str))  # noqa: E731  (tuples == lists)
+    return [f"{k}: {saved.get(k)!r} -> {now.get(k)!r}" for k in RESUME_KEYS
+            if k in saved and norm(saved.get(k)) != norm(now.get(k))]
+
+
 def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], frozenset, int]:
     """Shard urls, held-out scans and the number of steps."""
     urls = shard_urls(cfg.data)
@@ -131,6 +170,7 @@ class Run:
         self.cfg, self.d = cfg, d
         self.out = Path(cfg.out)
         self.urls, self.val_scans, self.steps = _plan(cfg, d.world)
+        self.bad_shards = bad_shards(cfg, len(self.urls))
         torch.manual_seed(cfg.seed)
         self.model = FootNet(cfg.model).to(d.device)
         self.layout = torch.channels_last if cfg.channels_last else torch.contiguous_format
@@ -159,6 +199,11 @@ class Run:
         if ck["model_config"] != to_dict(self.cfg.model):
             raise ValueError(f"checkpoint {path} was trained with model {ck['model_config']}, "
                              f"the config asks for {to_dict(self.cfg.model)}: use another out=")
+        changed = changed_settings(ck.get("config") or {}, to_dict(self.cfg))
+        if changed:
+            raise ValueError(f"checkpoint {path} was trained with other settings ({'; '.join(changed)}): "
+                             "resuming would not continue that run; use another out= (or the old settings; "
+                             "budget_s= splits one run over several invocations)")
         self.model.load_state_dict(ck["model"])
         self.opt.load_state_dict(ck["optimizer"])
         self.sched.load_state_dict(ck["scheduler"])
@@ -199,11 +244,11 @@ class Run:
                                   min(self.workers, 2), self.d.device, self.amp, self.cfg.loss,
                                   self.box)
             m.update(step=self.step, toc_box_m=list(self.box), val_scans=sorted(self.val_scans),
-                     train_skipped=self.skipped)
-            self.metrics = m
+                     train_skipped=self.skipped, bad_shards=self.bad_shards)
+            self.metrics = m = finite_json(m)
             write_json_atomic(self.out / "metrics.json", {"metrics": m, "config": to_dict(self.cfg)}, default=float)
             with open(self.out / "metrics.jsonl", "a") as f:
-                f.write(json.dumps(m) + "\n")
+                f.write(json.dumps(m, allow_nan=False, default=float) + "\n")
             if picture is not None:
                 save_png(self.out / "grids" / f"step_{self.step:06d}.png", picture)
                 if self.tb is not None:
@@ -222,8 +267,20 @@ def _due(step: int, every: int, last: int) -> bool:
     return step == last or (every > 0 and step % every == 0)
 
 
+def check_size(cfg: TrainConfig) -> None:
+    """ValueError before any work when the training size does not fit the network's stride."""
+    m = 2 ** len(cfg.model.widths)
+    for key in ("width", "height"):
+        v = getattr(cfg, key)
+        if isinstance(v, bool) or not isinstance(v, int) or v < m or v % m:
+            near = max(m, round(v / m) * m) if isinstance(v, (int, float)) and not isinstance(v, bool) else m
+            raise ValueError(f"{key}={v!r}: training sizes must be multiples of {m} (the network's stride, "
+                             f"2^len(model.widths)), e.g. {key}={near}")
+
+
 def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train (or resume) as configured; returns the last validation metrics."""
+    check_size(cfg)
     d = init_dist(cfg.device)
     run = Run(cfg, d)
     ckpt = run.out / "last.ckpt"
@@ -251,6 +308,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     finally:
         if run.tb is not None:
             run.tb.close()
+    if run.bad_shards and d.rank == 0:
+        log.warning("trained without %d unreadable shards: %s", len(run.bad_shards), ", ".join(run.bad_shards))
     return run.metrics
 
 

@@ -16,12 +16,10 @@ the training size (train.refine; ``refine=false`` turns it off).
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
 import subprocess
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,6 +31,7 @@ import torch.nn.functional as F
 from PIL import Image
 from tqdm import tqdm
 
+from foot.atomic import write_json_atomic
 from foot.exr import write_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.config import AugConfig, from_dict
@@ -145,14 +144,22 @@ def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
     return res
 
 
-def list_inputs(cfg: PredictConfig) -> tuple[list[Path], Path]:
-    """Input image paths (sorted) and the output folder."""
+def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
+    """(output name, image path) of every input, sorted, and the output folder. A scene is
+    read through :class:`foot.scene.Scene` (its views, in any layout it accepts)."""
     given = [k for k in ("scene", "images", "video") if getattr(cfg, k)]
     if len(given) != 1:
         raise PredictError(f"give exactly one of scene=, images=, video= (got {given or 'none'})")
     if cfg.scene:
-        folder, out = Path(cfg.scene) / "rgb", Path(cfg.out or Path(cfg.scene) / "pred")
-    elif cfg.images:
+        from foot.scene import Scene
+
+        scene = Scene(cfg.scene)
+        items = [(n, scene.image_path(n)) for n in scene.names()]
+        missing = [str(p) for _, p in items if not p.is_file()]
+        if missing:
+            raise PredictError(f"{cfg.scene}: images missing for {len(missing)} views: {missing[:3]}")
+        return items, Path(cfg.out or Path(cfg.scene) / "pred")
+    if cfg.images:
         if not cfg.out:
             raise PredictError("images= needs out=DIR")
         folder, out = Path(cfg.images), Path(cfg.out)
@@ -165,7 +172,31 @@ def list_inputs(cfg: PredictConfig) -> tuple[list[Path], Path]:
     paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not paths:
         raise PredictError(f"no .png/.jpg images in {folder}")
-    return paths, out
+    return [(p.stem, p) for p in paths], out
+
+
+def check_output_folder(out: Path) -> None:
+    """``out`` must be new, empty or an earlier predict output (it is replaced as a whole)."""
+    if out.is_dir() and any(out.iterdir()) and not (out / "predict.json").is_file():
+        raise PredictError(f"out={out} exists and holds files that are not predictions "
+                           "(no predict.json): give a new or empty folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    probe = out.parent / f".{out.name}.probe{os.getpid()}"
+    probe.write_bytes(b"")  # an unwritable place fails here, before any work
+    probe.unlink()
+
+
+def swap_in(stage: Path, out: Path, keep: tuple[str, ...] = ("frames",)) -> None:
+    """Replace ``out`` by ``stage`` (renames; a failure leaves the old ``out``). Subfolders
+    named in ``keep`` (extracted video frames) move over from the old ``out``."""
+    old = out.with_name(f".{out.name}.old{os.getpid()}")
+    if out.exists():
+        for name in keep:
+            if (out / name).exists():
+                os.replace(out / name, stage / name)
+        os.replace(out, old)
+    os.replace(stage, out)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def extract_frames(video: Path, folder: Path) -> Path:
@@ -184,7 +215,8 @@ def extract_frames(video: Path, folder: Path) -> Path:
 
 def run_predict(cfg: PredictConfig) -> dict:
     """Predict every input image; returns the summary written to ``OUT/predict.json``."""
-    paths, out = list_inputs(cfg)
+    items, out = list_inputs(cfg)
+    check_output_folder(out)
     try:
         ckpt = load_checkpoint(cfg.ckpt)
     except (FileNotFoundError, ValueError) as e:
@@ -195,32 +227,41 @@ def run_predict(cfg: PredictConfig) -> dict:
         model = model.to(memory_format=torch.channels_last)
     long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
     crop = crop_setting(ckpt, cfg.refine)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    by_size: dict[tuple, list[tuple[Path, np.ndarray]]] = {}
-    for p in paths:  # read (and validate) everything first: one bad file stops before writing
+    by_size: dict[tuple, list[tuple[str, np.ndarray]]] = {}
+    for name, p in items:  # read (and validate) everything first: one bad file stops before writing
         img = load_image(p)
-        by_size.setdefault(img.shape[:2], []).append((p, img))
-    bar = tqdm(total=len(paths), desc="predict", dynamic_ncols=True)
+        by_size.setdefault(img.shape[:2], []).append((name, img))
+    stage = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    try:
+        summary = _predict_into(stage, model, by_size, len(items), long_side, device, crop, cfg)
+        summary.update({"n_images": len(items), "seconds": time.perf_counter() - t0, "ckpt_step": int(ckpt["step"]),
+                        "train_config": ckpt.get("config"), "long_side": long_side, "refine": crop is not None,
+                        "outputs": [f"{name}.exr" for name, _ in items]})
+        write_json_atomic(stage / "predict.json", summary)
+        swap_in(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return summary
+
+
+def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, device, crop, cfg) -> dict:
+    """Predict every image of ``by_size`` (size -> [(name, image)]) into ``stage``."""
+    bar = tqdm(total=n, desc="predict", dynamic_ncols=True)
     for items in by_size.values():
         for i in range(0, len(items), cfg.batch_size):
             chunk = items[i:i + cfg.batch_size]
             preds = predict_batch(model, [im for _, im in chunk], long_side, device, cfg.amp,
                                   cfg.threshold, cfg.channels_last, crop)
-            for (p, img), maps in zip(chunk, preds):
-                write_maps(out / f"{p.stem}.exr", maps, float_normals=True)
+            for (name, img), maps in zip(chunk, preds):
+                write_maps(stage / f"{name}.exr", maps, float_normals=True)
                 if cfg.previews:
-                    save_png(out / "previews" / f"{p.stem}.png", grid([panels(img, maps, maps["mask"])]))
+                    save_png(stage / "previews" / f"{name}.png", grid([panels(img, maps, maps["mask"])]))
             bar.update(len(chunk))
     bar.close()
-    seconds = time.perf_counter() - t0
-    summary = {"config": asdict(cfg), "n_images": len(paths), "seconds": seconds,
-               "ckpt_step": int(ckpt["step"]), "train_config": ckpt.get("config"),
-               "long_side": long_side, "refine": crop is not None, "outputs": [f"{p.stem}.exr" for p in paths]}
-    tmp = out / f".predict.json.tmp{os.getpid()}"
-    tmp.write_text(json.dumps(summary, indent=1))
-    os.replace(tmp, out / "predict.json")
-    return summary
+    return {"config": asdict(cfg)}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -230,13 +271,12 @@ def main(argv: list[str] | None = None) -> None:
 
     from train.config import from_dict
 
+    from foot.errors import cli_errors
+
     @hydra.main(config_path="../conf", config_name="predict", version_base=None)
     def _main(cfg) -> None:
-        try:
+        with cli_errors():
             run_predict(from_dict(OmegaConf.to_container(cfg, resolve=True), PredictConfig))
-        except (ValueError, FileNotFoundError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            sys.exit(2)
 
     _main()
 
