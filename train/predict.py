@@ -151,13 +151,7 @@ def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
     if len(given) != 1:
         raise PredictError(f"give exactly one of scene=, images=, video= (got {given or 'none'})")
     if cfg.scene:
-        from foot.scene import Scene
-
-        scene = Scene(cfg.scene)
-        items = [(n, scene.image_path(n)) for n in scene.names()]
-        missing = [str(p) for _, p in items if not p.is_file()]
-        if missing:
-            raise PredictError(f"{cfg.scene}: images missing for {len(missing)} views: {missing[:3]}")
+        items = scene_inputs(Path(cfg.scene))
         return items, Path(cfg.out or Path(cfg.scene) / "pred")
     if cfg.images:
         if not cfg.out:
@@ -173,6 +167,28 @@ def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
     if not paths:
         raise PredictError(f"no .png/.jpg images in {folder}")
     return [(p.stem, p) for p in paths], out
+
+
+def scene_inputs(folder: Path) -> list[tuple[str, Path]]:
+    """(view name, image) of a scene read through :class:`foot.scene.Scene` (any layout it
+    accepts); a folder of photos without cameras yet (``rgb/`` or ``images/``) is listed."""
+    from foot.scene import Scene
+
+    if not folder.is_dir():
+        raise PredictError(f"scene folder not found: {folder}")
+    try:
+        scene = Scene(folder)
+        names = scene.names()
+    except FileNotFoundError:   # no cameras: photos awaiting calibration
+        sub = next((folder / s for s in ("rgb", "images") if (folder / s).is_dir()), folder / "rgb")
+        if not sub.is_dir():
+            raise PredictError(f"image folder not found: {sub}") from None
+        return [(p.stem, p) for p in sorted(sub.iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES]
+    items = [(n, scene.image_path(n)) for n in names]
+    missing = [str(p) for _, p in items if not p.is_file()]
+    if missing:
+        raise PredictError(f"{folder}: images missing for {len(missing)} views: {missing[:3]}")
+    return items
 
 
 def check_output_folder(out: Path) -> None:
