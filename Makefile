@@ -10,7 +10,7 @@ export PYTHONDONTWRITEBYTECODE = 1
 # Debian libraries that `import bpy` needs on a minimal system.
 DEB_LIBS := libx11-6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1
 
-.PHONY: setup test test-slow test-all demo dataset train scene predict reconstruct eval bench clean-demo browser
+.PHONY: setup test test-slow test-all demo dataset train scene predict reconstruct eval bench clean-demo browser slurm
 
 setup: $(STAMP)
 
@@ -31,7 +31,12 @@ browser:
 test: setup
 	$(BIN)/python -m pytest -q -m "not slow and not gpu" --timeout=900
 
-test-slow: setup
+# Debian's one-node SLURM for the scale-out test of the slow tier (skipped when missing).
+slurm:
+	@command -v slurmctld >/dev/null || (apt-get update -qq && apt-get install -y -qq slurm-wlm munge) \
+	  || echo "warning: slurm-wlm not installed; the SLURM test will be skipped"
+
+test-slow: setup slurm
 	$(BIN)/python -m pytest -q -m "slow" --timeout=3600
 
 test-all: setup

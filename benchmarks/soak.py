@@ -1,0 +1,128 @@
+"""Soak: 200 tiny samples through render -> train -> predict -> reconstruct, with kills at
+random moments and corrupt files injected, then counts of what was lost or duplicated.
+
+    python -P benchmarks/soak.py [--n 200] [--kills 3] [--seed 0] [--out /tmp/soak]
+
+Prints one table: per stage the kills (SIGKILL at a random moment), the runs that resumed,
+and every bad input met with the line the command reported it with; then samples lost and
+duplicated (both must be 0).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+TINY = ["width=64", "height=64", "spp=1", "workers=0", "threads=2"]
+ENV = {**os.environ, "OMP_NUM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}
+
+
+def _cmd(module: str, *args) -> list[str]:
+    return [sys.executable, "-m", module, *map(str, args)]
+
+
+def run(module: str, *args) -> subprocess.CompletedProcess:
+    return subprocess.run(_cmd(module, *args), env=ENV, capture_output=True, text=True)
+
+
+def killed_then_finished(module: str, args: list, kills: int, rng: random.Random, window: tuple) -> dict:
+    """Start the command, SIGKILL it at random moments ``kills`` times, then let it finish."""
+    resumed = 0
+    for _ in range(kills):
+        p = subprocess.Popen(_cmd(module, *args), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+        time.sleep(rng.uniform(*window))
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            resumed += 1
+        p.wait()
+    last = run(module, *args)
+    if last.returncode != 0:
+        raise SystemExit(f"{module} did not finish after the kills: {last.stderr.strip()[-500:]}")
+    return {"kills": kills, "resumed": resumed, "stdout": last.stdout, "stderr": last.stderr}
+
+
+def first_error(stderr: str) -> str:
+    lines = [ln for ln in stderr.splitlines() if "error" in ln.lower() or "warning" in ln.lower()]
+    return (lines or ["(nothing reported)"])[0].strip()[:140]
+
+
+def count_samples(folder: Path) -> tuple[int, int, set]:
+    from foot.shards import complete_shards
+    keys = [k for ks in complete_shards(folder).values() for k in ks]
+    return len(keys), len(keys) - len(set(keys)), set(keys)
+
+
+def corrupt(path: Path, how: str) -> None:
+    data = path.read_bytes()
+    path.write_bytes(b"" if how == "empty" else data[: len(data) // 3])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--kills", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="/tmp/soak")
+    args = ap.parse_args()
+    rng, out = random.Random(args.seed), Path(args.out)
+    import shutil
+    shutil.rmtree(out, ignore_errors=True)
+    from synth.toy import write_toy_scan
+    write_toy_scan(out / "scans" / "toy_a")
+    rows, bad = [], []
+
+    shards = out / "shards"
+    r = killed_then_finished("synth.dataset", [f"out={shards}", f"n={args.n}", "shard_size=20", f"scans={out / 'scans'}",
+                                               "seed=1", *TINY], args.kills, rng, (4.0, 15.0))
+    n, dup, keys = count_samples(shards)
+    lost = len({f"{i:08d}" for i in range(args.n)} - keys)
+    rows.append(("render", r["kills"], r["resumed"]))
+
+    # corrupt copies of two shards: training must name them and go on without them
+    data = out / "train_data"
+    shutil.copytree(shards, data)
+    tars = sorted(data.glob("shard-*.tar"))
+    corrupt(tars[0], "truncated")
+    corrupt(tars[1], "empty")
+    t = killed_then_finished("train", [f"data={data}", f"out={out / 'run'}", "steps=60", "width=64", "height=64",
+                                       "batch_size=4", "workers=0", "device=cpu", "val_every=30", "ckpt_every=10",
+                                       "val_scans=[]"], args.kills, rng, (6.0, 12.0))
+    rows.append(("train", t["kills"], t["resumed"]))
+    bad.append(("train", "2 corrupt shards (truncated, empty)", first_error(t["stderr"])))
+
+    scene = out / "scene"
+    s = run("synth.scene", f"out={scene}", "views=4", "width=96", "height=128", "spp=1", "scan=toy_a",
+            f"scans={out / 'scans'}", "threads=2")
+    if s.returncode != 0:
+        raise SystemExit(f"synth.scene failed: {s.stderr[-500:]}")
+    p = run("train.predict", f"ckpt={out / 'run' / 'last.ckpt'}", f"scene={scene}", "device=cpu")
+    rows.append(("predict", 0, 0))
+    bad.append(("predict", "-", first_error(p.stderr) if p.returncode else "(none)"))
+    name = sorted((scene / "pred").glob("*.exr"))[0]
+    corrupt(name, "truncated")
+    rc = run("reconstruct", f"scene={scene}", "method=sfm", "inputs=oracle", "sfm.poisson_depth=5")
+    rp = run("reconstruct", f"scene={scene}", "method=sfm", "inputs=pred", "sfm.poisson_depth=5")
+    bad.append(("reconstruct", f"truncated {name.name}", first_error(rp.stderr)))
+    rows.append(("reconstruct", 0, 0))
+
+    print("| stage | kills | runs that resumed |\n|---|---|---|")
+    for stage, k, res in rows:
+        print(f"| {stage} | {k} | {res} |")
+    print("\n| stage | bad input met | how it was reported |\n|---|---|---|")
+    for stage, what, line in bad:
+        print(f"| {stage} | {what} | `{line}` |")
+    print(f"\nsamples rendered {n} of {args.n}: lost {lost}, duplicated {dup}; "
+          f"train reached step 60: {(out / 'run' / 'last.ckpt').is_file()}; "
+          f"reconstruct from oracle labels: exit {rc.returncode}, from the corrupted predictions: exit {rp.returncode}")
+    if lost or dup:
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()
