@@ -94,7 +94,7 @@ def main() -> None:
                                        "batch_size=4", "workers=0", "device=cpu", "val_every=30", "ckpt_every=10",
                                        "val_scans=[]"], args.kills, rng, (6.0, 12.0))
     rows.append(("train", t["kills"], t["resumed"]))
-    bad.append(("train", "2 corrupt shards (truncated, empty)", first_error(t["stderr"])))
+    bad.append(("train", "2 corrupt shards (truncated, empty)", first_error(t["stdout"] + t["stderr"])))
 
     scene = out / "scene"
     s = run("synth.scene", f"out={scene}", "views=4", "width=96", "height=128", "spp=1", "scan=toy_a",

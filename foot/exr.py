@@ -129,6 +129,8 @@ def read_exr(source: Target | bytes) -> dict[str, np.ndarray]:
                 out[cname] = np.asarray(ch.pixels)
     except Exception as e:  # OpenEXR raises bare RuntimeErrors
         raise ValueError(f"cannot read EXR {name}: {e}") from e
+    if not out:  # OpenEXR reads a truncated file as one with no channels
+        raise ValueError(f"cannot read EXR {name}: no channels (a truncated or damaged file?)")
     return out
 
 

@@ -192,12 +192,15 @@ def main(argv=None) -> int:
     layout = DemoLayout(Path(args["demo"]))
     if not layout.root.is_dir():
         raise SystemExit(f"error: demo folder not found: {layout.root}")
-    cfg = sec.read_json(layout.config) or {}
-    settings = from_dict(ReportSettings, cfg.get("report", {}))
-    path = build_report(layout, settings)
-    print(f"wrote {path}")
-    if args["screenshot"].lower() in ("1", "true", "yes") and chromium():
-        print(f"wrote {screenshot(path, layout.screenshot, settings.window)}")
+    from foot.errors import cli_errors
+
+    with cli_errors():
+        cfg = sec.read_json(layout.config) or {}
+        settings = from_dict(ReportSettings, cfg.get("report", {}))
+        path = build_report(layout, settings)
+        print(f"wrote {path}")
+        if args["screenshot"].lower() in ("1", "true", "yes") and chromium():
+            print(f"wrote {screenshot(path, layout.screenshot, settings.window)}")
     return 0
 
 

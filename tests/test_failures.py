@@ -274,3 +274,29 @@ def test_resume_refuses_changed_settings(tmp_path, over, key):
         _train(tmp_path, **over)
     assert (tmp_path / "run" / "last.ckpt").read_bytes() == before
     _train(tmp_path)   # the same settings resume (here: nothing left to do)
+
+
+def test_checkpoint_save_on_a_full_disk_says_disk_full(tmp_path, monkeypatch):
+    import foot.atomic as atomic
+    from train.checkpoint import save_checkpoint
+
+    def full(self, data):
+        raise OSError(errno.ENOSPC, "No space left on device", str(self))
+
+    monkeypatch.setattr(atomic.Path, "write_bytes", full)
+    with pytest.raises(OSError) as e:
+        save_checkpoint(tmp_path / "last.ckpt", {"step": 1})
+    assert "disk full" in error_line(e.value) and "last.ckpt" in error_line(e.value)
+    monkeypatch.undo()
+    assert not list(tmp_path.iterdir())          # nothing half-written
+
+
+@pytest.mark.parametrize("cmd", [["reconstruct.measure", "mesh=MESH", "out=/proc/focus_nope"],
+                                 ["foot", "model", "--export-obj", "/proc/focus_nope/foot.obj"]])
+def test_unwritable_outputs_end_in_one_line(tmp_path, cmd):
+    v, f = _foot_mesh()
+    save_mesh(tmp_path / "foot.ply", v, f)
+    cmd = [c.replace("MESH", str(tmp_path / "foot.ply")) for c in cmd]
+    r = subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True, timeout=120)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "/proc/focus_nope" in lines[0], r.stderr[-800:]

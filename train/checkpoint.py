@@ -8,12 +8,13 @@ Payload keys: ``format`` (``"focus-foot-predictor/1"``), ``model`` (state dict),
 """
 from __future__ import annotations
 
-import os
+import io
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from foot.atomic import write_bytes_atomic
 from train.config import ModelConfig, from_dict
 from train.network import FootNet
 
@@ -21,16 +22,13 @@ FORMAT = "focus-foot-predictor/1"
 
 
 def save_checkpoint(path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` (plus ``format``) to ``path`` atomically (temp name, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        torch.save({**payload, "format": FORMAT}, tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    """Write ``payload`` (plus ``format``) to ``path`` atomically (temp name, then rename).
+
+    The bytes are serialised in memory first and written by Python, so a full disk or a
+    read-only folder raises an ``OSError`` naming the file (torch's own writer says neither)."""
+    buf = io.BytesIO()
+    torch.save({**payload, "format": FORMAT}, buf)
+    write_bytes_atomic(path, buf.getvalue())
 
 
 def load_checkpoint(path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
