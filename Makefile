@@ -61,7 +61,7 @@ eval: setup
 	$(BIN)/python -m reconstruct.eval
 
 demo: setup browser
-	$(BIN)/python -m reconstruct.demo
+	$(BIN)/python -m pipeline.demo
 
 bench: setup
 	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python -P $$b || exit 1; done

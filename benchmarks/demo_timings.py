@@ -11,9 +11,9 @@ import json
 import sys
 from pathlib import Path
 
-from reconstruct.demo_config import DemoLayout
-from reconstruct.report import STAGE_ORDER
-from reconstruct.report_sections import METHOD_WORDS, read_json, recon_entries, recon_seconds
+from pipeline.demo_config import DemoLayout
+from pipeline.report import STAGE_ORDER
+from pipeline.report_sections import METHOD_WORDS, read_json, recon_entries, recon_seconds
 
 SIZES = {"dataset": lambda c: f"{c['data']['n']} samples {c['data']['width']}x{c['data']['height']}, "
                               f"{c['data']['spp']} spp",

@@ -1,5 +1,5 @@
-# `make demo` = python -m reconstruct.demo (reconstruct/demo_config.py documents every field).
-#   python -m reconstruct.demo [config=conf/demo.yaml] [key=value ...]
+# `make demo` = python -m pipeline.demo (pipeline/demo_config.py documents every field).
+#   python -m pipeline.demo [config=conf/demo.yaml] [key=value ...]
 #   e.g. a quick wiring check:  out=/tmp/demo data.n=16 train.steps=50 scene.views=5
 #                               scene.width=240 scene.height=320
 # Each stage is skipped when its stamp (OUT/stamps/STAGE.json) matches these settings and

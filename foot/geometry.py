@@ -6,7 +6,6 @@ counter-clockwise seen from outside (so face normals point out of the solid).
 from __future__ import annotations
 
 import numpy as np
-import trimesh
 from trimesh import intersections
 
 

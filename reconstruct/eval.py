@@ -5,7 +5,6 @@ the oriented point cloud's accuracy when ``points.ply`` exists) and prints a tab
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 from foot.atomic import write_json_atomic
 from foot import mesh_io

@@ -63,10 +63,6 @@ def dlt(uv: np.ndarray, valid: np.ndarray, cameras: list[Camera], homogeneous: b
     return np.linalg.solve(AtA[:, :3, :3], -AtA[:, :3, 3:])[..., 0]
 
 
-def project_all(X: np.ndarray, cameras: list[Camera]) -> tuple[np.ndarray, np.ndarray]:
-    """(M, 3) world points -> pixels (M, V, 2) and depths (M, V) in every camera."""
-    out = [c.project(X) for c in cameras]
-    return np.stack([o[0] for o in out], 1), np.stack([o[1] for o in out], 1)
 
 
 def reprojection_errors(X: np.ndarray, uv: np.ndarray, valid: np.ndarray,

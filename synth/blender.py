@@ -44,9 +44,6 @@ def require_bpy():
     return bpy
 
 
-def bpy_version() -> str:
-    """Blender's version string, e.g. ``"5.0.1"``."""
-    return require_bpy().app.version_string
 
 
 @contextlib.contextmanager
@@ -276,9 +273,6 @@ def evaluated_vertices(ob) -> np.ndarray:
     return _evaluated(ob, "vertices", "co")
 
 
-def evaluated_normals(ob) -> np.ndarray:
-    """(V, 3) object-frame smooth vertex normals after modifiers."""
-    return _evaluated(ob, "vertex_normals", "vector")
 
 
 def render_to_exr(path: str, quiet: bool = True) -> None:

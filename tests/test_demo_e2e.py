@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from reconstruct.demo import run_demo
-from reconstruct.demo_config import DemoLayout, load_config
-from reconstruct.report import STAGE_ORDER
+from pipeline.demo import run_demo
+from pipeline.demo_config import DemoLayout, load_config
+from pipeline.report import STAGE_ORDER
 
 TOY = ["data.n=16", "data.shard_size=8", "data.width=120", "data.height=160", "data.spp=2",
        "train.steps=20", "train.width=96", "train.height=128", "scene.views=5", "scene.width=240",

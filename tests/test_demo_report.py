@@ -16,8 +16,8 @@ from foot.mesh_io import save_mesh
 from foot.scene import Scene, write_cameras
 from foot.shards import write_shard
 from reconstruct import measure as measure_cli
-from reconstruct.demo_config import DemoLayout, ReportSettings
-from reconstruct.report import build_report, chromium, dump_dom, screenshot
+from pipeline.demo_config import DemoLayout, ReportSettings
+from pipeline.report import build_report, chromium, dump_dom, screenshot
 from reconstruct.synthetic import ellipsoid, label_maps, ring_cameras
 
 W, H = 60, 80
@@ -120,8 +120,8 @@ def test_report_is_self_contained_and_complete(fake_demo):
 def test_vertex_errors_and_run_order(fake_demo):
     """Per-vertex errors are distances to the true surface; runs are listed pred first."""
     from foot.mesh_io import load_mesh
-    from reconstruct.report_figures import vertex_errors_mm
-    from reconstruct.report_sections import recon_entries
+    from pipeline.report_figures import vertex_errors_mm
+    from pipeline.report_sections import recon_entries
 
     gv, gf = load_mesh(fake_demo.scene / "mesh.obj")
     lifted = gv + [0.0, 0.0, 0.002]

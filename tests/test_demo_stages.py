@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from reconstruct.demo import demo_stages
-from reconstruct.demo_config import DemoLayout, load_config
-from reconstruct.stages import Stage, read_stamp, run_pipeline
+from pipeline.demo import demo_stages
+from pipeline.demo_config import DemoLayout, load_config
+from pipeline.stages import Stage, read_stamp, run_pipeline
 
 
 def _pipeline(root, calls, settings=None, fail=(), sizes=None):
@@ -112,7 +112,7 @@ def test_outputs_outside_the_root_are_never_deleted(tmp_path):
 def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
     """The real stage list: training excludes the held-out scan, the eval scene shows it,
     and each stage reads the previous one's folder; commands are recorded, not run."""
-    import reconstruct.demo as demo
+    import pipeline.demo as demo
 
     cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7",
                              "recon.inputs=[oracle]", "report.screenshot=false"])
@@ -140,7 +140,7 @@ def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
 def test_run_command_logs_progress_and_failures(tmp_path):
     import sys
 
-    from reconstruct.runcmd import CommandError, run_command
+    from pipeline.runcmd import CommandError, run_command
 
     lines = []
     code = "import time\nfor i in range(3):\n    print(f'step {i}', flush=True); time.sleep(0.4)"

@@ -189,7 +189,6 @@ def test_yaml_defaults_equal_the_dataclasses():
 def test_pred_inputs_with_uncertainty_are_read(small_scene):
     from foot.scene import Scene
     scene = Scene(small_scene)
-    rng = np.random.default_rng(0)
     for name in scene.names():
         o = scene.oracle(name)
         std = np.where(o["mask"][..., None] > 0.5, 0.0005, 0.0).astype(np.float32) * np.ones(3, np.float32)

@@ -8,7 +8,7 @@ import trimesh
 from PIL import Image
 
 from foot.objfile import read_obj
-from foot.scans import bake, load_baked, load_scan, pose_scan
+from foot.scans import load_baked, load_scan, pose_scan
 
 
 def _template_mm(model, toc_a, toc_b):

@@ -1,6 +1,6 @@
 """``make demo``: the whole pipeline on the built-in data, ending in ``demo/report.html``.
 
-``python -m reconstruct.demo [config=conf/demo.yaml] [key=value ...]`` runs, each stage as
+``python -m pipeline.demo [config=conf/demo.yaml] [key=value ...]`` runs, each stage as
 the command a user would type (``sys.executable -m ...``), its output in ``OUT/logs/``:
 
 1. assets       foot model and the 8 stand-in scans (cached in the cache folder)
@@ -15,7 +15,7 @@ the command a user would type (``sys.executable -m ...``), its output in ``OUT/l
 
 A stage whose stamp (``OUT/stamps/STAGE.json``) matches its settings and inputs and whose
 outputs are intact is skipped, so a second run is quick; changing a setting redoes that
-stage and the stages that read its outputs (:mod:`reconstruct.stages`).
+stage and the stages that read its outputs (:mod:`pipeline.stages`).
 """
 from __future__ import annotations
 
@@ -27,9 +27,9 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from reconstruct.demo_config import DemoConfig, DemoLayout, config_dict, load_config
-from reconstruct.runcmd import CommandError, run_command, stage_env
-from reconstruct.stages import Stage, StageResult, run_pipeline
+from pipeline.demo_config import DemoConfig, DemoLayout, config_dict, load_config
+from pipeline.runcmd import CommandError, run_command, stage_env
+from pipeline.stages import Stage, StageResult, run_pipeline
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "demo.yaml"
 NOT_HASHED = ("workers", "device")  # change speed, not results
@@ -75,7 +75,7 @@ class Runner:
 
 
 def _assets(r: Runner, cache: Path):
-    code = "import sys; from reconstruct.demo import prepare_assets; prepare_assets(sys.argv[1], sys.argv[2])"
+    code = "import sys; from pipeline.demo import prepare_assets; prepare_assets(sys.argv[1], sys.argv[2])"
 
     def run(log):
         run_command([r.python, "-c", code, str(cache), str(r.layout.assets)], r.layout.logs / "assets.log", log,
@@ -165,7 +165,7 @@ def _measure(r: Runner):
 
 def _report(r: Runner, ran: dict):
     def run(log):
-        from reconstruct.report import build_report, chromium, screenshot  # noqa: PLC0415
+        from pipeline.report import build_report, chromium, screenshot  # noqa: PLC0415
 
         path = build_report(r.layout, r.cfg.report, ran)
         log(f"wrote {path}")
@@ -216,7 +216,7 @@ def run_demo(cfg: DemoConfig, log=print) -> list[StageResult]:
     return results
 
 
-USAGE = f"""usage: python -m reconstruct.demo [config=PATH] [key=value ...]
+USAGE = f"""usage: python -m pipeline.demo [config=PATH] [key=value ...]
 
 Run the whole pipeline on the built-in data (see `make demo`), skipping every stage whose
 outputs are present and up to date, and write OUT/report.html. Settings come from

@@ -2,7 +2,7 @@
 
 Each ``*_section`` function returns an HTML fragment; a source that is missing gives a
 short "not available" note instead, so a partial demo still yields a readable report.
-Images are embedded as base64 PNG (:func:`reconstruct.report_figures.png_data_uri`).
+Images are embedded as base64 PNG (:func:`pipeline.report_figures.png_data_uri`).
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from PIL import Image
 
-from reconstruct import report_figures as fig
+from pipeline import report_figures as fig
 
 MEASURE_KEYS = (("length_mm", "foot length"), ("ball_width_mm", "ball width"),
                 ("heel_width_mm", "heel width"), ("ball_girth_mm", "ball girth"),

@@ -1,7 +1,7 @@
 """The demo's self-contained HTML report, and its check in headless Chromium.
 
-``python -m reconstruct.report [demo=DIR] [screenshot=true|false]`` (re)builds
-``DIR/report.html`` from a demo folder (:class:`reconstruct.demo_config.DemoLayout`) and,
+``python -m pipeline.report [demo=DIR] [screenshot=true|false]`` (re)builds
+``DIR/report.html`` from a demo folder (:class:`pipeline.demo_config.DemoLayout`) and,
 when Chromium is installed, saves ``DIR/screenshot.png``. The page embeds every picture as
 base64 PNG and loads nothing else, so it opens offline. A small inline script marks each
 image with its decoded size (``data-decoded="WxH"``) once the page has loaded, which the
@@ -20,9 +20,9 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
-from reconstruct import report_sections as sec
-from reconstruct.config import from_dict
-from reconstruct.demo_config import DemoLayout, ReportSettings
+from pipeline import report_sections as sec
+from foot.config import from_dict
+from pipeline.demo_config import DemoLayout, ReportSettings
 
 STAGE_ORDER = ("assets", "dataset", "train", "scene", "predict", "reconstruct", "measure")
 
@@ -171,10 +171,10 @@ def screenshot(html_path: Path, png_path: Path, window=(1280, 2400), timeout: fl
     return png_path
 
 
-USAGE = """usage: python -m reconstruct.report [demo=DIR] [screenshot=true|false]
+USAGE = """usage: python -m pipeline.report [demo=DIR] [screenshot=true|false]
 
 Rebuild DIR/report.html (default DIR: demo) from a demo folder written by
-`python -m reconstruct.demo`, and save DIR/screenshot.png with headless Chromium when it is
+`python -m pipeline.demo`, and save DIR/screenshot.png with headless Chromium when it is
 installed and screenshot=true (the default).
 """
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from reconstruct.config import from_dict, to_dict
+from foot.config import from_dict, to_dict
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ class ReportSettings:
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The whole demo (``python -m reconstruct.demo [key=value ...]``)."""
+    """The whole demo (``python -m pipeline.demo [key=value ...]``)."""
 
     out: str = "demo"
     """Folder of everything the demo writes."""
