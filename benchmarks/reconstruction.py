@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from foot.atomic import atomic_path
 from foot.metrics import evaluate
 from foot.model import default_model
 from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
@@ -211,9 +212,8 @@ def plot(xs, curves, path: Path, size=(640, 420)) -> Path:
         for p in pts:
             d.ellipse([p[0] - 3, p[1] - 3, p[0] + 3, p[1] + 3], fill=col)
         d.text((pts[-1][0] - 60, pts[-1][1] - 16), name, fill=col)
-    tmp = path.with_name(f".{path.name}.tmp")
-    img.save(tmp, format="PNG")
-    tmp.replace(path)
+    with atomic_path(path, ".png") as tmp:
+        img.save(tmp, format="PNG")
     return path
 
 

@@ -48,3 +48,19 @@ def atomic_path(path, suffix: str = "") -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def replace_folder(new, final) -> Path:
+    """Put the finished folder ``new`` at ``final``: the old ``final`` (if any) moves aside to
+    a hidden name and is removed only after the rename, so ``final`` is always a whole folder."""
+    import shutil
+
+    new, final = Path(new), Path(final)
+    old = final.with_name(f".{final.name}.old{os.getpid()}")
+    if old.exists():
+        shutil.rmtree(old)
+    if final.exists():
+        os.replace(final, old)
+    os.replace(new, final)
+    shutil.rmtree(old, ignore_errors=True)
+    return final

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from foot.camera import Camera
+from .atomic import write_bytes_atomic, write_text_atomic
 
 #: model name -> (COLMAP model id, parameter names)
 MODELS: dict[str, tuple[int, tuple[str, ...]]] = {
@@ -161,9 +162,7 @@ def _model_records(cameras: list[Camera], image_names: list[str] | None):
 
 
 def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_text_atomic(path, text)
 
 
 def write_model_text(folder, cameras: list[Camera], image_names: list[str] | None = None) -> None:
@@ -251,9 +250,7 @@ def write_model_binary(folder, cameras: list[Camera], image_names: list[str] | N
         ib += struct.pack("<idddddddi", im["id"], *im["qvec"], *im["tvec"], im["camera_id"])
         ib += im["name"].encode("utf-8") + b"\x00" + struct.pack("<Q", 0)
     for name, data in (("cameras.bin", cb), ("images.bin", ib), ("points3D.bin", struct.pack("<Q", 0))):
-        tmp = folder / f".{name}.tmp{os.getpid()}"
-        tmp.write_bytes(data)
-        os.replace(tmp, folder / name)
+        write_bytes_atomic(folder / name, data)
 
 
 def read_model(folder) -> list[Camera]:

@@ -27,6 +27,7 @@ from typing import BinaryIO, Union
 
 import numpy as np
 import OpenEXR
+from .atomic import atomic_path
 
 #: map name -> (channel suffixes, numpy dtype stored in the file)
 MAPS: dict[str, tuple[tuple[str, ...], type]] = {
@@ -101,14 +102,8 @@ def write_exr(target: Target, channels: dict[str, np.ndarray]) -> None:
             raise ValueError(f"channel {k!r} must be a 2-D float16/float32 array, got {v.dtype} {v.shape}")
     f = OpenEXR.File(header, chans)
     if isinstance(target, (str, os.PathLike)):
-        path = Path(target)
-        tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-        try:
+        with atomic_path(target) as tmp:  # a failed write leaves no temp file behind
             f.write(str(tmp))
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():  # a failed write leaves no temp file behind
-                tmp.unlink()
     else:
         f.write(target)
 

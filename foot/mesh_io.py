@@ -7,13 +7,12 @@ name, then rename).
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from .atomic import write_bytes_atomic
+from .atomic import atomic_path, write_bytes_atomic
 
 _FORMATS = (".obj", ".ply")
 
@@ -85,14 +84,8 @@ def _check_arrays(verts, faces=None, normals=None, colors=None, what: str = "mes
 
 
 def _export_atomic(geom, path: Path, ext: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{ext}")
-    try:
+    with atomic_path(path, ext) as tmp:
         geom.export(str(tmp), file_type=ext[1:])
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def save_mesh(path, verts, faces, normals=None, colors=None) -> Path:

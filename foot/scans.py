@@ -28,6 +28,7 @@ from .model import FootModel
 from .objfile import ObjMesh, read_obj, write_obj
 from .skin import SKIN_TONES, skin_texture
 from .toc import SurfaceQuery
+from .atomic import atomic_path, replace_folder
 
 BAKED = "baked.npz"
 
@@ -139,10 +140,8 @@ def bake(folder, model: FootModel, side: str | None = None, cfg: FitConfig = Fit
                 "bone_names": np.array(model.bone_names),
                 "fit_json": np.array(json.dumps({**fit.to_dict(), "config": asdict(cfg)})),
                 "model_digest": np.array(model.digest)})
-    path = Path(folder) / BAKED
-    tmp = path.with_name(f".baked.tmp{os.getpid()}.npz")
-    np.savez_compressed(tmp, **out)
-    os.replace(tmp, path)
+    with atomic_path(Path(folder) / BAKED, ".npz") as tmp:
+        np.savez_compressed(tmp, **out)
     return out
 
 
@@ -305,8 +304,5 @@ def ensure_scans(cache_dir=None, model: FootModel | None = None,
         tmp = root / f".{scan_id(k)}.tmp{os.getpid()}"
         make_standin(tmp, k, model, cfg)
         bake(tmp, model)
-        if folders[k].exists():
-            import shutil
-            shutil.rmtree(folders[k])
-        os.replace(tmp, folders[k])
+        replace_folder(tmp, folders[k])
     return [folders[k] for k in ids]

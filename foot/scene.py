@@ -30,6 +30,7 @@ from foot import colmap, mesh_io
 from foot.camera import Camera
 from foot.atomic import write_bytes_atomic
 from foot.exr import read_maps, write_maps
+from .atomic import replace_folder
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".PNG", ".JPG", ".JPEG")
 _COLMAP_DIRS = ("sparse/0", "sparse", ".")
@@ -144,14 +145,7 @@ def recon_writers(folder, methods: list[str]) -> Iterator[dict[str, Path]]:
             shutil.rmtree(p, ignore_errors=True)
         raise
     for m, tmp in tmps.items():
-        final, old = recon / m, recon / f".{m}.old"
-        if old.exists():
-            shutil.rmtree(old)
-        if final.exists():
-            os.replace(final, old)
-        os.replace(tmp, final)
-        if old.exists():
-            shutil.rmtree(old)
+        replace_folder(tmp, recon / m)
 
 
 def check_writable(folder) -> None:
@@ -171,22 +165,8 @@ def recon_writer(folder, method: str) -> Iterator[Path]:
     ``recon/METHOD`` (an old result is removed only then); on an exception it is deleted,
     so a failure never leaves a partial ``recon/METHOD``.
     """
-    recon = Path(folder) / "recon"
-    final, tmp, old = (recon / _check_method(method), recon / f".{method}.tmp", recon / f".{method}.old")
-    for p in (tmp, old):
-        if p.exists():
-            shutil.rmtree(p)
-    tmp.mkdir(parents=True)
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if final.exists():
-        os.replace(final, old)
-    os.replace(tmp, final)
-    if old.exists():
-        shutil.rmtree(old)
+    with recon_writers(folder, [method]) as tmps:
+        yield tmps[method]
 
 
 def detect_layout(folder: Path) -> str:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import re
 import tarfile
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Iterator
 import numpy as np
 
 from foot.exr import read_maps
+from .atomic import atomic_path
 
 _SHARD_RE = re.compile(r"^shard-(\d{6,})\.tar$")
 
@@ -81,13 +81,8 @@ def _add_member(tar: tarfile.TarFile, name: str, data: bytes) -> None:
 
 def _atomic_write(path: Path, write) -> None:
     """Call ``write(tmp_path)`` then rename to ``path``; the temp file is removed on error."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_shard(out_dir, index: int, samples: list[dict], failed: list[dict] | None = None) -> Path:

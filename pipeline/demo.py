@@ -20,7 +20,6 @@ stage and the stages that read its outputs (:mod:`pipeline.stages`).
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import time
@@ -30,6 +29,7 @@ from pathlib import Path
 from pipeline.demo_config import DemoConfig, DemoLayout, config_dict, load_config
 from pipeline.runcmd import CommandError, run_command, stage_env
 from pipeline.stages import Stage, StageResult, run_pipeline
+from foot.atomic import replace_folder, write_json_atomic
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "demo.yaml"
 NOT_HASHED = ("workers", "device")  # change speed, not results
@@ -53,11 +53,7 @@ def prepare_assets(cache: str, out: str) -> None:
 
     model = default_model()
     folders = [str(getattr(f, "folder", f)) for f in ensure_scans(cache, model)]
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps({"model_digest": model.digest, "scans": folders}, indent=1))
-    os.replace(tmp, out)
+    write_json_atomic(out, {"model_digest": model.digest, "scans": folders})
     print(f"model {model.digest}: {len(folders)} scans in {Path(folders[0]).parent}")
 
 
@@ -138,9 +134,7 @@ def _reconstruct(r: Runner):
                 errors[inputs] = e.last
                 continue
             for d in sorted(p for p in scene_recon.iterdir() if p.is_dir() and not p.name.startswith(".")):
-                target = r.layout.recon / f"{d.name}-{inputs}"
-                shutil.rmtree(target, ignore_errors=True)  # a resumed run replaces its old result
-                os.replace(d, target)
+                replace_folder(d, r.layout.recon / f"{d.name}-{inputs}")  # replaces an old result
         shutil.rmtree(scene_recon, ignore_errors=True)
         (r.layout.recon / "errors.json").unlink(missing_ok=True)
         if errors:
@@ -199,10 +193,7 @@ def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sy
 
 
 def write_config(cfg: DemoConfig, layout: DemoLayout) -> None:
-    layout.root.mkdir(parents=True, exist_ok=True)
-    tmp = layout.config.with_name(f".{layout.config.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(config_dict(cfg), indent=1))
-    os.replace(tmp, layout.config)
+    write_json_atomic(layout.config, config_dict(cfg))
 
 
 def run_demo(cfg: DemoConfig, log=print) -> list[StageResult]:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import datetime
 import html
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from typing import Optional
 from pipeline import report_sections as sec
 from foot.config import from_dict
 from pipeline.demo_config import DemoLayout, ReportSettings
+from foot.atomic import atomic_path, write_text_atomic
 
 STAGE_ORDER = ("assets", "dataset", "train", "scene", "predict", "reconstruct", "measure")
 
@@ -123,10 +123,7 @@ def build_report(layout: DemoLayout, settings: ReportSettings = ReportSettings()
     ]
     text = page("FOCUS foot reconstruction: demo report", sections,
                 f"Built {when} from {layout.root}. Eval scene: held-out scan {held}.")
-    layout.report.parent.mkdir(parents=True, exist_ok=True)
-    tmp = layout.report.with_name(f".{layout.report.name}.tmp{os.getpid()}")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, layout.report)
+    write_text_atomic(layout.report, text)
     return layout.report
 
 
@@ -162,12 +159,11 @@ def dump_dom(html_path: Path, timeout: float = 120) -> str:
 def screenshot(html_path: Path, png_path: Path, window=(1280, 2400), timeout: float = 120) -> Path:
     """Save a PNG screenshot of the page's top ``window`` (width, height) pixels (atomic)."""
     png_path = Path(png_path)
-    tmp = png_path.with_name(f".{png_path.stem}.tmp{os.getpid()}.png")
-    _chromium([f"--screenshot={tmp}", f"--window-size={int(window[0])},{int(window[1])}",
-               Path(html_path).resolve().as_uri()], timeout)
-    if not tmp.is_file() or tmp.stat().st_size == 0:
-        raise RuntimeError(f"chromium wrote no screenshot of {html_path}")
-    os.replace(tmp, png_path)
+    with atomic_path(png_path, ".png") as tmp:
+        _chromium([f"--screenshot={tmp}", f"--window-size={int(window[0])},{int(window[1])}",
+                   Path(html_path).resolve().as_uri()], timeout)
+        if not tmp.is_file() or tmp.stat().st_size == 0:
+            raise RuntimeError(f"chromium wrote no screenshot of {html_path}")
     return png_path
 
 

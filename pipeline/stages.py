@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
+from foot.atomic import write_text_atomic
 
 STAMP_VERSION = 1
 
@@ -135,11 +135,7 @@ def read_stamp(path: Path) -> Optional[dict]:
 
 def write_stamp(path: Path, stamp: dict) -> None:
     """Write ``stamp`` as JSON atomically (temporary name, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(stamp, indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(stamp, indent=1, sort_keys=True))
 
 
 def freshness(stamp: Optional[dict], key: str, inputs: dict, root: Path) -> tuple[bool, str]:

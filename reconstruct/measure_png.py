@@ -8,7 +8,6 @@ height, seen from the medial side (the arch).
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from foot.geometry import cut_below, face_normals
+from foot.atomic import atomic_path
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,6 @@ def _draw_legend(draw, m, y0: int) -> None:
 
 
 def _save_atomic(img: Image.Image, path: Path) -> Path:
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    img.save(tmp, format="PNG")
-    os.replace(tmp, path)
+    with atomic_path(path, ".png") as tmp:
+        img.save(tmp, format="PNG")
     return path

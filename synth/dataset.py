@@ -21,6 +21,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from synth.assets import resolve_path as _path
+from foot.atomic import write_json_atomic
 
 CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
 
@@ -65,10 +66,7 @@ def _check_dataset_record(out: Path, record: dict) -> None:
             raise SystemExit(f"error: {out} already holds a dataset rendered with another configuration "
                              f"(see {path}); use a new out= folder or delete it")
         return
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(record, indent=1))
-    os.replace(tmp, path)
+    write_json_atomic(path, record)
 
 
 def versions() -> dict:

@@ -17,7 +17,6 @@ is listed complete only once its tar and index agree.
 from __future__ import annotations
 
 import json
-import os
 import queue as queue_mod
 import shutil
 import signal
@@ -30,6 +29,7 @@ from pathlib import Path
 
 from foot.exr import encode_maps
 from foot.shards import complete_shards, dumps_label, write_shard
+from foot.atomic import write_bytes_atomic
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
 
@@ -84,9 +84,7 @@ def sample_key(index: int) -> str:
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    write_bytes_atomic(path, data)
 
 
 def staging_dir(out, index: int) -> Path:

@@ -74,6 +74,7 @@ def render_scene(spec: dict, out: Path, quiet: bool = True) -> Path:
     """Render every view of ``spec`` into the scene folder ``out`` (atomic replace)."""
     from tqdm import tqdm  # noqa: PLC0415
 
+    from foot.atomic import replace_folder  # noqa: PLC0415
     from foot.camera import Camera  # noqa: PLC0415
     from foot.exr import write_maps  # noqa: PLC0415
     from foot.mesh_io import save_mesh  # noqa: PLC0415
@@ -99,9 +100,7 @@ def render_scene(spec: dict, out: Path, quiet: bool = True) -> Path:
         write_cameras(tmp, cams, images)
         save_mesh(tmp / "mesh.obj", *ground_truth_mesh(spec, scan))
         (tmp / "scene.json").write_text(json.dumps(spec, indent=1))
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
+        replace_folder(tmp, out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out

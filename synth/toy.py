@@ -8,7 +8,6 @@ and skeleton are the model's own, exactly.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -32,6 +31,7 @@ def write_toy_scan(folder, cfg: ToyScanConfig = ToyScanConfig()) -> Path:
     """Write a toy scan folder (overwrites its files atomically) and return its path."""
     from PIL import Image  # noqa: PLC0415
 
+    from foot.atomic import atomic_path  # noqa: PLC0415
     from foot.model import default_model  # noqa: PLC0415
     from foot.objfile import ObjMesh, write_obj  # noqa: PLC0415
 
@@ -45,9 +45,8 @@ def write_toy_scan(folder, cfg: ToyScanConfig = ToyScanConfig()) -> Path:
                    1.0 - np.arccos(np.clip(d[:, 2] / np.linalg.norm(d, axis=1), -1, 1)) / np.pi], 1)
     rng = np.random.default_rng(cfg.seed)
     tex = np.clip(rng.normal((205, 150, 125), 18, (cfg.texture_size, cfg.texture_size, 3)), 0, 255)
-    tmp = folder / f".texture.tmp{os.getpid()}.png"
-    Image.fromarray(tex.astype(np.uint8)).save(tmp)
-    os.replace(tmp, folder / "texture.png")
+    with atomic_path(folder / "texture.png", ".png") as tmp:
+        Image.fromarray(tex.astype(np.uint8)).save(tmp)
     write_obj(folder / "mesh.obj", ObjMesh(v, f, uv, f, str(folder / "texture.png")))
     fit = {"z_s": model.shape.mean.tolist(), "z_p": model.pose.mean.tolist(), "r": [0.0] * 3, "s": 1.0,
            "t": [0.0] * 3, "side": model.native_side, "toy": asdict(cfg)}
@@ -55,8 +54,7 @@ def write_toy_scan(folder, cfg: ToyScanConfig = ToyScanConfig()) -> Path:
              "joints": model.joints(), "parents": model.parents, "pose_map": model.pose_map,
              "pose_limits": model.pose_limits, "bone_names": np.array(model.bone_names),
              "fit_json": np.array(json.dumps(fit)), "model_digest": np.array(model.digest)}
-    tmp = folder / f".baked.tmp{os.getpid()}.npz"
-    np.savez(tmp, **baked)
-    os.replace(tmp, folder / "baked.npz")
+    with atomic_path(folder / "baked.npz", ".npz") as tmp:
+        np.savez(tmp, **baked)
     (folder / "meta.json").write_text(json.dumps({"side": model.native_side, "toy": True}))
     return folder

@@ -34,3 +34,13 @@ def test_the_rule_sees_imports_inside_functions(tmp_path):
     p = tmp_path / "m.py"
     p.write_text("def f():\n    from train.loop import train\n    import reconstruct.run\n")
     assert _imported_packages(p) == {"train", "reconstruct"}
+
+
+def test_every_rename_goes_through_foot_atomic():
+    """Files and folders are put in place only by foot.atomic's helpers (temporary name, rename,
+    clean-up on failure): no other os.replace / Path.replace in the packages."""
+    import re
+    offenders = [str(p.relative_to(REPO)) for pkg in PACKAGES + ("benchmarks",)
+                 for p in sorted((REPO / pkg).rglob("*.py"))
+                 if p.name != "atomic.py" and re.search(r"os\.replace\(|\.replace\((tmp|stage|new)\b", p.read_text())]
+    assert not offenders, offenders

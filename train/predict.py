@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from PIL import Image
 from tqdm import tqdm
 
-from foot.atomic import write_json_atomic
+from foot.atomic import replace_folder, write_json_atomic
 from foot.exr import write_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.config import AugConfig, from_dict
@@ -205,14 +205,11 @@ def check_output_folder(out: Path) -> None:
 def swap_in(stage: Path, out: Path, keep: tuple[str, ...] = ("frames",)) -> None:
     """Replace ``out`` by ``stage`` (renames; a failure leaves the old ``out``). Subfolders
     named in ``keep`` (extracted video frames) move over from the old ``out``."""
-    old = out.with_name(f".{out.name}.old{os.getpid()}")
     if out.exists():
         for name in keep:
             if (out / name).exists():
-                os.replace(out / name, stage / name)
-        os.replace(out, old)
-    os.replace(stage, out)
-    shutil.rmtree(old, ignore_errors=True)
+                (out / name).rename(stage / name)
+    replace_folder(stage, out)
 
 
 def extract_frames(video: Path, folder: Path) -> Path:

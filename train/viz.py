@@ -6,11 +6,10 @@ mask -> grey.
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
 
 import numpy as np
 from PIL import Image
+from foot.atomic import atomic_path
 
 
 def to_u8(x: np.ndarray) -> np.ndarray:
@@ -56,8 +55,5 @@ def grid(rows: list[list[np.ndarray]], pad: int = 2) -> np.ndarray:
 
 def save_png(path, img: np.ndarray) -> None:
     """Write a uint8 (H, W, 3) picture atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    Image.fromarray(img).save(tmp, format="PNG")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        Image.fromarray(img).save(tmp, format="PNG")
