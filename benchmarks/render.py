@@ -60,16 +60,17 @@ def main() -> None:
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
     from foot.exr import encode_maps
     from synth.assets import load_scan, scan_folders
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
+    from foot.config import from_dict  # noqa: PLC0415
     from synth.jobs import LABEL_MAPS
     from synth.render import Renderer
     from synth.spec import sample_spec
     from synth.toy import write_toy_scan
 
     d = OmegaConf.load(CONF)
-    render = from_mapping(RenderSettings, {**dict(d.render), "width": args.width, "height": args.height,
+    render = from_dict(RenderSettings, {**dict(d.render), "width": args.width, "height": args.height,
                                            "spp": args.spp, "device": args.device, "threads": args.threads})
-    cfg = SynthConfig(camera=from_mapping(CameraShell, d.camera), appearance=from_mapping(Appearance, d.appearance),
+    cfg = SynthConfig(camera=from_dict(CameraShell, d.camera), appearance=from_dict(Appearance, d.appearance),
                       render=render)
     tmp = tempfile.TemporaryDirectory()
     folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(args.scans)

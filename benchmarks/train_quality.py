@@ -20,7 +20,8 @@ from train.augment import linear_to_srgb, quantise, warp_labels
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.data import scan_of
 from train.loop import template_box
-from train.config import from_dict, TrainConfig
+from foot.config import from_dict
+from train.config import TrainConfig
 from train.metrics import MetricAccumulator
 from train.predict import crop_setting, full_frame
 from train.refine import refine
@@ -48,7 +49,7 @@ def samples(data: str, scans: set[str]):
 def evaluate(ckpt_path: str, data: str, scans: set[str], refine_flag=None) -> dict:
     ckpt = load_checkpoint(ckpt_path)
     model = model_from_checkpoint(ckpt, ckpt_path).eval()
-    cfg = from_dict(ckpt["config"], TrainConfig)
+    cfg = from_dict(TrainConfig, ckpt["config"])
     acc = MetricAccumulator(template_box(cfg))
     crop = crop_setting(ckpt, refine_flag)
     long_side = max(ckpt["train_size"])

@@ -1,8 +1,18 @@
-"""Frozen dataclass configs from and to plain dicts (YAML / hydra / JSON), for every package."""
+"""Frozen dataclass configs from and to plain dicts (YAML / hydra / JSON): the one builder of
+every package's configs.
+
+:func:`from_dict` builds nested dataclasses, turns lists into tuples, converts numbers to the
+field's ``int`` / ``float`` / ``bool`` type (an error names the key and what it got), rejects
+unknown keys by name, and runs the dataclass's ``validate()`` when it has one.
+"""
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import fields, is_dataclass
 from typing import Any
+
+_SCALARS = {"int": int, "float": float, "bool": bool}
 
 
 def to_dict(cfg: Any) -> Any:
@@ -14,24 +24,56 @@ def to_dict(cfg: Any) -> Any:
     return cfg
 
 
-def from_dict(cls: type, d: dict | None) -> Any:
-    """Build a (nested) frozen config from a dict, rejecting unknown keys."""
+def from_dict(cls: type, d: Mapping | None) -> Any:
+    """Build the (nested) frozen dataclass ``cls`` from a mapping (see module doc)."""
     d = dict(d or {})
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(d) - set(known))
     if unknown:
         raise ValueError(f"unknown {cls.__name__} keys {unknown}; known: {sorted(known)}")
-    kwargs = {}
-    defaults = cls()
-    for name, f in known.items():
-        if name not in d:
-            continue
-        cur = getattr(defaults, name)
-        val = d[name]
-        if is_dataclass(cur):
-            kwargs[name] = from_dict(type(cur), val)
-        elif isinstance(cur, tuple):
-            kwargs[name] = tuple(val)
-        else:
-            kwargs[name] = type(cur)(val) if cur is not None else val
-    return cls(**kwargs)
+    kwargs = {name: _value(known[name], value) for name, value in d.items()}
+    obj = cls(**kwargs)
+    if callable(getattr(obj, "validate", None)):
+        obj.validate()
+    return obj
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def _value(f: dataclasses.Field, value: Any) -> Any:
+    default = _default(f)
+    if is_dataclass(default) and (isinstance(value, Mapping) or hasattr(value, "items")):
+        return from_dict(type(default), value)
+    if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig":
+        return tuple(value)
+    ann = f.type if isinstance(f.type, str) else f.type.__name__ if isinstance(f.type, type) else str(f.type)
+    return _scalar(f.name, value, ann)
+
+
+def _scalar(key: str, value: Any, annotation: str) -> Any:
+    """``value`` as the ``int`` / ``float`` / ``bool`` field ``key`` wants (also inside
+    ``Optional``); ValueError naming the key otherwise. Other annotations pass through."""
+    ann = annotation.replace("typing.", "").strip()
+    if ann.startswith("Optional[") and ann.endswith("]"):
+        ann = ann[len("Optional["):-1]
+    ann = ann.replace(" | None", "").replace("None | ", "")
+    want = _SCALARS.get(ann)
+    if want is None or value is None or type(value) is want:
+        return value
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if want is int and isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        return int(value)
+    if want is float and isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    what = {int: "an integer", float: "a number", bool: "true or false"}[want]
+    raise ValueError(f"{key}: expected {what}, got {value!r}")

@@ -6,8 +6,7 @@ unit in the key name. Distances are metres.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, field
 
 
 def _check_range(name: str, lo_hi, lo_bound=None, hi_bound=None) -> None:
@@ -139,45 +138,6 @@ class RenderSettings:
             raise ValueError(f"device must be cpu, gpu or auto, got {self.device!r}")
         if self.filter_width <= 0:
             raise ValueError(f"filter_width must be > 0, got {self.filter_width}")
-
-
-def to_dict(obj) -> dict[str, Any]:
-    """A config dataclass -> JSON-ready dict (tuples become lists)."""
-    return asdict(obj)
-
-
-def from_mapping(cls, mapping) -> Any:
-    """Build dataclass ``cls`` from a mapping (e.g. a hydra/omegaconf node), lists -> tuples.
-
-    Unknown keys raise ``ValueError`` naming them.
-    """
-    mapping = dict(mapping or {})
-    names = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(mapping) - set(names))
-    if unknown:
-        raise ValueError(f"unknown {cls.__name__} keys: {unknown}; known: {sorted(names)}")
-    kw = {}
-    for k, v in mapping.items():
-        if isinstance(v, (list, tuple)) or type(v).__name__ == "ListConfig":
-            v = tuple(v)
-        kw[k] = _scalar(k, v, str(names[k].type))
-    obj = cls(**kw)
-    obj.validate()
-    return obj
-
-
-def _scalar(key: str, value, annotation: str):
-    """``value`` as the ``int`` / ``float`` / ``bool`` field ``key`` wants; ValueError naming
-    the key otherwise (other annotations pass through)."""
-    kinds = {"int": int, "float": float, "bool": bool}
-    want = kinds.get(annotation)
-    if want is None or value is None or (type(value) is want):
-        return value
-    if want is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if want is int and isinstance(value, str) and value.strip().lstrip("-").isdigit():
-        return int(value)
-    raise ValueError(f"{key}: expected {'an integer' if want is int else 'a ' + want.__name__}, got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -28,12 +28,13 @@ CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retrie
 
 def synth_config(cfg) -> dict:
     """The ``SynthConfig`` dict of a hydra config (validated; raises on impossible ranges)."""
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping, to_dict  # noqa: PLC0415
+    from foot.config import from_dict, to_dict  # noqa: PLC0415
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
 
-    render = from_mapping(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
+    render = from_dict(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
                                            "spp": cfg.spp, "device": cfg.device, "threads": cfg.threads})
-    sc = SynthConfig(camera=from_mapping(CameraShell, cfg.camera),
-                     appearance=from_mapping(Appearance, cfg.appearance), render=render)
+    sc = SynthConfig(camera=from_dict(CameraShell, cfg.camera),
+                     appearance=from_dict(Appearance, cfg.appearance), render=render)
     sc.validate()
     return {"camera": to_dict(sc.camera), "appearance": to_dict(sc.appearance), "render": to_dict(sc.render)}
 

@@ -197,12 +197,13 @@ def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> 
 def _job_inputs(job: ShardJob, renderer):
     """Config and loaded scans of a job (scans cached on the renderer when it has a cache)."""
     from synth.assets import load_scan  # noqa: PLC0415
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping  # noqa: PLC0415
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
+    from foot.config import from_dict  # noqa: PLC0415
 
     c = job.config
-    cfg = SynthConfig(camera=from_mapping(CameraShell, c["camera"]),
-                      appearance=from_mapping(Appearance, c["appearance"]),
-                      render=from_mapping(RenderSettings, c["render"]))
+    cfg = SynthConfig(camera=from_dict(CameraShell, c["camera"]),
+                      appearance=from_dict(Appearance, c["appearance"]),
+                      render=from_dict(RenderSettings, c["render"]))
     loader = getattr(renderer, "scan", load_scan)
     return cfg, [loader(f) for f in job.scans], list(job.hdris), list(job.textures)
 

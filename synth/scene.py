@@ -29,13 +29,14 @@ def scene_spec(cfg) -> dict:
     """The eval scene's job spec from a hydra config (validates inputs first)."""
     from foot.scans import load_baked  # noqa: PLC0415
     from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig, from_mapping  # noqa: PLC0415
+    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
+    from foot.config import from_dict  # noqa: PLC0415
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.spec import sample_scene_spec  # noqa: PLC0415
 
-    render = from_mapping(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
+    render = from_dict(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
                                            "spp": cfg.spp, "device": cfg.device, "threads": cfg.threads})
-    sc = SynthConfig(camera=CameraShell(), appearance=from_mapping(Appearance, cfg.appearance), render=render)
+    sc = SynthConfig(camera=CameraShell(), appearance=from_dict(Appearance, cfg.appearance), render=render)
     folders = scan_folders(_path(cfg.scans), _path(cfg.cache_dir))
     by_id = {Path(f).name: f for f in folders}
     scan_id = cfg.scan if cfg.scan is not None else sorted(by_id)[-1]

@@ -17,7 +17,8 @@ import numpy as np
 from foot.camera import Camera, intrinsics
 from foot.scans import pose_scan
 from synth.assets import ScanAsset
-from synth.config import SynthConfig, to_dict
+from foot.config import to_dict
+from synth.config import SynthConfig
 from synth.shaders.floor import FLOOR_KINDS
 
 SPEC_VERSION = 1

@@ -253,12 +253,13 @@ def test_training_size_is_checked_before_anything(tmp_path, over, match):
 
 
 def test_synth_sizes_name_the_key():
-    from synth.config import RenderSettings, from_mapping
+    from synth.config import RenderSettings
+    from foot.config import from_dict  # noqa: PLC0415
     for bad, match in ((0, "too small"), (-5, "too small"), ("abc", "width: expected an integer"),
                        (2.5, "width: expected an integer")):
         with pytest.raises(ValueError, match=match):
-            from_mapping(RenderSettings, {"width": bad})
-    assert from_mapping(RenderSettings, {"width": "64"}).width == 64
+            from_dict(RenderSettings, {"width": bad})
+    assert from_dict(RenderSettings, {"width": "64"}).width == 64
 
 
 @pytest.mark.parametrize("over, key", [({"steps": 4}, "steps"), ({"width": 56}, "width"), ("data", "data")])

@@ -11,7 +11,8 @@ from omegaconf import OmegaConf
 from foot.camera import Camera
 from foot.shards import complete_shards, iter_shard, read_index
 from synth.assets import hdri_files, load_scan, scan_folders, texture_files
-from synth.config import CameraShell, SynthConfig, from_mapping
+from synth.config import CameraShell, SynthConfig
+from foot.config import from_dict
 from synth.jobs import ShardJob, plan_shards, run_shard, staging_dir
 from synth.labels import labels_from_channels
 from synth.spec import posed_vertices, sample_spec, world_vertices
@@ -82,11 +83,11 @@ def test_spec_respects_ranges_and_places_the_foot(scans):
 
 def test_impossible_ranges_are_refused():
     with pytest.raises(ValueError, match="camera.distance"):
-        from_mapping(CameraShell, {"distance": [0.6, 0.3]})
+        from_dict(CameraShell, {"distance": [0.6, 0.3]})
     with pytest.raises(ValueError, match="camera.elevation_deg"):
-        from_mapping(CameraShell, {"elevation_deg": [10, 120]})
+        from_dict(CameraShell, {"elevation_deg": [10, 120]})
     with pytest.raises(ValueError, match="unknown CameraShell keys"):
-        from_mapping(CameraShell, {"fov": 3})
+        from_dict(CameraShell, {"fov": 3})
     with pytest.raises(ValueError, match="shards"):
         plan_shards(10, 4, only=[5])
 

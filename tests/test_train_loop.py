@@ -110,18 +110,19 @@ def test_yaml_defaults_are_the_dataclass_defaults():
 
     from omegaconf import OmegaConf
 
-    from train.config import TrainConfig, from_dict
+    from foot.config import from_dict
+    from train.config import TrainConfig
     from train.predict import PredictConfig
     conf = Path(__file__).resolve().parents[1] / "conf"
     doc = OmegaConf.to_container(OmegaConf.load(conf / "train.yaml"))
     doc.pop("hydra")
-    assert from_dict(doc) == TrainConfig()
+    assert from_dict(TrainConfig, doc) == TrainConfig()
     doc = OmegaConf.to_container(OmegaConf.load(conf / "predict.yaml"))
     for k in ("hydra", "defaults"):
         doc.pop(k)
-    assert from_dict(doc, PredictConfig) == PredictConfig(ckpt="runs/train/last.ckpt")
+    assert from_dict(PredictConfig, doc) == PredictConfig(ckpt="runs/train/last.ckpt")
     with pytest.raises(ValueError, match="unknown TrainConfig keys"):
-        from_dict({"stepz": 3})
+        from_dict(TrainConfig, {"stepz": 3})
 
 
 def test_scan_split_rules():

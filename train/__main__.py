@@ -5,7 +5,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from foot.errors import cli_errors
-from train.config import from_dict
+from foot.config import from_dict
+from train.config import TrainConfig
 from train.loop import train
 
 
@@ -13,7 +14,7 @@ from train.loop import train
 def main(cfg: DictConfig) -> None:
     """Resolve the hydra config into a TrainConfig and train; bad input -> one error line."""
     with cli_errors():
-        train(from_dict(OmegaConf.to_container(cfg, resolve=True)))
+        train(from_dict(TrainConfig, OmegaConf.to_container(cfg, resolve=True)))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ from typing import Any
 import torch
 
 from foot.atomic import write_bytes_atomic
-from train.config import ModelConfig, from_dict
+from foot.config import from_dict
+from train.config import ModelConfig
 from train.network import FootNet
 
 FORMAT = "focus-foot-predictor/1"
@@ -53,7 +54,7 @@ def load_checkpoint(path, map_location: str | torch.device = "cpu") -> dict[str,
 def model_from_checkpoint(ckpt: dict[str, Any], path: str = "<checkpoint>") -> FootNet:
     """Rebuild the network of a loaded checkpoint (eval mode, CPU)."""
     try:
-        cfg = from_dict(ckpt["model_config"], ModelConfig)
+        cfg = from_dict(ModelConfig, ckpt["model_config"])
         model = FootNet(cfg)
         model.load_state_dict(ckpt["model"])
     except (ValueError, TypeError, RuntimeError, KeyError) as e:

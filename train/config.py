@@ -8,9 +8,9 @@ The hydra YAML (``conf/train.yaml``) is flat for the command contract
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Optional
+
 
 
 @dataclass(frozen=True)
@@ -147,31 +147,3 @@ class TrainConfig:
     aug: AugConfig = field(default_factory=AugConfig)
     loss: LossConfig = field(default_factory=LossConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
-
-
-def _build(cls: type, values: dict[str, Any]) -> Any:
-    """Dataclass ``cls`` from a dict: nested dataclasses recursively, lists -> tuples."""
-    known = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - set(known))
-    if unknown:
-        raise ValueError(f"unknown {cls.__name__} keys: {unknown}; known: {sorted(known)}")
-    kwargs = {}
-    for name, value in values.items():
-        f = known[name]
-        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
-        if dataclasses.is_dataclass(default) and isinstance(value, dict):
-            value = _build(type(default), value)
-        elif isinstance(value, list):
-            value = tuple(value)
-        kwargs[name] = value
-    return cls(**kwargs)
-
-
-def from_dict(values: dict[str, Any], cls: type = TrainConfig) -> Any:
-    """Build a config dataclass from a plain (resolved) dict; unknown keys are an error."""
-    return _build(cls, dict(values))
-
-
-def to_dict(cfg: Any) -> dict[str, Any]:
-    """Plain-dict (JSON-able) form of a config dataclass."""
-    return dataclasses.asdict(cfg)

@@ -24,7 +24,8 @@ from tqdm import tqdm
 from foot.atomic import write_json_atomic
 from foot.shards import shard_urls
 from train.checkpoint import load_checkpoint, save_checkpoint
-from train.config import TrainConfig, to_dict
+from foot.config import to_dict
+from train.config import TrainConfig
 from train.data import StreamSpec, TrainStream, list_scans, split_scans
 from train.losses import total_loss
 from train.network import FootNet, count_parameters
@@ -366,5 +367,5 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
 
 def train_from_dict(values: dict[str, Any], overrides: Optional[dict] = None) -> dict[str, Any]:
     """Convenience for scripts/tests: plain dict (+ overrides) -> :func:`train`."""
-    from train.config import from_dict
-    return train(from_dict({**values, **(overrides or {})}))
+    from foot.config import from_dict
+    return train(from_dict(TrainConfig, {**values, **(overrides or {})}))

@@ -34,7 +34,8 @@ from tqdm import tqdm
 from foot.atomic import replace_folder, write_json_atomic
 from foot.exr import write_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint
-from train.config import AugConfig, from_dict
+from foot.config import from_dict
+from train.config import AugConfig
 from train.loop import pick_device
 from train.losses import expected_angle
 from train.network import FootNet
@@ -75,7 +76,7 @@ class PredictConfig:
 
 def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tuple[int, int], AugConfig]]:
     """``((h, w), aug)`` of the refinement pass for a checkpoint, or None (no refinement)."""
-    aug = from_dict((ckpt.get("config") or {}).get("aug") or {}, AugConfig)
+    aug = from_dict(AugConfig, (ckpt.get("config") or {}).get("aug") or {})
     if refine_flag is False or (refine_flag is None and aug.foot_crop_p <= 0):
         return None
     h, w = ckpt.get("train_size", [256, 192])
@@ -282,14 +283,12 @@ def main(argv: list[str] | None = None) -> None:
     import hydra
     from omegaconf import OmegaConf
 
-    from train.config import from_dict
-
     from foot.errors import cli_errors
 
     @hydra.main(config_path="../conf", config_name="predict", version_base=None)
     def _main(cfg) -> None:
         with cli_errors():
-            run_predict(from_dict(OmegaConf.to_container(cfg, resolve=True), PredictConfig))
+            run_predict(from_dict(PredictConfig, OmegaConf.to_container(cfg, resolve=True)))
 
     _main()
 

@@ -1,0 +1,57 @@
+"""foot.config: the one dict -> frozen dataclass builder of every package's configs."""
+from dataclasses import dataclass, field
+from typing import Optional
+
+import pytest
+
+from foot.config import from_dict, to_dict
+
+
+@dataclass(frozen=True)
+class Inner:
+    size: int = 8
+    ratio: float = 0.5
+    flag: bool = False
+
+    def validate(self) -> None:
+        if self.size < 1:
+            raise ValueError(f"size must be >= 1, got {self.size}")
+
+
+@dataclass(frozen=True)
+class Outer:
+    name: str
+    inner: Inner = field(default_factory=Inner)
+    pair: tuple = (1, 2)
+    budget: Optional[float] = None
+
+
+def test_nested_tuples_and_numbers():
+    o = from_dict(Outer, {"name": "x", "inner": {"size": "16", "ratio": 1}, "pair": [3, 4], "budget": 10})
+    assert o == Outer("x", Inner(16, 1.0), (3, 4), 10.0)
+    assert isinstance(o.inner.ratio, float) and isinstance(o.budget, float)
+    assert to_dict(o) == {"name": "x", "inner": {"size": 16, "ratio": 1.0, "flag": False}, "pair": [3, 4],
+                          "budget": 10.0}
+    assert from_dict(Outer, to_dict(o)) == o
+
+
+@pytest.mark.parametrize("d, match", [({"name": "x", "inner": {"size": "abc"}}, "size: expected an integer, got 'abc'"),
+                                      ({"name": "x", "inner": {"size": 2.5}}, "size: expected an integer"),
+                                      ({"name": "x", "inner": {"flag": "yes"}}, "flag: expected true or false"),
+                                      ({"name": "x", "budget": "soon"}, "budget: expected a number"),
+                                      ({"name": "x", "inner": {"size": 0}}, "size must be >= 1"),
+                                      ({"name": "x", "sizee": 3}, r"unknown Outer keys \['sizee'\]")])
+def test_bad_values_name_the_key(d, match):
+    with pytest.raises(ValueError, match=match):
+        from_dict(Outer, d)
+
+
+def test_every_package_builds_its_configs_with_it():
+    import reconstruct.config as rc
+    import synth.config as sc
+    import train.config as tc
+    assert from_dict(tc.TrainConfig, {"steps": "12"}).steps == 12
+    assert from_dict(rc.ReconConfig, {"sfm": {"poisson_depth": 7}}).sfm.poisson_depth == 7
+    with pytest.raises(ValueError, match="too small"):
+        from_dict(sc.RenderSettings, {"width": 4})      # the dataclass's validate() runs
+    assert not hasattr(tc, "_build") and not hasattr(sc, "from_mapping")
