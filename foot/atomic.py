@@ -64,3 +64,13 @@ def replace_folder(new, final) -> Path:
     os.replace(new, final)
     shutil.rmtree(old, ignore_errors=True)
     return final
+
+
+def check_writable(folder) -> None:
+    """OSError naming ``folder`` (created if missing) when files cannot be written there: for
+    commands to call before any work."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / f".probe{os.getpid()}"
+    probe.write_bytes(b"")
+    probe.unlink()

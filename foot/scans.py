@@ -28,7 +28,7 @@ from .model import FootModel
 from .objfile import ObjMesh, read_obj, write_obj
 from .skin import SKIN_TONES, skin_texture
 from .toc import SurfaceQuery
-from .atomic import atomic_path, replace_folder
+from .atomic import atomic_path, check_writable, replace_folder
 
 BAKED = "baked.npz"
 
@@ -300,6 +300,8 @@ def ensure_scans(cache_dir=None, model: FootModel | None = None,
         raise ValueError(f"stand-in scan numbers must be in 0..{cfg.n_scans - 1}, got {bad}")
     folders = {k: root / scan_id(k) for k in ids}
     todo = [k for k in ids if not scan_complete(folders[k])]
+    if todo:
+        check_writable(root)  # before minutes of work
     for k in tqdm(todo, desc="stand-in scans", disable=not progress or not todo):
         tmp = root / f".{scan_id(k)}.tmp{os.getpid()}"
         make_standin(tmp, k, model, cfg)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
@@ -146,15 +145,6 @@ def recon_writers(folder, methods: list[str]) -> Iterator[dict[str, Path]]:
         raise
     for m, tmp in tmps.items():
         replace_folder(tmp, recon / m)
-
-
-def check_writable(folder) -> None:
-    """OSError naming ``folder`` (created if missing) when files cannot be written there."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    probe = folder / f".probe{os.getpid()}"
-    probe.write_bytes(b"")
-    probe.unlink()
 
 
 @contextmanager

@@ -15,7 +15,8 @@ from tqdm import tqdm
 
 from foot import mesh_io
 from foot.geometry import closest_point, face_areas, face_normals, sample_surface, vertex_normals
-from foot.scene import Scene, check_writable, recon_writers
+from foot.atomic import check_writable
+from foot.scene import Scene, recon_writers
 
 from .config import ReconConfig, to_dict
 from .sfm import PointCloud, mesh_from_points, oriented_points

@@ -21,7 +21,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from synth.assets import resolve_path as _path
-from foot.atomic import write_json_atomic
+from foot.atomic import check_writable, write_json_atomic
 
 CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
 
@@ -124,8 +124,9 @@ def run(cfg, in_process: bool = False) -> dict:
         from synth.blender import require_bpy  # noqa: PLC0415
 
         require_bpy()
-    jobs, total, record = build_jobs(cfg)
     out = Path(_path(cfg.out))
+    check_writable(out)  # before the stand-in scans are made or anything renders
+    jobs, total, record = build_jobs(cfg)
     _check_dataset_record(out, record)
     stats = run_pool(jobs, 0 if in_process else int(cfg.workers), total, desc=f"synth -> {out}")
     summary = {k: sum(s[k] for s in stats) for k in ("rendered", "skipped", "failed")}

@@ -128,10 +128,12 @@ def main(cfg: DictConfig) -> None:
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.blender import require_bpy  # noqa: PLC0415
 
+    from foot.atomic import check_writable  # noqa: PLC0415
     from foot.errors import cli_errors  # noqa: PLC0415
 
     with cli_errors(RuntimeError):
         require_bpy()  # before the stand-ins' mesh processing (bpy/pymeshlab Embree clash)
+        check_writable(Path(_path(cfg.out)).parent)  # before any work
         spec = scene_spec(cfg)
         spec["config"] = OmegaConf.to_container(cfg, resolve=True)
         out = Path(_path(cfg.out))

@@ -293,11 +293,17 @@ def test_checkpoint_save_on_a_full_disk_says_disk_full(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("cmd", [["reconstruct.measure", "mesh=MESH", "out=/proc/focus_nope"],
-                                 ["foot", "model", "--export-obj", "/proc/focus_nope/foot.obj"]])
+                                 ["foot", "model", "--export-obj", "/proc/focus_nope/foot.obj"],
+                                 ["foot", "scans", "--cache", "/proc/focus_nope"],
+                                 ["synth.dataset", "out=/proc/focus_nope", "n=1"],
+                                 ["synth.scene", "out=/proc/focus_nope/scene", "views=2"],
+                                 ["train", "data=/proc/focus_nope", "out=/proc/focus_nope/run"]])
 def test_unwritable_outputs_end_in_one_line(tmp_path, cmd):
     v, f = _foot_mesh()
     save_mesh(tmp_path / "foot.ply", v, f)
     cmd = [c.replace("MESH", str(tmp_path / "foot.ply")) for c in cmd]
-    r = subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True, timeout=120,
+                       cwd=tmp_path)   # checked before any work: nothing is made, not even a cache
     lines = r.stderr.strip().splitlines()
+    assert not (tmp_path / "cache").exists()
     assert r.returncode == 2 and len(lines) == 1 and "/proc/focus_nope" in lines[0], r.stderr[-800:]
