@@ -67,10 +67,19 @@ def replace_folder(new, final) -> Path:
 
 
 def check_writable(folder) -> None:
-    """OSError naming ``folder`` (created if missing) when files cannot be written there: for
-    commands to call before any work."""
+    """OSError naming ``folder`` when files cannot be written there, for commands to call before
+    any work. Nothing is created: the nearest existing folder on the path is probed."""
+    import errno
+
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    probe = folder / f".probe{os.getpid()}"
-    probe.write_bytes(b"")
-    probe.unlink()
+    near = folder
+    while not near.exists() and near != near.parent:
+        near = near.parent
+    if not near.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, "a path component is not a folder", str(near))
+    probe = near / f".probe{os.getpid()}"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise OSError(e.errno, e.strerror, str(folder)) from None
