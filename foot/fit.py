@@ -60,7 +60,7 @@ class SurfaceProblem:
 
     def __init__(self, model: FootModel, side: str, pts: np.ndarray, nrm: np.ndarray,
                  cfg: FitConfig, rng: np.random.Generator):
-        self.model, self.cfg = model, cfg
+        self.cfg = cfg
         self.foot = TorchFoot(model, torch.float64, field_dtype=torch.float32)
         self.layout = Layout(len(model.shape.mean))
         self.sign = model.mirror_sign(side)
@@ -79,7 +79,6 @@ class SurfaceProblem:
     def match(self, theta: torch.Tensor) -> None:
         """Refresh both sets of pairs at theta (scan samples pair with the nearest vertex of
         the dense model surface, on its vertex normal)."""
-        faces = self.faces
         mesh = self.surface_mesh(theta)
         d_sm, i_sm = cKDTree(mesh).query(self.P)
         keep_s = d_sm < self.cfg.max_dist
@@ -88,7 +87,7 @@ class SurfaceProblem:
         # rows: model samples (target scan point, scan normal), then scan samples (model normal)
         self.target = torch.as_tensor(np.concatenate([self.P[i_ms[keep_m]], self.P[keep_s]]))
         self.normal = torch.as_tensor(np.concatenate([self.N[i_ms[keep_m]],
-                                                      vertex_normals(mesh, faces)[i_sm[keep_s]]]))
+                                                      vertex_normals(mesh, self.faces)[i_sm[keep_s]]]))
         n_m, n_s = max(int(keep_m.sum()), 1), max(int(keep_s.sum()), 1)
         self.w = torch.as_tensor(np.concatenate([np.full(keep_m.sum(), 1 / np.sqrt(n_m)),
                                                  np.full(keep_s.sum(), 1 / np.sqrt(n_s))]))
@@ -109,8 +108,7 @@ class SurfaceProblem:
 
     def distances(self, theta: torch.Tensor) -> np.ndarray:
         """(Ns,) distance of every scan sample to the model surface at theta."""
-        faces = self.faces
-        return SurfaceQuery(self.surface_mesh(theta), faces).closest(self.P)[3]
+        return SurfaceQuery(self.surface_mesh(theta), self.faces).closest(self.P)[3]
 
 
 def fit_to_surface(model: FootModel, verts: np.ndarray, faces: np.ndarray, side: str,
@@ -118,7 +116,7 @@ def fit_to_surface(model: FootModel, verts: np.ndarray, faces: np.ndarray, side:
     """Fit FIND to a mesh (verts (V, 3) metres, world frame) of a ``side`` foot.
 
     ``losses`` of the result holds the scan samples' distance to the fitted surface
-    (``median_mm``, ``p95_mm``, ``rms_mm``), the objective (``cost``) and the settings.
+    (``median_mm``, ``p95_mm``, ``rms_mm``) and the objective (``cost``).
     """
     rng = np.random.default_rng(cfg.seed)
     verts, faces = np.asarray(verts, float), np.asarray(faces)

@@ -197,8 +197,9 @@ class FootModel:
     def joints(self, z_s=None, z_p=None) -> np.ndarray:
         """(B, 3) rig joints of a shape, world frame, native side: the rest joints moved by the
         regressed displacement of the template vertices around them."""
-        moved = self.deform(self.verts, z_s, z_p) - self.to_world(self.verts)
-        return self.joints_rest + sk.joint_regressor(self.to_world(self.verts), self.joints_rest) @ moved
+        rest = self.to_world(self.verts)
+        moved = self.deform(self.verts, z_s, z_p) - rest
+        return self.joints_rest + sk.joint_regressor(rest, self.joints_rest) @ moved
 
 
 def _vec(x, n: int, name: str) -> np.ndarray:

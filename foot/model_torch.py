@@ -48,21 +48,23 @@ class TorchFoot(nn.Module):
             raise ValueError(f"bary must be (N, 3) with N = {face_idx.shape[0]}, got {tuple(bary.shape)}")
         return torch.einsum("nk,nki->ni", bary.to(self.verts.dtype), self.verts[self.faces[face_idx]])
 
-    def canonical(self, points: torch.Tensor, z_s: torch.Tensor, z_p: torch.Tensor,
-                  feat: torch.Tensor | None = None) -> torch.Tensor:
+    def canonical(self, points: torch.Tensor, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
         """(N, 3) template points, (B, L) latents -> (B, N, 3) world points, native side, rest
-        placement. ``feat`` = ``self.field.encode(points)`` when the caller has it."""
+        placement."""
         points = points.to(self.verts.dtype)
-        feat = self.field.encode(points.to(self.B_dtype)) if feat is None else feat
+        feat = self.field.encode(points.to(self.field_dtype))
         B, N = z_s.shape[0], points.shape[0]
         zs = z_s[:, None].expand(B, N, -1).reshape(B * N, -1)
         zp = z_p[:, None].expand(B, N, -1).reshape(B * N, -1)
         disp = self.field.displacement(feat.repeat(B, 1), zs.to(feat.dtype), zp.to(feat.dtype))
-        disp = disp.reshape(B, N, 3).to(points.dtype)
+        return self.placed(points, disp.reshape(B, N, 3).to(points.dtype))
+
+    def placed(self, points: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
+        """Template points (..., 3) moved by FIND's displacement (..., 3), in the world frame."""
         return (points + disp) @ self.place_R.T + self.place_t
 
     @property
-    def B_dtype(self) -> torch.dtype:
+    def field_dtype(self) -> torch.dtype:
         """The field's dtype (float32 fields run fits twice as fast; the rest stays float64)."""
         return self.field.B.dtype
 
@@ -108,7 +110,7 @@ class FixedPoints:
         self.points = points
         if feat is None:
             with torch.no_grad():
-                feat = foot.field.encode(points.to(foot.B_dtype))
+                feat = foot.field.encode(points.to(foot.field_dtype))
         self.feat = feat
         self._memo = None
 
@@ -128,13 +130,13 @@ class FixedPoints:
     def _local(self, z_s: torch.Tensor, z_p: torch.Tensor) -> torch.Tensor:
         f, dt = self.foot, self.feat.dtype
         disp = f.field.displacement(self.feat, z_s.to(dt), z_p.to(dt)).to(self.points.dtype)
-        return (self.points + disp) @ f.place_R.T + f.place_t
+        return f.placed(self.points, disp)
 
     def local_jacobian(self, z_s: torch.Tensor, z_p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         f, dt = self.foot, self.feat.dtype
         disp, J = f.field.displacement_jacobian(self.feat, z_s.to(dt), z_p.to(dt))
         disp, J = disp.to(self.points.dtype), J.to(self.points.dtype)
-        return (self.points + disp) @ f.place_R.T + f.place_t, torch.einsum("ij,njk->nik", f.place_R, J)
+        return f.placed(self.points, disp), torch.einsum("ij,njk->nik", f.place_R, J)
 
     def world(self, z_s, z_p, r, s, t, sign: float = 1.0) -> torch.Tensor:
         """(L,), (L,), (3,), scalar, (3,) -> (N, 3) world points."""

@@ -115,14 +115,20 @@ def skeleton_in_scan_frame(model: FootModel, fit) -> tuple[np.ndarray, np.ndarra
     return joints, pm @ sk.rodrigues(np.asarray(fit.r)).T
 
 
+def closest_corners(mesh: tuple[np.ndarray, np.ndarray], points: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For points (N, 3): the closest point of a mesh posed from the model (``model.posed``: its
+    vertices are the subdivided template's, in that order, and its faces carry the winding of
+    the side), as (corner vertex indices (N, 3), barycentric (N, 3), distance (N,))."""
+    face, bary, _, dist = SurfaceQuery(*mesh).closest(points)
+    return mesh[1][face], bary, dist
+
+
 def transfer(model: FootModel, fit, verts: np.ndarray, level: int) -> dict:
     """TOC, skinning weights and distance of each point (N, 3) from the closest point of the
     fitted model surface (subdivision ``level``)."""
-    fv, ff = fit.mesh(model, level)
-    face, bary, _, dist = SurfaceQuery(fv, ff).closest(verts)
-    tmpl_v = model.surface(level)[0]
-    corners = ff[face]  # the posed mesh's vertices are the subdivided template's, in its order
-    toc = model.toc(np.einsum("nk,nki->ni", bary, tmpl_v[corners]))
+    corners, bary, dist = closest_corners(fit.mesh(model, level), verts)
+    toc = model.toc(np.einsum("nk,nki->ni", bary, model.surface(level)[0][corners]))
     weights = np.einsum("nk,nkb->nb", bary, model.surface_weights(level)[corners])
     return {"toc": toc, "weights": weights, "surface_dist": dist}
 
@@ -207,7 +213,7 @@ def _nail_points(model: FootModel) -> np.ndarray:
     return np.array(idx)
 
 
-def standin_params(k: int, model: FootModel, cfg: StandInConfig = StandInConfig()) -> dict:
+def standin_params(k: int, cfg: StandInConfig = StandInConfig()) -> dict:
     """FIND parameters of stand-in ``k``: latents, scale, side, placement (deterministic)."""
     rng = np.random.default_rng([cfg.seed, k])
     # a Latin-hypercube-like spread: every scan has a distinct level on each shape direction
@@ -224,15 +230,15 @@ def standin_params(k: int, model: FootModel, cfg: StandInConfig = StandInConfig(
 def make_standin(folder, k: int, model: FootModel, cfg: StandInConfig = StandInConfig()) -> None:
     """Generate stand-in scan ``k`` into ``folder`` (mesh.obj, texture.png, meta.json, truth.npz)."""
     rng = np.random.default_rng([cfg.seed, k, 1])
-    p = standin_params(k, model, cfg)
+    p = standin_params(k, cfg)
     z_s, z_p, z_t = model.shape.latent(p["c_shape"]), model.pose.latent(p["c_pose"]), model.tex.latent(p["c_tex"])
     mv, mf = model.posed(z_s, z_p, p["r"], p["s"], [*p["t_xy"], 0.0], p["side"], level=cfg.level)
     t = np.array([*p["t_xy"], -mv[:, 2].min()])
     mv[:, 2] += t[2]
     edge = cfg.edge_min + (cfg.edge_max - cfg.edge_min) * ((3 * k) % cfg.n_scans) / max(cfg.n_scans - 1, 1)
     verts, faces = _remesh(mv, mf, edge)
-    face, bary, _, _ = SurfaceQuery(mv, mf).closest(verts)
-    tmpl = np.einsum("nk,nki->ni", bary, model.surface(cfg.level)[0][mf[face]])
+    corners, bary, _ = closest_corners((mv, mf), verts)
+    tmpl = np.einsum("nk,nki->ni", bary, model.surface(cfg.level)[0][corners])
     uv, face_uv = _box_uv(verts, faces)
     nail_world = model.place(model.deform(model.verts[_nail_points(model)], z_s, z_p), p["r"], p["s"], t, p["side"])
     nails = SurfaceQuery(verts, faces).closest(nail_world)[0]
@@ -252,7 +258,9 @@ def make_standin(folder, k: int, model: FootModel, cfg: StandInConfig = StandInC
 def find_albedo(colours: np.ndarray, uv: np.ndarray, face_uv: np.ndarray, faces: np.ndarray, size: int,
                 tone: np.ndarray) -> np.ndarray:
     """(size, size, 3) sRGB 0-255 base colour texture from per-vertex FIND colours (V, 3) in
-    (0, 1): interpolated over each UV chart, rescaled so its mean is the skin ``tone``."""
+    (0, 1): linear interpolation between the atlas's UV corners (one triangulation of all of
+    them; texels between charts are never looked up), nearest outside, rescaled so its mean is
+    the skin ``tone``."""
     from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
 
     corner_uv = uv[face_uv].reshape(-1, 2)

@@ -232,11 +232,17 @@ def _finish(path: Path, key: str, members: dict) -> tuple[str, dict, dict]:
     return decode_sample(key, members["exr"], members["json"])
 
 
+def shard_tars(out_dir) -> list[str]:
+    """Names of the ``shard-NNNNNN.tar`` files in ``out_dir``, complete or not (sorted)."""
+    out_dir = Path(out_dir)
+    return sorted(p.name for p in out_dir.glob("shard-*.tar") if _SHARD_RE.match(p.name)) if out_dir.is_dir() else []
+
+
 def summary(out_dir, verify: bool = True) -> dict:
     """``{"complete": n_shards, "samples": n, "failed": n, "incomplete": [tar names]}`` of a folder."""
     out_dir = Path(out_dir)
     done = complete_shards(out_dir, verify)
-    tars = sorted(p.name for p in out_dir.glob("shard-*.tar") if _SHARD_RE.match(p.name)) if out_dir.is_dir() else []
+    tars = shard_tars(out_dir)
     failed = sum(len(read_index(out_dir / shard_name(i)).get("failed", [])) for i in done)
     return {"complete": len(done), "samples": sum(len(k) for k in done.values()), "failed": failed,
             "incomplete": [t for t in tars if int(_SHARD_RE.match(t).group(1)) not in done]}

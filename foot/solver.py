@@ -114,29 +114,26 @@ def levenberg_marquardt(prob: LeastSquares, theta: torch.Tensor, free: torch.Ten
     iteration lowers the objective by less than ``rtol`` (relative). Returns (theta, cost)."""
     theta = theta.clone()
     idx = torch.nonzero(free)[:, 0]
+    latents = bool(free[:2 * prob.layout.L].any())
     cost = float("inf")
     with torch.no_grad():
         for _ in range(iters):
             prob.update(theta)
             r = prob.residuals(theta)
-            cost = float(r @ r)
-            J = prob.jacobian(theta, latents=bool(free[:2 * prob.layout.L].any()))[:, idx]
+            before = cost = float(r @ r)
+            J = prob.jacobian(theta, latents=latents)[:, idx]
             JtJ, g = J.T @ J, J.T @ r
             damp = torch.diag(torch.diag(JtJ).clamp_min(1e-12))
-            new_cost = cost
             while lam < 1e10:
                 step = torch.zeros_like(theta)
                 step[idx] = torch.linalg.solve(JtJ + lam * damp, -g)
                 cand = apply_step(theta, step, prob.layout)
                 r_new = prob.residuals(cand)
-                new_cost = float(r_new @ r_new)
-                if new_cost < cost:
-                    theta, lam = cand, max(lam / 3, 1e-9)
+                if float(r_new @ r_new) < before:
+                    theta, cost, lam = cand, float(r_new @ r_new), max(lam / 3, 1e-9)
                     break
                 lam *= 4
-            if new_cost < cost:
-                cost = new_cost
-            if not new_cost < float(r @ r) * (1 - rtol):
+            if not cost < before * (1 - rtol):
                 break
     return theta, cost
 

@@ -90,13 +90,14 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
         return tuple(cfg.toc_box_fallback_m)
 
 
-def bad_shards(cfg: TrainConfig, n_good: int) -> list[str]:
-    """Names of the shard tars in ``cfg.data`` that cannot be read (no index, truncated, empty);
-    ValueError when they are more than ``cfg.max_bad_fraction`` of all shards."""
-    from foot.shards import summary
+def bad_shards(cfg: TrainConfig, good: list[str]) -> list[str]:
+    """Names of the shard tars in ``cfg.data`` that are not among the readable ``good`` (no
+    index, truncated, empty); ValueError when they are more than ``cfg.max_bad_fraction``."""
+    from foot.shards import shard_tars
 
-    bad = summary(cfg.data)["incomplete"]
-    total = n_good + len(bad)
+    names = {Path(u).name for u in good}
+    bad = [t for t in shard_tars(cfg.data) if t not in names]
+    total = len(good) + len(bad)
     if bad:
         log.warning("%d of %d shards in %s are unreadable and left out: %s", len(bad), total, cfg.data,
                     ", ".join(bad[:10]) + (" ..." if len(bad) > 10 else ""))
@@ -171,7 +172,7 @@ class Run:
         self.cfg, self.d = cfg, d
         self.out = Path(cfg.out)
         self.urls, self.val_scans, self.steps = _plan(cfg, d.world)
-        self.bad_shards = bad_shards(cfg, len(self.urls))
+        self.bad_shards = bad_shards(cfg, self.urls)
         torch.manual_seed(cfg.seed)
         self.model = FootNet(cfg.model).to(d.device)
         self.layout = torch.channels_last if cfg.channels_last else torch.contiguous_format

@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from PIL import Image
 from tqdm import tqdm
 
-from foot.atomic import replace_folder, write_json_atomic
+from foot.atomic import check_writable, replace_folder, write_json_atomic
 from foot.exr import write_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from foot.config import from_dict
@@ -197,10 +197,7 @@ def check_output_folder(out: Path) -> None:
     if out.is_dir() and any(out.iterdir()) and not (out / "predict.json").is_file():
         raise PredictError(f"out={out} exists and holds files that are not predictions "
                            "(no predict.json): give a new or empty folder")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    probe = out.parent / f".{out.name}.probe{os.getpid()}"
-    probe.write_bytes(b"")  # an unwritable place fails here, before any work
-    probe.unlink()
+    check_writable(out.parent)  # an unwritable place fails here, before any work
 
 
 def swap_in(stage: Path, out: Path, keep: tuple[str, ...] = ("frames",)) -> None:
