@@ -10,7 +10,7 @@ export PYTHONDONTWRITEBYTECODE = 1
 # Debian libraries that `import bpy` needs on a minimal system.
 DEB_LIBS := libx11-6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1
 
-.PHONY: setup test test-slow test-all demo dataset train scene predict reconstruct eval bench clean-demo browser slurm
+.PHONY: setup test test-slow test-all demo demo-train dataset train scene predict reconstruct eval bench clean-demo browser slurm
 
 setup: $(STAMP)
 
@@ -62,6 +62,9 @@ eval: setup
 
 demo: setup browser
 	$(BIN)/python -m pipeline.demo
+
+demo-train: setup browser
+	$(BIN)/python -m pipeline.demo train.from_scratch=true out=demo-train
 
 bench: setup
 	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python -P $$b || exit 1; done

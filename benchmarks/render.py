@@ -43,14 +43,33 @@ def parse_args():
     p.add_argument("--width", type=int, default=d.width)
     p.add_argument("--height", type=int, default=d.height)
     p.add_argument("--spp", type=int, default=d.spp)
-    p.add_argument("--labels", choices=("pass", "single"), default=d.labels)
+    p.add_argument("--labels", choices=("raster", "pass", "single"), default=d.labels)
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0 = all cores)")
     p.add_argument("--device", choices=("cpu", "gpu", "auto"), default="cpu", help="Cycles device")
     p.add_argument("--reset-every", type=int, default=d.reset_every)
     p.add_argument("--scans", default=None, help="folder of scan folders (default: built-in stand-ins)")
     p.add_argument("--toy", action="store_true", help="render a toy scan (fast, no stand-in build)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--views-per-scene", type=int, default=None, help="cameras per scene setup (default: config)")
+    p.add_argument("--sky", action="store_true", help="procedural sky instead of the built-in HDRIs")
+    p.add_argument("--grid", default=None, help="write a PNG grid of the first 16 samples here")
     return p.parse_args()
+
+
+def write_grid(maps: list[dict], path: str) -> None:
+    """RGB of each sample above its mask-tinted TOC, in rows of 8 (a PNG a person can judge)."""
+    import numpy as np  # noqa: PLC0415
+    from PIL import Image  # noqa: PLC0415
+
+    from synth.labels import display_srgb  # noqa: PLC0415
+
+    tiles = []
+    for m in maps:
+        toc = (np.clip(m["toc"], 0, 1) * 255 * m["mask"][..., None]).astype(np.uint8)
+        tiles.append(np.concatenate([display_srgb(m["rgb"]), toc], axis=0))
+    rows = [np.concatenate(tiles[i:i + 8], axis=1) for i in range(0, len(tiles) - len(tiles) % 8 or 1, 8)]
+    Image.fromarray(np.concatenate(rows, axis=0)).save(path)
+    print(f"wrote {path}")
 
 
 def main() -> None:
@@ -59,7 +78,7 @@ def main() -> None:
 
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
     from foot.exr import encode_maps
-    from synth.assets import load_scan, scan_folders
+    from synth.assets import load_scan, scan_folders, world_and_floor_files
     from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
     from foot.config import from_dict  # noqa: PLC0415
     from synth.jobs import LABEL_MAPS
@@ -70,24 +89,32 @@ def main() -> None:
     d = OmegaConf.load(CONF)
     render = from_dict(RenderSettings, {**dict(d.render), "width": args.width, "height": args.height,
                                            "spp": args.spp, "device": args.device, "threads": args.threads})
-    cfg = SynthConfig(camera=from_dict(CameraShell, d.camera), appearance=from_dict(Appearance, d.appearance),
+    camera = dict(d.camera)
+    if args.views_per_scene is not None:
+        camera["views_per_scene"] = args.views_per_scene
+    cfg = SynthConfig(camera=from_dict(CameraShell, camera), appearance=from_dict(Appearance, d.appearance),
                       render=render)
+    hdris, textures = world_and_floor_files("sky" if args.sky else None, None)
     tmp = tempfile.TemporaryDirectory()
     folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(args.scans)
     scans = [load_scan(f) for f in folders]
-    rows, rss = [], []
+    rows, rss, grid = [], [], []
     with Renderer(labels=args.labels, reset_every=args.reset_every) as r:
         for i in range(args.n):
             w0, c0 = time.perf_counter(), cpu_s()
-            spec = sample_spec(cfg, scans, [], [], args.seed, i)
+            spec = sample_spec(cfg, scans, hdris, textures, args.seed, i)
             maps = r.render(spec)
             encode_maps({k: maps[k] for k in LABEL_MAPS})
             wall, cpu = time.perf_counter() - w0, cpu_s() - c0
             cyc = r.timings["beauty_s"] + r.timings.get("label_s", 0.0)
             rows.append((wall, cpu, cyc, r.timings.get("label_s", 0.0)))
             rss.append(rss_mb())
+            if args.grid and len(grid) < 16:
+                grid.append(maps)
             print(f"\r{i + 1}/{args.n}  {wall:.2f} s  {cpu:.2f} CPU-s  RSS {rss[-1]:.0f} MB", end="", flush=True)
     print()
+    if args.grid:
+        write_grid(grid, args.grid)
     steady = rows[1:] if len(rows) > 1 else rows  # the first sample pays for scene/rig setup
     med = lambda k: statistics.median(x[k] for x in steady)  # noqa: E731
     wall, cpu, cyc, lab = med(0), med(1), med(2), med(3)
@@ -97,6 +124,7 @@ def main() -> None:
     print(f"{'metric':44s} {'value':>12s}")
     for name, val in [("wall s / image (median)", f"{wall:.2f}"),
                       ("CPU s / image (median, all threads)", f"{cpu:.2f}"),
+                      ("CPU s / image (mean, scene setups included)", f"{statistics.mean(x[1] for x in steady):.2f}"),
                       ("first image s (scene + rig setup)", f"{rows[0][0]:.2f}"),
                       ("Cycles render operator s / image", f"{cyc:.2f}"),
                       ("  of which label pass s / image", f"{lab:.2f}"),

@@ -29,7 +29,7 @@ device: auto            # cpu | gpu | auto (CUDA/OptiX when present)
 workers: 1              # spawned render processes (0 = render in this process)
 threads: 0              # Cycles threads per process (0 = all cores, shared out between workers)
 shards: null            # render only these shard indices (cluster jobs); null = all
-labels: pass            # pass: exact label pass (1 spp, point filter); single: labels from the beauty render
+labels: raster          # raster: exact labels ray-cast from the posed geometry; pass: a Blender label pass (1 spp, point filter); single: from the beauty render
 retries: 2              # extra attempts before a sample is recorded as failed
 reset_every: 50         # reset Blender every N samples (flat memory)
 render:                 # remaining Cycles settings (synth.config.RenderSettings)
@@ -48,11 +48,11 @@ camera:                 # synth.config.CameraShell (metres, degrees)
 appearance:             # synth.config.Appearance
   left_prob: 0.5
   pose_scale: 1.0
-  hdri_strength: [0.5, 1.5]
+  hdri_strength: [0.4, 1.3]
   sky_strength: [0.2, 0.8]
   sun_elevation_deg: [10.0, 80.0]
   sky_types: [PREETHAM, HOSEK_WILKIE]
-  n_lights: [0, 3]
+  n_lights: [0, 2]
   light_energy: [2.0, 25.0]
   skin_tint: 0.08
   skin_brightness: [0.5, 1.25]

@@ -19,7 +19,8 @@ data:                     # python -m synth.dataset (training shards)
   seed: 0
   workers: 1              # render processes (1 is fastest on 2 cores)
 
-train:                    # python -m train
+train:                    # the predictor: the shipped checkpoint, or python -m train
+  from_scratch: false     # true: render data.n samples and train first (make demo-train); false: models/foot_predictor.ckpt
   steps: 2000
   width: 96
   height: 128

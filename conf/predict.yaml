@@ -1,7 +1,7 @@
 # Prediction EXRs from a trained checkpoint (train/predict.py documents every field).
-#   python -m train.predict ckpt=PATH scene=DIR            -> DIR/pred/NAME.exr
-#   python -m train.predict ckpt=PATH images=DIR out=DIR   -> OUT/NAME.exr
-ckpt: runs/train/last.ckpt
+#   python -m train.predict scene=DIR                      -> DIR/pred/NAME.exr
+#   python -m train.predict images=DIR out=DIR             -> OUT/NAME.exr (phone photos: JPEG, EXIF turn)
+ckpt: null           # checkpoint; null = the shipped models/foot_predictor.ckpt
 scene: null
 images: null
 video: null
@@ -29,8 +29,9 @@ hydra:
       python -m train.predict: per-pixel foot mask probability, TOC mean and std, normal and
       normal uncertainty (degrees) as float EXRs, plus PNG previews.
 
-      Usage: python -m train.predict ckpt=PATH scene=DIR           (DIR/rgb/*.png -> DIR/pred/)
-             python -m train.predict ckpt=PATH images=DIR out=DIR  (DIR/*.png|jpg -> OUT/)
+      Usage: python -m train.predict scene=DIR                     (DIR/rgb/*.png -> DIR/pred/)
+             python -m train.predict images=DIR out=DIR            (photos DIR/*.jpg|png -> OUT/)
+      Without ckpt= the shipped models/foot_predictor.ckpt is used.
              python -m train.predict ckpt=PATH video=FILE out=DIR  (needs ffmpeg)
 
       == Config ==

@@ -2,6 +2,7 @@
 #   python -m train data=DIR out=DIR steps=N width=W height=H [device=cpu] [batch_size=8] ...
 #   torchrun --nproc_per_node=2 -m train data=DIR out=DIR ...   (DDP: gloo on CPU, nccl on GPU)
 data: data/shards          # folder of shard-*.tar (+ index .json), from `make dataset`
+val_data: null             # a second shard folder for validation only (held-out scans); null = hold out val_scans of data
 out: runs/train            # run folder: last.ckpt, tb/, grids/, metrics.json(l)
 steps: 2000                # optimiser steps per process
 epochs: null               # when set, overrides steps (counts training samples)
@@ -49,6 +50,11 @@ aug:
   noise_std: 0.02
   jpeg_p: 0.5
   jpeg_quality: [40, 95]
+  white_balance: 0.12
+  motion_blur_p: 0.15
+  motion_blur_px: [2.0, 7.0]
+  shadow_p: 0.25
+  shadow_strength: [0.25, 0.65]
   foot_crop_p: 0.8           # > 0: crop on the foot box (prob.); predict then refines on the foot crop
   foot_margin: [1.3, 1.9]    # foot crop size / foot box size (log-uniform)
   foot_shift: 0.08           # foot crop centre jitter (fraction of the crop)

@@ -77,3 +77,37 @@ def _scalar(key: str, value: Any, annotation: str) -> Any:
             pass
     what = {int: "an integer", float: "a number", bool: "true or false"}[want]
     raise ValueError(f"{key}: expected {what}, got {value!r}")
+
+
+def from_cli(cls: type, argv: list[str], usage: str) -> Any:
+    """``key=value`` arguments (nested as ``a.b=v``, lists as ``[x,y]``; hydra's style) over
+    ``cls``'s defaults -> a ``cls``. ``-h`` / ``--help`` prints ``usage`` and every key with
+    its default and exits 0; a bad argument raises ValueError naming it."""
+    import sys  # noqa: PLC0415
+
+    from omegaconf import OmegaConf  # noqa: PLC0415
+
+    if any(a in ("-h", "--help") for a in argv):
+        print(usage.rstrip() + "\n\nkeys (defaults):")
+        for key, value in _flat(to_dict(cls())).items() if _has_defaults(cls) else []:
+            print(f"  {key}={value}")
+        sys.exit(0)
+    bad = [a for a in argv if "=" not in a or a.startswith("=")]
+    if bad:
+        raise ValueError(f"arguments must be key=value, got {bad}")
+    return from_dict(cls, OmegaConf.to_container(OmegaConf.from_dotlist(list(argv)), resolve=True))
+
+
+def _has_defaults(cls: type) -> bool:
+    return all(f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+               for f in fields(cls))
+
+
+def _flat(d: Mapping, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out

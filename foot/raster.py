@@ -48,35 +48,11 @@ def render_labels(verts, faces, vertex_toc, camera: Camera, vertex_normals=None,
         ``normal (H, W, 3) float32`` unit, OpenCV camera frame, facing the camera (0 off),
         ``depth (H, W) float32`` planar +Z metres (0 off), ``face (H, W) int32`` (-1 off).
     """
-    v, f, toc, vn = _check_inputs(verts, faces, vertex_toc, camera, vertex_normals)
-    origins, dirs = camera.rays()
-    ray_idx, tri_idx, t, bary = cast_first_hits(v, f, origins, dirs)
-    if floor:
-        keep = _in_front_of_floor(origins[ray_idx], dirs[ray_idx], t, floor_z)
-        ray_idx, tri_idx, t, bary = ray_idx[keep], tri_idx[keep], t[keep], bary[keep]
-    hit_world = origins[ray_idx] + t[:, None] * dirs[ray_idx]
-    normal = _shading_normals(v, f, vn, tri_idx, bary, dirs[ray_idx]) @ camera.R.T
-    return _assemble(camera, ray_idx, tri_idx,
-                     toc=np.einsum("nk,nkd->nd", bary, toc[f[tri_idx]]),
-                     normal=normal, depth=camera.world_to_camera(hit_world)[:, 2])
-
-
-def cast_first_hits(verts: np.ndarray, faces: np.ndarray, origins: np.ndarray,
-                    dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """First hits of rays ``origins (N, 3)`` + t * ``dirs (N, 3)`` (unit) on the mesh.
-
-    Returns ``(ray_idx (M,), tri_idx (M,), t (M,) metres along the ray, bary (M, 3))`` for
-    the M rays that hit, with barycentrics of the exact float64 intersection (clipped to the
-    triangle where Embree's float32 hit lies a hair outside it).
-    """
-    mesh = trimesh.Trimesh(verts, faces, process=False, validate=False)
-    tri_idx, ray_idx = _Intersector(mesh).intersects_id(origins, dirs, multiple_hits=False)
-    tri_idx, ray_idx = np.asarray(tri_idx, np.int64), np.asarray(ray_idx, np.int64)
-    order = np.argsort(ray_idx, kind="stable")
-    tri_idx, ray_idx = tri_idx[order], ray_idx[order]
-    t, bary = _intersect_triangles(verts[faces[tri_idx]], origins[ray_idx], dirs[ray_idx])
-    ok = np.isfinite(t) & (t > 0)
-    return ray_idx[ok], tri_idx[ok], t[ok], bary[ok]
+    if not isinstance(camera, Camera):
+        raise ValueError(f"camera must be a foot.camera.Camera, got {type(camera).__name__}")
+    scene = LabelScene(verts, faces, vertex_toc, floor_z=floor_z if floor else None,
+                       vertex_normals=vertex_normals)
+    return scene.labels(camera)
 
 
 def _intersect_triangles(tri: np.ndarray, o: np.ndarray,
@@ -133,9 +109,7 @@ def _assemble(camera: Camera, ray_idx, tri_idx, toc, normal, depth) -> dict:
     return out
 
 
-def _check_inputs(verts, faces, vertex_toc, camera, vertex_normals):
-    if not isinstance(camera, Camera):
-        raise ValueError(f"camera must be a foot.camera.Camera, got {type(camera).__name__}")
+def _check_inputs(verts, faces, vertex_toc, vertex_normals):
     v, f = check_mesh(verts, faces, name="render_labels mesh")
     toc = np.asarray(vertex_toc, dtype=np.float64)
     if toc.shape != v.shape:
@@ -151,3 +125,50 @@ def _check_inputs(verts, faces, vertex_toc, camera, vertex_normals):
             raise ValueError(f"render_labels: vertex_normals must be finite with shape "
                              f"{v.shape}, got {vn.shape}")
     return v, f, toc, vn
+
+
+class LabelScene:
+    """Labels of one posed foot among occluders, for many cameras (one BVH, one set of normals).
+
+    Args:
+        verts, faces: (V, 3) world-frame vertices (metres) and (F, 3) faces of the foot.
+        vertex_toc: (V, 3) per-vertex TOC of the foot.
+        occluders: list of (V_k, 3), (F_k, 3) world-frame meshes that hide the foot where they
+            are hit first (a leg, clutter); they carry no label.
+        floor_z: the plane Z = floor_z occludes too (None: no floor).
+        vertex_normals: optional (V, 3) foot vertex normals (default: corner-angle weighted).
+    """
+
+    def __init__(self, verts, faces, vertex_toc, occluders=(), floor_z: float | None = 0.0,
+                 vertex_normals=None):
+        v, f, toc, vn = _check_inputs(verts, faces, vertex_toc, vertex_normals)
+        parts_v, parts_f, n = [v], [f], len(v)
+        for ov, of in occluders:
+            parts_v.append(np.asarray(ov, np.float64))
+            parts_f.append(np.asarray(of, np.int64) + n)
+            n += len(ov)
+        self.n_foot_faces = len(f)
+        self.verts, self.faces = np.concatenate(parts_v), np.concatenate(parts_f)
+        self.toc = np.concatenate([toc, np.zeros((n - len(v), 3))])
+        self.normals = np.concatenate([vn, np.zeros((n - len(v), 3))])
+        self.floor_z = floor_z
+        self._intersector = _Intersector(trimesh.Trimesh(self.verts, self.faces, process=False, validate=False))
+
+    def labels(self, camera) -> dict:
+        """``render_labels``' maps of ``camera`` (a Camera or its dict) for the foot only:
+        pixels whose first hit is an occluder (or the floor) are 0 everywhere, face -1."""
+        cam = camera if isinstance(camera, Camera) else Camera.from_dict(camera)
+        origins, dirs = cam.rays()
+        tri, ray = self._intersector.intersects_id(origins, dirs, multiple_hits=False)
+        order = np.argsort(ray, kind="stable")
+        tri, ray = np.asarray(tri, np.int64)[order], np.asarray(ray, np.int64)[order]
+        t, bary = _intersect_triangles(self.verts[self.faces[tri]], origins[ray], dirs[ray])
+        keep = np.isfinite(t) & (t > 0) & (tri < self.n_foot_faces)
+        if self.floor_z is not None:
+            keep &= _in_front_of_floor(origins[ray], dirs[ray], t, self.floor_z)
+        ray, tri, t, bary = ray[keep], tri[keep], t[keep], bary[keep]
+        f = self.faces
+        normal = _shading_normals(self.verts, f, self.normals, tri, bary, dirs[ray]) @ cam.R.T
+        hit = origins[ray] + t[:, None] * dirs[ray]
+        return _assemble(cam, ray, tri, toc=np.einsum("nk,nkd->nd", bary, self.toc[f[tri]]),
+                         normal=normal, depth=cam.world_to_camera(hit)[:, 2])

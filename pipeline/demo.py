@@ -4,8 +4,9 @@
 the command a user would type (``sys.executable -m ...``), its output in ``OUT/logs/``:
 
 1. assets       foot model and the 8 stand-in scans (cached in the cache folder)
-2. dataset      ``python -m synth.dataset``: training shards from every scan but the held-out one
-3. train        ``python -m train``: the TOC / normal / mask predictor
+2. dataset      ``python -m synth.dataset``: training shards from every scan but the held-out
+                one (only with ``train.from_scratch=true``; else the shipped checkpoint predicts)
+3. train        ``python -m train``: the TOC / normal / mask predictor (idem)
 4. scene        ``python -m synth.scene``: an eval scene of the held-out scan
 5. predict      ``python -m train.predict``: predictions on the eval images
 6. reconstruct  ``python -m reconstruct``: every method from predictions and from oracle labels,
@@ -112,10 +113,21 @@ def _scene(r: Runner, cache_arg: list):
 
 
 def _predict(r: Runner):
+    ckpt = [f"ckpt={r.layout.train / 'last.ckpt'}"] if r.cfg.train.from_scratch else []  # else the shipped one
+
     def run(log):
-        r.module("predict", "train.predict", f"ckpt={r.layout.train / 'last.ckpt'}", f"scene={r.layout.scene}",
-                 f"device={r.cfg.train.device}", log=log)
+        r.module("predict", "train.predict", *ckpt, f"scene={r.layout.scene}", f"device={r.cfg.train.device}",
+                 log=log)
     return run
+
+
+def shipped_digest() -> str:
+    """sha1 of the shipped checkpoint (predictions are redone when it changes)."""
+    import hashlib  # noqa: PLC0415
+
+    from foot.resources import SHIPPED_PREDICTOR as path  # noqa: PLC0415
+
+    return hashlib.sha1(path.read_bytes()).hexdigest()[:16] if path.is_file() else "missing"
 
 
 def _reconstruct(r: Runner):
@@ -175,19 +187,24 @@ def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sy
     r, cache = Runner(cfg, layout, python), cache_dir(cfg)
     cache_arg = [f"cache_dir={cache}"] if cfg.cache_dir else []
     held = {"held_out": cfg.held_out}
-    return [
-        Stage("assets", {"cache": str(cache.resolve())}, _assets(r, cache), outputs=(layout.assets,),
-              required=(layout.assets,), always=True),
+    scratch = cfg.train.from_scratch
+    training = [
         Stage("dataset", _settings(cfg.data) | held, _dataset(r, cache_arg), ("assets",), (layout.shards,),
               (layout.shards / "dataset.json",)),
         Stage("train", _settings(cfg.train), _train(r), ("dataset",), (layout.train,), (layout.train / "last.ckpt",)),
+    ] if scratch else []
+    predictor = {"trained": True} if scratch else {"shipped": shipped_digest()}
+    return [
+        Stage("assets", {"cache": str(cache.resolve())}, _assets(r, cache), outputs=(layout.assets,),
+              required=(layout.assets,), always=True),
+        *training,
         Stage("scene", _settings(cfg.scene) | held, _scene(r, cache_arg), ("assets",), (layout.scene,),
               (layout.scene / "cameras.json", layout.scene / "mesh.obj")),
-        Stage("predict", {}, _predict(r), ("train", "scene"), (layout.scene / "pred",)),
+        Stage("predict", predictor, _predict(r), ("train", "scene") if scratch else ("scene",), (layout.scene / "pred",)),
         Stage("reconstruct", _settings(cfg.recon), _reconstruct(r), ("scene", "predict"), (layout.recon,)),
         Stage("measure", {}, _measure(r), ("scene", "reconstruct"), (layout.measure,)),
         Stage("report", _settings(cfg.report), _report(r, ran),
-              ("dataset", "train", "scene", "predict", "reconstruct", "measure"),
+              (("dataset", "train") if scratch else ()) + ("scene", "predict", "reconstruct", "measure"),
               (layout.report, layout.screenshot), (layout.report,)),
     ]
 

@@ -32,8 +32,11 @@ class DataSettings:
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """The predictor's training run (``python -m train``)."""
+    """The predictor: the shipped checkpoint, or a training run (``python -m train``)."""
 
+    from_scratch: bool = False
+    """False: predict with the shipped ``models/foot_predictor.ckpt`` (no dataset or training
+    stage); True: render ``data.n`` samples and train on them first (``make demo-train``)."""
     steps: int = 2000
     width: int = 96
     height: int = 128

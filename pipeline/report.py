@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
+from foot.resources import SHIPPED_PREDICTOR_FACTS
 from pipeline import report_sections as sec
 from foot.config import from_dict
 from pipeline.demo_config import DemoLayout, ReportSettings
@@ -112,8 +113,8 @@ def build_report(layout: DemoLayout, settings: ReportSettings = ReportSettings()
          sec.mesh_section(entries, gt, settings.error_max_mm, settings.mesh_px)),
         ("predictions", "Predictions beside ground truth (held-out eval scene)",
          sec.prediction_section(layout.scene, settings.eval_views, settings.tile_px)),
-        ("training", "Training samples", sec.training_section(layout.shards, settings.train_samples,
-                                                              settings.tile_px)),
+        ("training", "The predictor", sec.training_section(layout.shards, settings.train_samples,
+                                                           settings.tile_px, SHIPPED_PREDICTOR_FACTS)),
         ("measurements-section", "Foot measurements",
          sec.measurement_section(layout.measure, entries, 2 * settings.mesh_px)),
         ("timings-section", "Time per stage", sec.timing_section(layout.stamps, list(stage_order), ran or {})),

@@ -75,8 +75,30 @@ def sample_words(label: dict) -> str:
     return ", ".join(words)
 
 
-def training_section(shards: Path, n: int, tile_px: int) -> str:
+def shipped_section(facts_path: Path) -> str:
+    """The shipped checkpoint the demo predicted with: its training facts and held-out metrics."""
+    facts = read_json(facts_path)
+    if not facts:
+        return missing(f"the shipped checkpoint's facts ({facts_path})")
+    m = facts.get("metrics") or {}
+    rows = [("training step", facts.get("step")), ("samples seen", m.get("samples_seen")),
+            ("training time", f"{(facts.get('train_s') or 0) / 3600:.2f} h"),
+            ("held-out scans", ", ".join(facts.get("val_scans") or [])),
+            ("TOC error median (box)", m.get("toc_err_median")), ("mask IoU", m.get("mask_iou")),
+            ("normal error median (deg)", m.get("normal_err_median_deg")),
+            ("command", facts.get("command")), ("note", facts.get("note"))]
+    body = "".join(f"<tr><td>{esc(k)}</td><td>{esc(v if not isinstance(v, float) else f'{v:.4g}')}</td></tr>"
+                   for k, v in rows if v not in (None, ""))
+    return (f"<p>Predictions come from the shipped checkpoint <code>{esc(facts_path.with_suffix('.ckpt').name)}"
+            f"</code> (<code>make demo-train</code> trains one here instead).</p>"
+            f'<table class="numbers">{body}</table>')
+
+
+def training_section(shards: Path, n: int, tile_px: int, shipped: Path | None = None) -> str:
+    """Training samples of the demo's own dataset, or (none rendered) the shipped checkpoint."""
     samples = first_samples(shards, n) if Path(shards).is_dir() else []
+    if not samples and shipped is not None:
+        return shipped_section(shipped)
     if not samples:
         return missing(f"training shards in {shards}")
     rows = []

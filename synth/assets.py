@@ -163,6 +163,50 @@ def texture_files(folder) -> list[str]:
     return files
 
 
+#: floor photos that ship in scikit-image's wheel, CC0 (skimage/data/README.txt names the sources)
+BUILTIN_FLOOR_PHOTOS = ("brick.png", "grass.png", "gravel.png")
+#: the HDRI folder of the bpy wheel: eight CC0 Poly Haven maps (its license.txt names them)
+BUILTIN_HDRI_DIR = ("5.0", "datafiles", "studiolights", "world")
+#: ``hdri_dir`` value that asks for the procedural sky instead of an HDRI
+SKY = "sky"
+
+
+def _package_dir(name: str) -> Path:
+    """Where an installed package lives (found without importing it)."""
+    import importlib.util  # noqa: PLC0415
+
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError(f"package {name} is not installed (make setup installs it)")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
+def builtin_hdris() -> list[str]:
+    """The eight CC0 HDRIs of the bpy wheel (city, courtyard, forest, interior, night,
+    studio, sunrise, sunset; 1024x512)."""
+    return hdri_files(_package_dir("bpy").joinpath(*BUILTIN_HDRI_DIR))
+
+
+def builtin_floor_photos() -> list[str]:
+    """CC0 photo textures (brick, grass, gravel; grey, 512x512) of scikit-image's wheel."""
+    folder = _package_dir("skimage") / "data"
+    missing = [n for n in BUILTIN_FLOOR_PHOTOS if not (folder / n).is_file()]
+    if missing:
+        raise FileNotFoundError(f"scikit-image's data folder {folder} lacks {missing}")
+    return [str(folder / n) for n in BUILTIN_FLOOR_PHOTOS]
+
+
+def world_and_floor_files(hdri_dir, texture_dir) -> tuple[list[str], list[str]]:
+    """HDRIs and floor photos of a run: a user's folders, else the built-in CC0 sets;
+    ``hdri_dir="sky"`` gives no HDRI (the procedural sky)."""
+    if hdri_dir == SKY:
+        hdris = []
+    else:
+        hdris = hdri_files(resolve_path(hdri_dir)) if hdri_dir else builtin_hdris()
+    textures = texture_files(resolve_path(texture_dir)) if texture_dir else builtin_floor_photos()
+    return hdris, textures
+
+
 def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str]:
     """Scan folders to render: a folder of scan folders, or (``scans=None``) the built-in
     stand-ins from :func:`foot.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id."""

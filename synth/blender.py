@@ -151,6 +151,7 @@ def configure_render(width: int, height: int, spp: int, adaptive_threshold: floa
     r.pixel_aspect_x = r.pixel_aspect_y = 1.0
     r.film_transparent = False
     r.use_compositing = False
+    r.use_persistent_data = True  # keep Cycles' scene (BVH) between the views of one scene
     r.use_sequencer = False
     sc.view_settings.view_transform = "Standard"
     sc.view_settings.look = "None"

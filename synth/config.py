@@ -7,6 +7,12 @@ unit in the key name. Distances are metres.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
+
+
+#: how label maps are made (synth.render): ray-cast from the posed geometry, a Blender label
+#: pass, or taken from the beauty render
+LABEL_MODES = ("raster", "pass", "single")
 
 
 def _check_range(name: str, lo_hi, lo_bound=None, hi_bound=None) -> None:
@@ -31,6 +37,11 @@ class CameraShell:
         lookat_jitter: max offset of the look-at point from the foot's centre, metres (per axis).
         focal_ratio: (min, max) of fx / image width (a phone's main camera is ~0.8-1.3).
         min_height: the camera centre is kept at least this high above the floor, metres.
+        framing: (min, max) fraction of the image's shorter side that the foot's bounding
+            sphere spans; the distance follows from it and the focal length (the foot framed
+            as training crops it). None: use ``distance`` instead.
+        views_per_scene: consecutive samples that share one scene (foot, pose, world, floor,
+            skin, leg) and differ in the camera only: Blender's per-scene cost is paid once.
     """
 
     distance: tuple[float, float] = (0.25, 0.55)
@@ -40,9 +51,15 @@ class CameraShell:
     lookat_jitter: float = 0.03
     focal_ratio: tuple[float, float] = (0.8, 1.3)
     min_height: float = 0.02
+    framing: Optional[tuple[float, float]] = (0.45, 1.0)
+    views_per_scene: int = 4
 
     def validate(self) -> None:
         _check_range("camera.distance", self.distance, 0.05)
+        if self.framing is not None:
+            _check_range("camera.framing", self.framing, 0.05, 3.0)
+        if self.views_per_scene < 1:
+            raise ValueError(f"camera.views_per_scene must be >= 1, got {self.views_per_scene}")
         _check_range("camera.elevation_deg", self.elevation_deg, -10.0, 90.0)
         _check_range("camera.azimuth_deg", self.azimuth_deg)
         _check_range("camera.roll_deg", self.roll_deg, -180.0, 180.0)
@@ -58,35 +75,49 @@ class Appearance:
     Attributes:
         left_prob: probability of rendering a left foot (the mirrored scan).
         pose_scale: fraction of the model's pose_limits sampled (0 = rest pose, 1 = full range).
-        hdri_strength: (min, max) environment strength when an HDRI folder is given.
+        hdri_strength: (min, max) environment strength of an HDRI world.
+        white_balance: max shift of the HDRI's colour temperature (the world colour is
+            multiplied by (1 + w, 1, 1 - w), w uniform in +-this).
         sky_strength: (min, max) strength of the procedural sky.
         sun_elevation_deg: (min, max) sun elevation of the procedural sky.
         sky_types: Blender 5.0 sky models to draw from (PREETHAM, HOSEK_WILKIE are cheap;
             SINGLE_SCATTERING, MULTIPLE_SCATTERING cost ~1 CPU-s more per render).
-        n_lights: (min, max) number of extra random area/point lights (procedural sky only).
+        n_lights: (min, max) number of extra random area/point lights (hard shadows).
         light_energy: (min, max) watts of an extra light.
         skin_tint: max per-channel deviation of the multiplicative skin tint (hue shift).
         skin_brightness: (min, max) overall multiplier of the skin texture (skin tone).
         skin_roughness: (min, max) skin roughness.
         skin_subsurface: (min, max) subsurface weight.
-        floor_scale: (min, max) texture scale (repeats per metre) of the floor.
+        floor_scale: (min, max) texture scale (repeats per metre) of a procedural floor.
+        photo_floor_prob: probability of a photo floor texture (when any are available)
+            instead of a procedural kind.
+        photo_floor_scale: (min, max) repeats per metre of a photo floor.
+        leg_prob: probability of a lower leg above the template's cut (synth.leg).
+        leg_length: (min, max) length of the leg, metres (it goes on out of the frame).
+        trouser_prob: probability that the leg wears a trouser hem.
         n_distractors: (min, max) number of clutter objects (boxes, balls, cylinders) on the
             floor around the foot; they may occlude it (labels stay exact: mask 0 there).
     """
 
     left_prob: float = 0.5
     pose_scale: float = 1.0
-    hdri_strength: tuple[float, float] = (0.5, 1.5)
+    hdri_strength: tuple[float, float] = (0.4, 1.3)
+    white_balance: float = 0.15
     sky_strength: tuple[float, float] = (0.2, 0.8)
     sun_elevation_deg: tuple[float, float] = (10.0, 80.0)
     sky_types: tuple[str, ...] = ("PREETHAM", "HOSEK_WILKIE")
-    n_lights: tuple[int, int] = (0, 3)
+    n_lights: tuple[int, int] = (0, 2)
     light_energy: tuple[float, float] = (2.0, 25.0)
     skin_tint: float = 0.08
     skin_brightness: tuple[float, float] = (0.5, 1.25)
     skin_roughness: tuple[float, float] = (0.45, 0.8)
     skin_subsurface: tuple[float, float] = (0.0, 0.3)
     floor_scale: tuple[float, float] = (1.0, 8.0)
+    photo_floor_prob: float = 0.5
+    photo_floor_scale: tuple[float, float] = (1.0, 4.0)
+    leg_prob: float = 0.9
+    leg_length: tuple[float, float] = (0.15, 0.4)
+    trouser_prob: float = 0.5
     n_distractors: tuple[int, int] = (0, 2)
 
     def validate(self) -> None:
@@ -94,6 +125,13 @@ class Appearance:
             raise ValueError(f"appearance.left_prob must be in [0, 1], got {self.left_prob}")
         if not 0.0 <= self.pose_scale <= 1.0:
             raise ValueError(f"appearance.pose_scale must be in [0, 1], got {self.pose_scale}")
+        for name in ("photo_floor_prob", "leg_prob", "trouser_prob"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"appearance.{name} must be in [0, 1], got {getattr(self, name)}")
+        _check_range("appearance.leg_length", self.leg_length, 0.01)
+        _check_range("appearance.photo_floor_scale", self.photo_floor_scale, 0.01)
+        if not 0.0 <= self.white_balance < 1.0:
+            raise ValueError(f"appearance.white_balance must be in [0, 1), got {self.white_balance}")
         for name in ("hdri_strength", "sky_strength", "light_energy", "skin_roughness",
                      "skin_subsurface", "floor_scale", "n_lights", "n_distractors", "skin_brightness"):  # (min, max) pairs
             _check_range(f"appearance.{name}", getattr(self, name), 0.0)

@@ -49,13 +49,12 @@ def _as_list(x):
 
 def gather_inputs(cfg) -> tuple[list[str], list[str], list[str]]:
     """Scan folders, HDRI files, texture files; every folder/file is validated here."""
-    from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
+    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
 
     scans = scan_folders(_path(cfg.scans), _path(cfg.cache_dir), _as_list(cfg.scan_ids), _as_list(cfg.exclude))
     for f in scans:  # fail before rendering anything
         load_scan(f)
-    hdris = hdri_files(_path(cfg.hdri_dir)) if cfg.hdri_dir else []
-    textures = texture_files(_path(cfg.texture_dir)) if cfg.texture_dir else []
+    hdris, textures = world_and_floor_files(cfg.hdri_dir, cfg.texture_dir)
     return scans, hdris, textures
 
 
@@ -91,8 +90,10 @@ def build_jobs(cfg) -> tuple[list, int, dict]:
 
     from synth.jobs import ShardJob, plan_shards  # noqa: PLC0415
 
-    if cfg.labels not in ("pass", "single"):
-        raise ValueError(f"labels must be pass or single, got {cfg.labels!r}")
+    from synth.config import LABEL_MODES  # noqa: PLC0415
+
+    if cfg.labels not in LABEL_MODES:
+        raise ValueError(f"labels must be one of {', '.join(LABEL_MODES)}, got {cfg.labels!r}")
     sconf = synth_config(cfg)
     if int(cfg.workers) > 1 and int(cfg.threads) == 0:  # share the cores, do not oversubscribe
         sconf["render"]["threads"] = max(1, (os.cpu_count() or 1) // int(cfg.workers))

@@ -45,7 +45,7 @@ class ShardJob:
         seed: run seed.
         config: ``synth.config.SynthConfig`` as a dict (``camera``, ``appearance``, ``render``).
         scans: scan folders; hdris / textures: files (empty = procedural sky / floors).
-        labels: "pass" or "single" (see :mod:`synth.render`).
+        labels: "raster", "pass" or "single" (see :mod:`synth.render`).
         retries: extra attempts for a failing sample.
         reset_every: Blender reset period, samples.
         versions: version strings recorded in every label.
@@ -59,7 +59,7 @@ class ShardJob:
     scans: tuple[str, ...]
     hdris: tuple[str, ...] = ()
     textures: tuple[str, ...] = ()
-    labels: str = "pass"
+    labels: str = "raster"
     retries: int = 2
     reset_every: int = 50
     versions: dict = field(default_factory=dict)

@@ -24,14 +24,29 @@ def distractor_mesh(shape: str, size) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(m.vertices), np.asarray(m.faces)
 
 
+def placed_distractor(d: dict) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame (V, 3), (F, 3) of a distractor spec (turned by ``yaw_deg``, at ``location``)."""
+    v, f = distractor_mesh(d["shape"], d["size"])
+    c, s = math.cos(math.radians(d["yaw_deg"])), math.sin(math.radians(d["yaw_deg"]))
+    return v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + np.asarray(d["location"]), f
+
+
+def occluder_meshes(spec: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+    """World-frame meshes of everything in a spec that may hide the foot: its leg and
+    trouser, and the distractors (no ``bpy``: the geometry Blender is given)."""
+    from synth.leg import leg_meshes  # noqa: PLC0415
+
+    leg = spec["foot"].get("leg")
+    out = list(leg_meshes(leg).values()) if leg is not None else []
+    return out + [placed_distractor(d) for d in spec.get("distractors", [])]
+
+
 def add_distractors(specs: list[dict]) -> list:
     """Create the clutter objects (Object Index 0, so they occlude but never label)."""
     bpy = B.require_bpy()
     out = []
     for i, d in enumerate(specs):
-        v, f = distractor_mesh(d["shape"], d["size"])
-        c, s = math.cos(math.radians(d["yaw_deg"])), math.sin(math.radians(d["yaw_deg"]))
-        v = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + np.asarray(d["location"])
+        v, f = placed_distractor(d)
         ob = B.new_mesh_object(f"distractor{i}", v, f)
         ob.pass_index = 0
         mat = bpy.data.materials.new(f"distractor{i}")
@@ -39,5 +54,29 @@ def add_distractors(specs: list[dict]) -> list:
         bsdf.inputs["Base Color"].default_value = (*map(float, d["color"]), 1.0)
         bsdf.inputs["Roughness"].default_value = float(d["roughness"])
         ob.data.materials.append(mat)
+        out.append(ob)
+    return out
+
+
+def add_leg(leg: dict | None, skin) -> list:
+    """The leg (and trouser) of a foot spec (:mod:`synth.leg`): Object Index 0, so they
+    occlude but never label. The leg wears ``skin`` (a material), the trouser its colour."""
+    from synth.leg import leg_meshes  # noqa: PLC0415
+
+    if leg is None:
+        return []
+    bpy = B.require_bpy()
+    out = []
+    for name, (v, f) in leg_meshes(leg).items():
+        ob = B.new_mesh_object(name, v, f)
+        ob.pass_index = 0
+        if name == "leg":
+            ob.data.materials.append(skin)
+        else:
+            mat = bpy.data.materials.new(name)
+            bsdf = mat.node_tree.nodes["Principled BSDF"]
+            bsdf.inputs["Base Color"].default_value = (*map(float, leg["trouser"]["color"]), 1.0)
+            bsdf.inputs["Roughness"].default_value = float(leg["trouser"]["roughness"])
+            ob.data.materials.append(mat)
         out.append(ob)
     return out

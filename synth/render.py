@@ -5,7 +5,10 @@ rigged scan objects, replaces world, floor, skin and lights, poses the rig, plac
 camera and renders:
 
 1. the beauty pass (Cycles, the spec's spp, pixel filter, denoised) -> ``rgb``;
-2. the label pass (``labels="pass"``, default): 1 spp, point filter (0.01 px), no bounces,
+2. the labels. ``labels="raster"`` (default) ray-casts them (:class:`foot.raster.LabelScene`)
+   from the foot exactly as Blender's armature deformed it, hidden where the leg, clutter or
+   floor is hit first: pixel-centre values, the same as Blender's label pass (tested), at a
+   fraction of its cost. ``labels="pass"`` renders a Blender label pass: 1 spp, point filter (0.01 px), no bounces,
    a black world, the same materials -> exact pixel-centre ``mask`` (Object Index),
    ``toc`` (AOV), ``normal``, ``depth``, never blended at the silhouette (about 15 % of the
    time per sample at 480x640, 4 spp). ``labels="single"`` instead takes the labels from the
@@ -13,6 +16,8 @@ camera and renders:
    ~45 % of interior pixels are within 0.002 of the pixel-centre TOC at 160x120, 4 spp;
    see ``benchmarks/labels.py``).
 
+Views of one scene (``camera.views_per_scene``, same seed and scene index) reuse the
+prepared scene: only the camera moves (Cycles keeps its BVH: persistent data).
 Every ``reset_every`` samples the whole Blender state is reset (flat memory).
 """
 from __future__ import annotations
@@ -27,6 +32,7 @@ import numpy as np
 from foot.exr import read_exr
 from synth import blender as B
 from synth.assets import ScanAsset, load_scan
+from synth.config import LABEL_MODES
 from synth.labels import labels_from_channels, rgb_from_channels
 from synth.shaders.world import black_world
 
@@ -34,18 +40,45 @@ FLOOR_Z = -1e-4  # metres; just under the sole so that the floor never z-fights 
 FLOOR_SIZE = 40.0
 
 
+def cap_colour(scan: ScanAsset) -> tuple[float, float, float]:
+    """Median linear RGB of ``scan``'s texture at its cap vertices (the default skin
+    tone when it has no texture)."""
+    from PIL import Image  # noqa: PLC0415
+
+    from synth.leg import CAP_BAND  # noqa: PLC0415
+    from synth.shaders.skin import DEFAULT_SKIN  # noqa: PLC0415
+
+    if not scan.texture or scan.uv is None or scan.face_uv is None:
+        return DEFAULT_SKIN
+    cap = scan.toc[scan.faces, 2].min(1) >= scan.toc[:, 2].max() - 3 * CAP_BAND
+    uv = scan.uv[scan.face_uv[cap].ravel()] if cap.any() else scan.uv
+    with Image.open(scan.texture) as im:
+        tex = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+    h, w = tex.shape[:2]
+    px = tex[np.clip(((1 - uv[:, 1]) * h).astype(int), 0, h - 1), np.clip((uv[:, 0] * w).astype(int), 0, w - 1)]
+    srgb = np.median(px, axis=0)
+    return tuple(float(x) for x in np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4))
+
+
+def scene_key(spec: dict):
+    """What identifies a training spec's scene (None for a spec that is its own scene)."""
+    return None if spec.get("scene") is None else (spec.get("seed"), spec["scene"], spec["render"]["width"],
+                                                   spec["render"]["height"])
+
+
 class Renderer:
     """Stateful wrapper of this process' Blender scene.
 
     Args:
-        labels: "pass" (exact label pass) or "single" (labels from the beauty render).
+        labels: "raster" (exact labels ray-cast from the posed geometry, default), "pass"
+            (exact Blender label pass) or "single" (labels from the beauty render).
         reset_every: reset Blender after this many samples (memory stays flat).
         quiet: silence Cycles' C-level output.
     """
 
-    def __init__(self, labels: str = "pass", reset_every: int = 50, quiet: bool = True):
-        if labels not in ("pass", "single"):
-            raise ValueError(f"labels must be 'pass' or 'single', got {labels!r}")
+    def __init__(self, labels: str = "raster", reset_every: int = 50, quiet: bool = True):
+        if labels not in LABEL_MODES:
+            raise ValueError(f"labels must be one of {LABEL_MODES}, got {labels!r}")
         self.labels, self.reset_every, self.quiet = labels, int(reset_every), quiet
         self._tmp = Path(tempfile.mkdtemp(prefix="synth-render-"))
         self._count = 0
@@ -53,6 +86,8 @@ class Renderer:
         self._objects: dict[str, tuple] = {}
         self._dynamic: list = []
         self._floor = None
+        self._prepared = self._label_scene = None
+        self._cap_colours: dict[str, tuple] = {}
         self.device = None
         self._device_request = None
         self.timings: dict[str, float] = {}
@@ -93,6 +128,12 @@ class Renderer:
             self._scans[folder] = load_scan(folder)
         return self._scans[folder]
 
+    def _cap_colour(self, scan: ScanAsset) -> tuple[float, float, float]:
+        """Linear RGB of the scan's texture around its cap (the leg's skin tone), cached."""
+        if scan.folder not in self._cap_colours:
+            self._cap_colours[scan.folder] = cap_colour(scan)
+        return self._cap_colours[scan.folder]
+
     def _scan_objects(self, scan: ScanAsset):
         if scan.folder not in self._objects:
             from synth.rigs.armature import build_rig  # noqa: PLC0415
@@ -117,13 +158,14 @@ class Renderer:
 
     def prepare(self, spec: dict):
         """Build the spec's scene (foot, world, floor, skin, lights); return the foot object."""
-        from synth.props import add_distractors  # noqa: PLC0415
+        from synth.props import add_distractors, add_leg  # noqa: PLC0415
         from synth.rigs.armature import pose_rig  # noqa: PLC0415
         from synth.shaders.floor import floor_material  # noqa: PLC0415
         from synth.shaders.skin import skin_material  # noqa: PLC0415
         from synth.shaders.world import add_lights, world_from_spec  # noqa: PLC0415
 
         fresh = self._count % self.reset_every == 0 or not self._scene_alive()
+        self._prepared = None
         if fresh:
             self._reset()
             B.purge_orphans()
@@ -144,12 +186,30 @@ class Renderer:
         pose_rig(arm, scan.pose_map, foot["z_p"], scan.bone_names)
         sk = spec["skin"]
         ob.data.materials.clear()
-        ob.data.materials.append(skin_material(sk["texture"], sk["tint"], sk["roughness"], sk["subsurface"]))
+        skin = skin_material(sk["texture"], sk["tint"], sk["roughness"], sk["subsurface"])
+        ob.data.materials.append(skin)
         self._floor.data.materials.clear()
         self._floor.data.materials.append(floor_material(spec["floor"]))
         world_from_spec(spec["world"])
-        self._dynamic = add_lights(spec["lights"]) + add_distractors(spec.get("distractors", []))
+        leg_skin = skin_material(None, sk["tint"], sk["roughness"], sk["subsurface"], name="leg",
+                                 base=self._cap_colour(scan))
+        self._dynamic = (add_lights(spec["lights"]) + add_distractors(spec.get("distractors", []))
+                         + add_leg(foot.get("leg"), leg_skin))
+        self._prepared = scene_key(spec)
+        self._label_scene = None
         return ob
+
+    def _raster(self, spec: dict):
+        """The prepared scene's :class:`foot.raster.LabelScene` (posed foot as Blender
+        deforms it, plus its occluders), made once per scene."""
+        from foot.raster import LabelScene  # noqa: PLC0415
+        from synth.props import occluder_meshes  # noqa: PLC0415
+
+        if self._label_scene is None:
+            verts, faces = self.foot_mesh(spec)
+            scan = self.scan(spec["foot"]["scan_folder"])
+            self._label_scene = LabelScene(verts, faces, scan.toc, occluder_meshes(spec), floor_z=FLOOR_Z)
+        return self._label_scene
 
     def render_view(self, camera: dict, spec: dict) -> dict[str, np.ndarray]:
         """Render one view of the prepared scene: ``rgb`` plus the label maps (see module doc)."""
@@ -163,6 +223,11 @@ class Renderer:
         maps = {"rgb": rgb_from_channels(ch, str(beauty))}
         if self.labels == "single":
             maps.update(labels_from_channels(ch, R, B.FOOT_INDEX, B.TOC_AOV, str(beauty)))
+            return maps
+        if self.labels == "raster":
+            t0 = time.perf_counter()
+            maps.update(self._raster(spec).labels(camera))
+            self.timings["label_s"] = time.perf_counter() - t0
             return maps
         t0 = time.perf_counter()
         c = B.scene().cycles
@@ -182,8 +247,14 @@ class Renderer:
         return maps
 
     def render(self, spec: dict) -> dict[str, np.ndarray]:
-        """Render a training sample spec into maps ``rgb, mask, toc, normal, depth``."""
-        self.prepare(spec)
+        """Render a training sample spec into maps ``rgb, mask, toc, normal, depth``.
+
+        A spec of the scene prepared last (same seed and scene index, see
+        ``camera.views_per_scene``) only moves the camera and reseeds Cycles."""
+        if self._prepared is None or self._prepared != scene_key(spec) or not self._scene_alive():
+            self.prepare(spec)
+        else:
+            B.scene().cycles.seed = int(spec["render"]["cycles_seed"]) % (2**31)
         return self.render_view(spec["camera"], spec)
 
     def foot_mesh(self, spec: dict) -> tuple[np.ndarray, np.ndarray]:

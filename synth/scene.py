@@ -28,7 +28,7 @@ LABEL_MAPS = ("mask", "toc", "normal", "depth")
 def scene_spec(cfg) -> dict:
     """The eval scene's job spec from a hydra config (validates inputs first)."""
     from foot.scans import load_baked  # noqa: PLC0415
-    from synth.assets import hdri_files, load_scan, scan_folders, texture_files  # noqa: PLC0415
+    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
     from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
     from foot.config import from_dict  # noqa: PLC0415
     from synth.assets import resolve_path as _path  # noqa: PLC0415
@@ -43,8 +43,7 @@ def scene_spec(cfg) -> dict:
     if str(scan_id) not in by_id:
         raise ValueError(f"unknown scan {scan_id!r}; available: {sorted(by_id)}")
     scan = load_scan(by_id[str(scan_id)])
-    hdris = hdri_files(_path(cfg.hdri_dir)) if cfg.hdri_dir else []
-    textures = texture_files(_path(cfg.texture_dir)) if cfg.texture_dir else []
+    hdris, textures = world_and_floor_files(cfg.hdri_dir, cfg.texture_dir)
     if int(cfg.views) < 1:
         raise ValueError(f"views must be >= 1, got {cfg.views}")
     lo, hi = cfg.distance

@@ -19,14 +19,17 @@ from foot.scans import pose_scan
 from synth.assets import ScanAsset
 from foot.config import to_dict
 from synth.config import SynthConfig
+from synth.leg import sample_leg
 from synth.shaders.floor import FLOOR_KINDS
 
-SPEC_VERSION = 1
+SPEC_VERSION = 2
 
 
-def rng_for(seed: int, index: int) -> np.random.Generator:
-    """The generator of sample ``index`` of a run seeded ``seed`` (independent streams)."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+def rng_for(seed: int, index: int, stream: int = 0) -> np.random.Generator:
+    """The generator of scene (stream 0) or camera (stream 1) ``index`` of a run seeded
+    ``seed`` (independent streams)."""
+    key = [int(seed), int(index)] + ([int(stream)] if stream else [])
+    return np.random.default_rng(np.random.SeedSequence(key))
 
 
 def posed_vertices(scan: ScanAsset, z_p) -> np.ndarray:
@@ -65,14 +68,22 @@ def sample_world(rng, cfg: SynthConfig, hdris: Sequence[str]) -> tuple[dict, lis
     """World spec (HDRI when any are given, else procedural sky) and extra lights."""
     a = cfg.appearance
     if hdris:
+        w = float(rng.uniform(-a.white_balance, a.white_balance))
         world = {"kind": "hdri", "path": str(hdris[int(rng.integers(len(hdris)))]),
-                 "rotation_deg": float(rng.uniform(0, 360)), "strength": _u(rng, a.hdri_strength)}
-        return world, []
-    types = a.sky_types
-    world = {"kind": "sky", "sky_type": str(types[int(rng.integers(len(types)))]),
-             "sun_elevation_deg": _u(rng, a.sun_elevation_deg),
-             "sun_rotation_deg": float(rng.uniform(0, 360)), "turbidity": float(rng.uniform(2, 6)),
-             "strength": _u(rng, a.sky_strength)}
+                 "rotation_deg": float(rng.uniform(0, 360)), "strength": _u(rng, a.hdri_strength),
+                 "tint": [1.0 + w, 1.0, 1.0 - w]}
+    else:
+        types = a.sky_types
+        world = {"kind": "sky", "sky_type": str(types[int(rng.integers(len(types)))]),
+                 "sun_elevation_deg": _u(rng, a.sun_elevation_deg),
+                 "sun_rotation_deg": float(rng.uniform(0, 360)), "turbidity": float(rng.uniform(2, 6)),
+                 "strength": _u(rng, a.sky_strength)}
+    return world, sample_lights(rng, cfg)
+
+
+def sample_lights(rng, cfg: SynthConfig) -> list[dict]:
+    """Extra area/point lights on a dome around the foot (hard shadows on the floor)."""
+    a = cfg.appearance
     lights = []
     for _ in range(int(rng.integers(a.n_lights[0], a.n_lights[1] + 1))):
         el, az, r = math.radians(rng.uniform(20, 85)), rng.uniform(0, 2 * math.pi), rng.uniform(0.8, 3)
@@ -82,17 +93,21 @@ def sample_world(rng, cfg: SynthConfig, hdris: Sequence[str]) -> tuple[dict, lis
                                     r * math.sin(el)],
                        "energy": _u(rng, a.light_energy) * r * r,
                        "color": [1.0, 1.0 - 0.3 * warm, 1.0 - warm], "size": float(rng.uniform(0.05, 1.0))})
-    return world, lights
+    return lights
 
 
 def sample_floor(rng, cfg: SynthConfig, textures: Sequence[str]) -> dict:
-    """Floor spec: an image texture when any are given, else a procedural kind."""
+    """Floor spec: a photo texture (with probability ``photo_floor_prob`` when any are
+    given; its colour multiplied by ``c1``), else a procedural kind."""
     a = cfg.appearance
-    params = {"scale": _u(rng, a.floor_scale), "rotation_deg": float(rng.uniform(0, 360)),
+    photo = bool(textures) and rng.random() < a.photo_floor_prob
+    scale = _u(rng, a.photo_floor_scale if photo else a.floor_scale)
+    params = {"scale": scale, "rotation_deg": float(rng.uniform(0, 360)),
               "c1": rng.uniform(0.02, 0.9, 3).tolist(), "c2": rng.uniform(0.02, 0.9, 3).tolist(),
               "c3": rng.uniform(0.02, 0.9, 3).tolist(), "roughness": float(rng.uniform(0.2, 0.95)),
               "bump": float(rng.uniform(0.0, 0.3)), "aux": float(rng.random())}
-    if textures:
+    if photo:
+        params["c1"] = (0.55 + 0.45 * rng.uniform(0.3, 1.0, 3)).tolist()  # a mild colour cast
         return {"kind": "image", "path": str(textures[int(rng.integers(len(textures)))]), "params": params}
     return {"kind": FLOOR_KINDS[int(rng.integers(len(FLOOR_KINDS)))], "params": params}
 
@@ -126,11 +141,18 @@ def sample_skin(rng, cfg: SynthConfig, scan: ScanAsset) -> dict:
 
 
 def shell_camera(rng, cfg: SynthConfig, centre: np.ndarray, width: int, height: int,
-                 name: str = "") -> tuple[Camera, dict]:
-    """A random phone-like camera on the shell around ``centre`` (3,) and its description."""
+                 name: str = "", radius: float = 0.15) -> tuple[Camera, dict]:
+    """A random phone-like camera on the shell around ``centre`` (3,) and its description.
+
+    With ``camera.framing`` the distance makes the foot's bounding sphere (``radius`` m)
+    span the drawn fraction of the image's shorter side."""
     c = cfg.camera
     f = _u(rng, c.focal_ratio) * width
-    dist, el = _u(rng, c.distance), math.radians(_u(rng, c.elevation_deg))
+    if c.framing is not None:
+        dist = 2.0 * radius * f / (_u(rng, c.framing) * min(width, height))
+    else:
+        dist = _u(rng, c.distance)
+    el = math.radians(_u(rng, c.elevation_deg))
     az, roll = math.radians(_u(rng, c.azimuth_deg)), math.radians(_u(rng, c.roll_deg))
     target = centre + rng.uniform(-c.lookat_jitter, c.lookat_jitter, 3)
     return ring_camera(target, dist, el, az, roll, f, width, height, c.min_height, name)
@@ -148,36 +170,50 @@ def ring_camera(target, dist, el, az, roll, f, width, height, min_height=0.02, n
 
 
 def _foot_spec(rng, cfg: SynthConfig, scan: ScanAsset, side: str, pose_scale: float) -> tuple[dict, np.ndarray]:
+    """The foot's spec (pose, placement, bbox, optional leg) and its bbox centre (3,)."""
+    a = cfg.appearance
     z_p = sample_pose(rng, scan, pose_scale)
     mirror = side != scan.side
     posed = posed_vertices(scan, z_p)
     M = placement_matrix(posed, mirror)
     wv = world_vertices(posed, M)
     lo, hi = wv.min(0), wv.max(0)
+    leg = None
+    if rng.random() < a.leg_prob:
+        rest = world_vertices(posed_vertices(scan, np.zeros(5)), M)
+        leg = sample_leg(rng, wv, rest, scan.toc, a.leg_length, a.trouser_prob)
     foot = {"scan": scan.id, "scan_folder": scan.folder, "side": side, "mirror": bool(mirror),
             "pose": dict(zip(("pitch", "yaw", "roll", "toe_flex", "toe_abd"), z_p)),
             "z_p": z_p, "z_s": scan.z_s.tolist(), "fit": scan.fit, "placement": M.tolist(),
-            "bbox": [lo.tolist(), hi.tolist()]}
+            "bbox": [lo.tolist(), hi.tolist()], "leg": leg}
     return foot, (lo + hi) / 2
 
 
 def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[str],
                 textures: Sequence[str], seed: int, index: int) -> dict:
-    """The full job spec of training sample ``index`` of a run seeded ``seed``."""
+    """The full job spec of training sample ``index`` of a run seeded ``seed``.
+
+    Samples ``k * V .. k * V + V - 1`` (V = ``camera.views_per_scene``) share scene ``k``
+    (drawn from stream 0 of index k) and differ in their camera (stream 1 of their index).
+    """
     if not scans:
         raise ValueError("no scans to sample from")
-    rng = rng_for(seed, index)
+    scene = int(index) // cfg.camera.views_per_scene
+    rng = rng_for(seed, scene)
     scan = scans[int(rng.integers(len(scans)))]
     side = "left" if rng.random() < cfg.appearance.left_prob else "right"
     foot, centre = _foot_spec(rng, cfg, scan, side, cfg.appearance.pose_scale)
     r = cfg.render
-    cam, desc = shell_camera(rng, cfg, centre, r.width, r.height, name=f"{index:08d}")
     world, lights = sample_world(rng, cfg, hdris)
+    floor, skin = sample_floor(rng, cfg, textures), sample_skin(rng, cfg, scan)
+    distractors = sample_distractors(rng, cfg, foot["bbox"])
+    cam_rng = rng_for(seed, index, stream=1)
+    radius = 0.5 * float(np.linalg.norm(np.subtract(*foot["bbox"][::-1])))
+    cam, desc = shell_camera(cam_rng, cfg, centre, r.width, r.height, name=f"{index:08d}", radius=radius)
     return {"version": SPEC_VERSION, "key": f"{index:08d}", "seed": int(seed), "index": int(index),
-            "foot": foot, "camera": {**cam.to_dict(), **desc}, "world": world, "lights": lights,
-            "floor": sample_floor(rng, cfg, textures), "skin": sample_skin(rng, cfg, scan),
-            "distractors": sample_distractors(rng, cfg, foot["bbox"]),
-            "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))},
+            "scene": scene, "foot": foot, "camera": {**cam.to_dict(), **desc}, "world": world,
+            "lights": lights, "floor": floor, "skin": skin, "distractors": distractors,
+            "render": {**to_dict(r), "cycles_seed": int(cam_rng.integers(2**31))},
             "config": {"camera": to_dict(cfg.camera), "appearance": to_dict(cfg.appearance)}}
 
 

@@ -9,7 +9,7 @@ from pipeline.demo import run_demo
 from pipeline.demo_config import DemoLayout, load_config
 from pipeline.report import STAGE_ORDER
 
-TOY = ["data.n=16", "data.shard_size=8", "data.width=120", "data.height=160", "data.spp=2",
+TOY = ["train.from_scratch=true", "data.n=16", "data.shard_size=8", "data.width=120", "data.height=160", "data.spp=2",
        "train.steps=20", "train.width=96", "train.height=128", "scene.views=5", "scene.width=240",
        "scene.height=320", "scene.spp=4", "progress_s=0", "report.screenshot=false"]
 

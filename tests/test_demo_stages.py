@@ -114,7 +114,7 @@ def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
     and each stage reads the previous one's folder; commands are recorded, not run."""
     import pipeline.demo as demo
 
-    cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7",
+    cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7", "train.from_scratch=true",
                              "recon.inputs=[oracle]", "report.screenshot=false"])
     layout = DemoLayout(tmp_path)
     commands = []
@@ -131,10 +131,26 @@ def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
     assert f"ckpt={layout.train / 'last.ckpt'}" in pr and f"scene={layout.scene}" in pr
     # settings that only change speed do not invalidate a stage
     fast = {s.name: s for s in demo_stages(load_config(None, [f"out={tmp_path}", "held_out=scan_05",
-                                                              "train.steps=7", "data.workers=2"]),
+                                                              "train.steps=7", "data.workers=2",
+                                                              "train.from_scratch=true"]),
                                            layout, {}, python="PY")}
     assert fast["dataset"].settings == stages["dataset"].settings
     assert json.dumps(fast["train"].settings) == json.dumps(stages["train"].settings)
+
+
+def test_default_demo_predicts_with_the_shipped_checkpoint(tmp_path, monkeypatch):
+    """Without train.from_scratch there is no dataset or training stage; predict names no
+    ckpt= (train.predict then loads models/foot_predictor.ckpt) and depends on the scene only."""
+    import pipeline.demo as demo
+
+    cfg = load_config(None, [f"out={tmp_path}", "report.screenshot=false"])
+    commands = []
+    monkeypatch.setattr(demo, "run_command", lambda argv, *a, **k: commands.append(argv) or 0.0)
+    stages = {s.name: s for s in demo_stages(cfg, DemoLayout(tmp_path), {}, python="PY")}
+    assert list(stages) == ["assets", "scene", "predict", "reconstruct", "measure", "report"]
+    assert stages["predict"].deps == ("scene",) and "shipped" in stages["predict"].settings
+    stages["predict"].run(lambda m: None)
+    assert commands[0][:3] == ["PY", "-m", "train.predict"] and not any(a.startswith("ckpt=") for a in commands[0])
 
 
 def test_run_command_logs_progress_and_failures(tmp_path):

@@ -18,7 +18,7 @@ from foot.raster import render_labels  # noqa: E402
 from foot.scans import pose_scan  # noqa: E402
 from synth import blender as B  # noqa: E402
 from synth.assets import load_scan  # noqa: E402
-from synth.config import Appearance, RenderSettings, SynthConfig  # noqa: E402
+from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: E402
 from synth.labels import labels_from_channels  # noqa: E402
 from synth.render import Renderer  # noqa: E402
 from synth.shaders.toc import toc_emission_material  # noqa: E402
@@ -35,14 +35,15 @@ def scan(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def renderer():
-    with Renderer() as r:
+    """Blender's own label pass: what the reference rasteriser is checked against."""
+    with Renderer(labels="pass") as r:
         yield r
 
 
-def _cfg(w, h, spp):
-    """Tiny renders; no clutter (the reference rasteriser sees the foot only)."""
+def _cfg(w, h, spp, **appearance):
+    """Tiny renders; no clutter or leg (the reference rasteriser sees the foot only)."""
     return SynthConfig(render=RenderSettings(width=w, height=h, spp=spp, threads=2, denoise=False),
-                       appearance=Appearance(n_distractors=(0, 0)))
+                       appearance=Appearance(**{"n_distractors": (0, 0), "leg_prob": 0.0, **appearance}))
 
 
 def compare_with_reference(maps, verts, faces, toc, cam):
@@ -71,9 +72,30 @@ def test_labels_agree_with_reference_rasteriser(scan, renderer, side):
     assert np.isfinite(maps["rgb"]).all() and 0.01 < maps["rgb"].mean() < 5.0
 
 
+def test_raster_labels_equal_blenders_label_pass_with_leg_and_clutter(scan, renderer):
+    """labels='raster' (the default) ray-casts what Blender's label pass renders, leg,
+    trouser and clutter hiding the foot included, over the views of one scene."""
+    cfg = _cfg(160, 120, 1, n_distractors=(2, 2), leg_prob=1.0, trouser_prob=1.0)
+    V = cfg.camera.views_per_scene
+    with Renderer() as fast:
+        for i in range(2 * V, 3 * V):  # one scene, several cameras
+            spec = sample_spec(cfg, [scan], [], [], seed=4, index=i)
+            a, b = fast.render(spec), renderer.render(spec)
+            ma, mb = a["mask"] > 0.5, b["mask"] > 0.5
+            assert (ma | mb).sum() > 200
+            assert (ma & mb).sum() / (ma | mb).sum() >= 0.99
+            inner = binary_erosion(ma & mb, iterations=1)
+            assert (np.abs(a["toc"] - b["toc"]).max(-1)[inner] <= 0.002).mean() >= 0.99
+            cosang = np.clip((a["normal"] * b["normal"]).sum(-1)[ma & mb], -1, 1)
+            assert np.median(np.degrees(np.arccos(cosang))) <= 1.0
+            assert np.abs(a["depth"] - b["depth"])[inner].max() < 1e-4
+
+
 def test_beauty_coverage_labels_are_unblended(scan):
     """labels='single': TOC = AOV / coverage from the filtered render; still foot-only values."""
-    spec = sample_spec(_cfg(160, 120, 4), [scan], [], [], seed=11, index=0)
+    cfg = _cfg(160, 120, 4)
+    cfg = SynthConfig(camera=CameraShell(framing=None), appearance=cfg.appearance, render=cfg.render)
+    spec = sample_spec(cfg, [scan], [], [], seed=11, index=0)  # the foot as far as in the benchmark
     with Renderer(labels="single") as r:
         maps = r.render(spec)
         verts, faces = r.foot_mesh(spec)
@@ -155,10 +177,9 @@ def test_hdri_and_texture_folders_are_used(scan, tmp_path):
     Image.fromarray((np.indices((32, 32)).sum(0) % 2 * 200 + 30).astype(np.uint8)).convert("RGB").save(
         tmp_path / "tex" / "check.png")
     hdris, textures = hdri_files(tmp_path / "hdri"), texture_files(tmp_path / "tex")
-    spec = sample_spec(_cfg(64, 48, 2), [scan], hdris, textures, seed=1, index=0)
+    spec = sample_spec(_cfg(64, 48, 2, photo_floor_prob=1.0), [scan], hdris, textures, seed=1, index=0)
     assert spec["world"]["kind"] == "hdri" and spec["world"]["path"].endswith("grad.exr")
     assert spec["floor"]["kind"] == "image" and spec["floor"]["path"].endswith("check.png")
-    assert spec["lights"] == []
     with Renderer() as r:
         maps = r.render(spec)
     assert np.isfinite(maps["rgb"]).all() and maps["rgb"].mean() > 0.01

@@ -2,6 +2,8 @@
 ``python -m synth.scene`` (a calibrated scene that the core's readers accept)."""
 from __future__ import annotations
 
+import json
+
 import os
 import signal
 import subprocess
@@ -115,11 +117,18 @@ def test_scene_cli_writes_a_calibrated_scene(tmp_path, scans):
     assert [c.name for c in cams] == ["0000", "0001", "0002"]
     verts, faces = sc.gt_mesh()
     assert abs(verts[:, 2].min()) < 1e-6  # sole on the floor
+    from foot.raster import LabelScene
+    from synth.props import occluder_meshes
+
+    spec = json.loads((out / "scene.json").read_text())
+    occluders = occluder_meshes(spec)  # the leg above the cut hides the cap, as in a photo
+    assert spec["foot"]["leg"] is not None and occluders
+    reference = LabelScene(verts, faces, np.zeros_like(verts), occluders, floor_z=None)
     for cam in cams:
         img = sc.image(cam.name)
         assert img.shape[:2] == (48, 64)
         oracle = sc.oracle(cam.name)
-        ref = render_labels(verts, faces, np.zeros_like(verts), cam)
+        ref = reference.labels(cam)
         mo, mr = oracle["mask"] > 0.5, ref["mask"] > 0.5
         assert mo.sum() > 20
         assert (mo & mr).sum() / (mo | mr).sum() >= 0.99

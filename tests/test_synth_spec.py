@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 from foot.camera import Camera
 from foot.shards import complete_shards, iter_shard, read_index
 from synth.assets import hdri_files, load_scan, scan_folders, texture_files
-from synth.config import CameraShell, SynthConfig
+from synth.config import Appearance, CameraShell, SynthConfig
 from foot.config import from_dict
 from synth.jobs import ShardJob, plan_shards, run_shard, staging_dir
 from synth.labels import labels_from_channels
@@ -54,10 +54,12 @@ def test_spec_is_a_pure_function_of_seed_and_index(scans):
 def test_spec_respects_ranges_and_places_the_foot(scans):
     cfg = SynthConfig()
     sides, floors = set(), set()
-    for i in range(40):
+    for i in range(0, 40 * cfg.camera.views_per_scene, cfg.camera.views_per_scene):  # 40 scenes
         s = sample_spec(cfg, scans, [], [], seed=0, index=i)
         cam, foot = s["camera"], s["foot"]
-        assert cfg.camera.distance[0] - 1e-9 <= cam["distance"] <= cfg.camera.distance[1] + 1e-9
+        lo, hi = np.asarray(foot["bbox"])
+        span = np.linalg.norm(hi - lo) * cam["K"][0][0] / cam["distance"] / min(cam["width"], cam["height"])
+        assert cfg.camera.framing[0] - 1e-9 <= span <= cfg.camera.framing[1] + 1e-9  # framed as training crops
         assert cfg.camera.elevation_deg[0] - 1e-9 <= cam["elevation_deg"] <= cfg.camera.elevation_deg[1] + 1e-9
         lim = scans[0].pose_limits
         assert np.all(np.asarray(foot["z_p"]) >= lim[:, 0] - 1e-12)
@@ -79,6 +81,45 @@ def test_spec_respects_ranges_and_places_the_foot(scans):
         floors.add(s["floor"]["kind"])
     assert sides == {"left", "right"}
     assert len(floors) >= 10
+
+
+def test_views_of_one_scene_share_everything_but_the_camera(scans):
+    cfg = SynthConfig()
+    V = cfg.camera.views_per_scene
+    specs = [sample_spec(cfg, scans, [], [], seed=2, index=i) for i in range(2 * V)]
+    same = ("foot", "world", "lights", "floor", "skin", "distractors")
+    for s in specs[1:V]:
+        assert s["scene"] == 0 and all(s[k] == specs[0][k] for k in same)
+        assert s["camera"] != specs[0]["camera"]
+    assert specs[V]["scene"] == 1 and specs[V]["foot"] != specs[0]["foot"]
+    one = SynthConfig(camera=CameraShell(views_per_scene=1))
+    assert sample_spec(one, scans, [], [], seed=2, index=1)["foot"] != sample_spec(one, scans, [], [], seed=2, index=0)["foot"]
+
+
+def test_leg_rises_from_the_cap_and_is_closed_on_top(scans):
+    from synth.leg import leg_meshes
+
+    cfg = SynthConfig(appearance=Appearance(leg_prob=1.0, trouser_prob=1.0))
+    for i in range(0, 24, 4):
+        s = sample_spec(cfg, scans, [], [], seed=1, index=i)
+        leg = s["foot"]["leg"]
+        axes = np.asarray(leg["axes"])
+        assert np.allclose(axes @ axes.T, np.eye(3), atol=1e-9) and np.linalg.det(axes) > 0
+        assert axes[2, 2] > 0.5 and leg["start"] < 0  # up the shin, starting inside the foot
+        meshes = leg_meshes(leg)
+        assert set(meshes) == {"leg", "trouser"} or leg["trouser"]["start"] >= leg["length"]
+        import trimesh
+
+        v, f = meshes["leg"]
+        m = trimesh.Trimesh(v, f, process=False)
+        centre = np.asarray(leg["centre"]) + 0.5 * leg["length"] * axes[2]
+        out = m.triangles_center - centre
+        out -= np.outer(out @ axes[2], axes[2])  # radial direction
+        side = np.abs(m.face_normals @ axes[2]) < 0.9
+        assert (np.sum(m.face_normals[side] * out[side], 1) > 0).all()  # wound outwards
+        assert v[:, 2].max() > np.asarray(s["foot"]["bbox"])[1, 2] + 0.1  # goes on above the foot
+    none = SynthConfig(appearance=Appearance(leg_prob=0.0))
+    assert sample_spec(none, scans, [], [], seed=1, index=0)["foot"]["leg"] is None
 
 
 def test_impossible_ranges_are_refused():

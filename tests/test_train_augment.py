@@ -128,3 +128,20 @@ def test_prefilter_keeps_the_geometry():
     inner = (slice(8, -8), slice(8, -8))  # away from the zero padding at the borders
     torch.testing.assert_close(filtered[:, inner[0], inner[1]], direct[:, inner[0], inner[1]],
                                atol=0.05, rtol=0)
+
+
+def test_phone_effects_keep_shapes_and_do_what_they_say():
+    from train.augment import motion_blur, shadow, white_balance
+
+    rng = np.random.default_rng(0)
+    flat = torch.full((3, 40, 60), 0.5)
+    blurred = motion_blur(flat[None], rng, (3.0, 9.0))[0]
+    assert blurred.shape == flat.shape and torch.allclose(blurred, flat, atol=1e-6)  # flat stays flat
+    dot = torch.zeros(1, 3, 41, 41)
+    dot[..., 20, 20] = 1.0
+    streak = motion_blur(dot, np.random.default_rng(1), (8.0, 8.0))[0, 0]
+    assert abs(float(streak.sum()) - 1.0) < 1e-5 and (streak > 0).sum() >= 5  # a line, energy kept
+    dark = shadow(flat, np.random.default_rng(2), (0.5, 0.5))
+    assert dark.shape == flat.shape and float(dark.min()) < 0.3 and float(dark.max()) > 0.45  # one side
+    gains = white_balance(torch.ones(3, 2, 2), np.random.default_rng(3), 0.2)[:, 0, 0]
+    assert torch.all((gains > 0.79) & (gains < 1.21)) and not torch.allclose(gains, torch.ones(3))

@@ -120,7 +120,7 @@ def test_yaml_defaults_are_the_dataclass_defaults():
     doc = OmegaConf.to_container(OmegaConf.load(conf / "predict.yaml"))
     for k in ("hydra", "defaults"):
         doc.pop(k)
-    assert from_dict(PredictConfig, doc) == PredictConfig(ckpt="runs/train/last.ckpt")
+    assert from_dict(PredictConfig, doc) == PredictConfig()
     with pytest.raises(ValueError, match="unknown TrainConfig keys"):
         from_dict(TrainConfig, {"stepz": 3})
 

@@ -116,3 +116,31 @@ def test_bad_inputs_name_the_file(ckpt, tmp_path):
         run_predict(PredictConfig(ckpt=ckpt))
     with pytest.raises(PredictError, match="clip.mp4"):
         run_predict(PredictConfig(ckpt=ckpt, video=str(tmp_path / "clip.mp4"), out=str(tmp_path / "v")))
+
+
+def test_exif_orientation_is_applied(ckpt, tmp_path):
+    """A phone JPEG stored landscape with EXIF 'rotate 90' is predicted upright (portrait)."""
+    folder = tmp_path / "phone"
+    folder.mkdir()
+    u8 = np.random.default_rng(5).integers(0, 256, (48, 80, 3), dtype=np.uint8)
+    exif = Image.Exif()
+    exif[0x0112] = 6  # Orientation: rotate 90 CW to display
+    Image.fromarray(u8).save(folder / "IMG_0001.JPG", quality=92, exif=exif)
+    run_predict(PredictConfig(ckpt=ckpt, images=str(folder), out=str(tmp_path / "out"), device="cpu"))
+    m = read_maps(tmp_path / "out" / "IMG_0001.exr")
+    assert m["mask"].shape == (80, 48)  # upright: height 80, width 48
+
+
+def test_exported_checkpoint_is_small_and_predicts_the_same(ckpt, tmp_path):
+    from train.checkpoint import checkpoint_path, export_checkpoint
+
+    dst = tmp_path / "shipped.ckpt"
+    facts = export_checkpoint(ckpt, dst, {"command": "python -m train ..."})
+    assert facts["command"] == "python -m train ..." and "optimizer" not in facts
+    small, full = load_checkpoint(dst), load_checkpoint(ckpt)
+    assert "optimizer" not in small and all(v.dtype != torch.float32 for v in small["model"].values())
+    assert os.path.getsize(dst) < 0.7 * os.path.getsize(ckpt)
+    x = torch.rand(1, 3, 64, 48)
+    a, b = model_from_checkpoint(small)(x), model_from_checkpoint(full)(x)
+    assert torch.allclose(a["toc"], b["toc"], atol=2e-2)
+    assert checkpoint_path(str(dst)) == dst

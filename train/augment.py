@@ -167,8 +167,42 @@ def warp_labels(labels: dict[str, torch.Tensor], m: np.ndarray, out_hw: tuple[in
     return out
 
 
+def white_balance(rgb: torch.Tensor, rng: np.random.Generator, amount: float) -> torch.Tensor:
+    """Per-channel gains on a linear image (3, H, W) (a phone's white balance)."""
+    w, u = rng.uniform(-amount, amount, 2)
+    gains = torch.tensor([1.0 + w, 1.0 + 0.25 * amount * u, 1.0 - w], dtype=rgb.dtype)
+    return rgb * gains[:, None, None]
+
+
+def shadow(rgb: torch.Tensor, rng: np.random.Generator, strength: tuple[float, float]) -> torch.Tensor:
+    """Darken a linear image (3, H, W) beyond a random line through it, with a soft edge
+    (a cast shadow: the light's blocker is out of the frame)."""
+    h, w = rgb.shape[-2:]
+    ang = rng.uniform(0, 2 * math.pi)
+    cy, cx = rng.uniform(0.2, 0.8) * h, rng.uniform(0.2, 0.8) * w
+    yy, xx = torch.meshgrid(torch.arange(h, dtype=rgb.dtype), torch.arange(w, dtype=rgb.dtype), indexing="ij")
+    d = (xx - cx) * math.cos(ang) + (yy - cy) * math.sin(ang)
+    soft = max(1.0, rng.uniform(0.01, 0.08) * max(h, w))
+    dark = float(rng.uniform(*strength))
+    return rgb * (1.0 - dark * torch.sigmoid(d / soft))
+
+
+def motion_blur(img: torch.Tensor, rng: np.random.Generator, length_px: tuple[float, float]) -> torch.Tensor:
+    """Blur (1, 3, H, W) along a random direction over a random length (pixels)."""
+    length = float(rng.uniform(*length_px))
+    k = 2 * int(math.ceil(length / 2)) + 1
+    ang = rng.uniform(0, math.pi)
+    t = torch.linspace(-length / 2, length / 2, 4 * k)
+    kernel = torch.zeros(k, k, dtype=img.dtype)
+    xs = (t * math.cos(ang) + k // 2).round().long().clamp(0, k - 1)
+    ys = (t * math.sin(ang) + k // 2).round().long().clamp(0, k - 1)
+    kernel.index_put_((ys, xs), torch.ones_like(t, dtype=img.dtype), accumulate=True)
+    kernel = (kernel / kernel.sum()).expand(3, 1, k, k)
+    return F.conv2d(F.pad(img, (k // 2,) * 4, mode="replicate"), kernel, groups=3)
+
+
 def photometric(img: torch.Tensor, rng: np.random.Generator, cfg: AugConfig) -> torch.Tensor:
-    """Colour jitter, blur and noise on a display-sRGB image (3, H, W) in [0, 1]."""
+    """Colour jitter, blur, motion blur and noise on a display-sRGB image (3, H, W) in [0, 1]."""
     x = img[None]
     x = adjust_brightness(x, float(rng.uniform(-cfg.brightness, cfg.brightness)))
     x = adjust_contrast(x, float(rng.uniform(1 - cfg.contrast, 1 + cfg.contrast)))
@@ -178,6 +212,8 @@ def photometric(img: torch.Tensor, rng: np.random.Generator, cfg: AugConfig) -> 
         sigma = float(rng.uniform(*cfg.blur_sigma))
         k = 2 * max(1, int(math.ceil(2.5 * sigma))) + 1
         x = gaussian_blur2d(x, (k, k), (sigma, sigma))
+    if rng.random() < cfg.motion_blur_p:
+        x = motion_blur(x, rng, cfg.motion_blur_px)
     if rng.random() < cfg.noise_p:
         std = float(rng.uniform(0, cfg.noise_std))
         noise = torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
@@ -228,6 +264,9 @@ def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugC
     rgb = torch.from_numpy(np.ascontiguousarray(maps["rgb"], dtype=np.float32)).permute(2, 0, 1)
     if jitter:
         rgb = rgb * float(2.0 ** rng.uniform(-cfg.exposure_stops, cfg.exposure_stops))
+        rgb = white_balance(rgb, rng, cfg.white_balance)
+        if rng.random() < cfg.shadow_p:
+            rgb = shadow(rgb, rng, cfg.shadow_strength)
     rgb, m_rgb = prefilter(rgb, m)
     img = linear_to_srgb(_warp(rgb, m_rgb, out_hw, "bilinear"))
     if jitter:

@@ -16,10 +16,37 @@ import torch
 
 from foot.atomic import write_bytes_atomic
 from foot.config import from_dict
+from foot.resources import SHIPPED_PREDICTOR
 from train.config import ModelConfig
 from train.network import FootNet
 
 FORMAT = "focus-foot-predictor/1"
+#: the checkpoint that ships with the project (weights in fp16 and the resolved config)
+SHIPPED = SHIPPED_PREDICTOR
+#: payload keys a shipped (inference-only) checkpoint keeps
+SHIPPED_KEYS = ("model_config", "config", "step", "train_size", "val_scans", "metrics", "train_s", "versions")
+
+
+def checkpoint_path(path=None) -> Path:
+    """``path``, or the shipped checkpoint when None (FileNotFoundError naming it if absent)."""
+    if path not in (None, ""):
+        return Path(path)
+    if not SHIPPED.is_file():
+        raise FileNotFoundError(f"no ckpt= given and the shipped checkpoint {SHIPPED} is missing "
+                                "(train one: python -m train ..., or restore models/ from the repository)")
+    return SHIPPED
+
+
+def export_checkpoint(src, dst, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write an inference-only copy of checkpoint ``src`` to ``dst``: fp16 weights (floating
+    tensors only), the resolved config and facts (:data:`SHIPPED_KEYS`), plus ``extra``
+    (e.g. the command that trained it). Returns the payload without the weights."""
+    ck = load_checkpoint(src)
+    model = {k: v.half() if v.is_floating_point() else v for k, v in ck["model"].items()}
+    facts = {k: ck[k] for k in SHIPPED_KEYS if k in ck}
+    facts.update(extra or {})
+    save_checkpoint(dst, {**facts, "model": model})
+    return facts
 
 
 def save_checkpoint(path, payload: dict[str, Any]) -> None:
@@ -56,7 +83,7 @@ def model_from_checkpoint(ckpt: dict[str, Any], path: str = "<checkpoint>") -> F
     try:
         cfg = from_dict(ModelConfig, ckpt["model_config"])
         model = FootNet(cfg)
-        model.load_state_dict(ckpt["model"])
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ckpt["model"].items()})
     except (ValueError, TypeError, RuntimeError, KeyError) as e:
         raise ValueError(f"checkpoint {path} does not match the network: {e}") from e
     return model.eval()

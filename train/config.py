@@ -44,6 +44,12 @@ class AugConfig:
     blur_p, blur_sigma: Gaussian blur probability and sigma range (pixels).
     noise_p, noise_std: additive Gaussian noise probability and max std (display units).
     jpeg_p, jpeg_quality: JPEG re-encoding probability and quality range.
+    white_balance: max per-channel gain shift of the linear image (red (1 + w), blue (1 - w),
+        green (1 + w/4 * u), w and u uniform in +-): a phone's auto white balance.
+    motion_blur_p, motion_blur_px: probability and (min, max) length in pixels of a linear
+        motion blur at a random angle (hand shake).
+    shadow_p, shadow_strength: probability and (min, max) darkening of a soft-edged shadow
+        over a random half of the frame (a person or the phone between light and foot).
     foot_crop_p: probability that the crop is centred on the foot (label mask bounding box)
         instead of the frame: the crop then spans ``margin`` times the box (log-uniform in
         ``foot_margin``), its centre jittered by ``foot_shift`` of the crop size; zoom, shift
@@ -68,6 +74,11 @@ class AugConfig:
     noise_std: float = 0.02
     jpeg_p: float = 0.5
     jpeg_quality: tuple[int, int] = (40, 95)
+    white_balance: float = 0.12
+    motion_blur_p: float = 0.15
+    motion_blur_px: tuple[float, float] = (2.0, 7.0)
+    shadow_p: float = 0.25
+    shadow_strength: tuple[float, float] = (0.25, 0.65)
     foot_crop_p: float = 0.8
     foot_margin: tuple[float, float] = (1.3, 1.9)
     foot_shift: float = 0.08
@@ -102,7 +113,9 @@ class OptimConfig:
 class TrainConfig:
     """One training run.
 
-    data: folder of ``shard-*.tar``; out: run folder (``last.ckpt``, ``tb/``, ``grids/``,
+    data: folder of ``shard-*.tar``; val_data: an optional second folder read for validation
+    only (e.g. held-out scans rendered apart; val_scans then defaults to all of its scans,
+    and they are never trained on); out: run folder (``last.ckpt``, ``tb/``, ``grids/``,
     ``metrics.json``). steps: optimiser steps (per process); epochs, when set, overrides steps
     by counting training samples. width, height: training image size (pixels).
     val_scans: scan ids held out for validation; None = the last scan id in sorted order.
@@ -118,6 +131,7 @@ class TrainConfig:
     (0.43 CPU-s/step with the loader): at equal CPU they beat 192x256 (train/README.md).
     """
     data: str = "data/shards"
+    val_data: Optional[str] = None
     out: str = "runs/train"
     steps: int = 2000
     epochs: Optional[int] = None

@@ -130,18 +130,28 @@ def changed_settings(saved: dict, now: dict) -> list[str]:
             if k in saved and norm(saved.get(k)) != norm(now.get(k))]
 
 
-def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], frozenset, int]:
-    """Shard urls, held-out scans and the number of steps."""
+def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], list[str], frozenset, int]:
+    """Training shard urls, validation shard urls, held-out scans and the number of steps."""
     urls = shard_urls(cfg.data)
     if not urls:
         raise FileNotFoundError(f"no complete shards (shard-*.tar + index) in {cfg.data}")
     counts = list_scans(urls)
-    val = split_scans(counts, cfg.val_scans)
+    if cfg.val_data:
+        val_urls = shard_urls(cfg.val_data)
+        if not val_urls:
+            raise FileNotFoundError(f"val_data={cfg.val_data}: no complete shards (shard-*.tar + index)")
+        val_counts = list_scans(val_urls)
+        val = frozenset(cfg.val_scans if cfg.val_scans is not None else val_counts)
+        unknown = sorted(val - set(val_counts))
+        if unknown:
+            raise ValueError(f"val_scans {unknown} not in val_data={cfg.val_data} (scans: {sorted(val_counts)})")
+    else:
+        val_urls, val = urls, split_scans(counts, cfg.val_scans)
     steps = cfg.steps
     if cfg.epochs is not None:
         n_train = sum(c for s, c in counts.items() if s not in val)
         steps = max(1, math.ceil(cfg.epochs * n_train / (cfg.batch_size * world)))
-    return urls, val, steps
+    return urls, val_urls, val, steps
 
 
 def _gather_streams(states: dict[int, tuple[int, int]], d: Dist) -> dict[int, tuple[int, int]]:
@@ -171,7 +181,7 @@ class Run:
     def __init__(self, cfg: TrainConfig, d: Dist):
         self.cfg, self.d = cfg, d
         self.out = Path(cfg.out)
-        self.urls, self.val_scans, self.steps = _plan(cfg, d.world)
+        self.urls, self.val_urls, self.val_scans, self.steps = _plan(cfg, d.world)
         self.bad_shards = bad_shards(cfg, self.urls)
         torch.manual_seed(cfg.seed)
         self.model = FootNet(cfg.model).to(d.device)
@@ -185,13 +195,14 @@ class Run:
         fp16 = self.amp and not torch.cuda.is_bf16_supported()
         self.scaler = torch.amp.GradScaler("cuda", enabled=fp16)
         self.step, self.skipped, self.streams, self.metrics = 0, 0, {}, {}
+        self.train_s = 0.0  # wall seconds spent in the training loop, over every invocation
         self.workers = max(cfg.workers, 0)
         self.box = template_box(cfg)
         self.tb = None
 
     def spec(self, train: bool) -> StreamSpec:
         c = self.cfg
-        return StreamSpec(tuple(self.urls), (c.height, c.width), c.aug, c.batch_size, c.seed,
+        return StreamSpec(tuple(self.urls if train else self.val_urls), (c.height, c.width), c.aug, c.batch_size, c.seed,
                           c.loss.fg_threshold, c.shuffle_buffer, self.val_scans,
                           exclude=train, augment=train)
 
@@ -211,6 +222,7 @@ class Run:
         self.sched.load_state_dict(ck["scheduler"])
         self.scaler.load_state_dict(ck["scaler"])
         self.step, self.metrics = ck["step"], ck.get("metrics", {})
+        self.train_s = float(ck.get("train_s", 0.0))
         self.skipped = ck["skipped"] if self.d.rank == 0 else 0  # the saved count is the total
         data = ck["data"]
         if data["workers"] == max(self.workers, 1) and data["world"] == self.d.world:
@@ -229,7 +241,7 @@ class Run:
                 "scaler": self.scaler.state_dict(), "skipped": skipped,
                 "data": {"streams": {str(k): list(v) for k, v in streams.items()},
                          "workers": max(self.workers, 1), "world": self.d.world},
-                "val_scans": sorted(self.val_scans), "metrics": self.metrics,
+                "val_scans": sorted(self.val_scans), "metrics": self.metrics, "train_s": self.train_s,
                 "versions": {"torch": str(torch.__version__)}}
 
     def checkpoint(self) -> None:
@@ -245,7 +257,9 @@ class Run:
             m, picture = validate(net, self.spec(False), self.cfg.val_max_samples,
                                   min(self.workers, 2), self.d.device, self.amp, self.cfg.loss,
                                   self.box)
-            m.update(step=self.step, toc_box_m=list(self.box), val_scans=sorted(self.val_scans),
+            m.update(step=self.step, samples_seen=self.step * self.cfg.batch_size * self.d.world,
+                     train_s=self.train_s, cpu_cores=os.cpu_count(),
+                     toc_box_m=list(self.box), val_scans=sorted(self.val_scans),
                      train_skipped=self.skipped, bad_shards=self.bad_shards)
             self.metrics = m = finite_json(m)
             write_json_atomic(self.out / "metrics.json", {"metrics": m, "config": to_dict(self.cfg)}, default=float)
@@ -326,6 +340,7 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
     bar = tqdm(total=run.steps, initial=run.step, desc="train", disable=d.rank != 0,
                dynamic_ncols=True)
     run.model.train()
+    tick = time.monotonic()
     for batch in loader:
         run.streams[batch["stream"]] = (batch["epoch"], batch["pos"])
         run.skipped += batch["skipped"]
@@ -342,6 +357,8 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
         run.scaler.update()
         run.sched.step()
         run.step += 1
+        now = time.monotonic()
+        run.train_s, tick = run.train_s + (now - tick), now
         bar.update(1)
         if run.step % cfg.log_every == 0 or run.step == run.steps:
             skipped = _sum(run.skipped, d)
@@ -358,6 +375,7 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
             run.validation(run.model)
         if _due(run.step, cfg.ckpt_every, run.steps) or over or interrupted:
             run.checkpoint()
+        tick = time.monotonic()  # validation and checkpoints do not count as training time
         if run.step >= run.steps or over or interrupted:
             if over and d.rank == 0:
                 log.info("time budget of %.0f s spent at step %d; run again to continue",

@@ -1,8 +1,10 @@
 """``python -m train.predict``: images -> prediction EXRs (mask prob, TOC, TOC std, normal, unc).
 
-    python -m train.predict ckpt=PATH scene=DIR            # DIR/rgb/*.png -> DIR/pred/NAME.exr
-    python -m train.predict ckpt=PATH images=DIR out=DIR   # DIR/*.png|jpg -> OUT/NAME.exr
+    python -m train.predict scene=DIR                      # DIR/rgb/*.png -> DIR/pred/NAME.exr
+    python -m train.predict images=DIR out=DIR             # phone photos DIR/*.jpg|png -> OUT/NAME.exr
     python -m train.predict ckpt=PATH video=FILE out=DIR   # frames via ffmpeg (when installed)
+
+Without ``ckpt=`` the shipped checkpoint ``models/foot_predictor.ckpt`` is used.
 
 Each image (any size) is resized so that its long side is ``long_side`` (default: the
 training long side), padded (zeros, bottom/right) to a multiple of the network's stride,
@@ -33,7 +35,7 @@ from tqdm import tqdm
 
 from foot.atomic import check_writable, replace_folder, write_json_atomic
 from foot.exr import write_maps
-from train.checkpoint import load_checkpoint, model_from_checkpoint
+from train.checkpoint import checkpoint_path, load_checkpoint, model_from_checkpoint
 from foot.config import from_dict
 from train.config import AugConfig
 from train.loop import pick_device
@@ -53,13 +55,15 @@ class PredictError(ValueError):
 
 @dataclass(frozen=True)
 class PredictConfig:
-    """ckpt: checkpoint; scene | images | video: the input; out: output folder (scene: default
+    """ckpt: checkpoint (None: the shipped ``models/foot_predictor.ckpt``); scene | images |
+    video: the input (images: photos as they come, PNG or JPEG, any size, EXIF orientation
+    applied); out: output folder (scene: default
     SCENE/pred). long_side: network input long side (None = training long side).
     threshold: mask probability below which TOC and normal are written as 0.
     channels_last: NHWC memory layout (faster on CPU). refine: second pass on a crop around
     the first pass's mask, at the training size (train.refine); None = when the checkpoint
     was trained on foot crops (aug.foot_crop_p > 0)."""
-    ckpt: str
+    ckpt: Optional[str] = None
     scene: Optional[str] = None
     images: Optional[str] = None
     video: Optional[str] = None
@@ -84,11 +88,15 @@ def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tupl
 
 
 def load_image(path: Path) -> np.ndarray:
-    """An 8-bit RGB(A)/grey image -> (H, W, 3) float32 display sRGB in [0, 1]."""
+    """An 8-bit RGB(A)/grey image -> (H, W, 3) float32 display sRGB in [0, 1], upright as
+    its EXIF orientation says."""
+    from PIL import ImageOps  # noqa: PLC0415
+
     try:
         with Image.open(path) as im:
             im.load()
-            rgb = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
+            upright = ImageOps.exif_transpose(im)  # phone photos: the sensor's rows + an EXIF turn
+            rgb = np.asarray(upright.convert("RGB"), dtype=np.float32) / 255.0
     except Exception as e:
         raise PredictError(f"cannot read image {path}: {e}") from e
     if rgb.shape[0] < 8 or rgb.shape[1] < 8:
@@ -229,11 +237,12 @@ def run_predict(cfg: PredictConfig) -> dict:
     items, out = list_inputs(cfg)
     check_output_folder(out)
     try:
-        ckpt = load_checkpoint(cfg.ckpt)
+        path = checkpoint_path(cfg.ckpt)
+        ckpt = load_checkpoint(path)
     except (FileNotFoundError, ValueError) as e:
         raise PredictError(str(e)) from e
     device = pick_device(cfg.device)
-    model = model_from_checkpoint(ckpt, cfg.ckpt).to(device)
+    model = model_from_checkpoint(ckpt, str(path)).to(device)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
@@ -248,7 +257,7 @@ def run_predict(cfg: PredictConfig) -> dict:
     stage.mkdir(parents=True)
     try:
         summary = _predict_into(stage, model, by_size, len(items), long_side, device, crop, cfg)
-        summary.update({"n_images": len(items), "seconds": time.perf_counter() - t0, "ckpt_step": int(ckpt["step"]),
+        summary.update({"n_images": len(items), "seconds": time.perf_counter() - t0, "ckpt": str(path), "ckpt_step": int(ckpt["step"]),
                         "train_config": ckpt.get("config"), "long_side": long_side, "refine": crop is not None,
                         "outputs": [f"{name}.exr" for name, _ in items]})
         write_json_atomic(stage / "predict.json", summary)

@@ -134,7 +134,8 @@ def floor_material(spec: dict, name: str = "floor"):
         tex.image = load_image(spec["path"], colorspace="sRGB")
         tex.extension = "REPEAT"
         nt.links.new(vec, tex.inputs["Vector"])
-        nt.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+        cast = _mix_colour(nt, None, None, p["c1"], base=tex.outputs["Color"], blend="MULTIPLY")
+        nt.links.new(cast, bsdf.inputs["Base Color"])
         return mat
     f, detail = _pattern(nt, spec["kind"], vec, float(p["aux"]))
     mix = _mix_colour(nt, f, p["c1"], p["c2"])
@@ -148,10 +149,14 @@ def floor_material(spec: dict, name: str = "floor"):
     return mat
 
 
-def _mix_colour(nt, factor, c_a, c_b, base=None):
+def _mix_colour(nt, factor, c_a, c_b, base=None, blend="MIX"):
+    """Mix ``c_a`` (or the ``base`` socket) with colour ``c_b`` by ``factor`` (None: 1)."""
     mix = nt.nodes.new("ShaderNodeMix")
-    mix.data_type = "RGBA"
-    nt.links.new(factor, mix.inputs["Factor"])
+    mix.data_type, mix.blend_type = "RGBA", blend
+    if factor is None:
+        mix.inputs["Factor"].default_value = 1.0
+    else:
+        nt.links.new(factor, mix.inputs["Factor"])
     if base is not None:
         nt.links.new(base, mix.inputs[6])
     else:

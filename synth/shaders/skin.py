@@ -5,12 +5,16 @@ from synth.blender import require_bpy
 from synth.shaders.toc import add_toc_aov
 
 
+#: linear RGB of an untextured skin
+DEFAULT_SKIN = (0.80, 0.56, 0.45)
+
+
 def skin_material(texture_path: str | None, tint, roughness: float, subsurface: float,
-                  name: str = "skin"):
+                  name: str = "skin", base=DEFAULT_SKIN):
     """Principled skin; ``tint`` (3,) multiplies the texture (or a default skin colour).
 
     Args:
-        texture_path: the scan's texture image, or None for a plain skin tone.
+        texture_path: the scan's texture image, or None for the plain skin tone ``base``.
         tint: (3,) linear RGB multiplier.
         roughness: Principled roughness in [0, 1].
         subsurface: subsurface weight in [0, 1] (radius ~ skin's red-heavy scatter, 3 mm scale).
@@ -30,7 +34,7 @@ def skin_material(texture_path: str | None, tint, roughness: float, subsurface: 
         tex.image = load_image(texture_path, colorspace="sRGB")
         links.new(tex.outputs["Color"], mix.inputs[6])  # A (colour)
     else:
-        mix.inputs[6].default_value = (0.80, 0.56, 0.45, 1.0)
+        mix.inputs[6].default_value = (*map(float, base), 1.0)
     links.new(mix.outputs[2], bsdf.inputs["Base Color"])
     bsdf.inputs["Roughness"].default_value = float(roughness)
     bsdf.inputs["Subsurface Weight"].default_value = float(subsurface)

@@ -17,7 +17,8 @@ SKY_GAIN = {"SINGLE_SCATTERING": 0.03, "MULTIPLE_SCATTERING": 0.025, "PREETHAM":
 def world_from_spec(spec: dict, name: str = "world"):
     """Build and assign the scene world.
 
-    ``spec`` is ``{"kind": "hdri", "path", "rotation_deg", "strength"}`` or ``{"kind": "sky",
+    ``spec`` is ``{"kind": "hdri", "path", "rotation_deg", "strength", "tint" (3,) white
+    balance}`` or ``{"kind": "sky",
     "sky_type", "sun_elevation_deg", "sun_rotation_deg", "turbidity", "strength"}``. HDRIs
     use MANUAL importance sampling at 256 px (AUTOMATIC costs ~1.3 CPU-s per render here).
     """
@@ -36,7 +37,12 @@ def world_from_spec(spec: dict, name: str = "world"):
         mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(spec["rotation_deg"]))
         nt.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
         nt.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
-        nt.links.new(env.outputs["Color"], bg.inputs["Color"])
+        tint = nt.nodes.new("ShaderNodeMix")
+        tint.data_type, tint.blend_type = "RGBA", "MULTIPLY"
+        tint.inputs["Factor"].default_value = 1.0
+        tint.inputs[7].default_value = (*map(float, spec.get("tint", (1.0, 1.0, 1.0))), 1.0)
+        nt.links.new(env.outputs["Color"], tint.inputs[6])
+        nt.links.new(tint.outputs[2], bg.inputs["Color"])
         world.cycles.sampling_method = "MANUAL"
         world.cycles.sample_map_resolution = 256
     elif spec["kind"] == "sky":
