@@ -1,6 +1,6 @@
 """Rendering cost of synth: s/image, CPU-s/image, overhead outside Cycles, RSS over many samples.
 
-    python benchmarks/render.py                  # 200 samples, 480x640, conf/dataset.yaml quality
+    python benchmarks/render.py                  # 200 samples as synth.dataset renders them by default
     python benchmarks/render.py --n 20 --spp 4 --labels single
     python benchmarks/render.py --toy --n 50     # a 1.5k-vertex toy scan instead of the stand-ins
 
@@ -18,9 +18,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from omegaconf import OmegaConf
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "dataset.yaml"
+
+def dataset_defaults() -> dict:
+    """What ``python -m synth.dataset`` renders with no arguments (dataclasses + YAML)."""
+    from foot.config import compose  # noqa: PLC0415
+    from synth.config import cli_defaults  # noqa: PLC0415
+
+    return compose("dataset", cli_defaults())
 
 
 def rss_mb() -> float:
@@ -37,16 +42,16 @@ def cpu_s() -> float:
 
 
 def parse_args():
-    d = OmegaConf.load(CONF)
+    d = dataset_defaults()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=200, help="samples to render (RSS is tracked over them)")
-    p.add_argument("--width", type=int, default=d.width)
-    p.add_argument("--height", type=int, default=d.height)
-    p.add_argument("--spp", type=int, default=d.spp)
-    p.add_argument("--labels", choices=("raster", "pass", "single"), default=d.labels)
+    p.add_argument("--width", type=int, default=d["width"])
+    p.add_argument("--height", type=int, default=d["height"])
+    p.add_argument("--spp", type=int, default=d["spp"])
+    p.add_argument("--labels", choices=("raster", "pass", "single"), default=d["labels"])
     p.add_argument("--threads", type=int, default=0, help="Cycles threads (0 = all cores)")
     p.add_argument("--device", choices=("cpu", "gpu", "auto"), default="cpu", help="Cycles device")
-    p.add_argument("--reset-every", type=int, default=d.reset_every)
+    p.add_argument("--reset-every", type=int, default=d["reset_every"])
     p.add_argument("--scans", default=None, help="folder of scan folders (default: built-in stand-ins)")
     p.add_argument("--toy", action="store_true", help="render a toy scan (fast, no stand-in build)")
     p.add_argument("--seed", type=int, default=0)
@@ -86,13 +91,13 @@ def main() -> None:
     from synth.spec import sample_spec
     from synth.toy import write_toy_scan
 
-    d = OmegaConf.load(CONF)
-    render = from_dict(RenderSettings, {**dict(d.render), "width": args.width, "height": args.height,
+    d = dataset_defaults()
+    render = from_dict(RenderSettings, {**d["render"], "width": args.width, "height": args.height,
                                            "spp": args.spp, "device": args.device, "threads": args.threads})
-    camera = dict(d.camera)
+    camera = dict(d["camera"])
     if args.views_per_scene is not None:
         camera["views_per_scene"] = args.views_per_scene
-    cfg = SynthConfig(camera=from_dict(CameraShell, camera), appearance=from_dict(Appearance, d.appearance),
+    cfg = SynthConfig(camera=from_dict(CameraShell, camera), appearance=from_dict(Appearance, d["appearance"]),
                       render=render)
     hdris, textures = world_and_floor_files("sky" if args.sky else None, None)
     tmp = tempfile.TemporaryDirectory()

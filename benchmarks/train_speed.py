@@ -4,19 +4,11 @@
 
 Uses the shards in ``--data`` (default ``data/shards`` when it holds complete shards), else
 writes temporary shards of random 480x640 label maps (decoding cost does not depend on the
-content). The network and image sizes are those of ``conf/train.yaml``'s defaults
-(train.config.TrainConfig), in the channels-last layout training and predict use. Prints
+content). The network and image sizes are train.config.TrainConfig's defaults, in the channels-last layout training and predict use. Prints
 one table; wall seconds on a loaded machine are noisy, so CPU seconds are printed beside them.
 """
 from __future__ import annotations
 
-import os
-import sys
-
-if __name__ == "__main__" and not sys.flags.safe_path:
-    # Run as a script, this file's folder comes first on sys.path and its own name ("train")
-    # would shadow the train package: run again with -P (no script folder on the path).
-    os.execv(sys.executable, [sys.executable, "-P", os.path.abspath(__file__), *sys.argv[1:]])
 
 import argparse  # noqa: E402
 import tempfile  # noqa: E402

@@ -1,20 +1,10 @@
-# Prediction EXRs from a trained checkpoint (train/predict.py documents every field).
+# Prediction EXRs from a trained checkpoint. Every key and its default comes from
+# train/predict.py (PredictConfig, documented there); this file holds hydra's settings.
 #   python -m train.predict scene=DIR                      -> DIR/pred/NAME.exr
 #   python -m train.predict images=DIR out=DIR             -> OUT/NAME.exr (phone photos: JPEG, EXIF turn)
-ckpt: null           # checkpoint; null = the shipped models/foot_predictor.ckpt
-scene: null
-images: null
-video: null
-out: null            # scene: default SCENE/pred
-batch_size: 4
-device: auto         # auto | cpu | cuda
-amp: true            # mixed precision on CUDA
-long_side: null      # network input long side; null = the training long side
-threshold: 0.5       # TOC and normal are 0 where the mask probability is below this
-previews: true       # OUT/previews/NAME.png
-channels_last: true  # NHWC memory layout (faster on CPU)
-refine: null         # second pass on the foot crop; null = when trained with aug.foot_crop_p > 0
+#   (no ckpt=: the shipped models/foot_predictor.ckpt)
 defaults:
+  - predict_defaults
   - _self_
   - override hydra/job_logging: stdout
 hydra:
@@ -31,8 +21,8 @@ hydra:
 
       Usage: python -m train.predict scene=DIR                     (DIR/rgb/*.png -> DIR/pred/)
              python -m train.predict images=DIR out=DIR            (photos DIR/*.jpg|png -> OUT/)
-      Without ckpt= the shipped models/foot_predictor.ckpt is used.
              python -m train.predict ckpt=PATH video=FILE out=DIR  (needs ffmpeg)
+      Without ckpt= the shipped models/foot_predictor.ckpt is used.
 
       == Config ==
       $CONFIG

@@ -2,15 +2,16 @@
 #   python -m synth.scene out=DIR views=N width=W height=H spp=S scan=ID seed=I
 # Writes OUT/rgb/NAME.png, OUT/cameras.json (OpenCV), OUT/mesh.obj (posed ground truth,
 # metres, world frame, sole on Z=0), OUT/oracle/NAME.exr (toc, normal, mask, depth), OUT/scene.json.
+# Render/appearance keys and defaults: synth/config.py (RenderSettings, Appearance); this
+# file sets what an eval scene does differently (16 spp, no clutter).
 defaults:
+  - scene_defaults
   - _self_
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
 
 out: data/scene         # scene folder (replaced atomically; kept as is when already rendered with this config)
 views: 30               # number of views
-width: 480
-height: 640
 spp: 16
 seed: 0
 scan: null              # scan id; null = the last scan of the set (held out of the default training set)
@@ -21,19 +22,10 @@ distance: [0.35, 0.45]  # camera distance range, metres
 focal_px: null          # fx = fy in pixels; null = 500 * width / 480 (Foot3D-like: 500 px at 480x640)
 scans: null             # folder of scan folders; null = built-in stand-ins
 cache_dir: null
-hdri_dir: null
-texture_dir: null
-device: auto            # cpu | gpu | auto
-threads: 0
-render:
-  adaptive_threshold: 0.05
-  denoise: true
-  max_bounces: 4
-  filter_width: 1.5
+hdri_dir: null          # null = the 8 CC0 HDRIs of the bpy wheel; sky = the procedural sky
+texture_dir: null       # null = the CC0 floor photos of scikit-image
 appearance:
-  sky_types: [PREETHAM, HOSEK_WILKIE]
-  n_lights: [0, 2]
-  n_distractors: [0, 0]
+  n_distractors: [0, 0] # no clutter in an eval scene
 
 hydra:
   help:
@@ -45,7 +37,7 @@ hydra:
       Usage: python -m synth.scene [KEY=VALUE ...]
         e.g. python -m synth.scene out=data/scene views=30 width=480 height=640 spp=16 scan=scan_07 seed=0
       An existing complete scene rendered with the same configuration is kept as is.
-      Keys (defaults from conf/scene.yaml):
+      Keys (defaults: synth/config.py, then conf/scene.yaml):
 
       $CONFIG
   output_subdir: null

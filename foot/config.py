@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import fields, is_dataclass
+from pathlib import Path
 from typing import Any
 
 _SCALARS = {"int": int, "float": float, "bool": bool}
@@ -111,3 +112,40 @@ def _flat(d: Mapping, prefix: str = "") -> dict[str, Any]:
         else:
             out[f"{prefix}{k}"] = v
     return out
+
+
+#: the folder of the commands' hydra YAML files
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+
+def hydra_main(config_name: str, defaults: Mapping, task) -> None:
+    """Run ``task(config_dict)`` as a hydra command of ``conf/CONFIG_NAME.yaml``.
+
+    ``defaults`` (plain dicts of dataclass defaults, e.g. ``to_dict(TrainConfig())``) is
+    registered as the config ``CONFIG_NAME_defaults``, which the YAML lists first under
+    ``defaults:``: the dataclasses are the one source of every default and the YAML holds
+    only what the command sets differently (plus hydra's own settings). Unknown keys are
+    refused by hydra, naming the key."""
+    import hydra  # noqa: PLC0415
+    from hydra.core.config_store import ConfigStore  # noqa: PLC0415
+    from omegaconf import OmegaConf  # noqa: PLC0415
+
+    ConfigStore.instance().store(name=f"{config_name}_defaults", node=dict(defaults))
+
+    @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base=None)
+    def _main(cfg) -> None:
+        task(OmegaConf.to_container(cfg, resolve=True))
+
+    _main()
+
+
+def compose(config_name: str, defaults: Mapping, overrides: Mapping | None = None) -> dict:
+    """What :func:`hydra_main` hands its task, without hydra: ``defaults`` merged with
+    ``conf/CONFIG_NAME.yaml`` (less its ``hydra`` and ``defaults`` keys) and ``overrides``."""
+    from omegaconf import OmegaConf  # noqa: PLC0415
+
+    doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / f"{config_name}.yaml"))
+    for key in ("hydra", "defaults"):
+        doc.pop(key, None)
+    merged = OmegaConf.merge(OmegaConf.create(dict(defaults)), doc, OmegaConf.create(dict(overrides or {})))
+    return OmegaConf.to_container(merged, resolve=True)

@@ -1,13 +1,10 @@
 """``python -m reconstruct scene=DIR method=sfm|o|sfm+o|all inputs=pred|oracle views=N``.
 
-See ``conf/reconstruct.yaml``; bad input ends with one error line naming the view or file.
+See ``conf/reconstruct.yaml`` (groups ``sfm``, ``optim``: :mod:`reconstruct.config`); bad input ends with one error line naming the view or file.
 """
 from __future__ import annotations
 
 import sys
-
-import hydra
-from omegaconf import DictConfig, OmegaConf
 
 from foot.errors import cli_errors
 
@@ -39,11 +36,10 @@ def _model_loader(path, scene):
     return load
 
 
-@hydra.main(config_path="../conf", config_name="reconstruct", version_base=None)
-def main(cfg: DictConfig) -> None:
+def task(c: dict) -> None:
+    """Reconstruct the scene of a resolved config; bad input -> one error line."""
     from .run import reconstruct_scene
 
-    c = OmegaConf.to_container(cfg, resolve=True)
     with cli_errors(InputError, KeyError):
         rc = ReconConfig(sfm=from_dict(SfmConfig, c.get("sfm")),
                          optim=from_dict(OptimConfig, c.get("optim")), seed=whole_number("seed", c["seed"]))
@@ -52,6 +48,13 @@ def main(cfg: DictConfig) -> None:
                                     _model_loader(c.get("model"), c["scene"]))
     for name, path in written.items():
         print(f"{name}: {path}")
+
+
+def main() -> None:
+    """``conf/reconstruct.yaml`` over the dataclass defaults of its sfm and optim groups."""
+    from foot.config import hydra_main, to_dict
+
+    hydra_main("reconstruct", {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())}, task)
 
 
 if __name__ == "__main__":

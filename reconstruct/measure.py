@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import asdict, dataclass
+from typing import Optional
 from pathlib import Path
 
 import numpy as np
@@ -255,22 +256,19 @@ finds the big-toe side from the longest toe.
 """
 
 
-def parse_args(argv: list[str]) -> dict:
-    """``key=value`` arguments (hydra style) -> dict with mesh, out, side."""
-    if any(a in ("-h", "--help") for a in argv):
-        print(USAGE)
-        raise SystemExit(0)
-    args = {"out": None, "side": "auto"}
-    for a in argv:
-        key, eq, value = a.partition("=")
-        if not eq or key not in ("mesh", "out", "side"):
-            raise SystemExit(f"unknown argument {a!r}\n{USAGE}")
-        args[key] = value
-    if "mesh" not in args:
-        raise SystemExit(f"mesh=PATH is required\n{USAGE}")
-    return args
+@dataclass(frozen=True)
+class MeasureArgs:
+    """mesh: the foot mesh (OBJ/PLY, metres, floor Z = 0); out: output folder (None:
+    ``measure`` beside the mesh); side: right | left | auto (from the longest toe)."""
+    mesh: Optional[str] = None
+    out: Optional[str] = None
+    side: str = "auto"
 
-
+    def validate(self) -> None:
+        if not self.mesh:
+            raise ValueError("mesh=PATH is required (python -m reconstruct.measure --help)")
+        if self.side not in ("right", "left", "auto"):
+            raise ValueError(f"side must be right, left or auto, got {self.side!r}")
 
 
 #: what a human foot in metres measures (mm): length, height of the mesh kept by the cut, and
@@ -321,14 +319,16 @@ def main(argv=None) -> int:
     from foot.errors import cli_errors
     from reconstruct.measure_png import draw_landmarks
 
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    mesh = Path(args["mesh"])
+    from foot.config import from_cli
+
     with cli_errors():
+        args = from_cli(MeasureArgs, sys.argv[1:] if argv is None else argv, USAGE)
+        mesh = Path(args.mesh)
         verts, faces = load_foot_mesh(mesh)
         check_units(verts, str(mesh))
-        m = measure(verts, faces, side=args["side"])
+        m = measure(verts, faces, side=args.side)
         check_plausible(verts, m, str(mesh))
-        out = Path(args["out"]) if args["out"] else mesh.parent / "measure"
+        out = Path(args.out) if args.out else mesh.parent / "measure"
         _write(out, mesh, verts, faces, m, draw_landmarks)
     for key in ("length", "ball_width", "heel_width", "ball_girth", "instep_height", "arch_height"):
         print(f"{key:>14}: {getattr(m, key + '_mm'):7.1f} mm")

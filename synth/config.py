@@ -190,3 +190,21 @@ class SynthConfig:
         self.camera.validate()
         self.appearance.validate()
         self.render.validate()
+
+
+#: RenderSettings keys that the commands take at their top level (``width=``, ``spp=``...)
+TOP_LEVEL_RENDER_KEYS = ("width", "height", "spp", "device", "threads")
+
+
+def cli_defaults(camera: bool = True) -> dict:
+    """The dataclass defaults of ``synth.dataset`` / ``synth.scene`` (``camera`` only for the
+    dataset): ``camera``, ``appearance``, ``render`` (the Cycles settings) and the render keys
+    the commands take at their top level (:data:`TOP_LEVEL_RENDER_KEYS`)."""
+    from foot.config import to_dict  # noqa: PLC0415
+
+    render = to_dict(RenderSettings())
+    out = {k: render.pop(k) for k in TOP_LEVEL_RENDER_KEYS}
+    out.update(appearance=to_dict(Appearance()), render=render)
+    if camera:
+        out["camera"] = to_dict(CameraShell())
+    return out

@@ -17,8 +17,7 @@ import json
 import os
 from pathlib import Path
 
-import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
 from synth.assets import resolve_path as _path
 from foot.atomic import check_writable, write_json_atomic
@@ -135,17 +134,25 @@ def run(cfg, in_process: bool = False) -> dict:
     return summary
 
 
-@hydra.main(config_path="../conf", config_name="dataset", version_base=None)
-def main(cfg: DictConfig) -> None:
+def task(config: dict) -> None:
+    """One hydra job: render (a cluster job renders in its own process)."""
     from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
     from hydra.types import RunMode  # noqa: PLC0415
 
     from foot.errors import cli_errors  # noqa: PLC0415
 
     with cli_errors(RuntimeError):
-        summary = run(cfg, in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
+        summary = run(OmegaConf.create(config), in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
     print(f"done: {summary['rendered']} rendered, {summary['skipped']} already there, "
           f"{summary['failed']} failed, {summary['shards']} shards in {summary['out']}")
+
+
+def main() -> None:
+    """``conf/dataset.yaml`` over the dataclass defaults of :func:`synth.config.cli_defaults`."""
+    from foot.config import hydra_main  # noqa: PLC0415
+    from synth.config import cli_defaults  # noqa: PLC0415
+
+    hydra_main("dataset", cli_defaults(), task)
 
 
 if __name__ == "__main__":

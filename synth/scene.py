@@ -18,9 +18,8 @@ import os
 import shutil
 from pathlib import Path
 
-import hydra
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
 LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
@@ -122,8 +121,16 @@ def is_complete(out: Path, spec: dict) -> bool:
                     for n in names))
 
 
-@hydra.main(config_path="../conf", config_name="scene", version_base=None)
-def main(cfg: DictConfig) -> None:
+def main() -> None:
+    """``conf/scene.yaml`` over the dataclass defaults of :func:`synth.config.cli_defaults`."""
+    from foot.config import hydra_main  # noqa: PLC0415
+    from synth.config import cli_defaults  # noqa: PLC0415
+
+    hydra_main("scene", cli_defaults(camera=False), lambda config: task(OmegaConf.create(config)))
+
+
+def task(cfg) -> None:
+    """Render (or keep) the eval scene of a resolved config."""
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.blender import require_bpy  # noqa: PLC0415
 

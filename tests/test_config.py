@@ -55,3 +55,39 @@ def test_every_package_builds_its_configs_with_it():
     with pytest.raises(ValueError, match="too small"):
         from_dict(sc.RenderSettings, {"width": 4})      # the dataclass's validate() runs
     assert not hasattr(tc, "_build") and not hasattr(sc, "from_mapping")
+
+
+def _leaves(d, prefix=""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+@pytest.mark.parametrize("name", ["train", "predict", "dataset", "scene", "reconstruct"])
+def test_yaml_repeats_no_dataclass_default_and_composes(name):
+    """The dataclasses are the one source of defaults: a command's YAML only holds what it
+    sets differently, and YAML + defaults build the command's dataclasses."""
+    from omegaconf import OmegaConf
+
+    from foot.config import CONF_DIR, compose, from_dict, to_dict
+    from reconstruct.config import OptimConfig, SfmConfig
+    from synth.config import cli_defaults
+    from train.config import TrainConfig
+    from train.predict import PredictConfig
+
+    defaults = {"train": to_dict(TrainConfig()), "predict": to_dict(PredictConfig()),
+                "dataset": cli_defaults(), "scene": cli_defaults(camera=False),
+                "reconstruct": {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())}}[name]
+    doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / f"{name}.yaml"))
+    assert f"{name}_defaults" in doc.pop("defaults")
+    doc.pop("hydra")
+    flat = dict(_leaves(defaults))
+    repeated = [k for k, v in _leaves(doc) if k in flat and flat[k] == v]
+    assert not repeated, f"conf/{name}.yaml repeats dataclass defaults: {repeated}"
+    composed = compose(name, defaults)
+    if name in ("train", "predict"):
+        cls = {"train": TrainConfig, "predict": PredictConfig}[name]
+        assert from_dict(cls, composed) == cls()
+    assert set(flat) <= set(dict(_leaves(composed)))

@@ -178,14 +178,6 @@ def test_eval_scores_every_method_folder(small_scene):
         score_scene(small_scene, ["o"])
 
 
-def test_yaml_defaults_equal_the_dataclasses():
-    from pathlib import Path
-    from omegaconf import OmegaConf
-    from reconstruct.config import OptimConfig, to_dict
-    conf = OmegaConf.to_container(OmegaConf.load(Path(__file__).parents[1] / "conf/reconstruct.yaml"))
-    assert conf["sfm"] == to_dict(SfmConfig()) and conf["optim"] == to_dict(OptimConfig())
-
-
 def test_pred_inputs_with_uncertainty_are_read(small_scene):
     from foot.scene import Scene
     scene = Scene(small_scene)

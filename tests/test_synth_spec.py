@@ -34,11 +34,11 @@ def scans(toy_root):
 
 
 def dataset_cfg(**over):
-    """conf/dataset.yaml without its hydra parts, with overrides (as the CLI would get it)."""
-    cfg = OmegaConf.load(CONF / "dataset.yaml")
-    for k in ("defaults", "hydra"):
-        cfg.pop(k)
-    return OmegaConf.merge(cfg, over)
+    """The dataclass defaults, conf/dataset.yaml and overrides, as the CLI gets them."""
+    from foot.config import compose
+    from synth.config import cli_defaults
+
+    return OmegaConf.create(compose("dataset", cli_defaults(), over))
 
 
 def test_spec_is_a_pure_function_of_seed_and_index(scans):

@@ -105,22 +105,9 @@ def test_cli_errors_name_the_problem(tmp_path):
     assert h.returncode == 0 and "python -m train data=DIR out=DIR" in h.stdout
 
 
-def test_yaml_defaults_are_the_dataclass_defaults():
-    from pathlib import Path
-
-    from omegaconf import OmegaConf
-
+def test_unknown_train_keys_are_named():
     from foot.config import from_dict
     from train.config import TrainConfig
-    from train.predict import PredictConfig
-    conf = Path(__file__).resolve().parents[1] / "conf"
-    doc = OmegaConf.to_container(OmegaConf.load(conf / "train.yaml"))
-    doc.pop("hydra")
-    assert from_dict(TrainConfig, doc) == TrainConfig()
-    doc = OmegaConf.to_container(OmegaConf.load(conf / "predict.yaml"))
-    for k in ("hydra", "defaults"):
-        doc.pop(k)
-    assert from_dict(PredictConfig, doc) == PredictConfig()
     with pytest.raises(ValueError, match="unknown TrainConfig keys"):
         from_dict(TrainConfig, {"stepz": 3})
 

@@ -1,23 +1,25 @@
-"""``python -m train data=DIR out=DIR steps=N width=W height=H``: see ``conf/train.yaml``."""
+"""``python -m train data=DIR out=DIR steps=N width=W height=H``: every key and default is
+:class:`train.config.TrainConfig`'s (``conf/train.yaml`` holds hydra's settings)."""
 from __future__ import annotations
 
 import sys
 
-import hydra
-from omegaconf import DictConfig, OmegaConf
-
 from foot.atomic import check_writable
+from foot.config import from_dict, hydra_main, to_dict
 from foot.errors import cli_errors
-from foot.config import from_dict
 from train.config import TrainConfig
 from train.loop import train
 
 
-@hydra.main(config_path="../conf", config_name="train", version_base=None)
-def main(cfg: DictConfig) -> None:
-    """Resolve the hydra config into a TrainConfig and train; bad input -> one error line."""
+def run(config: dict) -> None:
+    """Build the TrainConfig of a resolved hydra config and train; bad input -> one error line."""
     with cli_errors():
-        train(from_dict(TrainConfig, OmegaConf.to_container(cfg, resolve=True)))
+        train(from_dict(TrainConfig, config))
+
+
+def main() -> None:
+    check_out_argument(sys.argv[1:])
+    hydra_main("train", to_dict(TrainConfig()), run)
 
 
 def check_out_argument(argv: list[str]) -> None:
@@ -30,5 +32,4 @@ def check_out_argument(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    check_out_argument(sys.argv[1:])
     main()

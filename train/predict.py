@@ -284,19 +284,17 @@ def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, dev
     return {"config": asdict(cfg)}
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Hydra entry point (conf/predict.yaml); errors -> one line on stderr, exit code 2."""
-    import hydra
-    from omegaconf import OmegaConf
-
+def main() -> None:
+    """Hydra entry point (defaults: :class:`PredictConfig`; ``conf/predict.yaml``: hydra's
+    settings); errors -> one line on stderr, exit code 2."""
+    from foot.config import hydra_main, to_dict
     from foot.errors import cli_errors
 
-    @hydra.main(config_path="../conf", config_name="predict", version_base=None)
-    def _main(cfg) -> None:
+    def task(config: dict) -> None:
         with cli_errors():
-            run_predict(from_dict(PredictConfig, OmegaConf.to_container(cfg, resolve=True)))
+            run_predict(from_dict(PredictConfig, config))
 
-    _main()
+    hydra_main("predict", to_dict(PredictConfig()), task)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,139 @@
+"""Learning curves of the predictor: held-out error against samples seen and core-hours.
+
+    # the curves of finished (or running) training runs, e.g. the shipped checkpoint's
+    python benchmarks/learning_curve.py --runs runs/ship
+    # a grid: training-set sizes x variants, each trained for the same budget
+    python benchmarks/learning_curve.py --data data/ship --val-data data/ship_val \\
+        --sizes 320,1280,5120 --budget-s 600 --variant default: --variant wide:model.widths=[24,32,64,128,224]
+
+Every run validates on held-out scans (``val_data``) every ``--val-every`` steps; this script
+reads their ``metrics.jsonl`` and prints one table row per validation (variant, training
+samples, step, samples seen, core-hours = training wall time x CPU cores, TOC error median in
+box units and mm, mask IoU, normal error median, TOC 1-sigma coverage) and plots them to
+``--plot`` (TOC error and normal error against core-hours, log-log, one line per run). A
+subset of a shard folder is a folder of links to its first shards (``OUT/data-N``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+COLUMNS = ("toc_err_median", "toc_err_mm_median", "mask_iou", "normal_err_median_deg", "toc_within_1sigma")
+
+
+def subset(data: Path, n: int, out: Path) -> tuple[Path, int]:
+    """A folder of links to the first shards of ``data`` holding >= ``n`` samples (all if fewer)."""
+    folder = out / f"data-{n}"
+    folder.mkdir(parents=True, exist_ok=True)
+    total = 0
+    for index in sorted(data.glob("shard-*.json")):
+        tar = index.with_suffix(".tar")
+        if total >= n or not tar.is_file():
+            break
+        for p in (index, tar):
+            link = folder / p.name
+            if not link.exists():
+                link.symlink_to(p.resolve())
+        total += len(json.loads(index.read_text()).get("keys", [])) or n
+    return folder, total
+
+
+def train_run(name: str, data: Path, args, overrides: list[str]) -> Path:
+    """``python -m train`` on ``data`` with the benchmark's budget; returns the run folder."""
+    out = Path(args.out) / name
+    cmd = [sys.executable, "-m", "train", f"data={data}", f"val_data={args.val_data}", f"out={out}",
+           f"steps={args.steps}", f"budget_s={args.budget_s}", f"val_every={args.val_every}",
+           f"ckpt_every={args.val_every}", f"val_max_samples={args.val_samples}", *overrides]
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True)
+    return out
+
+
+def read_curve(run: Path) -> list[dict]:
+    """The validations of a run folder (``metrics.jsonl``), in order."""
+    path = Path(run) / "metrics.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: not a training run folder (no metrics.jsonl)")
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    for r in rows:
+        r["core_h"] = (r.get("train_s") or 0.0) * (r.get("cpu_cores") or 1) / 3600.0
+    return rows
+
+
+def print_table(curves: dict[str, list[dict]]) -> None:
+    head = f"{'run':28s} {'step':>7s} {'seen':>8s} {'core-h':>7s} " + " ".join(f"{c[:14]:>14s}" for c in COLUMNS)
+    print(head)
+    print("-" * len(head))
+    for name, rows in curves.items():
+        for r in rows:
+            vals = " ".join(f"{r.get(c) if r.get(c) is not None else float('nan'):14.4f}" for c in COLUMNS)
+            print(f"{name:28s} {r.get('step', 0):7d} {r.get('samples_seen', 0):8d} {r['core_h']:7.3f} {vals}")
+
+
+def plot(curves: dict[str, list[dict]], path: str) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    for name, rows in curves.items():
+        x = [max(r["core_h"], 1e-4) for r in rows]
+        for ax, key in zip(axes, ("toc_err_median", "normal_err_median_deg", "mask_iou")):
+            ax.plot(x, [r.get(key) for r in rows], marker="o", label=name)
+    for ax, title in zip(axes, ("TOC error median (box units)", "normal error median (deg)", "mask IoU")):
+        ax.set_xscale("log")
+        ax.set_xlabel("core-hours of training")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_yscale("log")
+    axes[1].set_yscale("log")
+    axes[0].axhline(0.02, color="k", ls="--", lw=0.8, label="goal 0.02")
+    axes[1].axhline(10.0, color="k", ls="--", lw=0.8)
+    axes[2].axhline(0.95, color="k", ls="--", lw=0.8)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
+def parse_args():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", nargs="*", default=[], help="existing run folders to read (no training)")
+    p.add_argument("--data", help="shard folder to draw training subsets from (runs the grid)")
+    p.add_argument("--val-data", help="held-out shard folder (validation only)")
+    p.add_argument("--sizes", default="320,1280", help="training-set sizes (samples), comma separated")
+    p.add_argument("--variant", action="append", default=[],
+                   help="NAME:key=value,key=value (train overrides); default: 'default:'")
+    p.add_argument("--budget-s", type=float, default=600.0, help="wall seconds of training per run")
+    p.add_argument("--steps", type=int, default=100000, help="schedule length (the budget stops earlier)")
+    p.add_argument("--val-every", type=int, default=250)
+    p.add_argument("--val-samples", type=int, default=128)
+    p.add_argument("--out", default="runs/learning_curve", help="run folders and data subsets go here")
+    p.add_argument("--plot", default="docs/learning_curve.png")
+    return p.parse_args()
+
+
+def main() -> None:
+    args = parse_args()
+    curves = {Path(r).name: read_curve(Path(r)) for r in args.runs}
+    if args.data:
+        if not args.val_data:
+            raise SystemExit("error: --data needs --val-data (held-out scans)")
+        for spec in args.variant or ["default:"]:
+            name, _, over = spec.partition(":")
+            for n in (int(s) for s in args.sizes.split(",")):
+                data, total = subset(Path(args.data), n, Path(args.out))
+                run = train_run(f"{name}-{total}", data, args, [o for o in over.split(",") if o])
+                curves[f"{name}-{total}"] = read_curve(run)
+    if not curves:
+        raise SystemExit("error: nothing to show: give --runs and/or --data")
+    print_table(curves)
+    plot(curves, args.plot)
+
+
+if __name__ == "__main__":
+    main()
