@@ -9,21 +9,20 @@ one table; wall seconds on a loaded machine are noisy, so CPU seconds are printe
 """
 from __future__ import annotations
 
+import argparse
+import tempfile
+import time
+from pathlib import Path
 
-import argparse  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from foot.exr import encode_maps  # noqa: E402
-from foot.shards import shard_urls, write_shard  # noqa: E402
-from train.config import TrainConfig  # noqa: E402
-from train.data import StreamSpec, TrainStream  # noqa: E402
-from train.losses import total_loss  # noqa: E402
-from train.network import FootNet, count_parameters  # noqa: E402
+from foot.exr import encode_maps
+from foot.shards import shard_urls, write_shard
+from train.config import TrainConfig
+from train.data import StreamSpec, TrainStream
+from train.losses import total_loss
+from train.network import FootNet, count_parameters
 
 
 def random_shards(folder: Path, n: int, hw: tuple[int, int], seed: int) -> list[str]:
