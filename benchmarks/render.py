@@ -58,6 +58,8 @@ def parse_args():
     p.add_argument("--views-per-scene", type=int, default=None, help="cameras per scene setup (default: config)")
     p.add_argument("--sky", action="store_true", help="procedural sky instead of the built-in HDRIs")
     p.add_argument("--grid", default=None, help="write a PNG grid of the first 16 samples here")
+    p.add_argument("--grid-from", default=None,
+                   help="shard folder: write --grid from 16 of its samples (one per shard) and stop")
     return p.parse_args()
 
 
@@ -77,8 +79,21 @@ def write_grid(maps: list[dict], path: str) -> None:
     print(f"wrote {path}")
 
 
+def grid_from_shards(folder: str, path: str, n: int = 16) -> None:
+    """``write_grid`` of the first sample of each of the first ``n`` shards in ``folder``."""
+    from foot.shards import iter_shard, shard_urls  # noqa: PLC0415
+
+    maps = []
+    for url in shard_urls(folder)[:n]:
+        _, m, _ = next(iter(iter_shard(url)))
+        maps.append(m)
+    write_grid(maps, path)
+
+
 def main() -> None:
     args = parse_args()
+    if args.grid_from:
+        return grid_from_shards(args.grid_from, args.grid or "docs/synth_samples.png")
     from synth.blender import require_bpy
 
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree

@@ -3,7 +3,8 @@
 COLMAP stores world-to-camera poses in the OpenCV frame (``x_cam = R @ x + t``, quaternion
 ``qw qx qy qz``) and puts the centre of the top-left pixel at (0.5, 0.5): exactly our
 convention, so K, R and t are taken over unchanged. Distortion (SIMPLE_RADIAL, RADIAL,
-OPENCV) is ignored with a warning.
+OPENCV) is read as a :class:`foot.distortion.Distortion` per view, never dropped:
+:class:`foot.scene.Scene` undistorts the images and labels onto the pinhole camera.
 
 Foot3D / FOCUS ``colmap.json`` (written by FOCUS's COLMAP -> PyTorch3D converter)::
 
@@ -19,13 +20,13 @@ from __future__ import annotations
 import json
 import os
 import struct
-import warnings
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from foot.camera import Camera
+from foot.distortion import Distortion
 from .atomic import write_bytes_atomic, write_text_atomic
 
 #: model name -> (COLMAP model id, parameter names)
@@ -42,19 +43,38 @@ P3D_FROM_CV = np.diag([-1.0, -1.0, 1.0])
 
 
 # ---- pure conversions -------------------------------------------------------------------
-def intrinsics_from_params(model: str, params, where: str = "") -> np.ndarray:
-    """COLMAP camera model + params -> K (3, 3) in pixels; warns when distortion is dropped."""
+def _params(model: str, params, where: str) -> dict[str, float]:
     if model not in MODELS:
         raise ValueError(f"{where}: unsupported COLMAP camera model {model!r}; supported: {sorted(MODELS)}")
     names = MODELS[model][1]
     if len(params) != len(names):
         raise ValueError(f"{where}: {model} needs {len(names)} params {names}, got {len(params)}")
-    p = dict(zip(names, map(float, params)))
+    return dict(zip(names, map(float, params)))
+
+
+def intrinsics_from_params(model: str, params, where: str = "") -> np.ndarray:
+    """COLMAP camera model + params -> K (3, 3) in pixels (the distortion: :func:`distortion_from_params`)."""
+    p = _params(model, params, where)
     fx, fy = (p["f"], p["f"]) if "f" in p else (p["fx"], p["fy"])
-    dist = [p[n] for n in names if n not in ("f", "fx", "fy", "cx", "cy")]
-    if any(d != 0.0 for d in dist):
-        warnings.warn(f"{where}: {model} distortion {dist} is ignored (pinhole used)", stacklevel=3)
     return np.array([[fx, 0.0, p["cx"]], [0.0, fy, p["cy"]], [0.0, 0.0, 1.0]])
+
+
+def distortion_from_params(model: str, params, where: str = "") -> Distortion:
+    """COLMAP camera model + params -> its lens distortion (SIMPLE_RADIAL's ``k`` is k1)."""
+    p = _params(model, params, where)
+    return Distortion(k1=p.get("k", p.get("k1", 0.0)), k2=p.get("k2", 0.0), p1=p.get("p1", 0.0),
+                      p2=p.get("p2", 0.0))
+
+
+def params_from_camera(K: np.ndarray, dist: Distortion) -> tuple[str, list[float]]:
+    """K and a distortion -> the simplest COLMAP model that stores them exactly."""
+    if dist.is_identity:
+        return params_from_intrinsics(K)
+    if dist.p1 == dist.p2 == 0.0 and K[0, 0] == K[1, 1]:
+        if dist.k2 == 0.0:
+            return "SIMPLE_RADIAL", [K[0, 0], K[0, 2], K[1, 2], dist.k1]
+        return "RADIAL", [K[0, 0], K[0, 2], K[1, 2], dist.k1, dist.k2]
+    return "OPENCV", [K[0, 0], K[1, 1], K[0, 2], K[1, 2], dist.k1, dist.k2, dist.p1, dist.p2]
 
 
 def params_from_intrinsics(K: np.ndarray) -> tuple[str, list[float]]:
@@ -90,22 +110,25 @@ def _camera(K, R, t, width, height, name, where) -> Camera:
         raise ValueError(f"{where}: view {name!r}: {e}") from e
 
 
-def cameras_from_model(cams: dict, images: list[dict], where: str = "") -> list[Camera]:
-    """Parsed COLMAP records -> cameras sorted by image name, named by the image's file stem.
+def cameras_from_model(cams: dict, images: list[dict], where: str = "") -> tuple[list[Camera], dict[str, Distortion]]:
+    """Parsed COLMAP records -> cameras sorted by image name, named by the image's file stem,
+    and the lens distortion of each view (by name).
 
     Args:
         cams: ``{camera_id: {"model", "width", "height", "params"}}``.
         images: ``[{"id", "qvec", "tvec", "camera_id", "name"}]``.
     """
-    out = []
+    out, dists = [], {}
     for im in sorted(images, key=lambda d: d["name"]):
         if im["camera_id"] not in cams:
             raise ValueError(f"{where}: image {im['name']!r} refers to unknown camera {im['camera_id']}")
         c = cams[im["camera_id"]]
-        K = intrinsics_from_params(c["model"], c["params"], f"{where} camera {im['camera_id']}")
-        out.append(_camera(K, rotation_from_qvec(im["qvec"]), im["tvec"], c["width"], c["height"],
-                           _stem(im["name"]), where))
-    return out
+        at = f"{where} camera {im['camera_id']}"
+        K = intrinsics_from_params(c["model"], c["params"], at)
+        cam = _camera(K, rotation_from_qvec(im["qvec"]), im["tvec"], c["width"], c["height"], _stem(im["name"]), where)
+        out.append(cam)
+        dists[cam.name] = distortion_from_params(c["model"], c["params"], at)
+    return out, dists
 
 
 # ---- text format ------------------------------------------------------------------------
@@ -149,13 +172,13 @@ def read_images_text(path) -> list[dict]:
     return images
 
 
-def _model_records(cameras: list[Camera], image_names: list[str] | None):
+def _model_records(cameras: list[Camera], image_names: list[str] | None, distortions: dict | None = None):
     names = image_names or [f"{c.name}.png" for c in cameras]
     if len(names) != len(cameras):
         raise ValueError(f"{len(names)} image names for {len(cameras)} cameras")
     cams, images = {}, []
     for i, (cam, name) in enumerate(zip(cameras, names), start=1):
-        model, params = params_from_intrinsics(cam.K)
+        model, params = params_from_camera(cam.K, (distortions or {}).get(cam.name, Distortion()))
         cams[i] = {"model": model, "width": cam.width, "height": cam.height, "params": params}
         images.append({"id": i, "qvec": qvec_from_rotation(cam.R), "tvec": cam.t, "camera_id": i, "name": name})
     return cams, images
@@ -165,11 +188,13 @@ def _atomic_text(path: Path, text: str) -> None:
     write_text_atomic(path, text)
 
 
-def write_model_text(folder, cameras: list[Camera], image_names: list[str] | None = None) -> None:
-    """Write ``cameras.txt``, ``images.txt`` and an empty ``points3D.txt`` (one camera per view)."""
+def write_model_text(folder, cameras: list[Camera], image_names: list[str] | None = None,
+                     distortions: dict[str, Distortion] | None = None) -> None:
+    """Write ``cameras.txt``, ``images.txt`` and an empty ``points3D.txt`` (one camera per view;
+    ``distortions`` by view name make SIMPLE_RADIAL / RADIAL / OPENCV cameras)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    cams, images = _model_records(cameras, image_names)
+    cams, images = _model_records(cameras, image_names, distortions)
     cl = ["# CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]"]
     cl += [f"{i} {c['model']} {c['width']} {c['height']} " + " ".join(repr(float(p)) for p in c["params"])
            for i, c in cams.items()]
@@ -236,11 +261,12 @@ def read_images_binary(path) -> list[dict]:
     return images
 
 
-def write_model_binary(folder, cameras: list[Camera], image_names: list[str] | None = None) -> None:
+def write_model_binary(folder, cameras: list[Camera], image_names: list[str] | None = None,
+                       distortions: dict[str, Distortion] | None = None) -> None:
     """Write ``cameras.bin``, ``images.bin`` and an empty ``points3D.bin``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    cams, images = _model_records(cameras, image_names)
+    cams, images = _model_records(cameras, image_names, distortions)
     cb = struct.pack("<Q", len(cams))
     for i, c in cams.items():
         cb += struct.pack("<iiQQ", i, MODELS[c["model"]][0], c["width"], c["height"])
@@ -255,6 +281,11 @@ def write_model_binary(folder, cameras: list[Camera], image_names: list[str] | N
 
 def read_model(folder) -> list[Camera]:
     """Cameras of a COLMAP sparse model folder (``.bin`` preferred over ``.txt``), by image name."""
+    return read_model_with_distortion(folder)[0]
+
+
+def read_model_with_distortion(folder) -> tuple[list[Camera], dict[str, Distortion]]:
+    """Cameras of a COLMAP sparse model folder and each view's lens distortion (by name)."""
     folder = Path(folder)
     if (folder / "cameras.bin").is_file() and (folder / "images.bin").is_file():
         cams, ims = read_cameras_binary(folder / "cameras.bin"), read_images_binary(folder / "images.bin")
@@ -268,6 +299,11 @@ def read_model(folder) -> list[Camera]:
 # ---- Foot3D colmap.json -----------------------------------------------------------------
 def read_foot3d_json(path) -> list[Camera]:
     """Foot3D / FOCUS ``colmap.json`` (layout in the module doc) -> cameras sorted by image name."""
+    return read_foot3d_with_distortion(path)[0]
+
+
+def read_foot3d_with_distortion(path) -> tuple[list[Camera], dict[str, Distortion]]:
+    """Foot3D ``colmap.json`` -> cameras sorted by image name and their (shared) distortion."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
@@ -281,7 +317,9 @@ def read_foot3d_json(path) -> list[Camera]:
     missing = [k for k in ("width", "height", "f", "cx", "cy") if k not in cam]
     if missing:
         raise ValueError(f"{path}: camera lacks {missing}")
-    K = intrinsics_from_params("SIMPLE_RADIAL", [cam["f"], cam["cx"], cam["cy"], cam.get("k", 0.0)], str(path))
+    params = [cam["f"], cam["cx"], cam["cy"], cam.get("k", 0.0)]
+    K = intrinsics_from_params("SIMPLE_RADIAL", params, str(path))
+    dist = distortion_from_params("SIMPLE_RADIAL", params, str(path))
     out = []
     for i, im in enumerate(doc["images"]):
         lack = [k for k in ("pth", "R", "T") if k not in im]
@@ -290,7 +328,8 @@ def read_foot3d_json(path) -> list[Camera]:
         R = P3D_FROM_CV @ np.asarray(im["R"], dtype=np.float64)
         t = P3D_FROM_CV @ np.asarray(im["T"], dtype=np.float64)
         out.append(_camera(K, R, t, int(cam["width"]), int(cam["height"]), _stem(im["pth"]), str(path)))
-    return sorted(out, key=lambda c: c.name)
+    out.sort(key=lambda c: c.name)
+    return out, {c.name: dist for c in out}
 
 
 def foot3d_json(cameras: list[Camera], image_names: list[str] | None = None, k: float = 0.0) -> dict:

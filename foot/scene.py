@@ -26,6 +26,7 @@ import numpy as np
 from PIL import Image
 
 from foot import colmap, mesh_io
+from foot.distortion import Distortion, undistort
 from foot.camera import Camera
 from foot.atomic import write_bytes_atomic
 from foot.exr import read_maps, write_maps
@@ -195,6 +196,7 @@ class Scene:
         self.layout = detect_layout(self.folder)
         self.rescale_to_images = rescale_to_images
         self._raw: tuple[list[Camera], dict[str, str]] | None = None
+        self._dist: dict[str, Distortion] = {}
         self._cams: dict[str, Camera] | None = None
 
     def __repr__(self) -> str:
@@ -207,9 +209,11 @@ class Scene:
             if self.layout == "cameras":
                 self._raw = read_cameras_json(self.folder / "cameras.json")
             elif self.layout == "foot3d":
-                self._raw = colmap.read_foot3d_json(self.folder / "colmap.json"), {}
+                cams, self._dist = colmap.read_foot3d_with_distortion(self.folder / "colmap.json")
+                self._raw = cams, {}
             else:
-                self._raw = colmap.read_model(_colmap_dir(self.folder)), {}
+                cams, self._dist = colmap.read_model_with_distortion(_colmap_dir(self.folder))
+                self._raw = cams, {}
         return self._raw
 
     def _load(self) -> dict[str, Camera]:
@@ -226,6 +230,9 @@ class Scene:
         if (w, h) == (cam.width, cam.height):
             return cam
         f = w / cam.width
+        if not self._dist.get(cam.name, Distortion()).is_identity:
+            raise ValueError(f"{self.folder}: view {cam.name!r}: image {w}x{h} differs from its distorted "
+                             f"camera's {cam.width}x{cam.height} (rescaling a lens model is not supported)")
         if abs(h - cam.height * f) > 0.5:
             raise ValueError(f"{self.folder}: view {cam.name!r}: image {w}x{h} is not a uniform "
                              f"scaling of the camera's {cam.width}x{cam.height}")
@@ -244,6 +251,13 @@ class Scene:
         if name not in cams:
             raise KeyError(f"{self.folder}: no view {name!r}; views: {list(cams)}")
         return cams[name]
+
+    def distortion(self, name: str) -> Distortion:
+        """The lens distortion of view ``name``'s capture (identity for pinhole cameras).
+        Images and oracle maps are undistorted onto :meth:`camera` as they are read;
+        predictions (made from the undistorted images) are pinhole already."""
+        self.camera(name)
+        return self._dist.get(name, Distortion())
 
     # ---- files --------------------------------------------------------------------------
     def image_path(self, name: str) -> Path:
@@ -271,7 +285,7 @@ class Scene:
         if rgb.shape[:2] != (cam.height, cam.width):
             raise ValueError(f"{path}: image is {rgb.shape[1]}x{rgb.shape[0]} but camera {name!r} is "
                              f"{cam.width}x{cam.height} (Scene(..., rescale_to_images=True) scales it)")
-        return rgb
+        return undistort(rgb, cam, self.distortion(name))
 
     def _maps(self, kind: str, name: str) -> dict[str, np.ndarray]:
         cam, path = self.camera(name), self.folder / kind / f"{name}.exr"
@@ -285,8 +299,10 @@ class Scene:
         return maps
 
     def oracle(self, name: str) -> dict[str, np.ndarray]:
-        """Ground-truth maps of view ``name`` (``oracle/NAME.exr``): toc, normal, mask, depth."""
-        return self._maps("oracle", name)
+        """Ground-truth maps of view ``name`` (``oracle/NAME.exr``): toc, normal, mask, depth
+        (undistorted like the image: nearest pixel, so values stay exact)."""
+        cam, dist = self.camera(name), self.distortion(name)
+        return {k: undistort(v, cam, dist, nearest=True) for k, v in self._maps("oracle", name).items()}
 
     def pred(self, name: str) -> dict[str, np.ndarray]:
         """Predicted maps (``pred/NAME.exr``): toc, toc_std, normal, normal_unc, mask."""

@@ -71,11 +71,11 @@ COLMAP_DOC_IMAGES = """# Image list with two lines of data per image:
 def test_text_reader_on_colmap_doc_example(tmp_path):
     (tmp_path / "cameras.txt").write_text(COLMAP_DOC_CAMERAS)
     (tmp_path / "images.txt").write_text(COLMAP_DOC_IMAGES)
-    with pytest.warns(UserWarning, match="distortion"):
-        cams = colmap.read_model(tmp_path)
+    cams, dists = colmap.read_model_with_distortion(tmp_path)
     assert [c.name for c in cams] == ["P1180141", "P1180142"]
     np.testing.assert_allclose(cams[0].K, [[2559.81, 0, 1536], [0, 2559.81, 1152], [0, 0, 1]])
-    assert cams[1].K[0, 0] == 2559.69  # SIMPLE_RADIAL, k dropped
+    assert cams[1].K[0, 0] == 2559.69
+    assert dists["P1180142"].k1 == -0.0218531 and dists["P1180141"].is_identity  # SIMPLE_RADIAL k kept
     q = np.array([0.851773, 0.0165051, 0.503764, -0.142941])
     np.testing.assert_allclose(cams[0].R, Rotation.from_quat([*q[1:], q[0]]).as_matrix(), atol=1e-12)
     np.testing.assert_allclose(cams[0].t, [-0.737434, 1.02973, 3.74354])
@@ -197,8 +197,8 @@ def test_foot3d_json_errors(tmp_path):
     doc = _focus_colmap_json(_cameras(1))
     doc["camera"]["k"] = 0.01
     p.write_text(json.dumps(doc))
-    with pytest.warns(UserWarning, match="ignored"):
-        colmap.read_foot3d_json(p)
+    _, dists = colmap.read_foot3d_with_distortion(p)
+    assert {d.k1 for d in dists.values()} == {0.01}  # kept, not dropped
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         doc["camera"]["k"] = 0.0

@@ -144,3 +144,25 @@ def test_exported_checkpoint_is_small_and_predicts_the_same(ckpt, tmp_path):
     a, b = model_from_checkpoint(small)(x), model_from_checkpoint(full)(x)
     assert torch.allclose(a["toc"], b["toc"], atol=2e-2)
     assert checkpoint_path(str(dst)) == dst
+
+
+def test_distorted_colmap_scene_is_predicted_on_its_undistorted_images(ckpt, tmp_path):
+    from foot import colmap
+    from foot.camera import Camera, intrinsics
+    from foot.distortion import Distortion, undistort
+
+    cam = Camera.look_at([0.3, 0.0, 0.2], [0, 0, 0], intrinsics(60.0, 48, 64), 48, 64, name="v0")
+    lens = Distortion(k1=-0.2, k2=0.05)
+    colmap.write_model_text(tmp_path / "s" / "sparse", [cam], distortions={"v0": lens})
+    (tmp_path / "s" / "images").mkdir()
+    raw = np.random.default_rng(1).integers(0, 256, (64, 48, 3), dtype=np.uint8)
+    Image.fromarray(raw).save(tmp_path / "s" / "images" / "v0.png")
+    run_predict(PredictConfig(ckpt=ckpt, scene=str(tmp_path / "s"), device="cpu", refine=False))
+    got = read_maps(tmp_path / "s" / "pred" / "v0.exr")
+    Image.fromarray(undistort(raw, cam, lens)).save(tmp_path / "u.png")
+    (tmp_path / "u").mkdir()
+    (tmp_path / "u.png").rename(tmp_path / "u" / "v0.png")
+    run_predict(PredictConfig(ckpt=ckpt, images=str(tmp_path / "u"), out=str(tmp_path / "uo"), device="cpu",
+                              refine=False))
+    want = read_maps(tmp_path / "uo" / "v0.exr")
+    np.testing.assert_allclose(got["toc_std"], want["toc_std"], rtol=1e-5)

@@ -197,7 +197,13 @@ def scene_inputs(folder: Path) -> list[tuple[str, Path]]:
     missing = [str(p) for _, p in items if not p.is_file()]
     if missing:
         raise PredictError(f"{folder}: images missing for {len(missing)} views: {missing[:3]}")
-    return items
+    # a lens-distorted capture is predicted on its undistorted image (the scene's pinhole camera)
+    return [(n, p if scene.distortion(n).is_identity else _undistorted(scene, n)) for n, p in items]
+
+
+def _undistorted(scene, name: str):
+    """A loader of view ``name``'s undistorted image as (H, W, 3) float32 sRGB in [0, 1]."""
+    return lambda: scene.image(name).astype(np.float32) / 255.0
 
 
 def check_output_folder(out: Path) -> None:
@@ -250,7 +256,7 @@ def run_predict(cfg: PredictConfig) -> dict:
     t0 = time.perf_counter()
     by_size: dict[tuple, list[tuple[str, np.ndarray]]] = {}
     for name, p in items:  # read (and validate) everything first: one bad file stops before writing
-        img = load_image(p)
+        img = load_image(p) if isinstance(p, Path) else p()
         by_size.setdefault(img.shape[:2], []).append((name, img))
     stage = out.with_name(f".{out.name}.tmp{os.getpid()}")
     shutil.rmtree(stage, ignore_errors=True)
