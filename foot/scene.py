@@ -97,10 +97,13 @@ def _png_bytes(rgb: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def write_cameras(folder, cameras: list[Camera], images: list[np.ndarray] | None = None) -> Path:
+def write_cameras(folder, cameras: list[Camera], images: list[np.ndarray] | None = None,
+                  image_paths: dict[str, str] | None = None) -> Path:
     """Write ``cameras.json`` (atomic) and, when given, the (H, W, 3) uint8 images as ``rgb/NAME.png``.
 
-    Each image's size must match its camera. Returns the path of ``cameras.json``.
+    Each image's size must match its camera. ``image_paths`` ({name: path relative to the
+    folder}) records images already there (e.g. photos in ``images/``). Returns the path of
+    ``cameras.json``.
     """
     folder = Path(folder)
     names = [c.name for c in cameras]
@@ -115,7 +118,8 @@ def write_cameras(folder, cameras: list[Camera], images: list[np.ndarray] | None
                 raise ValueError(f"{folder}: image of view {cam.name!r} must be uint8 "
                                  f"{(cam.height, cam.width, 3)}, got {rgb.dtype} {rgb.shape}")
             write_bytes_atomic(folder / "rgb" / f"{cam.name}.png", _png_bytes(rgb))
-    views = [{"name": c.name, "image": f"rgb/{c.name}.png", **c.to_dict()} for c in cameras]
+    paths = image_paths or {}
+    views = [{"name": c.name, "image": paths.get(c.name, f"rgb/{c.name}.png"), **c.to_dict()} for c in cameras]
     path = folder / "cameras.json"
     write_bytes_atomic(path, json.dumps({"views": views}, indent=1).encode("utf-8"))
     return path

@@ -130,6 +130,27 @@ class OptimConfig:
 
 
 @dataclass(frozen=True)
+class PoseConfig:
+    """Camera poses from TOC matches (reconstruct.poses), for photos without calibration."""
+
+    match: MatchConfig = field(default_factory=lambda: MatchConfig(n_samples=1500, visibility_cos=-1.0))
+    """TOC matching; without cameras every sample is looked up in every view."""
+    focal_ratio: float = 0.8
+    """Prior focal length / long image side when the photo has no EXIF focal length (a
+    phone's main camera: 26 mm equivalent on a 36 mm frame is about 0.75-0.8)."""
+    refine_focal: bool = True
+    """Refine each view's focal length in bundle adjustment."""
+    min_matches: int = 30
+    """Matches a pair of views needs to be used."""
+    min_views: int = 3
+    """Registered views needed (fewer is an error that names the photos left out)."""
+    max_reproj_px: float = 3.0
+    """Tracks used for the floor frame must reproject within this in every view."""
+    threads: int = 2
+    """Threads of COLMAP's mapper."""
+
+
+@dataclass(frozen=True)
 class ReconConfig:
     """The whole reconstruction run."""
 
@@ -139,4 +160,4 @@ class ReconConfig:
     """Seed of the pixel sampling (matching and FOCUS-O samples)."""
 
 
-__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "ReconConfig", "to_dict", "from_dict"]
+__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "PoseConfig", "ReconConfig", "to_dict", "from_dict"]

@@ -266,12 +266,16 @@ def match_views(views: list[View], cfg: MatchConfig, rng: np.random.Generator) -
         n0 = view.normal[r, c].astype(np.float64)
         nrm[own, i] = n0 / np.maximum(np.linalg.norm(n0, axis=1, keepdims=True), 1e-12)
         valid[own, i] = True
-    n_world = np.einsum("mji,mj->mi", np.stack([v.camera.R for v in views])[ref], nrm[np.arange(M), ref])
-    center = axes_center([v.camera for v in views])
+    look_everywhere = cfg.visibility_cos <= -1.0  # also: cameras not known yet (pose recovery)
+    if not look_everywhere:
+        n_world = np.einsum("mji,mj->mi", np.stack([v.camera.R for v in views])[ref], nrm[np.arange(M), ref])
+        center = axes_center([v.camera for v in views])
 
     def one(j):
-        toward = views[j].camera.center - center
-        facing = n_world @ (toward / np.linalg.norm(toward)) > cfg.visibility_cos
+        facing = True
+        if not look_everywhere:
+            toward = views[j].camera.center - center
+            facing = n_world @ (toward / np.linalg.norm(toward)) > cfg.visibility_cos
         others = np.nonzero((ref != j) & facing)[0]
         return j, others, match_in_view(toc[others], views[j], _index(views[j], cfg), cfg)
 

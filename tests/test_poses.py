@@ -1,0 +1,81 @@
+"""Camera poses from TOC matches (photos without calibration): accuracy and the floor frame."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from reconstruct.config import PoseConfig
+from reconstruct.poses import PoseError, PosesArgs, recover_poses, run_poses
+from reconstruct.similarity import umeyama
+from reconstruct.synthetic import ellipsoid, label_views, ring_cameras, write_scene
+
+
+def rotation_deg(Ra, Rb) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(Ra @ Rb.T) - 1) / 2, -1, 1))))
+
+
+def pose_errors(got, truth):
+    """(max rotation error deg, max centre error mm) after the best similarity."""
+    C, T = np.array([c.center for c in got]), np.array([c.center for c in truth])
+    s, R, t = umeyama(C, T)
+    centre = np.linalg.norm(C @ R.T * s + t - T, axis=1).max() * 1000
+    rot = max(rotation_deg(a.R @ R.T, b.R) for a, b in zip(got, truth))
+    return rot, centre, s
+
+
+def test_poses_from_exact_toc_with_a_wrong_focal_prior():
+    v, f, toc = ellipsoid(subdivisions=5)
+    cams = ring_cameras(8, f=300.0, width=240, height=320)
+    res = recover_poses(label_views(v, f, toc, cams), PoseConfig(), np.random.default_rng(0))
+    assert res.unregistered == [] and len(res.cameras) == 8
+    rot, centre, _ = pose_errors(res.cameras, cams)
+    assert rot <= 0.3 and centre <= 1.0, (rot, centre)  # issue targets: 0.3 deg, 1 mm
+    assert all(abs(c.K[0, 0] - 300.0) < 3.0 for c in res.cameras)  # 256 px prior refined
+
+
+def test_too_few_views_name_the_problem():
+    v, f, toc = ellipsoid(subdivisions=4)
+    cams = ring_cameras(2, f=300.0, width=120, height=160)
+    with pytest.raises(PoseError, match="at least 3 photos"):
+        recover_poses(label_views(v, f, toc, cams), PoseConfig(), np.random.default_rng(0))
+
+
+@pytest.fixture(scope="module")
+def find_photos(tmp_path_factory):
+    """A FIND foot (not the mean shape) seen by 10 ring cameras, as a folder of photos with
+    oracle labels and no cameras."""
+    from foot.model import default_model
+
+    model = default_model()
+    z_s = model.shape.latent(np.array([1.0, -0.8, 0.5]))
+    verts, faces = model.posed(z_s=z_s, side="right", level=2)
+    verts = verts - [0.0, 0.0, verts[:, 2].min()]
+    toc = model.surface_toc(2)
+    cams = ring_cameras(10, target=verts.mean(0), radius=0.42, elevations=(30.0, 55.0), f=330.0,
+                        width=240, height=320)
+    folder = write_scene(tmp_path_factory.mktemp("photos") / "s", verts, faces, toc, cams)
+    truth = folder / "truth.json"
+    truth.write_text((folder / "cameras.json").read_text())
+    (folder / "cameras.json").unlink()
+    return folder, cams, verts
+
+
+def test_photo_folder_gets_cameras_in_the_foot_frame(find_photos):
+    folder, cams, verts = find_photos
+    report = run_poses(PosesArgs(scene=str(folder), inputs="oracle"))
+    from foot.scene import Scene
+
+    got = Scene(folder).cameras()
+    assert report["unregistered"] == [] and len(got) == 10 and report["side"] == "right"
+    rot, centre, s = pose_errors(got, cams)
+    assert rot <= 0.3, rot
+    # the frame: metres at the mean foot's scale (this foot is not the mean), floor Z = 0, Z up
+    assert abs(1 / s - 1) < 0.12, s
+    C, T = np.array([c.center for c in got]), np.array([c.center for c in cams])
+    assert np.abs(C[:, 2] / T[:, 2] - 1).max() < 0.15  # heights above the floor, up to scale
+    assert (folder / "sparse" / "0" / "cameras.txt").is_file()
+    assert "mean FIND foot" in json.loads((folder / "poses.json").read_text())["warning"]
+    with pytest.raises(PoseError, match="exists"):
+        run_poses(PosesArgs(scene=str(folder), inputs="oracle"))
