@@ -1,0 +1,221 @@
+"""``python -m pipeline.photos images=DIR out=DIR``: phone photos of a foot -> a measured mesh.
+
+Each step is the command a user would type (``sys.executable -m ...``, logs in ``OUT/logs/``):
+
+1. the photos, upright (EXIF orientation) and resized to ``long_side``, as ``OUT/rgb/NAME.png``
+2. ``python -m train.predict scene=OUT`` (the shipped checkpoint unless ``ckpt=``)
+3. ``python -m reconstruct.poses scene=OUT``: cameras from the TOC matches (``OUT/cameras.json``,
+   ``OUT/sparse/0`` COLMAP text model, ``OUT/poses.json``)
+4. ``python -m reconstruct scene=OUT method=METHOD inputs=pred``: FOCUS-SfM, FOCUS-O, hybrid
+5. ``python -m reconstruct.measure``: measurements of the chosen mesh
+6. ``OUT/foot.ply``, ``OUT/foot.stl`` (for orthotics labs), ``OUT/measurements.json`` and
+   ``.csv`` with EU / UK / US / Mondopoint sizes, and ``OUT/index.html`` (photos, predictions,
+   mesh views, measurements).
+
+Without a reference in view the metric scale is the mean FIND foot's (``OUT/poses.json``
+says so and by how much it may be off).
+"""
+from __future__ import annotations
+
+import csv
+import html
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+from PIL import Image, ImageOps
+
+from foot.atomic import check_writable, write_json_atomic, write_text_atomic
+from pipeline.runcmd import CommandError, run_command, stage_env
+
+PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png")
+
+
+@dataclass(frozen=True)
+class PhotosConfig:
+    """images: folder of photos (JPEG or PNG, any size); out: output folder; ckpt: predictor
+    checkpoint (None: the shipped one); method: which reconstruction becomes ``foot.ply``
+    (sfm, o or sfm+o; all three are run); long_side: photos are resized to this (pixels);
+    min_photos: fewer is an error; threads: threads of every step."""
+    images: Optional[str] = None
+    out: Optional[str] = None
+    ckpt: Optional[str] = None
+    method: str = "sfm+o"
+    long_side: int = 640
+    min_photos: int = 3
+    threads: int = 2
+
+    def validate(self) -> None:
+        if not self.images or not self.out:
+            raise ValueError("images=DIR and out=DIR are required (python -m pipeline.photos --help)")
+        if self.method not in ("sfm", "o", "sfm+o"):
+            raise ValueError(f"method must be sfm, o or sfm+o, got {self.method!r}")
+        if self.long_side < 64:
+            raise ValueError(f"long_side must be >= 64, got {self.long_side}")
+
+
+def list_photos(folder: Path, min_photos: int) -> list[Path]:
+    """The photos of ``folder`` (sorted); errors name the folder and what is wrong."""
+    if not folder.is_dir():
+        raise FileNotFoundError(f"photo folder not found: {folder}")
+    photos = sorted(p for p in folder.iterdir() if p.suffix.lower() in PHOTO_SUFFIXES and not p.name.startswith("."))
+    if len(photos) < min_photos:
+        raise ValueError(f"{folder}: {len(photos)} photos (.jpg/.png); need at least {min_photos} "
+                         "taken around the foot")
+    return photos
+
+
+def upright_copy(src: Path, dst: Path, long_side: int) -> tuple[int, int]:
+    """``src`` turned upright (EXIF) and resized to ``long_side`` as a PNG at ``dst``; (w, h)."""
+    try:
+        with Image.open(src) as im:
+            im = ImageOps.exif_transpose(im).convert("RGB")
+    except OSError as e:
+        raise ValueError(f"cannot read photo {src}: {e}") from e
+    s = long_side / max(im.size)
+    im = im.resize((max(1, round(im.width * s)), max(1, round(im.height * s))), Image.Resampling.LANCZOS)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    im.save(dst)
+    return im.size
+
+
+#: shoe sizes from foot length L (mm) with a 15 mm toe allowance on the last (ISO 9407
+#: Mondopoint is the foot length itself, rounded to 5 mm)
+ALLOWANCE_MM = 15.0
+
+
+def shoe_sizes(length_mm: float) -> dict[str, float]:
+    """EU (Paris points of 2/3 cm), UK and US (barleycorns of 1/3 inch) and Mondopoint sizes."""
+    last = length_mm + ALLOWANCE_MM
+    uk = last / (25.4 / 3) - 25.0
+    return {"EU": round(last / (20 / 3) * 2) / 2, "UK": round(uk * 2) / 2, "US_men": round((uk + 1) * 2) / 2,
+            "US_women": round((uk + 2.5) * 2) / 2, "Mondopoint": int(5 * round(length_mm / 5))}
+
+
+def write_measurements(measure_json: Path, out: Path) -> dict:
+    """``out/measurements.json`` and ``.csv`` from measure's output, with shoe sizes."""
+    m = json.loads(measure_json.read_text())
+    m["sizes"] = shoe_sizes(float(m["length_mm"]))
+    write_json_atomic(out / "measurements.json", m, indent=2)
+    rows = [(k, v) for k, v in m.items() if k.endswith("_mm")] + [(f"size_{k}", v) for k, v in m["sizes"].items()]
+    lines = []
+    w = csv.writer(_Lines(lines))
+    w.writerow(["measurement", "value"])
+    for k, v in rows:
+        w.writerow([k, f"{v:.1f}" if isinstance(v, float) else v])
+    write_text_atomic(out / "measurements.csv", "".join(lines))
+    return m
+
+
+class _Lines:
+    def __init__(self, lines: list[str]):
+        self.lines = lines
+
+    def write(self, s: str) -> None:
+        self.lines.append(s)
+
+
+def export_mesh(ply: Path, out: Path) -> None:
+    """``foot.ply`` and ``foot.stl`` (millimetres, as orthotics labs expect) in ``out``."""
+    import trimesh  # noqa: PLC0415
+
+    mesh = trimesh.load(ply, process=False)
+    (out / "foot.ply").write_bytes(ply.read_bytes())
+    mm = mesh.copy()
+    mm.apply_scale(1000.0)
+    mm.export(out / "foot.stl")
+
+
+def page(out: Path, names: list[str], report: dict, measurements: dict, method: str) -> Path:
+    """``out/index.html``: photos and predictions, the mesh from above and the side, measurements."""
+    from pipeline.report_figures import mesh_views  # noqa: PLC0415
+    from pipeline.report_sections import img_tag  # noqa: PLC0415
+    from foot.mesh_io import load_mesh  # noqa: PLC0415
+
+    rows = []
+    for n in names:
+        tiles = [img_tag(Image.open(out / "rgb" / f"{n}.png"), n, 200)]
+        prev = out / "pred" / "previews" / f"{n}.png"
+        if prev.is_file():
+            tiles.append(img_tag(Image.open(prev), "prediction", 600))
+        rows.append('<div class="row">' + "".join(tiles) + "</div>")
+    verts, faces = load_mesh(out / "foot.ply")
+    views = img_tag(mesh_views(np.asarray(verts), np.asarray(faces), None, 10.0, 300), "top, medial, lateral", 900)
+    meas = "".join(f"<tr><td>{html.escape(k)}</td><td>{v:.1f} mm</td></tr>"
+                   for k, v in measurements.items() if k.endswith("_mm") and isinstance(v, float))
+    sizes = " &middot; ".join(f"{k} {v}" for k, v in measurements["sizes"].items())
+    text = f"""<!doctype html><html><head><meta charset="utf-8"><title>Foot from photos</title>
+<style>body{{font-family:sans-serif;margin:24px}} .row{{display:flex;gap:8px;margin:6px 0}}
+figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
+<h1>Foot reconstruction from {len(names)} photos</h1>
+<p>{html.escape(report.get('warning', ''))}</p>
+<p>Registered {len(report['registered'])} photos ({report['reprojection_px']:.2f} px reprojection error),
+{report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
+<h2>Mesh</h2><div class="row">{views}</div>
+<h2>Measurements</h2><table>{meas}</table><p>Sizes: {sizes}</p>
+<h2>Photos and predictions</h2>{''.join(rows)}
+</body></html>"""
+    write_text_atomic(out / "index.html", text)
+    return out / "index.html"
+
+
+def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> dict:
+    """Every step of the module doc; returns a summary (also ``OUT/photos.json``)."""
+    src, out = Path(cfg.images), Path(cfg.out)
+    photos = list_photos(src, cfg.min_photos)
+    check_writable(out)
+    for sub in ("rgb", "pred", "recon", "measure"):
+        if (out / sub).exists() and not (out / "photos.json").is_file():
+            raise ValueError(f"out={out} holds a {sub}/ folder of something else: give a new folder")
+    t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
+    names = []
+    for p in photos:
+        upright_copy(p, out / "rgb" / f"{p.stem}.png", cfg.long_side)
+        names.append(p.stem)
+    (out / "cameras.json").unlink(missing_ok=True)  # an earlier run's poses are recovered again
+
+    def step(name: str, module: str, *args: str) -> None:
+        log(f"{name} ...")
+        run_command([python, "-m", module, *args], logs / f"{name}.log", log, 30.0, env)
+
+    step("predict", "train.predict", f"scene={out}", *([f"ckpt={cfg.ckpt}"] if cfg.ckpt else []))
+    try:
+        step("poses", "reconstruct.poses", f"scene={out}", "inputs=pred")
+    except CommandError as e:
+        raise RuntimeError(f"the photos' camera poses could not be recovered: {e.last}") from e
+    step("reconstruct", "reconstruct", f"scene={out}", "method=all", "inputs=pred")
+    mesh = out / "recon" / cfg.method / "mesh.ply"
+    step("measure", "reconstruct.measure", f"mesh={mesh}", f"out={out / 'measure'}")
+    export_mesh(mesh, out)
+    measurements = write_measurements(out / "measure" / "measurements.json", out)
+    report = json.loads((out / "poses.json").read_text())
+    index = page(out, names, report, measurements, cfg.method)
+    summary = {"config": asdict(cfg), "photos": names, "registered": report["registered"],
+               "seconds": time.perf_counter() - t0, "page": str(index), "length_mm": measurements["length_mm"],
+               "sizes": measurements["sizes"]}
+    write_json_atomic(out / "photos.json", summary)
+    return summary
+
+
+USAGE = __doc__.split("\n\n")[0] + """
+
+usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=sfm+o] [long_side=640]"""
+
+
+def main(argv=None) -> int:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors(RuntimeError):
+        cfg = from_cli(PhotosConfig, list(sys.argv[1:] if argv is None else argv), USAGE)
+        s = run_photos(cfg)
+    print(f"done in {s['seconds']:.0f} s: foot length {s['length_mm']:.1f} mm, sizes {s['sizes']}; open {s['page']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

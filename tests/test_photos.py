@@ -1,0 +1,49 @@
+"""pipeline.photos: the pieces around the commands (photo intake, sizes, outputs, errors)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pipeline.photos import PhotosConfig, list_photos, shoe_sizes, upright_copy, write_measurements
+
+
+def test_photos_are_turned_upright_and_resized(tmp_path):
+    exif = Image.Exif()
+    exif[0x0112] = 6  # stored landscape, shown portrait
+    Image.fromarray(np.zeros((300, 400, 3), np.uint8)).save(tmp_path / "a.jpg", exif=exif)
+    assert upright_copy(tmp_path / "a.jpg", tmp_path / "out" / "a.png", 640) == (480, 640)
+    assert Image.open(tmp_path / "out" / "a.png").size == (480, 640)
+
+
+def test_too_few_or_unreadable_photos_are_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="photo folder not found"):
+        list_photos(tmp_path / "none", 3)
+    (tmp_path / "p").mkdir()
+    Image.fromarray(np.zeros((8, 8, 3), np.uint8)).save(tmp_path / "p" / "x.jpg")
+    with pytest.raises(ValueError, match="1 photos .* need at least 3"):
+        list_photos(tmp_path / "p", 3)
+    (tmp_path / "p" / "bad.jpg").write_bytes(b"not a jpeg")
+    with pytest.raises(ValueError, match="cannot read photo .*bad.jpg"):
+        upright_copy(tmp_path / "p" / "bad.jpg", tmp_path / "o.png", 64)
+    with pytest.raises(ValueError, match="images=DIR and out=DIR"):
+        from foot.config import from_dict
+        from_dict(PhotosConfig, {"images": "x"})
+
+
+def test_shoe_sizes_follow_the_standard_units():
+    s = shoe_sizes(265.0)  # a common adult foot
+    assert s["Mondopoint"] == 265 and s["EU"] == 42.0
+    assert s["UK"] == 8.0 and s["US_men"] == 9.0  # UK = (L + 15) / 8.467 - 25
+    assert shoe_sizes(230.0)["EU"] < s["EU"] and shoe_sizes(230.0)["Mondopoint"] == 230
+
+
+def test_measurements_json_and_csv(tmp_path):
+    (tmp_path / "m.json").write_text(json.dumps({"length_mm": 251.3, "ball_width_mm": 98.1, "side": "left"}))
+    m = write_measurements(tmp_path / "m.json", tmp_path)
+    assert m["sizes"]["Mondopoint"] == 250
+    text = (tmp_path / "measurements.csv").read_text()
+    assert "length_mm,251.3" in text and "size_EU" in text
+    assert json.loads((tmp_path / "measurements.json").read_text())["sizes"] == m["sizes"]
