@@ -16,6 +16,7 @@ spp: 16
 seed: 0
 scan: null              # scan id; null = the last scan of the set (held out of the default training set)
 side: right             # right | left (a left foot is the mirrored scan)
+sheet: null             # a4 | letter: a paper sheet under the foot (metric scale for photos without calibration)
 pose_scale: 0.5         # fraction of the pose limits for the random articulation (0 = captured pose)
 elevations_deg: [20.0, 45.0, 70.0]   # one camera ring per elevation
 distance: [0.35, 0.45]  # camera distance range, metres
@@ -26,6 +27,7 @@ hdri_dir: null          # null = the 8 CC0 HDRIs of the bpy wheel; sky = the pro
 texture_dir: null       # null = the CC0 floor photos of scikit-image
 appearance:
   n_distractors: [0, 0] # no clutter in an eval scene
+  leg_prob: 1.0         # the shin above the cut, as in a photo
 
 hydra:
   help:

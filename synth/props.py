@@ -80,3 +80,24 @@ def add_leg(leg: dict | None, skin) -> list:
             ob.data.materials.append(mat)
         out.append(ob)
     return out
+
+
+#: height of the paper sheet's top (m): between the floor (synth.render.FLOOR_Z) and the sole
+SHEET_Z = -0.5e-4
+
+
+def add_sheet(sheet: dict | None) -> list:
+    """The paper sheet of a scene spec: a matte white quad under the foot (Object Index 0)."""
+    if sheet is None:
+        return []
+    bpy = B.require_bpy()
+    v = np.asarray(sheet["corners"], float)
+    v[:, 2] = SHEET_Z
+    ob = B.new_mesh_object("sheet", v, np.array([[0, 1, 2], [0, 2, 3]]))
+    ob.pass_index = 0
+    mat = bpy.data.materials.new("paper")
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.85, 0.85, 0.83, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.9
+    ob.data.materials.append(mat)
+    return [ob]

@@ -158,7 +158,7 @@ class Renderer:
 
     def prepare(self, spec: dict):
         """Build the spec's scene (foot, world, floor, skin, lights); return the foot object."""
-        from synth.props import add_distractors, add_leg  # noqa: PLC0415
+        from synth.props import add_distractors, add_leg, add_sheet  # noqa: PLC0415
         from synth.rigs.armature import pose_rig  # noqa: PLC0415
         from synth.shaders.floor import floor_material  # noqa: PLC0415
         from synth.shaders.skin import skin_material  # noqa: PLC0415
@@ -194,7 +194,7 @@ class Renderer:
         leg_skin = skin_material(None, sk["tint"], sk["roughness"], sk["subsurface"], name="leg",
                                  base=self._cap_colour(scan))
         self._dynamic = (add_lights(spec["lights"]) + add_distractors(spec.get("distractors", []))
-                         + add_leg(foot.get("leg"), leg_skin))
+                         + add_leg(foot.get("leg"), leg_skin) + add_sheet(spec.get("sheet")))
         self._prepared = scene_key(spec)
         self._label_scene = None
         return ob

@@ -53,7 +53,7 @@ def scene_spec(cfg) -> dict:
         raise ValueError(f"focal_px must be > 0, got {cfg.focal_px}")
     spec = sample_scene_spec(sc, scan, hdris, textures, int(cfg.seed), int(cfg.views),
                              list(cfg.elevations_deg), (float(lo), float(hi)), focal,
-                             side=str(cfg.side), pose_scale=float(cfg.pose_scale))
+                             side=str(cfg.side), pose_scale=float(cfg.pose_scale), sheet=cfg.get("sheet"))
     # the TOC space the labels live in: reconstruction checks it against its own model
     spec["foot"]["model_digest"] = str(load_baked(by_id[str(scan_id)]).get("model_digest", ""))
     return spec

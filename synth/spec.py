@@ -232,10 +232,32 @@ def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, f
     return out
 
 
+#: paper sheets a user stands on for scale: (long, short) side, metres
+SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159)}
+
+
+def sheet_spec(sheet: str | None, bbox, rng) -> dict | None:
+    """A paper sheet under the foot: ``{"kind", "size" (2,) m, "corners" (4, 3) world}``,
+    its long side along the foot (+- 8 deg), centred under it within 1 cm; None for none."""
+    if sheet is None:
+        return None
+    if sheet not in SHEETS:
+        raise ValueError(f"sheet must be one of {sorted(SHEETS)} or null, got {sheet!r}")
+    lo, hi = np.asarray(bbox[0]), np.asarray(bbox[1])
+    centre = (lo + hi)[:2] / 2 + rng.uniform(-0.01, 0.01, 2)
+    yaw = math.radians(rng.uniform(-8, 8))
+    L, W = SHEETS[sheet]
+    u, v = np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])
+    corners = [centre + a * L / 2 * u + b * W / 2 * v for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    return {"kind": sheet, "size": [L, W], "corners": [[float(x), float(y), 0.0] for x, y in corners]}
+
+
 def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], textures: Sequence[str],
                       seed: int, views: int, elevations_deg: Sequence[float], distance: tuple[float, float],
-                      focal_px: float, side: str = "right", pose_scale: float = 0.5) -> dict:
-    """An eval scene: one posed foot, one world/floor/skin, ``views`` calibrated ring cameras."""
+                      focal_px: float, side: str = "right", pose_scale: float = 0.5,
+                      sheet: str | None = None) -> dict:
+    """An eval scene: one posed foot, one world/floor/skin, ``views`` calibrated ring cameras
+    and, with ``sheet`` (a4 | letter), a paper sheet under the foot."""
     if side not in ("left", "right"):
         raise ValueError(f"side must be left or right, got {side!r}")
     rng = rng_for(seed, 0)
@@ -251,4 +273,5 @@ def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], t
     return {"version": SPEC_VERSION, "seed": int(seed), "foot": foot, "cameras": cams, "world": world,
             "lights": lights, "floor": sample_floor(rng, cfg, textures), "skin": sample_skin(rng, cfg, scan),
             "distractors": sample_distractors(rng, cfg, foot["bbox"]),
-            "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))}}
+            "render": {**to_dict(r), "cycles_seed": int(rng.integers(2**31))},
+            "sheet": sheet_spec(sheet, foot["bbox"], np.random.default_rng([int(seed), 7]))}

@@ -277,3 +277,18 @@ def test_scan_ids_and_exclude_select_folders(tmp_path):
     assert [Path(f).name for f in scan_folders(tmp_path, exclude=["scan_b"])] == ["scan_a", "scan_c"]
     with pytest.raises(ValueError, match="scan_z"):
         scan_folders(tmp_path, ids=["scan_z"])
+
+
+def test_sheet_lies_under_the_foot_at_its_true_size():
+    from synth.spec import SHEETS, sheet_spec
+
+    bbox = [[-0.13, -0.05, 0.0], [0.13, 0.05, 0.1]]
+    s = sheet_spec("a4", bbox, np.random.default_rng(0))
+    c = np.asarray(s["corners"])
+    assert np.allclose(c[:, 2], 0) and s["size"] == list(SHEETS["a4"])
+    sides = np.linalg.norm(np.roll(c, -1, 0) - c, axis=1)
+    assert np.allclose(sides, [0.297, 0.210, 0.297, 0.210])
+    assert np.linalg.norm(c.mean(0)[:2]) < 0.015  # centred under the foot
+    assert sheet_spec(None, bbox, np.random.default_rng(0)) is None
+    with pytest.raises(ValueError, match="sheet must be one of"):
+        sheet_spec("a3", bbox, np.random.default_rng(0))
