@@ -8,3 +8,6 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the predictor checkpoint that ships with the project, and its facts beside it
 SHIPPED_PREDICTOR = ROOT / "models" / "foot_predictor.ckpt"
 SHIPPED_PREDICTOR_FACTS = SHIPPED_PREDICTOR.with_suffix(".json")
+
+#: reference sheets a user stands on for metric scale: (long, short) side in metres
+SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159)}

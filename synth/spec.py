@@ -15,6 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from foot.camera import Camera, intrinsics
+from foot.resources import SHEETS
 from foot.scans import pose_scan
 from synth.assets import ScanAsset
 from foot.config import to_dict
@@ -232,8 +233,6 @@ def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, f
     return out
 
 
-#: paper sheets a user stands on for scale: (long, short) side, metres
-SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159)}
 
 
 def sheet_spec(sheet: str | None, bbox, rng) -> dict | None:

@@ -280,7 +280,8 @@ def test_scan_ids_and_exclude_select_folders(tmp_path):
 
 
 def test_sheet_lies_under_the_foot_at_its_true_size():
-    from synth.spec import SHEETS, sheet_spec
+    from foot.resources import SHEETS
+    from synth.spec import sheet_spec
 
     bbox = [[-0.13, -0.05, 0.0], [0.13, 0.05, 0.1]]
     s = sheet_spec("a4", bbox, np.random.default_rng(0))
