@@ -21,6 +21,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 COLUMNS = ("toc_err_median", "toc_err_mm_median", "mask_iou", "normal_err_median_deg", "toc_within_1sigma")
 
 
@@ -71,6 +73,31 @@ def print_table(curves: dict[str, list[dict]]) -> None:
         for r in rows:
             vals = " ".join(f"{r.get(c) if r.get(c) is not None else float('nan'):14.4f}" for c in COLUMNS)
             print(f"{name:28s} {r.get('step', 0):7d} {r.get('samples_seen', 0):8d} {r['core_h']:7.3f} {vals}")
+
+
+def power_law(rows: list[dict], key: str) -> tuple[float, float] | None:
+    """Slope and intercept of log(key) against log(core-hours) over the later half of a curve
+    (where the schedule's warm-up no longer counts), or None with fewer than 3 points."""
+    pts = [(r["core_h"], r[key]) for r in rows if r.get(key) and r["core_h"] > 0]
+    pts = pts[len(pts) // 2:]
+    if len(pts) < 3:
+        return None
+    x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    slope, icpt = np.polyfit(x, y, 1)
+    return float(slope), float(icpt)
+
+
+def print_extrapolation(curves: dict[str, list[dict]], factors=(1, 4, 10)) -> None:
+    """What more compute would buy on the fitted power law (an estimate, not a measurement)."""
+    print("\nextrapolated on each curve's power law (later half): error at k x its last core-hours")
+    for name, rows in curves.items():
+        for key in ("toc_err_median", "normal_err_median_deg"):
+            fit = power_law(rows, key)
+            if fit is None:
+                continue
+            h = rows[-1]["core_h"]
+            est = ", ".join(f"{k}x: {np.exp(fit[1]) * (k * h) ** fit[0]:.4g}" for k in factors)
+            print(f"  {name} {key}: log-log slope {fit[0]:+.2f}; {est}")
 
 
 def plot(curves: dict[str, list[dict]], path: str) -> None:
@@ -132,6 +159,7 @@ def main() -> None:
     if not curves:
         raise SystemExit("error: nothing to show: give --runs and/or --data")
     print_table(curves)
+    print_extrapolation(curves)
     plot(curves, args.plot)
 
 
