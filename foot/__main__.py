@@ -1,20 +1,61 @@
-"""``python -m foot``: the foot model (FIND), the stand-in scans, baking user scans.
+"""``python -m foot COMMAND [key=value ...]``: the foot model (FIND), the stand-in scans, baking.
 
-  python -m foot model [--export-obj PATH] [--shape C1 C2 C3] [--side right|left]
-  python -m foot scans [--cache DIR] [--ids 0 3 ...]
-  python -m foot bake FOLDER [--side right|left]
-  python -m foot preview MESH [--out PNG]
+  python -m foot model [export_obj=PATH] [shape=[C1,C2,C3]] [side=right|left]
+  python -m foot scans [cache=DIR] [ids=[0,3]]
+  python -m foot bake folder=DIR [side=right|left]
+  python -m foot preview mesh=PATH [out=PNG]
+
+``python -m foot COMMAND --help`` lists a command's keys and defaults.
 """
 from __future__ import annotations
 
-import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 from .errors import cli_errors
 
 
-def _model_cmd(args) -> None:
+@dataclass(frozen=True)
+class ModelArgs:
+    """export_obj: write a FIND foot (world frame, metres) to this OBJ/PLY; shape: coefficients
+    along FIND's 3 published directions, in std; side: right | left."""
+    export_obj: Optional[str] = None
+    shape: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    side: str = "right"
+
+
+@dataclass(frozen=True)
+class ScansArgs:
+    """cache: the cache folder (None: $FOCUS_CACHE or ./cache); ids: only these scan numbers (0-7)."""
+    cache: Optional[str] = None
+    ids: Optional[tuple[int, ...]] = None
+
+
+@dataclass(frozen=True)
+class BakeArgs:
+    """folder: a scan folder (OBJ + texture); side: right | left (None: meta.json, else both tried)."""
+    folder: Optional[str] = None
+    side: Optional[str] = None
+
+    def validate(self) -> None:
+        if not self.folder:
+            raise ValueError("folder=DIR is required (python -m foot bake --help)")
+
+
+@dataclass(frozen=True)
+class PreviewArgs:
+    """mesh: an OBJ/PLY; out: the PNG (None: beside the mesh)."""
+    mesh: Optional[str] = None
+    out: Optional[str] = None
+
+    def validate(self) -> None:
+        if not self.mesh:
+            raise ValueError("mesh=PATH is required (python -m foot preview --help)")
+
+
+def _model_cmd(args: ModelArgs) -> None:
     from .mesh_io import save_mesh
     from .model import default_model
 
@@ -22,19 +63,19 @@ def _model_cmd(args) -> None:
     print(f"FIND: template {len(model.verts)} vertices, {len(model.faces)} faces; latents "
           f"{len(model.shape.mean)}-d shape, pose, texture; digest {model.digest}")
     if args.export_obj:
-        v, f = model.posed(model.shape.latent(args.shape), side=args.side)
+        v, f = model.posed(model.shape.latent(list(args.shape)), side=args.side)
         save_mesh(args.export_obj, v, f)
-        print(f"{args.side} foot at shape coefficients {args.shape} -> {args.export_obj}")
+        print(f"{args.side} foot at shape coefficients {list(args.shape)} -> {args.export_obj}")
 
 
-def _scans_cmd(args) -> None:
+def _scans_cmd(args: ScansArgs) -> None:
     from .scans import ensure_scans
 
-    for folder in ensure_scans(args.cache, ids=args.ids):
+    for folder in ensure_scans(args.cache, ids=list(args.ids) if args.ids is not None else None):
         print(folder)
 
 
-def _bake_cmd(args) -> None:
+def _bake_cmd(args: BakeArgs) -> None:
     import numpy as np
 
     from .model import default_model
@@ -46,7 +87,7 @@ def _bake_cmd(args) -> None:
           f"median {np.median(d):.2f} mm, 95% {np.percentile(d, 95):.2f} mm")
 
 
-def _preview_cmd(args) -> None:
+def _preview_cmd(args: PreviewArgs) -> None:
     from .mesh_io import load_mesh
     from .preview import render_views
 
@@ -56,26 +97,20 @@ def _preview_cmd(args) -> None:
     print(out)
 
 
+COMMANDS = {"model": (ModelArgs, _model_cmd), "scans": (ScansArgs, _scans_cmd),
+            "bake": (BakeArgs, _bake_cmd), "preview": (PreviewArgs, _preview_cmd)}
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m foot", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="cmd", required=True)
-    m = sub.add_parser("model", help="describe the foot model (FIND); optionally export a foot mesh")
-    m.add_argument("--export-obj", help="write a FIND foot (world frame, metres) to this OBJ/PLY")
-    m.add_argument("--shape", type=float, nargs=3, default=[0.0, 0.0, 0.0],
-                   help="shape coefficients along FIND's 3 published directions, in std (default 0 0 0)")
-    m.add_argument("--side", choices=["right", "left"], default="right")
-    s = sub.add_parser("scans", help="generate and bake the 8 stand-in scans (cached)")
-    s.add_argument("--cache", default=None)
-    s.add_argument("--ids", type=int, nargs="*", default=None, help="only these scan numbers (0-7)")
-    b = sub.add_parser("bake", help="fit FIND to a scan folder (OBJ + texture) and bake TOC and skinning")
-    b.add_argument("folder")
-    b.add_argument("--side", choices=["right", "left"], default=None, help="default: meta.json or both")
-    v = sub.add_parser("preview", help="PNG of a mesh from four sides")
-    v.add_argument("mesh")
-    v.add_argument("--out")
-    args = p.parse_args(argv)
+    from .config import from_cli
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in COMMANDS:
+        print(__doc__)
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    cls, run = COMMANDS[argv[0]]
     with cli_errors():
-        {"model": _model_cmd, "scans": _scans_cmd, "bake": _bake_cmd, "preview": _preview_cmd}[args.cmd](args)
+        run(from_cli(cls, argv[1:], f"usage: python -m foot {argv[0]} [key=value ...]\n\n{cls.__doc__}"))
     return 0
 
 

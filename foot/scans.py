@@ -155,7 +155,7 @@ def load_baked(folder) -> dict:
     """Read ``baked.npz`` of a scan folder (arrays; ``fit`` as a dict)."""
     path = Path(folder) / BAKED
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: scan not baked (run `python -m foot.scans bake {folder}`)")
+        raise FileNotFoundError(f"{path}: scan not baked (run `python -m foot bake folder={folder}`)")
     with np.load(path, allow_pickle=False) as z:
         out = {k: z[k] for k in z.files}
     out["fit"] = json.loads(str(out.pop("fit_json")))

@@ -20,7 +20,8 @@ import json
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from dataclasses import dataclass
+from typing import Iterator, Optional
 
 import numpy as np
 from PIL import Image
@@ -371,19 +372,28 @@ def check_scene(scene: Scene) -> list[str]:
     return problems
 
 
+@dataclass(frozen=True)
+class CheckArgs:
+    """folder: the scene folder (cameras.json, Foot3D colmap.json or a COLMAP model);
+    rescale_to_images: scale cameras to uniformly resized images instead of reporting it."""
+    folder: Optional[str] = None
+    rescale_to_images: bool = False
+
+    def validate(self) -> None:
+        if not self.folder:
+            raise ValueError("folder=DIR is required (python -m foot.scene --help)")
+
+
 def main(argv: list[str] | None = None) -> int:
-    """CLI: validate a scene folder; exit status 1 when anything is wrong."""
-    import argparse
+    """CLI ``python -m foot.scene folder=DIR``: validate a scene folder (every camera, image,
+    oracle/pred EXR and mesh.obj); exit status 1 when anything is wrong."""
+    import sys
 
-    from .errors import error_line
+    from .config import from_cli
+    from .errors import cli_errors, error_line
 
-    ap = argparse.ArgumentParser(prog="python -m foot.scene",
-                                 description="Check a scene folder (cameras.json, Foot3D colmap.json or a "
-                                             "COLMAP model): every camera, image, oracle/pred EXR and mesh.obj.")
-    ap.add_argument("folder", help="scene folder")
-    ap.add_argument("--rescale-to-images", action="store_true",
-                    help="scale cameras to uniformly resized images instead of reporting a size mismatch")
-    args = ap.parse_args(argv)
+    with cli_errors():
+        args = from_cli(CheckArgs, sys.argv[1:] if argv is None else argv, main.__doc__)
     try:
         sc = Scene(args.folder, rescale_to_images=args.rescale_to_images)
     except (OSError, ValueError) as e:
@@ -403,9 +413,6 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if problems else 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
-
 
 def scene_model_digest(folder) -> str | None:
     """The foot-model digest a synthetic scene's TOCs were made with (``scene.json``), if known."""
@@ -416,3 +423,7 @@ def scene_model_digest(folder) -> str | None:
         return json.loads(path.read_text()).get("foot", {}).get("model_digest") or None
     except (json.JSONDecodeError, AttributeError):
         return None
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -19,7 +19,8 @@ import json
 import re
 import tarfile
 from pathlib import Path
-from typing import Iterator
+from dataclasses import dataclass
+from typing import Iterator, Optional
 
 import numpy as np
 
@@ -248,21 +249,28 @@ def summary(out_dir, verify: bool = True) -> dict:
             "incomplete": [t for t in tars if int(_SHARD_RE.match(t).group(1)) not in done]}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """CLI: list what a shard folder holds (exit status 1 when some shard is incomplete)."""
-    import argparse
+@dataclass(frozen=True)
+class SummaryArgs:
+    """folder: a folder of shard-NNNNNN.tar + .json; verify: list each tar's members against its index."""
+    folder: Optional[str] = None
+    verify: bool = True
 
-    ap = argparse.ArgumentParser(prog="python -m foot.shards",
-                                 description="Summarise a folder of webdataset shards: complete shards "
-                                             "(tar and index agree), samples, failed renders, incomplete tars.")
-    ap.add_argument("folder", help="folder holding shard-NNNNNN.tar and shard-NNNNNN.json")
-    ap.add_argument("--no-verify", action="store_true",
-                    help="trust the index files without listing the tars' members")
-    args = ap.parse_args(argv)
+    def validate(self) -> None:
+        if not self.folder:
+            raise ValueError("folder=DIR is required (python -m foot.shards --help)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI ``python -m foot.shards folder=DIR [verify=false]``: complete shards, samples, failed
+    renders, incomplete tars (exit status 1 when some shard is incomplete)."""
+    import sys
+
+    from .config import from_cli
     from .errors import cli_errors
 
     with cli_errors():
-        s = summary(args.folder, verify=not args.no_verify)
+        args = from_cli(SummaryArgs, sys.argv[1:] if argv is None else argv, main.__doc__)
+        s = summary(args.folder, verify=args.verify)
     print(f"{args.folder}: {s['complete']} complete shards, {s['samples']} samples, "
           f"{s['failed']} failed renders, {len(s['incomplete'])} incomplete")
     for name in s["incomplete"]:

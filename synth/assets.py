@@ -70,7 +70,7 @@ def load_scan(folder) -> ScanAsset:
         raise ValueError(f"scan {folder}: cannot read the mesh: {e}") from e
     if not (folder / fs.BAKED).is_file():
         raise FileNotFoundError(f"scan {folder}: {fs.BAKED} is missing (bake the scan first: "
-                                f"python -m foot.scans bake {folder})")
+                                f"python -m foot bake folder={folder})")
     try:
         baked = fs.load_baked(folder)
     except Exception as e:

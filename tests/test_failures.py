@@ -293,8 +293,8 @@ def test_checkpoint_save_on_a_full_disk_says_disk_full(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("cmd", [["reconstruct.measure", "mesh=MESH", "out=/proc/focus_nope"],
-                                 ["foot", "model", "--export-obj", "/proc/focus_nope/foot.obj"],
-                                 ["foot", "scans", "--cache", "/proc/focus_nope"],
+                                 ["foot", "model", "export_obj=/proc/focus_nope/foot.obj"],
+                                 ["foot", "scans", "cache=/proc/focus_nope"],
                                  ["synth.dataset", "out=/proc/focus_nope", "n=1"],
                                  ["synth.scene", "out=/proc/focus_nope/scene", "views=2"],
                                  ["train", "data=/proc/focus_nope", "out=/proc/focus_nope/run"]])

@@ -249,14 +249,14 @@ def test_check_scene_cli(tmp_path, capsys):
     cams = _cams(2)
     write_cameras(tmp_path, cams, _images(cams))
     Scene(tmp_path).write_maps("oracle", "0000", {"mask": np.ones((H, W))})
-    assert main([str(tmp_path)]) == 0
+    assert main([f"folder={tmp_path}"]) == 0
     assert "layout cameras, 2 views, 1 oracle, 0 pred, mesh no" in capsys.readouterr().out
     (tmp_path / "rgb" / "0001.png").unlink()
     (tmp_path / "mesh.obj").write_text("")
-    assert main([str(tmp_path)]) == 1
+    assert main([f"folder={tmp_path}"]) == 1
     out = capsys.readouterr().out
     assert "image of view '0001' not found" in out and "mesh.obj is empty" in out
-    assert main([str(tmp_path / "nope")]) == 1
+    assert main([f"folder={tmp_path / 'nope'}"]) == 1
 
 
 def test_scene_model_digest(tmp_path):

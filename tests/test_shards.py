@@ -139,8 +139,8 @@ def test_reproducible_bytes(tmp_path, samples):
 def test_cli_summary(tmp_path, samples, capsys):
     shards.write_shard(tmp_path, 0, samples[:2], failed=[{"key": "x", "reason": "timeout"}])
     shards.write_shard(tmp_path, 1, samples[2:])
-    assert shards.main([str(tmp_path)]) == 0
+    assert shards.main([f"folder={tmp_path}"]) == 0
     assert "2 complete shards, 3 samples, 1 failed renders, 0 incomplete" in capsys.readouterr().out
     (tmp_path / "shard-000001.json").unlink()
-    assert shards.main([str(tmp_path)]) == 1
+    assert shards.main([f"folder={tmp_path}"]) == 1
     assert "incomplete: shard-000001.tar" in capsys.readouterr().out
