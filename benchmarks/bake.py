@@ -4,7 +4,7 @@ For the 8 stand-in scans (FIND feet remeshed to their own topology; their corres
 known) and for out-of-model feet (the project's procedural feet, which FIND did not generate:
 no correspondence, so only the fit's surface distance), on this machine:
 
-    python -P benchmarks/bake.py [--out-of-model N]
+    python -m benchmarks.bake [--out-of-model N]
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Print the demo's measured timings and accuracy as markdown tables (for the README).
 
-    python benchmarks/demo_timings.py [DEMO_DIR]      (default: demo)
+    python -m benchmarks.demo_timings [DEMO_DIR]      (default: demo)
 
 Reads ``DEMO_DIR/stamps/*.json`` (wall time of each stage as last run), ``config.json``
 (the sizes) and ``recon/*/metrics.json``; runs nothing.

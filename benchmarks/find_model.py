@@ -4,7 +4,7 @@ Prints a table of foot length / width / height along each direction and writes t
 ``docs/find_directions.png`` (FIND at -2, 0, +2 std along each published shape direction,
 top and medial views) and ``docs/standins.png`` (the 8 textured stand-in scans side by side).
 
-    python -P benchmarks/find_model.py [--out docs]
+    python -m benchmarks.find_model [--out docs]
 """
 from __future__ import annotations
 

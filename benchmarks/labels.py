@@ -1,7 +1,7 @@
 """Accuracy of Blender's labels against the CPU reference rasteriser (foot.raster).
 
-    python benchmarks/labels.py                       # 4 samples, 160x120, both label modes
-    python benchmarks/labels.py --n 8 --width 480 --height 640 --spp 4 --toy
+    python -m benchmarks.labels                       # 4 samples, 160x120, both label modes
+    python -m benchmarks.labels --n 8 --width 480 --height 640 --spp 4 --toy
 
 For each sample the posed foot (Blender's own deformed vertices) is ray cast at pixel
 centres by :func:`foot.raster.render_labels` with the same camera; the table gives the
@@ -48,7 +48,7 @@ def main() -> None:
     from synth.config import RenderSettings, SynthConfig
     from synth.render import Renderer
     from synth.spec import sample_spec
-    from synth.toy import write_toy_scan
+    from tests.helpers.toy import write_toy_scan
 
     tmp = tempfile.TemporaryDirectory()
     folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(None)

@@ -1,9 +1,9 @@
 """Learning curves of the predictor: held-out error against samples seen and core-hours.
 
     # the curves of finished (or running) training runs, e.g. the shipped checkpoint's
-    python benchmarks/learning_curve.py --runs runs/ship
+    python -m benchmarks.learning_curve --runs runs/ship
     # a grid: training-set sizes x variants, each trained for the same budget
-    python benchmarks/learning_curve.py --data data/ship --val-data data/ship_val \\
+    python -m benchmarks.learning_curve --data data/ship --val-data data/ship_val \\
         --sizes 320,1280,5120 --budget-s 600 --variant default: --variant wide:model.widths=[24,32,64,128,224]
 
 Every run validates on held-out scans (``val_data``) every ``--val-every`` steps; this script

@@ -1,6 +1,6 @@
 """Time and sanity-check foot.metrics.evaluate on a foot-sized ellipsoid.
 
-Usage: python benchmarks/metrics.py [--faces-subdiv S] [--seed N]
+Usage: python -m benchmarks.metrics [--faces-subdiv S] [--seed N]
 Prints a table: case, samples per mesh, seconds, chamfer mean / median / RMSE (mm), normal
 mean (deg). Expected: 'identical' 0; 'offset 1 mm' (every vertex moved 1 mm along its
 normal) about 1 mm; 'flipped' about 180 deg.

@@ -1,6 +1,6 @@
 """Time foot.raster.render_labels at 480x640 on foot-sized ellipsoids of growing face count.
 
-Usage: python benchmarks/raster.py [--repeats N]
+Usage: python -m benchmarks.raster [--repeats N]
 Prints a table: faces, hit pixels, median seconds per image, million rays per second.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Accuracy and speed of FOCUS-SfM and FOCUS-O on exact synthetic scenes (the paper's tables).
 
-Usage: python benchmarks/reconstruction.py [--seed N] [--quick] [--out DIR] [--skip adam,views]
+Usage: python -m benchmarks.reconstruction [--seed N] [--quick] [--out DIR] [--skip adam,views]
 
 Scenes (``--foot``): ``find``, a FIND foot (right, sole on the floor) with shape and pose
 coefficients drawn within +-2 std, that no stand-in scan uses; or ``procedural``, an
@@ -27,7 +27,7 @@ from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
 from reconstruct.optim import fit_model
 from reconstruct.run import point_metrics, run_methods
 from reconstruct.sfm import mesh_from_points, oriented_points
-from reconstruct.synthetic import add_noise, label_views, ring_cameras
+from tests.helpers.synthetic import add_noise, label_views, ring_cameras
 from reconstruct.timing import StageTimer
 from reconstruct.views import spread_views
 

@@ -1,8 +1,8 @@
 """Rendering cost of synth: s/image, CPU-s/image, overhead outside Cycles, RSS over many samples.
 
-    python benchmarks/render.py                  # 200 samples as synth.dataset renders them by default
-    python benchmarks/render.py --n 20 --spp 4 --labels single
-    python benchmarks/render.py --toy --n 50     # a 1.5k-vertex toy scan instead of the stand-ins
+    python -m benchmarks.render                  # 200 samples as synth.dataset renders them by default
+    python -m benchmarks.render --n 20 --spp 4 --labels single
+    python -m benchmarks.render --toy --n 50     # a 1.5k-vertex toy scan instead of the stand-ins
 
 "Cycles" time is the time spent inside Blender's render operator (scene sync, path tracing,
 denoising, EXR write) for the beauty and the label pass; "overhead" is everything else per
@@ -104,7 +104,7 @@ def main() -> None:
     from synth.jobs import LABEL_MAPS
     from synth.render import Renderer
     from synth.spec import sample_spec
-    from synth.toy import write_toy_scan
+    from tests.helpers.toy import write_toy_scan
 
     d = dataset_defaults()
     render = from_dict(RenderSettings, {**d["render"], "width": args.width, "height": args.height,

@@ -1,7 +1,7 @@
 """Soak: 200 tiny samples through render -> train -> predict -> reconstruct, with kills at
 random moments and corrupt files injected, then counts of what was lost or duplicated.
 
-    python -P benchmarks/soak.py [--n 200] [--kills 3] [--seed 0] [--out /tmp/soak]
+    python -m benchmarks.soak [--n 200] [--kills 3] [--seed 0] [--out /tmp/soak]
 
 Prints one table: per stage the kills (SIGKILL at a random moment), the runs that resumed,
 and every bad input met with the line the command reported it with; then samples lost and
@@ -73,7 +73,7 @@ def main() -> None:
     rng, out = random.Random(args.seed), Path(args.out)
     import shutil
     shutil.rmtree(out, ignore_errors=True)
-    from synth.toy import write_toy_scan
+    from tests.helpers.toy import write_toy_scan
     write_toy_scan(out / "scans" / "toy_a")
     rows, bad = [], []
 

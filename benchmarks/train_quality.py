@@ -5,7 +5,7 @@ Full-frame samples of the given scans (display sRGB, 8 bits, no augmentation) go
 the crop around the predicted mask; the metrics of train.metrics are computed at the
 shards' full resolution. Prints one table row per checkpoint.
 
-    python benchmarks/train_quality.py --data DIR --scans scan_07 CKPT [CKPT ...]
+    python -m benchmarks.train_quality --data DIR --scans scan_07 CKPT [CKPT ...]
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Benchmark of the predictor: loader images/s vs training-step images/s, inference s/image.
 
-    python benchmarks/train_speed.py [--data DIR] [--workers 2] [--batches 6] [--threads 2]
+    python -m benchmarks.train_speed [--data DIR] [--workers 2] [--batches 6] [--threads 2]
 
 Uses the shards in ``--data`` (default ``data/shards`` when it holds complete shards), else
 writes temporary shards of random 480x640 label maps (decoding cost does not depend on the

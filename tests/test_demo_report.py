@@ -18,7 +18,7 @@ from foot.shards import write_shard
 from reconstruct import measure as measure_cli
 from pipeline.demo_config import DemoLayout, ReportSettings
 from pipeline.report import build_report, chromium, dump_dom, screenshot
-from reconstruct.synthetic import ellipsoid, label_maps, ring_cameras
+from tests.helpers.synthetic import ellipsoid, label_maps, ring_cameras
 
 W, H = 60, 80
 RUNS = ("o-oracle", "sfm-pred")

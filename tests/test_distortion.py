@@ -65,7 +65,7 @@ def test_distorted_colmap_scene_reconstructs_like_its_pinhole_twin(tmp_path):
     Scene undistorts them and FOCUS-SfM's points land as close to the surface."""
     from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
     from reconstruct.run import reconstruct_scene
-    from reconstruct.synthetic import ellipsoid, ring_cameras, write_scene
+    from tests.helpers.synthetic import ellipsoid, ring_cameras, write_scene
 
     v, f, toc = ellipsoid(subdivisions=5)
     cams = ring_cameras(6, f=300.0, width=240, height=320)

@@ -16,7 +16,7 @@ from foot.mesh_io import save_mesh
 from reconstruct.__main__ import whole_number
 from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
 from reconstruct.run import reconstruct_scene
-from reconstruct.synthetic import ellipsoid, ring_cameras, write_scene
+from tests.helpers.synthetic import ellipsoid, ring_cameras, write_scene
 from reconstruct.views import InputError
 
 CFG = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=600), poisson_depth=6))

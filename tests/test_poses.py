@@ -9,7 +9,7 @@ import pytest
 from reconstruct.config import PoseConfig
 from reconstruct.poses import PoseError, PosesArgs, recover_poses, run_poses
 from reconstruct.similarity import umeyama
-from reconstruct.synthetic import ellipsoid, label_views, ring_cameras, write_scene
+from tests.helpers.synthetic import ellipsoid, label_views, ring_cameras, write_scene
 
 
 def rotation_deg(Ra, Rb) -> float:

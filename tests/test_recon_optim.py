@@ -9,7 +9,7 @@ from foot.toc import TocDecoder
 from reconstruct.config import OptimConfig
 from reconstruct.optim import Problem, fit_model, sample_correspondences
 from reconstruct.similarity import initial_registration, umeyama
-from reconstruct.synthetic import label_views, ring_cameras
+from tests.helpers.synthetic import label_views, ring_cameras
 from foot.model_torch import axis_angle_to_matrix
 
 W, H, F = 240, 320, 280.0

@@ -10,7 +10,7 @@ from foot.exr import read_maps, write_maps
 from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
 from reconstruct.run import point_metrics, reconstruct_scene
 from reconstruct.sfm import mesh_from_points, oriented_points
-from reconstruct.synthetic import ellipsoid, label_views, ring_cameras, write_scene
+from tests.helpers.synthetic import ellipsoid, label_views, ring_cameras, write_scene
 from reconstruct.views import InputError
 
 W, H, F = 240, 320, 280.0

@@ -11,7 +11,7 @@ from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
 from reconstruct.optim import fit_model
 from reconstruct.run import point_metrics, run_methods
 from reconstruct.sfm import oriented_points
-from reconstruct.synthetic import add_noise, label_views, ring_cameras
+from tests.helpers.synthetic import add_noise, label_views, ring_cameras
 
 pytestmark = pytest.mark.slow
 

@@ -38,7 +38,7 @@ def _sweep(tmp_path, scans):
 
 
 def test_slurm_sweep_survives_a_cancelled_job(tmp_path, cluster):
-    from synth.toy import write_toy_scan
+    from tests.helpers.toy import write_toy_scan
     write_toy_scan(tmp_path / "scans" / "toy_a")
     env = {**cluster.env, "OMP_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
     proc = subprocess.Popen(_sweep(tmp_path, tmp_path / "scans"), cwd=REPO, env=env,

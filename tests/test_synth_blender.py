@@ -23,7 +23,7 @@ from synth.labels import labels_from_channels  # noqa: E402
 from synth.render import Renderer  # noqa: E402
 from synth.shaders.toc import toc_emission_material  # noqa: E402
 from synth.spec import sample_spec  # noqa: E402
-from synth.toy import write_toy_scan  # noqa: E402
+from tests.helpers.toy import write_toy_scan  # noqa: E402
 
 pytestmark = pytest.mark.blender
 

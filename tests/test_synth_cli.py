@@ -19,7 +19,7 @@ pytest.importorskip("bpy")
 from foot.raster import render_labels  # noqa: E402
 from foot.scene import Scene  # noqa: E402
 from foot.shards import complete_shards, iter_shard  # noqa: E402
-from synth.toy import write_toy_scan  # noqa: E402
+from tests.helpers.toy import write_toy_scan  # noqa: E402
 
 pytestmark = pytest.mark.blender
 REPO = Path(__file__).resolve().parents[1]

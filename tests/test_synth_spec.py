@@ -16,7 +16,7 @@ from foot.config import from_dict
 from synth.jobs import ShardJob, plan_shards, run_shard, staging_dir
 from synth.labels import labels_from_channels
 from synth.spec import posed_vertices, sample_spec, world_vertices
-from synth.toy import write_toy_scan
+from tests.helpers.toy import write_toy_scan
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 

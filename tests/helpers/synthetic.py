@@ -11,7 +11,7 @@ import numpy as np
 
 from foot.camera import Camera, intrinsics
 
-from .views import View
+from reconstruct.views import View
 
 
 def ring_cameras(n: int, target=(0.12, 0.0, 0.04), radius: float = 0.45,
