@@ -89,14 +89,18 @@ def from_cli(cls: type, argv: list[str], usage: str) -> Any:
     from omegaconf import OmegaConf  # noqa: PLC0415
 
     if any(a in ("-h", "--help") for a in argv):
-        print(usage.rstrip() + "\n\nkeys (defaults):")
-        for key, value in _flat(to_dict(cls())).items() if _has_defaults(cls) else []:
-            print(f"  {key}={value}")
+        print(help_text(cls, usage))
         sys.exit(0)
     bad = [a for a in argv if "=" not in a or a.startswith("=")]
     if bad:
         raise ValueError(f"arguments must be key=value, got {bad}")
     return from_dict(cls, OmegaConf.to_container(OmegaConf.from_dotlist(list(argv)), resolve=True))
+
+
+def help_text(cls: type, usage: str) -> str:
+    """``usage`` and every key of ``cls`` with its default (``a.b=value`` lines)."""
+    keys = _flat(to_dict(cls())).items() if _has_defaults(cls) else []
+    return usage.rstrip() + "\n\nkeys (defaults):\n" + "\n".join(f"  {k}={v}" for k, v in keys)
 
 
 def _has_defaults(cls: type) -> bool:

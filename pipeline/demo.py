@@ -228,7 +228,7 @@ USAGE = f"""usage: python -m pipeline.demo [config=PATH] [key=value ...]
 
 Run the whole pipeline on the built-in data (see `make demo`), skipping every stage whose
 outputs are present and up to date, and write OUT/report.html. Settings come from
-config=PATH (default {DEFAULT_CONFIG}, every key documented there) and key=value overrides,
+config=PATH (default {DEFAULT_CONFIG}; the keys are DemoConfig's in pipeline/demo_config.py) and key=value overrides,
 e.g.  out=/tmp/demo data.n=16 train.steps=50 scene.views=5 scene.width=240 scene.height=320
 Stage outputs: OUT/data/shards, OUT/train, OUT/scene, OUT/recon, OUT/measure, OUT/logs,
 OUT/stamps; the report embeds everything and opens offline.
@@ -238,7 +238,9 @@ OUT/stamps; the report embeds everything and opens offline.
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
-        print(USAGE)
+        from foot.config import help_text  # noqa: PLC0415
+
+        print(help_text(DemoConfig, USAGE))
         return 0
     path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
     overrides = [a for a in argv if not a.startswith("config=")]

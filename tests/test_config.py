@@ -91,3 +91,18 @@ def test_yaml_repeats_no_dataclass_default_and_composes(name):
         cls = {"train": TrainConfig, "predict": PredictConfig}[name]
         assert from_dict(cls, composed) == cls()
     assert set(flat) <= set(dict(_leaves(composed)))
+
+
+def test_demo_yaml_repeats_no_default_and_the_help_lists_every_key(capsys):
+    from omegaconf import OmegaConf
+
+    from foot.config import CONF_DIR, to_dict
+    from pipeline.demo import main
+    from pipeline.demo_config import DemoConfig
+
+    doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "demo.yaml")) or {}
+    flat = dict(_leaves(to_dict(DemoConfig())))
+    assert not [k for k, v in _leaves(doc) if k in flat and flat[k] == v]
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"{k}=" in out for k in flat)
