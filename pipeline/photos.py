@@ -5,7 +5,8 @@ Each step is the command a user would type (``sys.executable -m ...``, logs in `
 1. the photos, upright (EXIF orientation) and resized to ``long_side``, as ``OUT/rgb/NAME.png``
 2. ``python -m train.predict scene=OUT`` (the shipped checkpoint unless ``ckpt=``)
 3. ``python -m reconstruct.poses scene=OUT``: cameras from the TOC matches (``OUT/cameras.json``,
-   ``OUT/sparse/0`` COLMAP text model, ``OUT/poses.json``)
+   ``OUT/sparse/0`` COLMAP text model, ``OUT/poses.json``); the predictions of photos that do
+   not register move to ``OUT/unregistered/``
 4. ``python -m reconstruct scene=OUT method=METHOD inputs=pred``: FOCUS-SfM, FOCUS-O, hybrid
 5. ``python -m reconstruct.measure``: measurements of the chosen mesh
 6. ``OUT/foot.ply``, ``OUT/foot.stl`` (for orthotics labs), ``OUT/measurements.json`` and
@@ -20,6 +21,7 @@ from __future__ import annotations
 import csv
 import html
 import json
+import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -187,6 +189,12 @@ def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> di
         step("poses", "reconstruct.poses", f"scene={out}", "inputs=pred")
     except CommandError as e:
         raise RuntimeError(f"the photos' camera poses could not be recovered: {e.last}") from e
+    left_out = json.loads((out / "poses.json").read_text())["unregistered"]
+    for name in left_out:  # photos without a camera take no part in the reconstruction
+        (out / "unregistered").mkdir(exist_ok=True)
+        shutil.move(str(out / "pred" / f"{name}.exr"), str(out / "unregistered" / f"{name}.exr"))
+    if left_out:
+        log(f"warning: {len(left_out)} photos did not register and are left out: {left_out}")
     step("reconstruct", "reconstruct", f"scene={out}", "method=all", "inputs=pred")
     mesh = out / "recon" / cfg.method / "mesh.ply"
     step("measure", "reconstruct.measure", f"mesh={mesh}", f"out={out / 'measure'}")

@@ -53,14 +53,18 @@ def _write_database(path: Path, views: list[View], tracks: Tracks, focal: list[f
     tracks' observations as keypoints, and every pair's matches with verified geometry."""
     pc = _pycolmap()
     rec = pc.Reconstruction()
+    shared: dict[tuple, int] = {}  # one camera per image size and prior: photos of one phone
     for i, (view, f) in enumerate(zip(views, focal), start=1):
         c = view.camera
-        cam = pc.Camera(model="SIMPLE_PINHOLE", width=c.width, height=c.height,
-                        params=[f, c.width / 2.0, c.height / 2.0], camera_id=i)
-        cam.has_prior_focal_length = True
-        rec.add_camera_with_trivial_rig(cam)
+        key = (c.width, c.height, round(float(f), 3))
+        if key not in shared:
+            shared[key] = len(shared) + 1
+            cam = pc.Camera(model="SIMPLE_PINHOLE", width=c.width, height=c.height,
+                            params=[f, c.width / 2.0, c.height / 2.0], camera_id=shared[key])
+            cam.has_prior_focal_length = True
+            rec.add_camera_with_trivial_rig(cam)
         image = pc.Image()
-        image.image_id, image.name, image.camera_id = i, f"{c.name}.png", i
+        image.image_id, image.name, image.camera_id = i, f"{c.name}.png", shared[key]
         rec.add_image_with_trivial_frame(image)
     db = pc.Database.open(str(path))
     try:
@@ -73,6 +77,7 @@ def _write_database(path: Path, views: list[View], tracks: Tracks, focal: list[f
         for image in rec.images.values():
             db.write_image(image, use_image_id=True)
         keypoint = []
+        cam_of = {im.image_id: im.camera_id for im in rec.images.values()}
         for v in range(len(views)):
             seen = tracks.valid[:, v]
             idx = np.full(len(tracks), -1)
@@ -87,8 +92,8 @@ def _write_database(path: Path, views: list[View], tracks: Tracks, focal: list[f
                 m = np.stack([keypoint[a][both], keypoint[b][both]], 1).astype(np.uint32)
                 db.write_matches(a + 1, b + 1, m)
                 geometry = pc.estimate_two_view_geometry(
-                    rec.cameras[a + 1], tracks.uv[tracks.valid[:, a], a].astype(np.float64),
-                    rec.cameras[b + 1], tracks.uv[tracks.valid[:, b], b].astype(np.float64), m)
+                    rec.cameras[cam_of[a + 1]], tracks.uv[tracks.valid[:, a], a].astype(np.float64),
+                    rec.cameras[cam_of[b + 1]], tracks.uv[tracks.valid[:, b], b].astype(np.float64), m)
                 db.write_two_view_geometry(a + 1, b + 1, geometry)
     finally:
         db.close()
@@ -148,6 +153,11 @@ def _result(rec, views: list[View], cfg: PoseConfig) -> PoseResult:
     if len(cams) < cfg.min_views:
         raise PoseError(f"only {len(cams)} of {len(views)} photos registered (left out: {missing}); "
                         f"need {cfg.min_views}")
+    odd = [c.name for c in cams if not 0.25 <= c.K[0, 0] / max(c.width, c.height) <= 4.0]
+    if odd:
+        raise PoseError(f"bundle adjustment gave implausible focal lengths for views {odd} "
+                        f"({[round(float(c.K[0, 0])) for c in cams if c.name in odd]} px): the TOC "
+                        "matches are too poor to register these photos (check their predictions)")
     return PoseResult(cams, missing, float(rec.compute_mean_reprojection_error()), rec.num_points3D())
 
 
