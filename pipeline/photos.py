@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import html
+import io
 import json
 import shutil
 import sys
@@ -104,21 +105,13 @@ def write_measurements(measure_json: Path, out: Path) -> dict:
     m["sizes"] = shoe_sizes(float(m["length_mm"]))
     write_json_atomic(out / "measurements.json", m, indent=2)
     rows = [(k, v) for k, v in m.items() if k.endswith("_mm")] + [(f"size_{k}", v) for k, v in m["sizes"].items()]
-    lines = []
-    w = csv.writer(_Lines(lines))
+    buf = io.StringIO()
+    w = csv.writer(buf)
     w.writerow(["measurement", "value"])
     for k, v in rows:
         w.writerow([k, f"{v:.1f}" if isinstance(v, float) else v])
-    write_text_atomic(out / "measurements.csv", "".join(lines))
+    write_text_atomic(out / "measurements.csv", buf.getvalue())
     return m
-
-
-class _Lines:
-    def __init__(self, lines: list[str]):
-        self.lines = lines
-
-    def write(self, s: str) -> None:
-        self.lines.append(s)
 
 
 def export_mesh(ply: Path, out: Path) -> None:

@@ -3,7 +3,7 @@
 TOC maps are dense correspondences between views: the matches FOCUS-SfM makes
 (:func:`reconstruct.matching.match_views`, looked up in every view) become COLMAP keypoints
 and matches; pycolmap's two-view geometry verifies each pair and its incremental mapper
-registers the views with bundle adjustment, refining one focal length per view from a
+registers the views with bundle adjustment, refining one focal length per photo size from a
 phone-like prior (EXIF, or ``focal_ratio`` times the long side). COLMAP's frame is arbitrary
 (scale, orientation): :func:`to_foot_frame` moves it to the world frame of the project
 (metres, Z up, floor Z = 0, foot along X) with the similarity that maps the triangulated
@@ -13,12 +13,13 @@ error is the foot's deviation from the mean (a reference in view fixes it).
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from foot.camera import Camera, intrinsics
+from foot.console import silenced
 
 from .config import PoseConfig
 from .matching import Tracks, match_views
@@ -49,7 +50,7 @@ def _pycolmap():
 
 
 def _write_database(path: Path, views: list[View], tracks: Tracks, focal: list[float], cfg: PoseConfig):
-    """A COLMAP database: one SIMPLE_PINHOLE camera per view at its prior focal length, the
+    """A COLMAP database: one SIMPLE_PINHOLE camera per photo size and prior focal length, the
     tracks' observations as keypoints, and every pair's matches with verified geometry."""
     pc = _pycolmap()
     rec = pc.Reconstruction()
@@ -126,7 +127,7 @@ def recover_poses(views: list[View], cfg: PoseConfig, rng: np.random.Generator,
         tmp = Path(tmp)
         _write_database(tmp / "database.db", views, tracks, focal, cfg)
         (tmp / "images").mkdir()
-        with _quiet():
+        with silenced():  # COLMAP logs from C
             models = pc.incremental_mapping(str(tmp / "database.db"), str(tmp / "images"),
                                             str(tmp / "sparse"), _mapper_options(cfg))
     if not models:
@@ -161,26 +162,6 @@ def _result(rec, views: list[View], cfg: PoseConfig) -> PoseResult:
     return PoseResult(cams, missing, float(rec.compute_mean_reprojection_error()), rec.num_points3D())
 
 
-class _quiet:
-    """Silence COLMAP's C++ logging (fd 2) while the mapper runs."""
-
-    def __enter__(self):
-        import os  # noqa: PLC0415
-        import sys  # noqa: PLC0415
-
-        sys.stderr.flush()
-        self._saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, 2)
-        os.close(null)
-        return self
-
-    def __exit__(self, *exc):
-        import os  # noqa: PLC0415
-
-        os.dup2(self._saved, 2)
-        os.close(self._saved)
-
-
 def mean_foot_points(model, toc: np.ndarray) -> np.ndarray:
     """(N, 3) TOC -> the mean FIND foot's world points there (native side, rest placement)."""
     p = model.toc_lo + np.asarray(toc, float) * (model.toc_hi - model.toc_lo)
@@ -198,8 +179,7 @@ def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConf
     from .similarity import robust_similarity  # noqa: PLC0415
 
     by_name = {v.name: v for v in views}
-    posed = [View(camera=c, mask=by_name[c.name].mask, toc=by_name[c.name].toc,
-                  normal=by_name[c.name].normal, toc_std=by_name[c.name].toc_std) for c in cameras]
+    posed = [replace(by_name[c.name], camera=c) for c in cameras]
     tracks = match_views(posed, cfg.match, rng)
     tracks = tracks.subset(tracks.valid.sum(1) >= 2)
     X = triangulate(tracks.uv, tracks.valid, cameras)

@@ -7,13 +7,13 @@ with :func:`foot.camera.blender_from_opencv`.
 """
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 
 import numpy as np
 
 from foot.camera import blender_from_opencv, blender_lens_mm, blender_shift
+from foot.console import silenced
 
 #: name of the view-layer AOV that carries the per-vertex TOC (COLOR: alpha = coverage)
 TOC_AOV = "TOC"
@@ -44,29 +44,6 @@ def require_bpy():
     return bpy
 
 
-
-
-@contextlib.contextmanager
-def silenced(enabled: bool = True):
-    """Redirect the process' C-level stdout/stderr (fd 1, 2) to /dev/null inside the block."""
-    if not enabled:
-        yield
-        return
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        yield
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, null):
-            os.close(fd)
 
 
 def reset() -> None:
