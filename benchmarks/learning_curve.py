@@ -4,7 +4,7 @@
     python -m benchmarks.learning_curve --runs runs/ship
     # a grid: training-set sizes x variants, each trained for the same budget
     python -m benchmarks.learning_curve --data data/ship --val-data data/ship_val \\
-        --sizes 320,1280,5120 --budget-s 600 --variant default: --variant wide:model.widths=[24,32,64,128,224]
+        --sizes 320,1280,5120 --budget-s 600 --variant default: --variant 'wide:model.widths=[24,32,64,128,224] model.blocks=1'
 
 Every run validates on held-out scans (``val_data``) every ``--val-every`` steps; this script
 reads their ``metrics.jsonl`` and prints one table row per validation (variant, training
@@ -134,7 +134,7 @@ def parse_args():
     p.add_argument("--val-data", help="held-out shard folder (validation only)")
     p.add_argument("--sizes", default="320,1280", help="training-set sizes (samples), comma separated")
     p.add_argument("--variant", action="append", default=[],
-                   help="NAME:key=value,key=value (train overrides); default: 'default:'")
+                   help="'NAME:key=value key=value' (train overrides, space separated); default: 'default:'")
     p.add_argument("--budget-s", type=float, default=600.0, help="wall seconds of training per run")
     p.add_argument("--steps", type=int, default=100000, help="schedule length (the budget stops earlier)")
     p.add_argument("--val-every", type=int, default=250)
@@ -154,7 +154,7 @@ def main() -> None:
             name, _, over = spec.partition(":")
             for n in (int(s) for s in args.sizes.split(",")):
                 data, total = subset(Path(args.data), n, Path(args.out))
-                run = train_run(f"{name}-{total}", data, args, [o for o in over.split(",") if o])
+                run = train_run(f"{name}-{total}", data, args, over.split())
                 curves[f"{name}-{total}"] = read_curve(run)
     if not curves:
         raise SystemExit("error: nothing to show: give --runs and/or --data")

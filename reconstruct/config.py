@@ -41,6 +41,16 @@ class MatchConfig:
     release the GIL)."""
     max_std: float = 0.0
     """With predictions: drop samples whose mean TOC std exceeds this (0 = keep all)."""
+    smooth_target: float = 0.0015
+    """With a declared TOC std (predictions), each view's TOC map is smoothed before matching
+    (inverse-variance weighted Gaussian inside the mask) with the width that would bring
+    independent per-pixel noise of the view's median std down to this (TOC units); 0 = off.
+    Oracle maps (no std) are never smoothed."""
+    smooth_max_px: float = 2.0
+    """Largest Gaussian sigma of that smoothing (pixels): wider blurs the TOC's own shape."""
+    noisy_toc_dist: float = 0.004
+    """Match acceptance (TOC units) for views with a declared std, in place of max_toc_dist
+    (two noisy TOCs of the same point differ by more than an exact label's 0.002)."""
 
 
 @dataclass(frozen=True)
@@ -75,14 +85,21 @@ class SfmConfig:
     """Crop the surface to the points' bounding box grown by this (metres)."""
     height_range: tuple[float, float] = (0.0, 0.15)
     """Keep the surface within this Z interval (metres)."""
-    sole: bool = False
-    """Sole completion: add floor-plane points under the foot before Poisson."""
+    sole: bool = True
+    """Sole completion: the underside of the visual hull of the masks (reconstruct.sole) joins
+    the points before Poisson where no SfM point is near, and the surface is clamped to the
+    floor (the foot stands on Z = 0)."""
     sole_height: float = 0.02
-    """Sole completion: points below this height (metres) outline the footprint."""
-    sole_inset: float = 0.003
-    """Sole completion: the footprint is shrunk by this (metres) inside the seen walls."""
-    sole_spacing: float = 0.002
-    """Grid spacing of the added sole points (metres)."""
+    """Sole completion: columns are searched up to this height (metres); SfM points below it
+    span the grid."""
+    sole_spacing: float = 0.0015
+    """Sole completion: spacing of the floor grid (metres)."""
+    sole_step: float = 0.001
+    """Sole completion: vertical step of the column search (metres)."""
+    sole_votes: int = 1
+    """Sole completion: a point is empty space when this many views see it off the mask."""
+    sole_keep: float = 0.002
+    """Sole completion: underside points within this of an SfM point are left out (metres)."""
     fill_radius: float = 0.003
     """Hybrid sfm+o: model surface points farther than this from every SfM point fill the
     unobserved regions (metres)."""

@@ -9,9 +9,10 @@ interpolant), and accepted when the TOC distance is below ``max_toc_dist``. Pixe
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from .config import MatchConfig
@@ -193,6 +194,33 @@ class _Index:
     toc_cf: np.ndarray  # (3, H, W) channel-first TOC
 
 
+def smooth_toc(view: View, target: float, max_px: float) -> tuple[View, float]:
+    """Denoise a predicted TOC map by its declared uncertainty, for matching.
+
+    With per-pixel std s (the view's ``toc_std``, channel mean), the map is smoothed by a
+    normalised Gaussian inside the mask with weights 1 / s^2; sigma is chosen so that
+    independent noise of the view's median std m would fall to ``target`` (a 2-D Gaussian of
+    sigma px averages 4 pi sigma^2 pixels: m / (2 sqrt(pi) sigma) = target), at most
+    ``max_px``. TOC is a smooth function of the pixel away from the silhouette, so the
+    blur costs little accuracy where it removes much noise.
+
+    Returns:
+        (the view with its TOC replaced, the sigma used in pixels; 0 = left as it was).
+    """
+    if view.toc_std is None or target <= 0 or not view.mask.any():
+        return view, 0.0
+    std = np.maximum(view.toc_std.mean(-1), 1e-6)
+    sigma = min(float(np.median(std[view.mask])) / (2.0 * np.sqrt(np.pi) * target), max_px)
+    if sigma < 0.3:  # less than a third of a pixel: nothing to gain
+        return view, 0.0
+    w = view.mask / std ** 2
+    den = np.maximum(ndimage.gaussian_filter(w, sigma), 1e-30)
+    toc = np.stack([ndimage.gaussian_filter(w * view.toc[..., k], sigma) / den
+                    for k in range(3)], -1)
+    toc = np.where(view.mask[..., None], toc, 0.0).astype(np.float32)
+    return replace(view, toc=toc), sigma
+
+
 def _index(view: View, cfg: MatchConfig) -> _Index:
     inner = interior(view.mask, cfg.erode)
     rows, cols = np.nonzero(inner)
@@ -213,7 +241,8 @@ def match_in_view(query: np.ndarray, view: View, index: _Index, cfg: MatchConfig
     ok = np.zeros(N, bool)
     if len(index.rows) == 0:
         return uv, ok, nrm
-    bound = cfg.max_toc_dist * (cfg.prefilter if cfg.subpixel != "none" else 1.0)
+    tol = cfg.max_toc_dist if view.toc_std is None else cfg.noisy_toc_dist
+    bound = tol * (cfg.prefilter if cfg.subpixel != "none" else 1.0)
     dist, idx = index.tree.query(query, k=1, distance_upper_bound=bound)
     cand = np.nonzero(np.isfinite(dist))[0]
     r, c = index.rows[idx[cand]], index.cols[idx[cand]]
@@ -228,7 +257,7 @@ def match_in_view(query: np.ndarray, view: View, index: _Index, cfg: MatchConfig
     else:
         off, d = np.zeros((len(cand), 2)), dist[cand]
         n_c = view.normal[r, c].astype(np.float64)
-    good = d < cfg.max_toc_dist
+    good = d < tol
     sel = cand[good]
     uv[sel] = np.stack([c[good] + 0.5 + off[good, 0], r[good] + 0.5 + off[good, 1]], axis=1)
     n_c = n_c[good]
@@ -242,8 +271,10 @@ def match_views(views: list[View], cfg: MatchConfig, rng: np.random.Generator) -
 
     A sample is only looked up in views that can see its surface: its normal (world frame)
     must face the view's camera, as seen from the point nearest to all optical axes, with
-    cosine above ``cfg.visibility_cos`` (-1 looks everywhere).
+    cosine above ``cfg.visibility_cos`` (-1 looks everywhere). Predicted TOC maps are first
+    denoised by their declared std (:func:`smooth_toc`).
     """
+    views = [smooth_toc(v, cfg.smooth_target, cfg.smooth_max_px)[0] for v in views]
     V = len(views)
     per_view = min(cfg.n_samples, cfg.max_total // V) if cfg.max_total > 0 else cfg.n_samples
     samples = []

@@ -43,6 +43,15 @@ def crop_box(verts: np.ndarray, faces: np.ndarray, lo: np.ndarray, hi: np.ndarra
     return remove_unreferenced(verts, faces[inside[faces].all(1)])
 
 
+def onto_floor(verts: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    """Vertices below the floor plane Z = ``floor`` moved up onto it (the foot stands on the
+    floor; Poisson's smooth surface overshoots the flat contact patch by a fraction of a
+    millimetre, and cropping it there would cut a hole in the sole)."""
+    out = np.array(verts, np.float64)
+    out[:, 2] = np.maximum(out[:, 2], floor)
+    return out
+
+
 def crop_to_points(verts: np.ndarray, faces: np.ndarray, points: np.ndarray, margin: float,
                    height_range: tuple[float, float]):
     """Crop a surface to the points' bounding box grown by ``margin`` and to Z in ``height_range``."""
@@ -51,32 +60,3 @@ def crop_to_points(verts: np.ndarray, faces: np.ndarray, points: np.ndarray, mar
     lo[2] = max(lo[2], height_range[0])
     hi[2] = min(hi[2], height_range[1])
     return crop_box(verts, faces, lo, hi)
-
-
-def sole_points(points: np.ndarray, height: float, spacing: float,
-                inset: float) -> tuple[np.ndarray, np.ndarray]:
-    """Floor-plane points under the foot (sole completion).
-
-    The sole is never seen by the cameras, but the foot stands on Z = 0: the footprint is
-    the 2-D convex hull of the points below ``height`` metres, shrunk by ``inset`` (so the
-    floor patch meets the seen side walls from inside); a grid of step ``spacing`` inside it
-    becomes points at Z = 0 with normal (0, 0, -1).
-
-    Returns:
-        points (S, 3), normals (S, 3) in the world frame.
-    """
-    from scipy.spatial import ConvexHull, QhullError
-
-    low = points[points[:, 2] < height, :2]
-    try:
-        hull = ConvexHull(low)
-    except (QhullError, ValueError):  # fewer than 3 points, or all on a line
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    lo, hi = low.min(0), low.max(0)
-    gx, gy = np.meshgrid(np.arange(lo[0], hi[0], spacing), np.arange(lo[1], hi[1], spacing))
-    xy = np.stack([gx.ravel(), gy.ravel()], 1)
-    # hull.equations: (F, 3) with n . p + c <= 0 inside, n unit: the inset is a margin
-    margin = xy @ hull.equations[:, :2].T + hull.equations[:, 2]
-    xy = xy[np.all(margin <= -inset, axis=1)]
-    pts = np.concatenate([xy, np.zeros((len(xy), 1))], 1)
-    return pts, np.tile([0.0, 0.0, -1.0], (len(pts), 1))

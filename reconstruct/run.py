@@ -19,7 +19,7 @@ from foot.atomic import check_writable
 from foot.scene import Scene, recon_writers
 
 from .config import ReconConfig, to_dict
-from .sfm import PointCloud, mesh_from_points, oriented_points
+from .sfm import PointCloud, mesh_from_points, oriented_points, sole_completion
 from .timing import StageTimer
 from .views import InputError, View, spread_views, usable_views, view_from_maps
 
@@ -83,9 +83,13 @@ def load_views(scene: Scene, inputs: str, n_views: int = 0, mask_threshold: floa
 
 def _sfm(views, cfg: ReconConfig, rng, timer, mesh: bool = True) -> tuple[PointCloud, Result]:
     pc = oriented_points(views, cfg.sfm, rng, timer)
-    v, f = (mesh_from_points(pc.points, pc.normals, cfg.sfm, timer=timer) if mesh
-            else (np.zeros((0, 3)), np.zeros((0, 3), np.int64)))
-    return pc, Result(v, f, pc.points, pc.normals, timer=timer, counts=pc.counts)
+    if not mesh:
+        return pc, Result(np.zeros((0, 3)), np.zeros((0, 3), np.int64), pc.points, pc.normals,
+                          timer=timer, counts=pc.counts)
+    sole = sole_completion(views, pc, cfg.sfm, timer)
+    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, (sole,), timer)
+    return pc, Result(v, f, pc.points, pc.normals, timer=timer,
+                      counts={**pc.counts, "sole_points": len(sole[0])})
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
@@ -110,7 +114,7 @@ def _hybrid(pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> Result:
         nrm = face_normals(o.verts, o.faces)[fidx]
         d, _ = cKDTree(pc.points).query(pts)
         far = d > cfg.sfm.fill_radius
-    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, extra=(pts[far], nrm[far]), timer=timer)
+    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, ((pts[far], nrm[far]),), timer)
     return Result(v, f, pc.points, pc.normals, params=o.params, timer=timer,
                   counts={**pc.counts, "fill_points": int(far.sum())})
 

@@ -4,6 +4,7 @@ All geometry is in the world frame (metres, Z up, floor Z = 0).
 """
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,7 +12,8 @@ import numpy as np
 from .config import SfmConfig
 from .filters import aggregate_normals, floor_filter, reprojection_filter, statistical_outliers
 from .matching import Tracks, match_views
-from .poisson import crop_to_points, screened_poisson, sole_points
+from .poisson import crop_to_points, onto_floor, screened_poisson
+from .sole import underside_points
 from .timing import StageTimer
 from .triangulate import reprojection_errors, triangulate
 from .views import InputError, View
@@ -61,23 +63,27 @@ def oriented_points(views: list[View], cfg: SfmConfig, rng: np.random.Generator,
     return PointCloud(X, N, tracks, counts)
 
 
+def sole_completion(views: list[View], pc: PointCloud, cfg: SfmConfig,
+                    timer: StageTimer | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Oriented points of the unseen sole (:mod:`reconstruct.sole`), none when ``cfg.sole``
+    is off: ``(points (S, 3), normals (S, 3))``."""
+    if not cfg.sole:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    with timer("sfm.sole") if timer else nullcontext():
+        return underside_points(views, pc.points, cfg)
+
+
 def mesh_from_points(points: np.ndarray, normals: np.ndarray, cfg: SfmConfig,
-                     extra: tuple[np.ndarray, np.ndarray] | None = None,
+                     extra: tuple[tuple[np.ndarray, np.ndarray], ...] = (),
                      timer: StageTimer | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Screened Poisson over the points (plus sole points and ``extra`` oriented points when
-    given), cropped to the points' box grown by ``crop_margin`` and to ``height_range``."""
+    """Screened Poisson over the points plus the ``extra`` oriented point sets (sole, model
+    fill), moved onto the floor where it dips below, cropped to the points' box grown by
+    ``crop_margin`` and to ``height_range``."""
     timer = timer or StageTimer()
-    P, N = [points], [normals]
-    if cfg.sole:
-        sp, sn = sole_points(points, cfg.sole_height, cfg.sole_spacing, cfg.sole_inset)
-        P.append(sp)
-        N.append(sn)
-    if extra is not None:
-        P.append(extra[0])
-        N.append(extra[1])
-    P, N = np.concatenate(P), np.concatenate(N)
+    P = np.concatenate([points, *(e[0] for e in extra)])
+    N = np.concatenate([normals, *(e[1] for e in extra)])
     with timer("sfm.poisson"):
         verts, faces = screened_poisson(P, N, cfg.poisson_depth, cfg.poisson_point_weight,
                                         cfg.poisson_threads, cfg.poisson_samples_per_node)
     with timer("sfm.crop"):
-        return crop_to_points(verts, faces, P, cfg.crop_margin, cfg.height_range)
+        return crop_to_points(onto_floor(verts), faces, P, cfg.crop_margin, cfg.height_range)

@@ -132,20 +132,3 @@ def test_spread_views_picks_evenly_spaced_azimuths():
     pick = spread_views(cams, 5)
     assert pick == [0, 6, 12, 18, 24]
     assert spread_views(cams, 40) == list(range(30))
-
-
-def test_sole_points_fill_the_footprint_inside_the_walls():
-    from reconstruct.poisson import sole_points
-    rng = np.random.default_rng(4)
-    # side walls of a 0.2 x 0.08 m box footprint, seen from 5 mm to 60 mm above the floor
-    t = rng.uniform(0, 1, 4000)
-    side = rng.integers(0, 4, 4000)
-    x = np.where(side < 2, t * 0.2, np.where(side == 2, 0.0, 0.2))
-    y = np.where(side < 2, np.where(side == 0, -0.04, 0.04), t * 0.08 - 0.04)
-    walls = np.stack([x, y, rng.uniform(0.005, 0.06, 4000)], 1)
-    pts, nrm = sole_points(walls, height=0.02, spacing=0.002, inset=0.003)
-    assert len(pts) > 0.8 * (0.194 * 0.074) / 0.002 ** 2
-    assert np.all(pts[:, 2] == 0) and np.allclose(nrm, [0, 0, -1])
-    assert pts[:, 0].min() >= 0.003 - 1e-9 and pts[:, 0].max() <= 0.197 + 1e-9
-    assert np.abs(pts[:, 1]).max() <= 0.037 + 1e-9
-    assert len(sole_points(walls[:2], 0.02, 0.002, 0.003)[0]) == 0

@@ -24,6 +24,9 @@ def ellipsoid_scene():
 
 
 def _cfg(**kw):
+    # an ellipsoid touches the floor at one point: the sole completion (which assumes a foot
+    # standing on it) would fill the floor under its bulge, so it is off for these scenes
+    kw.setdefault("sole", False)
     return SfmConfig(match=MatchConfig(n_samples=1500, **kw.pop("match", {})), **kw)
 
 
