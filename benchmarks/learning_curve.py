@@ -43,14 +43,18 @@ def subset(data: Path, n: int, out: Path) -> tuple[Path, int]:
     return folder, total
 
 
-def train_run(name: str, data: Path, args, overrides: list[str]) -> Path:
-    """``python -m train`` on ``data`` with the benchmark's budget; returns the run folder."""
+def train_run(name: str, data: Path, args, overrides: list[str]) -> Path | None:
+    """``python -m train`` on ``data`` with the benchmark's budget; returns the run folder, or
+    None (with the reason printed) when the run fails, so the rest of the grid still runs."""
     out = Path(args.out) / name
     cmd = [sys.executable, "-m", "train", f"data={data}", f"val_data={args.val_data}", f"out={out}",
            f"steps={args.steps}", f"budget_s={args.budget_s}", f"val_every={args.val_every}",
            f"ckpt_every={args.val_every}", f"val_max_samples={args.val_samples}", *overrides]
     print("+", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True)
+    done = subprocess.run(cmd)
+    if done.returncode != 0:
+        print(f"run {name} failed (exit {done.returncode}); left out of the curves", flush=True)
+        return None
     return out
 
 
@@ -155,7 +159,8 @@ def main() -> None:
             for n in (int(s) for s in args.sizes.split(",")):
                 data, total = subset(Path(args.data), n, Path(args.out))
                 run = train_run(f"{name}-{total}", data, args, over.split())
-                curves[f"{name}-{total}"] = read_curve(run)
+                if run is not None:
+                    curves[f"{name}-{total}"] = read_curve(run)
     if not curves:
         raise SystemExit("error: nothing to show: give --runs and/or --data")
     print_table(curves)

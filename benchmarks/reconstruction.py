@@ -1,68 +1,101 @@
 """Accuracy and speed of FOCUS-SfM and FOCUS-O on exact synthetic scenes (the paper's tables).
 
-Usage: python -m benchmarks.reconstruction [--seed N] [--quick] [--out DIR] [--skip adam,views]
+Usage: python -m benchmarks.reconstruction [--foot find|procedural] [--seed N] [--quick]
+       [--out DIR] [--skip sfm,o,adam,sole,noise,ablation,cli,views]
 
-Scenes (``--foot``): ``find``, a FIND foot (right, sole on the floor) with shape and pose
-coefficients drawn within +-2 std, that no stand-in scan uses; or ``procedural``, an
-out-of-model foot (the project's procedural foot, which FIND did not generate) whose TOC is
-baked the way a real scan's is (FIND fitted to it, TOC transferred). Oracle labels are
-ray-cast at 480x640 by foot.raster from cameras on two rings.
-Tables: (1) SfM point cloud and mesh at 15 and 30 views with wall/CPU seconds per stage;
-(2) FOCUS-O (LM default vs the paper's Adam schedule); (3) ablations with heteroscedastic TOC
-noise (true std given as the prediction's uncertainty) and normal noise; (4) the
-number-of-views study, also drawn as OUT/reconstruct_views.png (Pillow).
+Scenes (``--foot``): ``procedural`` (default), an out-of-model foot that FIND did not generate
+(the project's procedural foot, 44k vertices / 88k faces) whose TOC is baked the way a real
+scan's is (FIND fitted to it, TOC transferred); or ``find``, a FIND foot with shape and pose
+coefficients drawn within +-2 std, at subdivision level 3 (128k faces). Oracle labels are
+ray-cast at 480x640 by foot.raster from ring cameras at 35 and 55 deg elevation.
+Tables: (1) SfM points and mesh at 15 (and 30) views, chamfer overall, on the seen part only
+and true surface -> mesh, seconds per stage; (2) FOCUS-O (LM default vs the paper's Adam
+schedule) and the hybrid; (3) the sole completion on / off; (4) Gaussian TOC noise of std
+0.005 declared as the prediction's uncertainty, with the ablations of its handling; (5)
+heteroscedastic TOC and normal noise; (6) the whole ``python -m reconstruct`` command on a
+scene folder (imports, reading, eval included); (7) the number-of-views study, also drawn as
+OUT/reconstruct_views.png (Pillow).
 """
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
+import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from foot.atomic import atomic_path
 from foot.metrics import evaluate
 from foot.model import default_model
 from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
 from reconstruct.optim import fit_model
 from reconstruct.run import point_metrics, run_methods
-from reconstruct.sfm import mesh_from_points, oriented_points
-from tests.helpers.synthetic import add_noise, label_views, ring_cameras
+from reconstruct.sfm import mesh_from_points, oriented_points, sole_completion
 from reconstruct.timing import StageTimer
-from reconstruct.views import spread_views
+from reconstruct.views import View, spread_views
+from tests.helpers.synthetic import add_noise, ring_cameras, write_scene
+
+from .reconstruction_plot import plot
 
 
 def make_foot(model, foot: str, rng: np.random.Generator):
     """(verts, faces, per-vertex TOC, description) of the benchmark foot (see module doc)."""
     if foot == "find":
         c_s, c_p = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
-        v, f = model.posed(model.shape.latent(c_s), model.pose.latent(c_p), [0.0, 0.0, rng.uniform(-0.5, 0.5)])
+        v, f = model.posed(model.shape.latent(c_s), model.pose.latent(c_p),
+                           [0.0, 0.0, rng.uniform(-0.5, 0.5)], level=3)
         v[:, 2] -= v[:, 2].min()
-        return v, f, model.surface_toc(), f"FIND foot, shape {np.round(c_s, 2).tolist()} std"
+        return v, f, model.surface_toc(3), f"FIND foot (level 3), shape {np.round(c_s, 2).tolist()} std"
     from foot.fit import fit_to_surface
     from foot.scans import transfer
     from foot.shapegen import out_of_model_foot, sample_factors
 
-    v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.0015, faces=60000)
+    v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.001, faces=88000)
     fit = fit_to_surface(model, v, f, "right")
     return v, f, transfer(model, fit, v, 2)["toc"], "procedural (out-of-model) foot, TOC baked by a FIND fit"
 
 
-def make_scene(model, n_views: int, rng: np.random.Generator, foot: str = "find"):
-    """The benchmark foot seen by n_views ring cameras: (gt mesh, views, description)."""
-    v, f, toc, what = make_foot(model, foot, rng)
+def label_scene(foot, n_views: int):
+    """The foot seen by ``n_views`` ring cameras, exact labels: (views, cameras, unseen (V,)
+    bool over the gt vertices: on no face any camera sees)."""
+    from foot.raster import render_labels
+
+    v, f, toc = foot
     target = (float(v[:, 0].mean()), float(v[:, 1].mean()), 0.05)
-    cams = ring_cameras(n_views, target=target, radius=0.45, elevations=(25.0, 50.0))
-    return (v, f), label_views(v, f, toc, cams), what
+    cams = ring_cameras(n_views, target=target, radius=0.45, elevations=(35.0, 55.0))
+    views, seen = [], np.zeros(len(v), bool)
+    for cam in cams:
+        m = render_labels(v, f, toc, cam)
+        views.append(View(camera=cam, mask=np.asarray(m["mask"]) > 0.5,
+                          toc=np.asarray(m["toc"], np.float32), normal=np.asarray(m["normal"], np.float32)))
+        seen[f[np.unique(m["face"][m["face"] >= 0])].ravel()] = True
+    return views, cams, ~seen
 
 
-def run_sfm(views, gt, cfg: SfmConfig, seed: int, mesh: bool = True):
+def noisy_views(views, std: float, rng: np.random.Generator):
+    """Views with Gaussian TOC noise of ``std`` (TOC units), declared as their toc_std."""
+    out = []
+    for v in views:
+        toc = np.clip(v.toc + rng.normal(0, std, v.toc.shape), 0, 1) * v.mask[..., None]
+        out.append(replace(v, toc=toc.astype(np.float32),
+                           toc_std=np.where(v.mask[..., None], std, 0.0).repeat(3, -1).astype(np.float32)))
+    return out
+
+
+def run_sfm(views, gt, cfg: SfmConfig, seed: int, unseen=None, mesh: bool = True):
     t = StageTimer()
     pc = oriented_points(views, cfg, np.random.default_rng(seed), t)
     row = {"points": point_metrics(pc.points, pc.normals, gt), "timer": t, "pc": pc}
     if mesh:
-        v, f = mesh_from_points(pc.points, pc.normals, cfg, timer=t)
-        row["mesh"] = evaluate((v, f), gt)
+        sole = sole_completion(views, pc, cfg, t)
+        mesh_ = mesh_from_points(pc.points, pc.normals, cfg, (sole,), timer=t)
+        row["mesh"] = evaluate(mesh_, gt)
+        if unseen is not None:
+            row["seen"] = evaluate(mesh_, gt, exclude=unseen)
     return row
 
 
@@ -70,106 +103,143 @@ def run_o(model, views, gt, pc, cfg: OptimConfig, seed: int):
     w0, c0 = time.perf_counter(), time.process_time()
     fit = fit_model(model, views, pc.tracks.toc, pc.points, cfg, np.random.default_rng(seed))
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    v, f = fit.mesh(model)
-    return {"fit": fit, "wall": wall, "cpu": cpu, "mesh": evaluate((v, f), gt),
-            "vertex_mm": float(np.linalg.norm(v - gt[0], axis=1).mean() * 1e3) if v.shape == gt[0].shape
-            else float("nan")}
+    return {"fit": fit, "wall": wall, "cpu": cpu, "mesh": evaluate(fit.mesh(model), gt)}
 
 
-def init_cloud(views, seed: int, n: int = 300):
-    """The cheap triangulated matches FOCUS-O initialises from when run alone."""
-    t0 = time.perf_counter()
-    pc = oriented_points(views, SfmConfig(match=MatchConfig(n_samples=n)), np.random.default_rng(seed))
-    return pc, time.perf_counter() - t0
+def run_hybrid(model, views, gt, seed: int, cfg: ReconConfig = ReconConfig()):
+    w0 = time.perf_counter()
+    hyb = run_methods(views, ["sfm+o"], replace(cfg, seed=seed), model)["sfm+o"]
+    return evaluate((hyb.verts, hyb.faces), gt), time.perf_counter() - w0
 
 
 def table(title, head, rows):
-    print(f"\n== {title}")
+    print(f"\n== {title}", flush=True)
     widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(head)]
     print("  ".join(str(h).rjust(w) for h, w in zip(head, widths)))
     for r in rows:
-        print("  ".join(str(x).rjust(w) for x, w in zip(r, widths)))
+        print("  ".join(str(x).rjust(w) for x, w in zip(r, widths)), flush=True)
+
+
+def f2(x):
+    return f"{x:.2f}"
 
 
 def f3(x):
     return f"{x:.3f}"
 
 
-def sfm_table(model, scenes, seed):
+def mesh_cols(m):
+    return [f3(m["chamfer_mm"]["mean"]), f3(m["gt_to_pred"]["chamfer_mm"]["mean"]), f2(m["normal_deg"]["mean"])]
+
+
+def sfm_table(scenes, seed):
     rows = []
-    for n, (gt, views, _) in scenes.items():
-        r = run_sfm(views, gt, SfmConfig(), seed)
+    for n, (gt, views, unseen) in scenes.items():
+        r = run_sfm(views, gt, SfmConfig(), seed, unseen)
         st = r["timer"].stages
-        pts = sum(st[k]["wall_s"] for k in st if k not in ("sfm.poisson", "sfm.crop"))
-        pts_cpu = sum(st[k]["cpu_s"] for k in st if k not in ("sfm.poisson", "sfm.crop"))
+        wall = lambda *k: f2(sum(st[s]["wall_s"] for s in k))
         rows.append([n, r["points"]["n"], f3(r["points"]["distance_mm"]["mean"]),
-                     f"{r['points']['normal_deg']['mean']:.2f}", f"{pts:.2f}", f"{pts_cpu:.2f}",
-                     f"{st['sfm.match']['wall_s']:.2f}", f"{st['sfm.triangulate']['wall_s']:.2f}",
-                     f"{st['sfm.poisson']['wall_s']:.2f}", f3(r["mesh"]["chamfer_mm"]["mean"]),
-                     f"{r['mesh']['normal_deg']['mean']:.2f}"])
-    table("FOCUS-SfM on oracle labels, 480x640 (targets: points <= 0.05 mm, normals <= 3 deg, "
-          "points stage <= 2 s / 15 views, <= 4 s / 30 views)",
-          ["views", "points", "dist mm", "normal deg", "pts wall s", "pts cpu s", "match s",
-           "triang s", "poisson s", "chamfer mm", "mesh normal"], rows)
+                     f2(r["points"]["normal_deg"]["mean"]), *mesh_cols(r["mesh"]),
+                     f3(r["seen"]["chamfer_mm"]["mean"]), wall("sfm.match"), wall("sfm.triangulate"),
+                     wall("sfm.sole"), wall("sfm.poisson"), wall(*st)])
+    table("FOCUS-SfM on oracle labels, 480x640 (targets: mesh chamfer <= 1.5 mm, normal <= 10 deg; "
+          "wall seconds per stage)",
+          ["views", "points", "pts mm", "pts deg", "chamfer mm", "gt->mesh mm", "normal deg",
+           "seen-part mm", "match s", "triang s", "sole s", "poisson s", "total s"], rows)
 
 
 def o_table(model, gt, views, seed, adam: bool):
-    pc, t_init = init_cloud(views, seed)
+    pc = oriented_points(views, SfmConfig(match=MatchConfig(n_samples=OptimConfig().init_samples)),
+                         np.random.default_rng(seed))
     rows = []
     for name, cfg in [("lm (default)", OptimConfig())] + ([("adam 500+500", OptimConfig(solver="adam"))] if adam else []):
         r = run_o(model, views, gt, pc, cfg, seed)
-        rows.append([name, f"{r['fit'].losses['all']:.3e}", f"{r['vertex_mm']:.4f}",
-                     f3(r["mesh"]["chamfer_mm"]["mean"]), f"{r['mesh']['normal_deg']['mean']:.2f}",
-                     f"{r['wall'] + t_init:.2f}", f"{r['cpu']:.2f}"])
-    w0, c0 = time.perf_counter(), time.process_time()
-    hyb = run_methods(views, ["sfm+o"], ReconConfig(seed=seed), model)["sfm+o"]
-    e = evaluate((hyb.verts, hyb.faces), gt)
-    rows.append(["sfm+o (hybrid)", "-", "-", f3(e["chamfer_mm"]["mean"]), f"{e['normal_deg']['mean']:.2f}",
-                 f"{time.perf_counter() - w0:.2f}", f"{time.process_time() - c0:.2f}"])
-    table(f"FOCUS-O on oracle labels, 15 views (targets: chamfer <= 0.3 mm, normal <= 3 deg, <= 5 s; "
-          f"sfm+o <= 0.5 mm; wall includes {t_init:.2f} s of init matching)",
-          ["solver", "final loss", "vertex mm", "chamfer mm", "normal deg", "wall s", "cpu s"], rows)
+        rows.append([name, f"{r['fit'].losses['all']:.3e}", *mesh_cols(r["mesh"]), f2(r["wall"]), f2(r["cpu"])])
+    e, wall = run_hybrid(model, views, gt, seed)
+    rows.append(["sfm+o (hybrid)", "-", *mesh_cols(e), f2(wall), "-"])
+    table("FOCUS-O and the hybrid on oracle labels, 15 views (targets: FOCUS-O <= 5 s; "
+          "sfm+o <= 1.0 mm on feet FIND did not generate)",
+          ["method", "final loss", "chamfer mm", "gt->mesh mm", "normal deg", "wall s", "cpu s"], rows)
+
+
+def sole_table(model, gt, views, unseen, seed):
+    rows = []
+    for name, sole in (("sfm, no sole completion", False), ("sfm + sole from the silhouettes", True)):
+        r = run_sfm(views, gt, SfmConfig(sole=sole), seed, unseen)
+        rows.append([name, *mesh_cols(r["mesh"]), f3(r["seen"]["chamfer_mm"]["mean"])])
+    for name, sole in (("sfm+o, no sole completion", False), ("sfm+o (default)", True)):
+        e, _ = run_hybrid(model, views, gt, seed, ReconConfig(sfm=SfmConfig(sole=sole)))
+        rows.append([name, *mesh_cols(e), "-"])
+    table("The unseen sole, 15 views, oracle labels", ["variant", "chamfer mm", "gt->mesh mm",
+                                                       "normal deg", "seen-part mm"], rows)
+
+
+def noise_table(model, gt, views, seed, std: float = 0.005):
+    noisy = noisy_views(views, std, np.random.default_rng(seed + 7))
+    m = MatchConfig()
+    variants = [("default (smoothed by the declared std)", SfmConfig()),
+                ("no smoothing", SfmConfig(match=replace(m, smooth_target=0.0))),
+                ("no smoothing, exact-label tolerance 0.002", SfmConfig(match=replace(m, smooth_target=0.0, noisy_toc_dist=0.002))),
+                ("smoothing, tolerance 0.002", SfmConfig(match=replace(m, noisy_toc_dist=0.002))),
+                ("smoothing at most 1 px", SfmConfig(match=replace(m, smooth_max_px=1.0))),
+                ("no reprojection filter", SfmConfig(max_reproj_px=1e9)),
+                ("no outlier removal", SfmConfig(outlier_std=1e9))]
+    rows = []
+    for name, cfg in variants:
+        r = run_sfm(noisy, gt, cfg, seed)
+        rows.append([name, r["points"]["n"], f3(r["points"]["distance_mm"]["mean"]),
+                     f3(r["points"]["distance_mm"]["median"]), *mesh_cols(r["mesh"])])
+    e, _ = run_hybrid(model, noisy, gt, seed)
+    rows.append(["sfm+o (hybrid)", "-", "-", "-", *mesh_cols(e)])
+    table(f"TOC noise std {std} declared as toc_std, 15 views (targets: points <= 0.25 mm, "
+          f"SfM mesh <= 2.0 mm)", ["variant", "points", "pts mean mm", "pts median mm",
+                                   "chamfer mm", "gt->mesh mm", "normal deg"], rows)
 
 
 def ablation_table(model, gt, views, seed):
-    rng = np.random.default_rng(seed + 100)
-    noisy = add_noise(views, rng)
+    noisy = add_noise(views, np.random.default_rng(seed + 100))
     rows = []
-    for label, vs in (("oracle", views), ("noisy", noisy)):
-        for name, cfg in [("sfm exact subpixel", SfmConfig()),
-                          ("sfm grid x8 (paper)", SfmConfig(match=MatchConfig(subpixel="grid"))),
-                          ("sfm no subpixel", SfmConfig(match=MatchConfig(subpixel="none"))),
-                          ("sfm no normal aggregation", SfmConfig(aggregate_normals=False)),
-                          ("sfm poisson weight 0 (ref)", SfmConfig(poisson_point_weight=0.0)),
-                          ("sfm poisson 1.5 samples/node", SfmConfig(poisson_samples_per_node=1.5)),
-                          ("sfm + sole completion", SfmConfig(sole=True))]:
-            r = run_sfm(vs, gt, cfg, seed)
-            rows.append([label, name, f3(r["points"]["distance_mm"]["mean"]),
-                         f"{r['points']['normal_deg']['mean']:.2f}", f3(r["mesh"]["chamfer_mm"]["mean"]),
-                         f"{r['mesh']['normal_deg']['mean']:.2f}", f3(r["mesh"]["gt_to_pred"]["chamfer_mm"]["mean"])])
-        pc = run_sfm(vs, gt, SfmConfig(), seed, mesh=False)["pc"]
-        for name, cfg in [("focus-o uncertainty", OptimConfig()),
-                          ("focus-o unweighted", OptimConfig(uncertainty=False))]:
-            r = run_o(model, vs, gt, pc, cfg, seed)
-            rows.append([label, name, "-", "-", f3(r["mesh"]["chamfer_mm"]["mean"]),
-                         f"{r['mesh']['normal_deg']['mean']:.2f}", f3(r["mesh"]["gt_to_pred"]["chamfer_mm"]["mean"])])
-        rows.append([label, "sfm+o hybrid", "-", "-", *hybrid_scores(model, vs, gt, pc, seed)])
-    table("Ablations, 15 views (noisy: TOC std 0.0005-0.004 heteroscedastic, normals ~4 deg)",
-          ["inputs", "variant", "pts mm", "pts deg", "chamfer mm", "normal deg", "gt->pred mm"], rows)
+    for name, cfg in [("sfm exact subpixel", SfmConfig()),
+                      ("sfm grid x8 (paper)", SfmConfig(match=MatchConfig(subpixel="grid"))),
+                      ("sfm no subpixel", SfmConfig(match=MatchConfig(subpixel="none"))),
+                      ("sfm no normal aggregation", SfmConfig(aggregate_normals=False)),
+                      ("sfm poisson depth 8", SfmConfig(poisson_depth=8))]:
+        r = run_sfm(noisy, gt, cfg, seed)
+        rows.append([name, f3(r["points"]["distance_mm"]["mean"]), f2(r["points"]["normal_deg"]["mean"]),
+                     *mesh_cols(r["mesh"])])
+    pc = run_sfm(noisy, gt, SfmConfig(), seed, mesh=False)["pc"]
+    for name, cfg in [("focus-o uncertainty", OptimConfig()), ("focus-o unweighted", OptimConfig(uncertainty=False))]:
+        rows.append([name, "-", "-", *mesh_cols(run_o(model, noisy, gt, pc, cfg, seed)["mesh"])])
+    table("Ablations with heteroscedastic noise, 15 views (TOC std 0.0005-0.004, normals ~4 deg)",
+          ["variant", "pts mm", "pts deg", "chamfer mm", "gt->mesh mm", "normal deg"], rows)
 
 
-def hybrid_scores(model, views, gt, pc, seed):
-    from reconstruct.run import Result, _hybrid
-    from reconstruct.config import ReconConfig
-    fit = fit_model(model, views, pc.tracks.toc, pc.points, OptimConfig(), np.random.default_rng(seed))
-    v, f = fit.mesh(model)
-    res = _hybrid(pc, Result(v, f), ReconConfig(), StageTimer(), np.random.default_rng(seed))
-    m = evaluate((res.verts, res.faces), gt)
-    return [f3(m["chamfer_mm"]["mean"]), f"{m['normal_deg']['mean']:.2f}", f3(m["gt_to_pred"]["chamfer_mm"]["mean"])]
+def cli_table(foot, n_views: int = 15):
+    """``python -m reconstruct`` as a user runs it, on a scene folder with mesh.obj."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        v, f, toc = foot
+        target = (float(v[:, 0].mean()), float(v[:, 1].mean()), 0.05)
+        scene = write_scene(Path(tmp) / "scene", v, f, toc,
+                            ring_cameras(n_views, target=target, radius=0.45, elevations=(35.0, 55.0)))
+        for method in ("sfm", "o", "sfm+o"):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "reconstruct", f"scene={scene}", f"method={method}",
+                            "inputs=oracle"], check=True, capture_output=True)
+            wall = time.perf_counter() - t0
+            timing = json.loads((scene / "recon" / method / "timing.json").read_text())
+            metrics = json.loads((scene / "recon" / method / "metrics.json").read_text())
+            st = timing["stages"]
+            rows.append([method, f2(wall), f2(st["eval"]["wall_s"]), f2(st["load"]["wall_s"]),
+                         f2(timing["total"]["wall_s"]), f3(metrics["mesh"]["chamfer_mm"]["mean"])])
+    table(f"python -m reconstruct method=M inputs=oracle, {n_views} views, {len(f)}-face ground truth "
+          f"(targets: sfm <= 4 s wall including imports and eval, eval <= 1.5 s)",
+          ["method", "process wall s", "eval s", "load s", "stages s", "chamfer mm"], rows)
 
 
-def views_study(model, gt, views30, seed, out: Path, counts=(3, 5, 10, 15, 20, 30)):
-    cams = [v.camera for v in views30]
+def views_study(model, foot, seed, out: Path, counts=(3, 5, 10, 15, 20, 30)):
+    views30, cams, _ = label_scene(foot, max(counts))
+    gt = foot[:2]
     rows, curves = [], {"sfm": [], "o": []}
     for n in counts:
         vs = [views30[i] for i in spread_views(cams, n)]
@@ -177,71 +247,42 @@ def views_study(model, gt, views30, seed, out: Path, counts=(3, 5, 10, 15, 20, 3
         o = run_o(model, vs, gt, r["pc"], OptimConfig(), seed)
         curves["sfm"].append(r["mesh"]["chamfer_mm"]["mean"])
         curves["o"].append(o["mesh"]["chamfer_mm"]["mean"])
-        rows.append([n, r["points"]["n"], f3(curves["sfm"][-1]), f3(curves["o"][-1]), f"{o['wall']:.2f}"])
+        rows.append([n, r["points"]["n"], f3(curves["sfm"][-1]), f3(curves["o"][-1]), f2(o["wall"])])
     table("Number of views (oracle): mesh chamfer mean (mm)", ["views", "sfm points", "sfm", "focus-o", "o fit s"], rows)
     out.mkdir(parents=True, exist_ok=True)
-    path = plot(counts, curves, out / "reconstruct_views.png")
-    print(f"plot: {path}")
-
-
-def plot(xs, curves, path: Path, size=(640, 420)) -> Path:
-    """Line plot of chamfer (mm, log scale) against views, written atomically with Pillow."""
-    from PIL import Image, ImageDraw
-
-    W, H = size
-    L, R, T, B = 70, 20, 30, 50
-    img = Image.new("RGB", size, "white")
-    d = ImageDraw.Draw(img)
-    ys = np.log10(np.maximum(np.concatenate([np.asarray(c) for c in curves.values()]), 1e-4))
-    y0, y1 = np.floor(ys.min()), np.ceil(ys.max()) + (ys.max() == np.ceil(ys.max()))
-    px = lambda x: L + (x - min(xs)) / (max(xs) - min(xs)) * (W - L - R)
-    py = lambda y: H - B - (np.log10(max(y, 1e-4)) - y0) / (y1 - y0) * (H - T - B)
-    d.rectangle([L, T, W - R, H - B], outline="black")
-    for e in np.arange(y0, y1 + 1):
-        yy = H - B - (e - y0) / (y1 - y0) * (H - T - B)
-        d.line([L, yy, W - R, yy], fill=(220, 220, 220))
-        d.text((5, yy - 6), f"{10 ** e:g} mm", fill="black")
-    for x in xs:
-        d.text((px(x) - 6, H - B + 8), str(x), fill="black")
-    d.text((W // 2 - 40, H - 20), "number of views", fill="black")
-    d.text((L, 8), "chamfer mean (mm) vs views, oracle labels", fill="black")
-    for (name, c), col in zip(curves.items(), [(200, 40, 40), (40, 80, 200)]):
-        name = {"sfm": "FOCUS-SfM", "o": "FOCUS-O"}.get(name, name)
-        pts = [(px(x), py(y)) for x, y in zip(xs, c)]
-        d.line(pts, fill=col, width=3)
-        for p in pts:
-            d.ellipse([p[0] - 3, p[1] - 3, p[0] + 3, p[1] + 3], fill=col)
-        d.text((pts[-1][0] - 60, pts[-1][1] - 16), name, fill=col)
-    with atomic_path(path, ".png") as tmp:
-        img.save(tmp, format="PNG")
-    return path
+    print(f"plot: {plot(counts, curves, out / 'reconstruct_views.png')}")
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0, help="scene and sampling seed")
     ap.add_argument("--quick", action="store_true", help="15-view tables only (no 30 views, no views study)")
-    ap.add_argument("--skip", default="", help="comma list of parts to skip: sfm,o,adam,ablation,views")
+    ap.add_argument("--skip", default="", help="comma list of parts to skip: sfm,o,adam,sole,noise,ablation,cli,views")
     ap.add_argument("--out", type=Path, default=Path("outputs/bench"), help="folder for the PNG plot")
-    ap.add_argument("--foot", choices=["find", "procedural"], default="find",
-                    help="a FIND foot no scan uses, or an out-of-model procedural foot")
+    ap.add_argument("--foot", choices=["procedural", "find"], default="procedural",
+                    help="an out-of-model procedural foot, or a FIND foot no scan uses")
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     model = default_model()
-    gt, views30, what = make_scene(model, 30, np.random.default_rng(args.seed), args.foot)
-    cams = [v.camera for v in views30]
-    views15 = [views30[i] for i in spread_views(cams, 15)]
-    print(f"scene: {what}, {len(gt[1])} faces, 480x640, "
-          f"{int(np.mean([v.mask.sum() for v in views15]))} foot pixels per view")
-    scenes = {15: (gt, views15, None)} if args.quick else {15: (gt, views15, None), 30: (gt, views30, None)}
-    if "sfm" not in skip:
-        sfm_table(model, scenes, args.seed)
-    if "o" not in skip:
-        o_table(model, gt, views15, args.seed, adam="adam" not in skip)
-    if "ablation" not in skip:
-        ablation_table(model, gt, views15, args.seed)
-    if not args.quick and "views" not in skip:
-        views_study(model, gt, views30, args.seed, args.out)
+    v, f, toc, what = make_foot(model, args.foot, np.random.default_rng(args.seed))
+    foot, gt = (v, f, toc), (v, f)
+    views15, _, unseen = label_scene(foot, 15)
+    print(f"scene: {what}, {len(f)} faces, 480x640, {int(np.mean([x.mask.sum() for x in views15]))} "
+          f"foot pixels per view, {unseen.mean():.0%} of the surface unseen")
+    scenes = {15: (gt, views15, unseen)}
+    if not args.quick:
+        views30, _, unseen30 = label_scene(foot, 30)
+        scenes[30] = (gt, views30, unseen30)
+    parts = [("sfm", lambda: sfm_table(scenes, args.seed)),
+             ("o", lambda: o_table(model, gt, views15, args.seed, adam="adam" not in skip)),
+             ("sole", lambda: sole_table(model, gt, views15, unseen, args.seed)),
+             ("noise", lambda: noise_table(model, gt, views15, args.seed)),
+             ("ablation", lambda: ablation_table(model, gt, views15, args.seed)),
+             ("cli", lambda: cli_table(foot)),
+             ("views", lambda: None if args.quick else views_study(model, foot, args.seed, args.out))]
+    for name, run in parts:
+        if name not in skip:
+            run()
 
 
 if __name__ == "__main__":

@@ -43,6 +43,71 @@ def read_obj(path) -> ObjMesh:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"OBJ file not found: {path}")
+    fast = _read_triangles(path)
+    return fast if fast is not None else _read_general(path)
+
+
+def _read_triangles(path: Path) -> ObjMesh | None:
+    """The common case, vectorised: ``v x y z`` lines and triangles ``f a b c`` or
+    ``f a/t b/t c/t`` with positive indices and no material. None = not that case (the
+    general reader then parses the file, with its line-numbered errors)."""
+    groups: dict[str, list[str]] = {"v": [], "vt": [], "f": []}
+    for line in path.read_text(errors="replace").splitlines():
+        head, _, rest = line.partition(" ")
+        if head in groups:
+            groups[head].append(rest)
+        elif head and not head.startswith("#") and head not in ("o", "g", "s", "vn"):
+            return None  # mtllib, usemtl, l, ...: the general reader handles them
+    try:
+        verts = _numbers(groups["v"], 3, np.float64)
+        uv = _numbers(groups["vt"], 2, np.float64)
+        faces, face_uv = _corners(groups["f"])
+    except ValueError:
+        return None
+    if verts is None or faces is None or (groups["vt"] and uv is None):
+        return None
+    if faces.min() < 0 or (face_uv is not None and face_uv.min() < 0):
+        return None  # relative indices: the general reader resolves them
+    _check(path, verts, faces)
+    if face_uv is None or uv is None:
+        return ObjMesh(verts, faces)
+    if face_uv.max() >= len(uv):
+        raise ValueError(f"{path}: texture coordinate index out of range")
+    return ObjMesh(verts, faces, uv, face_uv)
+
+
+def _corners(lines: list[str]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Triangle lines ``a b c`` or ``a/t[/n] ...`` -> (faces (F, 3), face_uv (F, 3) or None),
+    0-based; (None, None) when a line is not a triangle."""
+    if not lines:
+        return None, None
+    if "/" not in lines[0]:
+        faces = _numbers(lines, 3, np.int64)
+        return (None if faces is None else faces - 1), None
+    parts = [c.split("/") for c in " ".join(lines).split()]
+    if len(parts) != 3 * len(lines) or any(len(q) < 2 or not q[1] for q in parts):
+        return None, None
+    idx = np.array([q[:2] for q in parts], dtype=np.int64) - 1
+    return idx[:, 0].reshape(-1, 3), idx[:, 1].reshape(-1, 3)
+
+
+def _numbers(lines: list[str], per_line: int, dtype) -> np.ndarray | None:
+    """Whitespace-separated numbers, exactly ``per_line`` on every line -> (len, per_line);
+    None when there are no lines or a line has another count."""
+    if not lines:
+        return None
+    values = np.array(" ".join(lines).split(), dtype=dtype)
+    return values.reshape(-1, per_line) if len(values) == per_line * len(lines) else None
+
+
+def _check(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
+    if verts.shape[1] != 3 or not np.all(np.isfinite(verts)):
+        raise ValueError(f"{path}: vertices must be 3 finite numbers")
+    if faces.min() < 0 or faces.max() >= len(verts):
+        raise ValueError(f"{path}: face indices out of range (have {len(verts)} vertices)")
+
+
+def _read_general(path: Path) -> ObjMesh:
     verts, uvs, faces, fuvs, mtllib, texture = [], [], [], [], None, None
     with open(path, "r", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):
@@ -66,10 +131,7 @@ def read_obj(path) -> ObjMesh:
     if not verts or not faces:
         raise ValueError(f"{path} is empty: no vertices or no faces")
     verts, faces = np.asarray(verts, np.float64), np.asarray(faces, np.int64)
-    if verts.shape[1] != 3 or not np.all(np.isfinite(verts)):
-        raise ValueError(f"{path}: vertices must be 3 finite numbers")
-    if faces.min() < 0 or faces.max() >= len(verts):
-        raise ValueError(f"{path}: face indices out of range (have {len(verts)} vertices)")
+    _check(path, verts, faces)
     uv, face_uv = None, None
     if uvs and all(t is not None for f in fuvs for t in f):
         uv, face_uv = np.asarray(uvs, np.float64), np.asarray(fuvs, np.int64)

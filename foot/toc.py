@@ -7,7 +7,6 @@ surface point, returned as (face, barycentric) so the foot model can deform it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 def encode(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -56,87 +55,39 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
     return pts, bary
 
 
-def _subcentroid_bary(level: int) -> np.ndarray:
-    """(4^level, 3) barycentric centroids of a triangle's ``level``-times midpoint subdivision."""
-    tris = np.eye(3)[None]  # (T, 3 corners, 3 bary)
-    for _ in range(level):
-        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
-        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
-        tris = np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
-    return tris.mean(1)
-
-
 class SurfaceQuery:
-    """Exact closest points on a triangle mesh, vectorised.
+    """Exact closest points on a triangle mesh (metres in, metres out).
 
-    Candidate faces come from a KD-tree over sample points of the faces: each face's centroid,
-    or for a face larger than the typical one the centroids of its midpoint subdivision (every
-    point of a face lies within ``reach`` of one of its samples). A query is provably exact:
-    a face none of whose samples was examined is farther than (k-th sample distance - reach).
+    Candidates come from libigl's axis-aligned bounding-box tree (built once per mesh), which
+    returns the exact closest point over all triangles; the barycentric coordinates are then
+    computed on the chosen triangle by :func:`closest_on_triangles`. Query cost grows with
+    the log of the face count and barely with the distance to the surface.
     """
 
-    def __init__(self, verts: np.ndarray, faces: np.ndarray, k: int = 16):
-        self.verts = np.asarray(verts, float)
-        self.faces = np.asarray(faces, np.int64)
-        tri = self.verts[self.faces]
-        centroids = tri.mean(1)
-        reach = np.linalg.norm(tri - centroids[:, None], axis=-1).max(1)
-        target = max(float(np.median(reach)) if len(reach) else 0.0, 1e-12)
-        level = np.clip(np.ceil(np.log2(np.maximum(reach, 1e-300) / target)), 0, 6).astype(int)
-        samples, parent, reaches = [], [], []
-        for lv in np.unique(level):
-            sel = np.flatnonzero(level == lv)
-            b = _subcentroid_bary(int(lv))
-            samples.append(np.einsum("sk,fki->fsi", b, tri[sel]).reshape(-1, 3))
-            parent.append(np.repeat(sel, len(b)))
-            reaches.append(reach[sel] / 2 ** lv)
-        self.samples = np.concatenate(samples) if samples else np.zeros((0, 3))
-        self.parent = np.concatenate(parent) if parent else np.zeros(0, np.int64)
-        self.reach = float(np.concatenate(reaches).max()) if reaches else 0.0
-        self.tree = cKDTree(self.samples)
-        self.k = min(k, len(self.samples))
+    def __init__(self, verts: np.ndarray, faces: np.ndarray):
+        import igl  # compiled extension: imported where a query is built
 
-    def closest(self, points: np.ndarray, chunk: int = 20000):
+        self.verts = np.ascontiguousarray(verts, dtype=np.float64)
+        self.faces = np.ascontiguousarray(faces, dtype=np.int64)
+        if len(self.faces) == 0:
+            raise ValueError("cannot query a mesh without faces")
+        self.tree = igl.AABB()
+        self.tree.init(self.verts, self.faces)
+
+    def closest(self, points: np.ndarray):
         """(N, 3) -> (face (N,), bary (N, 3), closest point (N, 3), distance (N,))."""
         points = np.asarray(points, float)
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError(f"points must be (N, 3), got {points.shape}")
         if not np.all(np.isfinite(points)):
             raise ValueError("points contain NaN or inf")
-        out = [self._closest(points[i:i + chunk]) for i in range(0, len(points), chunk)]
-        if not out:
+        if len(points) == 0:
             return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-        return tuple(np.concatenate(parts) for parts in zip(*out))
-
-    def _closest(self, p: np.ndarray):
-        face, bary, pts, d = (np.zeros(len(p), np.int64), np.zeros((len(p), 3)),
-                              np.zeros((len(p), 3)), np.zeros(len(p)))
-        todo, k = np.arange(len(p)), self.k
-        # exactness: a face whose samples all lie beyond d + reach cannot be closer, so a row is
-        # settled once its k-th candidate sample is that far; the others retry with more
-        while len(todo):
-            unsure = []
-            for rows in np.array_split(todo, max(1, len(todo) * k // 2_000_000)):  # bound memory
-                dist_c, cand = self.tree.query(p[rows], k=k)
-                cand, dist_c = cand.reshape(len(rows), -1), dist_c.reshape(len(rows), -1)
-                f, b, c, dd = self._best_of(p[rows], self.parent[cand])
-                face[rows], bary[rows], pts[rows], d[rows] = f, b, c, dd
-                unsure.append(rows[dist_c[:, -1] <= dd + self.reach])
-            if k >= len(self.samples):
-                break
-            todo, k = np.concatenate(unsure), min(4 * k, len(self.samples))
-        return face, bary, pts, d
-
-    def _best_of(self, p: np.ndarray, cand: np.ndarray):
-        """Closest point of each p (N, 3) over its candidate faces cand (N, k)."""
-        tri = self.verts[self.faces[cand]]  # (N, k, 3, 3)
-        pp = np.repeat(p, cand.shape[1], axis=0)
-        pts, bary = closest_on_triangles(pp, *(tri[:, :, i].reshape(-1, 3) for i in range(3)))
-        d = np.linalg.norm(pts - pp, axis=1).reshape(len(p), -1)
-        best = np.argmin(d, axis=1)
-        rows = np.arange(len(p))
-        pick = rows * cand.shape[1] + best
-        return cand[rows, best], bary[pick], pts[pick], d[rows, best]
+        _, face, _ = self.tree.squared_distance(self.verts, self.faces, np.ascontiguousarray(points))
+        face = np.asarray(face, np.int64).reshape(-1)
+        tri = self.verts[self.faces[face]]
+        pts, bary = closest_on_triangles(points, tri[:, 0], tri[:, 1], tri[:, 2])
+        return face, bary, pts, np.linalg.norm(pts - points, axis=1)
 
 
 class TocDecoder:

@@ -16,9 +16,11 @@ class MatchConfig:
 
     n_samples: int = 3000
     """P: pixels sampled per view inside the (eroded) foot mask."""
-    max_total: int = 45000
+    max_total: int = 30000
     """Cap on the samples of all views together (P is lowered to max_total / V for many
-    views, keeping the cloud's density and the cost near-linear in V); 0 = no cap."""
+    views, keeping the cloud's density and the cost near-linear in V); 0 = no cap. 30,000
+    over 15 views meshes as well as 45,000 (0.70 vs 0.70 mm on an out-of-model foot) in
+    two thirds of the time."""
     mask_threshold: float = 0.5
     """A pixel is foot when its mask value (coverage or probability) is >= this."""
     erode: int = 1
@@ -72,8 +74,14 @@ class SfmConfig:
     """Drop points whose mean neighbour distance exceeds mean + outlier_std * std."""
     aggregate_normals: bool = True
     """Average the unit normals of all views of a track (world frame); else the sampled view's."""
-    poisson_depth: int = 8
-    """Octree depth of screened Poisson reconstruction."""
+    poisson_depth: int = 7
+    """Octree depth of screened Poisson reconstruction (7: cells of 2.4 mm over a 30 cm foot
+    box; 8 costs twice the time for 0.02 mm of chamfer on 15-view scenes)."""
+    poisson_full_depth: int = 3
+    """Depth up to which the octree is complete (pymeshlab's default 5 costs a third more)."""
+    poisson_iters: int = 4
+    """Gauss-Seidel relaxations per octree level (pymeshlab's default 8; 4 loses nothing
+    measurable on our clouds)."""
     poisson_point_weight: float = 4.0
     """Screening weight (0 = unscreened, as the reference code)."""
     poisson_samples_per_node: float = 4.0
@@ -103,6 +111,9 @@ class SfmConfig:
     fill_radius: float = 0.003
     """Hybrid sfm+o: model surface points farther than this from every SfM point fill the
     unobserved regions (metres)."""
+    fill_misfit: float = 0.0003
+    """Hybrid sfm+o: a model sample fills in only where the SfM points around it lie within
+    this of the model surface (metres); elsewhere the sole completion fills."""
     fill_spacing: float = 0.0015
     """Hybrid sfm+o: spacing of the model surface samples (metres)."""
 

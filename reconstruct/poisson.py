@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 
 
-def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 8,
+def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 7,
                      point_weight: float = 4.0, threads: int = 1,
-                     samples_per_node: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+                     samples_per_node: float = 4.0, full_depth: int = 3,
+                     iters: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Oriented points (N, 3), unit normals (N, 3) -> watertight triangle mesh.
 
     ``point_weight`` > 0 screens the solution towards the points (Kazhdan and Hoppe 2013);
@@ -24,7 +25,8 @@ def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 8,
                                v_normals_matrix=np.ascontiguousarray(normals, np.float64)))
     ms.generate_surface_reconstruction_screened_poisson(
         depth=int(depth), pointweight=float(point_weight), threads=int(threads),
-        samplespernode=float(samples_per_node), preclean=False)
+        samplespernode=float(samples_per_node), fulldepth=int(full_depth), iters=int(iters),
+        preclean=False)
     m = ms.current_mesh()
     return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64)
 

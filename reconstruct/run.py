@@ -106,17 +106,31 @@ def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
                        regions=region_faces(model))
 
 
-def _hybrid(pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> Result:
-    """SfM points plus model surface samples where no SfM point is within fill_radius."""
+def _hybrid(views, pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> Result:
+    """SfM points, plus the model's surface where the data leave a gap and the model agrees
+    with the data around it, plus the sole completion where it does not.
+
+    The model is trusted at a place when the 16 SfM points nearest to it lie within
+    ``fill_misfit`` of the model surface (median). Trusted model samples with no SfM point
+    within ``fill_radius`` fill in; sole-completion points join only where the model is not
+    trusted (an out-of-model foot, whose fitted surface would fold against the SfM points).
+    """
+    c = cfg.sfm
     with timer("hybrid.fill"):
-        n = int(face_areas(o.verts, o.faces).sum() / cfg.sfm.fill_spacing ** 2)
+        n = int(face_areas(o.verts, o.faces).sum() / c.fill_spacing ** 2)
         pts, fidx = sample_surface(o.verts, o.faces, n, rng)
         nrm = face_normals(o.verts, o.faces)[fidx]
-        d, _ = cKDTree(pc.points).query(pts)
-        far = d > cfg.sfm.fill_radius
-    v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, ((pts[far], nrm[far]),), timer)
+        tree = cKDTree(pc.points)
+        misfit = closest_point(o.verts, o.faces, pc.points)[1]
+        trusted = lambda p: np.median(misfit[tree.query(p, k=16)[1]], axis=1) <= c.fill_misfit
+        fill = (tree.query(pts)[0] > c.fill_radius) & trusted(pts)
+    sole = sole_completion(views, pc, c, timer)
+    if len(sole[0]):
+        keep = ~trusted(sole[0])
+        sole = (sole[0][keep], sole[1][keep])
+    v, f = mesh_from_points(pc.points, pc.normals, c, ((pts[fill], nrm[fill]), sole), timer)
     return Result(v, f, pc.points, pc.normals, params=o.params, timer=timer,
-                  counts={**pc.counts, "fill_points": int(far.sum())})
+                  counts={**pc.counts, "fill_points": int(fill.sum()), "sole_points": len(sole[0])})
 
 
 def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=None,
@@ -140,7 +154,7 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
             timer.stages.update({k: dict(v) for k, v in sfm_res.timer.stages.items()
                                  if k not in ("sfm.poisson", "sfm.crop")})
             timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
-            out["sfm+o"] = _hybrid(pc, o, cfg, timer, rng)
+            out["sfm+o"] = _hybrid(views, pc, o, cfg, timer, rng)
     return out
 
 

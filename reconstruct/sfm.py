@@ -84,6 +84,7 @@ def mesh_from_points(points: np.ndarray, normals: np.ndarray, cfg: SfmConfig,
     N = np.concatenate([normals, *(e[1] for e in extra)])
     with timer("sfm.poisson"):
         verts, faces = screened_poisson(P, N, cfg.poisson_depth, cfg.poisson_point_weight,
-                                        cfg.poisson_threads, cfg.poisson_samples_per_node)
+                                        cfg.poisson_threads, cfg.poisson_samples_per_node,
+                                        cfg.poisson_full_depth, cfg.poisson_iters)
     with timer("sfm.crop"):
         return crop_to_points(onto_floor(verts), faces, P, cfg.crop_margin, cfg.height_range)

@@ -62,13 +62,20 @@ def _dilated(views: list[View], px: int) -> list[np.ndarray]:
 
 
 def _inside(points: np.ndarray, cams, masks: list[np.ndarray], votes: int) -> np.ndarray:
+    """Points still inside after every view; a point leaves the test once ``votes`` views
+    have carved it, so most of the empty space costs a view or two."""
     outside = np.zeros(len(points), np.int32)
+    active = np.arange(len(points))
     for cam, mask in zip(cams, masks):
-        uv, z = cam.project(points)
+        uv, z = cam.project(points[active])
         col, row = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
         seen = (z > 0) & (col >= 0) & (row >= 0) & (col < mask.shape[1]) & (row < mask.shape[0])
-        idx = np.flatnonzero(seen)
-        outside[idx] += ~mask[row[idx], col[idx]]
+        carved = np.zeros(len(active), bool)
+        carved[seen] = ~mask[row[seen], col[seen]]
+        outside[active[carved]] += 1
+        active = active[outside[active] < votes]
+        if len(active) == 0:
+            break
     return outside < votes
 
 
@@ -93,6 +100,6 @@ def underside_points(views: list[View], points: np.ndarray, cfg: SfmConfig) -> t
     normals = np.stack([hx, hy, -np.ones_like(hz)], -1)
     normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
     pts = np.concatenate([xy[ok], hz[ok][:, None]], 1)
-    d, _ = cKDTree(points).query(pts)
-    keep = d > cfg.sole_keep
+    d, _ = cKDTree(points).query(pts, distance_upper_bound=cfg.sole_keep)
+    keep = ~np.isfinite(d)
     return pts[keep], normals[ok][keep]

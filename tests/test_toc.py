@@ -64,7 +64,7 @@ def test_surface_query_is_exact_against_brute_force(foot_model):
     rng = np.random.default_rng(5)
     q = foot_model.verts[rng.choice(len(foot_model.verts), 60)] + rng.normal(scale=0.004, size=(60, 3))
     q = np.concatenate([q, rng.normal(scale=0.2, size=(5, 3))])   # and a few far away
-    _, _, _, d = SurfaceQuery(foot_model.verts, foot_model.faces, k=4).closest(q)
+    _, _, _, d = SurfaceQuery(foot_model.verts, foot_model.faces).closest(q)
     tri = foot_model.verts[foot_model.faces]
     for i, p in enumerate(q):
         pp = np.repeat(p[None], len(tri), 0)
