@@ -67,7 +67,7 @@ demo-train: setup browser
 	$(BIN)/python -m pipeline.demo train.from_scratch=true out=demo-train
 
 bench: setup
-	@for b in benchmarks/*.py; do m=$$(basename $$b .py); echo "== benchmarks.$$m"; $(BIN)/python -m benchmarks.$$m || exit 1; done
+	@for b in benchmarks/[a-z]*.py; do m=$$(basename $$b .py); echo "== benchmarks.$$m"; $(BIN)/python -m benchmarks.$$m || exit 1; done
 
 clean-demo:
 	rm -rf demo

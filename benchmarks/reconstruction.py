@@ -39,7 +39,7 @@ from reconstruct.timing import StageTimer
 from reconstruct.views import View, spread_views
 from tests.helpers.synthetic import add_noise, ring_cameras, write_scene
 
-from .reconstruction_plot import plot
+from ._views_plot import plot
 
 
 def make_foot(model, foot: str, rng: np.random.Generator):

@@ -104,8 +104,9 @@ class SfmConfig:
     """Sole completion: spacing of the floor grid (metres)."""
     sole_step: float = 0.001
     """Sole completion: vertical step of the column search (metres)."""
-    sole_votes: int = 1
-    """Sole completion: a point is empty space when this many views see it off the mask."""
+    sole_votes: int = 2
+    """Sole completion: a point is empty space when this many views see it off the mask (2:
+    one view where the leg or trouser hides the foot does not carve it away)."""
     sole_keep: float = 0.002
     """Sole completion: underside points within this of an SfM point are left out (metres)."""
     fill_radius: float = 0.003
@@ -113,7 +114,8 @@ class SfmConfig:
     unobserved regions (metres)."""
     fill_misfit: float = 0.0003
     """Hybrid sfm+o: a model sample fills in only where the SfM points around it lie within
-    this of the model surface (metres); elsewhere the sole completion fills."""
+    this (metres) plus 3 times the cloud's own roughness of the model surface; elsewhere the
+    sole completion fills."""
     fill_spacing: float = 0.0015
     """Hybrid sfm+o: spacing of the model surface samples (metres)."""
 

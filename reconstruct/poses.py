@@ -199,6 +199,38 @@ def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConf
     return moved, {"side": side, "scale": s, "rms_m": rms, "scale_source": "mean FIND foot"}
 
 
+def onto_board(cameras: list[Camera], folder: Path, photos: dict[str, str],
+               board_name: str) -> tuple[list[Camera], dict]:
+    """Metric scale and floor from the board's markers in the photos (reconstruct.scale).
+
+    The cameras (in the foot frame at the mean foot's scale) are moved by the similarity onto
+    the board, then turned about Z and shifted in the floor plane back to the foot's heading
+    and origin: lengths and the floor come from the board, the axes from the foot.
+    """
+    from PIL import Image, ImageOps  # noqa: PLC0415
+
+    from foot.board import BOARDS  # noqa: PLC0415
+
+    from .scale import detect_markers, fit_board  # noqa: PLC0415
+
+    board = BOARDS[board_name]
+    detections = []
+    for c in cameras:
+        if c.name not in photos:
+            raise PoseError(f"view {c.name!r}: no photo to find the board in")
+        with Image.open(folder / photos[c.name]) as im:
+            detections.append(detect_markers(np.asarray(ImageOps.exif_transpose(im).convert("L")), board))
+    fit = fit_board(cameras, detections, board)
+    x = fit.R @ np.array([1.0, 0.0, 0.0])
+    yaw = np.arctan2(x[1], x[0])
+    Rz = np.array([[np.cos(yaw), np.sin(yaw), 0.0], [-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    t = Rz @ fit.t
+    t[:2] = 0.0  # the foot frame's origin stays where it was in the floor plane
+    moved = [_moved(c, fit.scale, Rz @ fit.R, t) for c in cameras]
+    return moved, {"scale_source": f"board {board_name}", "board_scale": fit.scale,
+                   "board_corners": fit.corners, "board_rms_mm": fit.rms_mm}
+
+
 def _moved(cam: Camera, s: float, R: np.ndarray, t: np.ndarray) -> Camera:
     """``cam`` after the world moved by ``x' = s R x + t`` (same image, metric frame)."""
     R_new = cam.R @ R.T
@@ -212,10 +244,13 @@ class PosesArgs:
     """scene: a folder of photos (``images/`` or ``rgb/``) and their ``pred/`` (or ``oracle/``)
     EXRs, without cameras; inputs: pred | oracle; focal_px: prior focal length of every view
     (None: from EXIF, else ``pose.focal_ratio`` times the long side); overwrite: replace an
-    existing cameras.json; seed: sampling seed; pose: :class:`reconstruct.config.PoseConfig`."""
+    existing cameras.json; seed: sampling seed; board: a printed marker frame in view
+    (``foot.board.BOARDS``, e.g. aruco_a3) that fixes the metric scale and the floor, None =
+    scale from the mean FIND foot; pose: :class:`reconstruct.config.PoseConfig`."""
     scene: str | None = None
     inputs: str = "pred"
     focal_px: float | None = None
+    board: str | None = None
     overwrite: bool = False
     seed: int = 0
     pose: PoseConfig = field(default_factory=PoseConfig)
@@ -225,6 +260,10 @@ class PosesArgs:
             raise ValueError("scene=DIR is required (python -m reconstruct.poses --help)")
         if self.inputs not in ("pred", "oracle"):
             raise ValueError(f"inputs must be pred or oracle, got {self.inputs!r}")
+        from foot.board import BOARDS  # noqa: PLC0415
+
+        if self.board is not None and self.board not in BOARDS:
+            raise ValueError(f"board must be one of {sorted(BOARDS)} or null, got {self.board!r}")
 
 
 #: what a scale taken from the mean FIND foot may be off by (the spread of adult foot sizes)
@@ -293,13 +332,16 @@ def run_poses(args: PosesArgs) -> dict:
     rng = np.random.default_rng(args.seed)
     result = recover_poses(views, args.pose, rng, focal)
     cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng)
+    warning = (f"no reference in view: metric scale from the mean FIND foot, expect an error "
+               f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length")
+    if args.board:
+        cams, board = onto_board(cams, folder, photos, args.board)
+        frame, warning = {**frame, **board}, None
     write_model_text(folder / "sparse" / "0", cams, [photos.get(c.name, f"{c.name}.png") for c in cams])
     write_cameras(folder, cams, image_paths=photos)
     report = {"registered": [c.name for c in cams], "unregistered": result.unregistered,
               "reprojection_px": result.reprojection_px, "points": result.n_points,
-              "focal_px": {c.name: float(c.K[0, 0]) for c in cams}, **frame,
-              "warning": (f"no reference in view: metric scale from the mean FIND foot, expect an error "
-                          f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length")}
+              "focal_px": {c.name: float(c.K[0, 0]) for c in cams}, **frame, "warning": warning}
     write_json_atomic(folder / "poses.json", report)
     return report
 

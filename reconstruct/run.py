@@ -111,7 +111,8 @@ def _hybrid(views, pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> R
     with the data around it, plus the sole completion where it does not.
 
     The model is trusted at a place when the 16 SfM points nearest to it lie within
-    ``fill_misfit`` of the model surface (median). Trusted model samples with no SfM point
+    ``fill_misfit`` plus three times the cloud's roughness (:func:`roughness`: noisy points
+    cannot show a misfit smaller than their own scatter) of the model surface (median). Trusted model samples with no SfM point
     within ``fill_radius`` fill in; sole-completion points join only where the model is not
     trusted (an out-of-model foot, whose fitted surface would fold against the SfM points).
     """
@@ -122,7 +123,8 @@ def _hybrid(views, pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> R
         nrm = face_normals(o.verts, o.faces)[fidx]
         tree = cKDTree(pc.points)
         misfit = closest_point(o.verts, o.faces, pc.points)[1]
-        trusted = lambda p: np.median(misfit[tree.query(p, k=16)[1]], axis=1) <= c.fill_misfit
+        bound = c.fill_misfit + 3.0 * roughness(pc.points, tree)
+        trusted = lambda p: np.median(misfit[tree.query(p, k=16)[1]], axis=1) <= bound
         fill = (tree.query(pts)[0] > c.fill_radius) & trusted(pts)
     sole = sole_completion(views, pc, c, timer)
     if len(sole[0]):
@@ -131,6 +133,16 @@ def _hybrid(views, pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> R
     v, f = mesh_from_points(pc.points, pc.normals, c, ((pts[fill], nrm[fill]), sole), timer)
     return Result(v, f, pc.points, pc.normals, params=o.params, timer=timer,
                   counts={**pc.counts, "fill_points": int(fill.sum()), "sole_points": len(sole[0])})
+
+
+def roughness(points: np.ndarray, tree: cKDTree | None = None, k: int = 16) -> float:
+    """Median scatter (metres) of oriented points about their local plane: the std along the
+    smallest principal axis of each point's ``k`` neighbours (exact points: microns)."""
+    tree = tree or cKDTree(points)
+    nb = points[tree.query(points, k=min(k, len(points)))[1]]
+    nb = nb - nb.mean(1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", nb, nb) / nb.shape[1]
+    return float(np.median(np.sqrt(np.maximum(np.linalg.eigvalsh(cov)[:, 0], 0.0))))
 
 
 def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=None,

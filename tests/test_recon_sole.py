@@ -89,3 +89,20 @@ def test_smooth_toc_removes_declared_noise_and_leaves_exact_maps(loaf):
     after = np.abs(smooth.toc - view.toc)[inner].mean()
     assert after < 0.45 * before, (before, after)
     assert np.all(smooth.toc[~view.mask] == 0)
+
+
+def test_hybrid_fills_from_the_model_only_where_it_agrees_with_the_points(loaf):
+    from reconstruct.config import ReconConfig
+    from reconstruct.run import Result, _hybrid
+    from reconstruct.timing import StageTimer
+
+    v, f, views = loaf
+    cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7))
+    pc = oriented_points(views, cfg.sfm, np.random.default_rng(0))
+    exact = _hybrid(views, pc, Result(v, f), cfg, StageTimer(), np.random.default_rng(0))
+    assert exact.counts["fill_points"] > 1000 and exact.counts["sole_points"] == 0
+    off = v * 1.03  # a model 3 % too large: it folds against every SfM point
+    wrong = _hybrid(views, pc, Result(off, f), cfg, StageTimer(), np.random.default_rng(0))
+    assert wrong.counts["fill_points"] == 0 and wrong.counts["sole_points"] > 1000
+    for res in (exact, wrong):
+        assert evaluate((res.verts, res.faces), (v, f), n=3000)["chamfer_mm"]["mean"] < 1.0

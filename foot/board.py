@@ -1,0 +1,95 @@
+"""A printed ArUco marker frame for metric scale and the floor plane.
+
+The user stands on a printed sheet whose border carries ArUco markers (OpenCV's 4x4
+dictionary): the foot covers the middle, the markers around it stay in view. The board's
+frame: metres, origin at the sheet's centre, X along its long side, Y along the short side,
+Z up out of the paper, so the sheet lies in the floor plane Z = 0. Pure geometry here; the
+picture is drawn with OpenCV's marker generator (imported only by :func:`board_image`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Board:
+    """A marker frame printed on one sheet.
+
+    Attributes:
+        name: the key in :data:`BOARDS` (``board=`` on the command line).
+        sheet_m: (long, short) paper size in metres (A3: 0.420 x 0.297).
+        marker_m: printed side of one marker (black border included), metres.
+        margin_m: white space between the paper's edge and the markers, metres.
+        per_long, per_short: markers along a long / short side, corners counted on both.
+        dictionary: the OpenCV predefined dictionary name (``cv2.aruco.DICT_*``).
+    """
+
+    name: str
+    sheet_m: tuple[float, float]
+    marker_m: float
+    margin_m: float
+    per_long: int
+    per_short: int
+    dictionary: str = "DICT_4X4_50"
+
+    def centres(self) -> np.ndarray:
+        """(M, 2) marker centres (board frame, metres), in id order: around the border,
+        counter-clockwise from the corner at (-X, -Y)."""
+        half = np.array(self.sheet_m) / 2 - self.margin_m - self.marker_m / 2
+        xs = np.linspace(-half[0], half[0], self.per_long)
+        ys = np.linspace(-half[1], half[1], self.per_short)
+        bottom = [(x, -half[1]) for x in xs]
+        right = [(half[0], y) for y in ys[1:]]
+        top = [(x, half[1]) for x in xs[::-1][1:]]
+        left = [(-half[0], y) for y in ys[::-1][1:-1]]
+        return np.array(bottom + right + top + left)
+
+    def corners(self) -> np.ndarray:
+        """(M, 4, 3) marker corners in the board frame (Z = 0), in OpenCV's order: top-left,
+        top-right, bottom-right, bottom-left of the marker as printed (image rows down = -Y)."""
+        h = self.marker_m / 2
+        offs = np.array([[-h, h], [h, h], [h, -h], [-h, -h]])
+        c = self.centres()[:, None, :] + offs[None]
+        return np.concatenate([c, np.zeros(c.shape[:2] + (1,))], axis=-1)
+
+    @property
+    def ids(self) -> np.ndarray:
+        return np.arange(len(self.centres()))
+
+
+#: boards that ``board=`` names (A3 landscape: the foot fits between the markers)
+BOARDS = {
+    "aruco_a3": Board("aruco_a3", (0.420, 0.297), marker_m=0.040, margin_m=0.010,
+                      per_long=7, per_short=5),
+}
+
+
+def board_image(board: Board, px_per_m: float = 4000.0) -> np.ndarray:
+    """The printable sheet as an (H, W) uint8 image, rows along -Y, columns along +X
+    (``px_per_m`` 4000 is about 100 dpi; print it at 100 % scale)."""
+    import cv2  # noqa: PLC0415 - only drawing needs OpenCV
+
+    w, h = (int(round(s * px_per_m)) for s in board.sheet_m)
+    img = np.full((h, w), 255, np.uint8)
+    side = int(round(board.marker_m * px_per_m))
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, board.dictionary))
+    for i, (x, y) in zip(board.ids, board.centres()):
+        marker = cv2.aruco.generateImageMarker(dictionary, int(i), side)
+        col = int(round((x + board.sheet_m[0] / 2) * px_per_m)) - side // 2
+        row = int(round((board.sheet_m[1] / 2 - y) * px_per_m)) - side // 2
+        img[row:row + side, col:col + side] = marker
+    return img
+
+
+def board_texture_lookup(board: Board, image: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Grey values (N,) of the printed sheet at board points ``xy`` (N, 2) metres (nearest
+    pixel of ``image`` from :func:`board_image`); NaN off the paper."""
+    h, w = image.shape
+    col = np.floor((xy[:, 0] / board.sheet_m[0] + 0.5) * w).astype(np.int64)
+    row = np.floor((0.5 - xy[:, 1] / board.sheet_m[1]) * h).astype(np.int64)
+    inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
+    out = np.full(len(xy), np.nan)
+    out[inside] = image[row[inside], col[inside]]
+    return out

@@ -1,0 +1,91 @@
+"""Metric scale and the floor plane from a printed ArUco board (foot.board) seen in the photos.
+
+Cameras recovered from TOC matches (reconstruct.poses) live in an arbitrary similarity frame.
+Every marker corner found in two or more photos is triangulated in that frame; the
+similarity that maps them onto the board's printed coordinates (Umeyama) gives the scale
+and puts the sheet, and so the floor, at Z = 0. OpenCV detects the markers.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from foot.board import Board
+from foot.camera import Camera
+
+from .similarity import umeyama
+from .triangulate import reprojection_errors, triangulate
+
+
+class BoardError(ValueError):
+    """The board was not found well enough to fix the scale (the message says why)."""
+
+
+@dataclass(frozen=True)
+class BoardFit:
+    """A similarity ``X_board = scale * R @ X + t`` from the recovered frame to the board's,
+    with the corners it rests on: ``corners`` triangulated ones, ``rms_mm`` their residual
+    after the fit (board units), ``views`` photos each marker was found in."""
+
+    scale: float
+    R: np.ndarray
+    t: np.ndarray
+    corners: int
+    rms_mm: float
+    views: dict
+
+    def apply(self, X: np.ndarray) -> np.ndarray:
+        """(N, 3) recovered-frame points -> board frame (metres, sheet at Z = 0)."""
+        return self.scale * np.asarray(X, float) @ self.R.T + self.t
+
+
+def detect_markers(image: np.ndarray, board: Board) -> dict[int, np.ndarray]:
+    """Markers of ``board`` in an image ((H, W) grey or (H, W, 3) RGB, uint8): id -> (4, 2)
+    corner pixels (pixel centres at +0.5, the project's convention), sub-pixel refined."""
+    import cv2  # noqa: PLC0415
+
+    grey = image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    detector = cv2.aruco.ArucoDetector(
+        cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, board.dictionary)), params)
+    corners, ids, _ = detector.detectMarkers(np.ascontiguousarray(grey, np.uint8))
+    known = set(board.ids.tolist())
+    out = {}
+    for c, i in zip(corners, [] if ids is None else ids.ravel()):
+        if int(i) in known:
+            out[int(i)] = c.reshape(4, 2).astype(np.float64) + 0.5  # OpenCV: centres at integers
+    return out
+
+
+def fit_board(cameras: list[Camera], detections: list[dict[int, np.ndarray]], board: Board,
+              min_markers: int = 3) -> BoardFit:
+    """The similarity onto the board from per-photo detections (one dict per camera).
+
+    Raises:
+        BoardError: fewer than ``min_markers`` markers seen in two or more photos.
+    """
+    ids = sorted({i for d in detections for i in d})
+    seen = {i: [k for k, d in enumerate(detections) if i in d] for i in ids}
+    ids = [i for i in ids if len(seen[i]) >= 2]
+    if len(ids) < min_markers:
+        raise BoardError(f"board {board.name}: {len(ids)} markers seen in two or more photos, "
+                         f"need {min_markers} (is the sheet in view, flat and lit?)")
+    uv = np.full((len(ids) * 4, len(cameras), 2), np.nan)
+    valid = np.zeros((len(ids) * 4, len(cameras)), bool)
+    for m, i in enumerate(ids):
+        for k in seen[i]:
+            uv[4 * m:4 * m + 4, k] = detections[k][i]
+            valid[4 * m:4 * m + 4, k] = True
+    X = triangulate(uv, valid, cameras, 2)
+    err = reprojection_errors(X, uv, valid, cameras)
+    B = board.corners()[ids].reshape(-1, 3)
+    keep = np.nanmax(err, axis=1) < 3.0  # a corner the views disagree on (a bad detection)
+    if keep.sum() < 4 * min_markers:
+        raise BoardError(f"board {board.name}: only {int(keep.sum())} marker corners agree "
+                         f"between photos")
+    s, R, t = umeyama(X[keep], B[keep])
+    res = np.linalg.norm(s * X[keep] @ R.T + t - B[keep], axis=1)
+    return BoardFit(s, R, t, int(keep.sum()), float(np.sqrt(np.mean(res ** 2)) * 1e3),
+                    {int(i): [cameras[k].name for k in seen[i]] for i in ids})

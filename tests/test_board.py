@@ -1,0 +1,106 @@
+"""foot.board and reconstruct.scale: metric scale and floor from a printed ArUco frame, on
+photos synthesised by ray-casting the printed sheet (no Blender), cameras in a random
+similarity frame as pose recovery leaves them."""
+import numpy as np
+import pytest
+
+from foot.board import BOARDS, board_image, board_texture_lookup
+from foot.camera import Camera
+from reconstruct.scale import BoardError, detect_markers, fit_board
+from tests.helpers.synthetic import ring_cameras
+
+BOARD = BOARDS["aruco_a3"]
+
+
+def _photo(cam: Camera, sheet: np.ndarray, rng) -> np.ndarray:
+    """Grey photo of the sheet on a darker floor, with a foot-sized blob hiding its middle."""
+    o, d = cam.rays()
+    t = -o[:, 2] / d[:, 2]
+    xy = (o + t[:, None] * d)[:, :2]
+    grey = board_texture_lookup(BOARD, sheet, xy)
+    grey = np.where(np.isnan(grey), 90.0, grey)
+    foot = (xy[:, 0] / 0.13) ** 2 + (xy[:, 1] / 0.05) ** 2 < 1
+    grey[foot & (t > 0)] = 160.0
+    img = grey.reshape(cam.height, cam.width) + rng.normal(0, 2.0, (cam.height, cam.width))
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _moved(cams, s, R, t):
+    """The same cameras in the frame X' = s R X + t (what pose recovery returns)."""
+    out = []
+    for c in cams:
+        Rn = c.R @ R.T
+        out.append(Camera(c.K, Rn, s * c.t - Rn @ t, c.width, c.height, c.name))
+    return out
+
+
+def test_board_geometry():
+    c = BOARD.corners()
+    assert c.shape == (len(BOARD.ids), 4, 3) and np.all(c[..., 2] == 0)
+    side = np.linalg.norm(c[:, 1] - c[:, 0], axis=1)
+    assert np.allclose(side, BOARD.marker_m)
+    assert np.all(np.abs(c[..., 0]) <= BOARD.sheet_m[0] / 2) and np.all(np.abs(c[..., 1]) <= BOARD.sheet_m[1] / 2)
+    assert len({tuple(x) for x in BOARD.centres().round(6)}) == len(BOARD.ids)  # no marker twice
+
+
+def test_scale_and_floor_from_the_board():
+    rng = np.random.default_rng(0)
+    sheet = board_image(BOARD)
+    cams = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.5, elevations=(40.0, 60.0))
+    photos = [_photo(c, sheet, rng) for c in cams]
+    detections = [detect_markers(p, BOARD) for p in photos]
+    assert min(len(d) for d in detections) >= 4
+    # pose recovery's frame: scaled by 3.7, rotated, shifted
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    a = 0.9
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    fit = fit_board(_moved(cams, 3.7, R, np.array([0.2, 1.0, -0.4])), detections, BOARD)
+    assert abs(fit.scale * 3.7 - 1.0) < 0.005  # scale error <= 0.5 %
+    true = np.array([c.center for c in cams])
+    moved = 3.7 * true @ R.T + np.array([0.2, 1.0, -0.4])
+    back = fit.apply(moved)
+    assert np.abs(back - true).max() < 0.003  # camera centres back within 3 mm
+    up = fit.R @ (R @ np.array([0.0, 0.0, 1.0]))
+    assert np.degrees(np.arccos(np.clip(up[2], -1, 1))) < 0.5  # floor tilt <= 0.5 deg
+    assert fit.rms_mm < 0.5
+
+
+def test_too_few_markers_is_a_clear_error():
+    cams = ring_cameras(2, target=(0.0, 0.0, 0.0))
+    with pytest.raises(BoardError, match="markers seen in two or more photos"):
+        fit_board(cams, [{0: np.zeros((4, 2))}, {}], BOARD)
+
+
+def test_poses_with_the_board_in_view_are_metric(tmp_path):
+    """Photos of a FIND foot standing on the board, no cameras: run_poses(board=...) puts
+    the recovered cameras at the true scale and height above the floor."""
+    from PIL import Image
+
+    from foot.model import default_model
+    from foot.scene import Scene
+    from reconstruct.poses import PosesArgs, run_poses
+    from tests.helpers.synthetic import write_scene
+
+    model = default_model()
+    verts, faces = model.posed(z_s=model.shape.latent(np.array([1.0, -0.8, 0.5])), side="right", level=2)
+    verts = verts - [verts[:, 0].mean(), verts[:, 1].mean(), verts[:, 2].min()]
+    cams = ring_cameras(10, target=(0.0, 0.0, 0.04), radius=0.5, elevations=(35.0, 55.0), f=420.0,
+                        width=360, height=480)
+    folder = write_scene(tmp_path / "s", verts, faces, model.surface_toc(2), cams, gt_mesh=False)
+    (folder / "cameras.json").unlink()
+    (folder / "images").mkdir()
+    rng, sheet = np.random.default_rng(2), board_image(BOARD)
+    for c in cams:
+        Image.fromarray(_photo(c, sheet, rng)).save(folder / "images" / f"{c.name}.png")
+    report = run_poses(PosesArgs(scene=str(folder), inputs="oracle", board="aruco_a3"))
+    assert report["scale_source"] == "board aruco_a3" and report["warning"] is None
+    got = {c.name: c for c in Scene(folder).cameras()}
+    C = np.array([got[c.name].center for c in cams])
+    T = np.array([c.center for c in cams])
+    pair = lambda X: np.linalg.norm(X[:, None] - X[None], axis=-1)[np.triu_indices(len(X), 1)]
+    assert np.abs(pair(C) / pair(T) - 1).max() < 0.005  # lengths within 0.5 %
+    assert np.abs(C[:, 2] - T[:, 2]).max() < 0.002  # heights above the floor within 2 mm
+    # the floor's normal seen from each camera (R e_z, blind to the heading about Z)
+    tilt = [np.degrees(np.arccos(np.clip(got[c.name].R[:, 2] @ c.R[:, 2], -1, 1))) for c in cams]
+    assert max(tilt) < 0.5, tilt  # floor tilt <= 0.5 deg
