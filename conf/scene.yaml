@@ -16,7 +16,7 @@ spp: 16
 seed: 0
 scan: null              # scan id; null = the last scan of the set (held out of the default training set)
 side: right             # right | left (a left foot is the mirrored scan)
-sheet: null             # a4 | letter: a paper sheet under the foot (metric scale for photos without calibration)
+sheet: null             # a4 | letter | aruco_a3 (printed marker frame): a sheet under the foot (metric scale for photos without calibration)
 pose_scale: 0.5         # fraction of the pose limits for the random articulation (0 = captured pose)
 elevations_deg: [20.0, 45.0, 70.0]   # one camera ring per elevation
 distance: [0.35, 0.45]  # camera distance range, metres

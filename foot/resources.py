@@ -10,4 +10,5 @@ SHIPPED_PREDICTOR = ROOT / "models" / "foot_predictor.ckpt"
 SHIPPED_PREDICTOR_FACTS = SHIPPED_PREDICTOR.with_suffix(".json")
 
 #: reference sheets a user stands on for metric scale: (long, short) side in metres
-SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159)}
+#: (a printed marker frame, foot.board.BOARDS, is a sheet too: ``sheet=aruco_a3``)
+SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159), "aruco_a3": (0.420, 0.297)}

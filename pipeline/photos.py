@@ -13,8 +13,9 @@ Each step is the command a user would type (``sys.executable -m ...``, logs in `
    ``.csv`` with EU / UK / US / Mondopoint sizes, and ``OUT/index.html`` (photos, predictions,
    mesh views, measurements).
 
-Without a reference in view the metric scale is the mean FIND foot's (``OUT/poses.json``
-says so and by how much it may be off).
+With ``board=aruco_a3`` (the foot standing on the printed marker frame) the scale and the
+floor come from the board's markers; without a reference in view the metric scale is the
+mean FIND foot's (``OUT/poses.json`` says so and by how much it may be off).
 """
 from __future__ import annotations
 
@@ -43,7 +44,10 @@ class PhotosConfig:
     """images: folder of photos (JPEG or PNG, any size); out: output folder; ckpt: predictor
     checkpoint (None: the shipped one); method: which reconstruction becomes ``foot.ply``
     (sfm, o or sfm+o; all three are run); long_side: photos are resized to this (pixels);
-    min_photos: fewer is an error; threads: threads of every step."""
+    min_photos: fewer is an error; threads: threads of every step; board: the printed ArUco
+    frame the foot stands on (``foot.board.BOARDS``, e.g. aruco_a3; print
+    ``docs/board_aruco_a3.png`` at 100 %), which fixes the metric scale and the floor; None =
+    scale from the mean FIND foot."""
     images: Optional[str] = None
     out: Optional[str] = None
     ckpt: Optional[str] = None
@@ -51,6 +55,7 @@ class PhotosConfig:
     long_side: int = 640
     min_photos: int = 3
     threads: int = 2
+    board: Optional[str] = None
 
     def validate(self) -> None:
         if not self.images or not self.out:
@@ -59,6 +64,10 @@ class PhotosConfig:
             raise ValueError(f"method must be sfm, o or sfm+o, got {self.method!r}")
         if self.long_side < 64:
             raise ValueError(f"long_side must be >= 64, got {self.long_side}")
+        from foot.board import BOARDS  # noqa: PLC0415
+
+        if self.board is not None and self.board not in BOARDS:
+            raise ValueError(f"board must be one of {sorted(BOARDS)} or null, got {self.board!r}")
 
 
 def list_photos(folder: Path, min_photos: int) -> list[Path]:
@@ -179,7 +188,8 @@ def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> di
 
     step("predict", "train.predict", f"scene={out}", *([f"ckpt={cfg.ckpt}"] if cfg.ckpt else []))
     try:
-        step("poses", "reconstruct.poses", f"scene={out}", "inputs=pred")
+        step("poses", "reconstruct.poses", f"scene={out}", "inputs=pred",
+             *([f"board={cfg.board}"] if cfg.board else []))
     except CommandError as e:
         raise RuntimeError(f"the photos' camera poses could not be recovered: {e.last}") from e
     left_out = json.loads((out / "poses.json").read_text())["unregistered"]

@@ -358,7 +358,8 @@ def main(argv: list[str] | None = None) -> None:
         report = run_poses(args)
     print(f"registered {len(report['registered'])} views ({report['reprojection_px']:.2f} px), "
           f"{report['side']} foot; left out: {report['unregistered'] or 'none'}")
-    print(f"warning: {report['warning']}", file=sys.stderr)
+    if report['warning']:
+        print(f"warning: {report['warning']}", file=sys.stderr)
 
 
 USAGE = """usage: python -m reconstruct.poses scene=DIR [inputs=pred|oracle] [focal_px=F] [overwrite=false]

@@ -87,17 +87,44 @@ SHEET_Z = -0.5e-4
 
 
 def add_sheet(sheet: dict | None) -> list:
-    """The paper sheet of a scene spec: a matte white quad under the foot (Object Index 0)."""
+    """The paper sheet of a scene spec: a matte white quad under the foot (Object Index 0);
+    a printed marker frame (``foot.board.BOARDS``) carries its markers as an image texture."""
     if sheet is None:
         return []
+    from foot.board import BOARDS  # noqa: PLC0415
+
     bpy = B.require_bpy()
     v = np.asarray(sheet["corners"], float)
     v[:, 2] = SHEET_Z
-    ob = B.new_mesh_object("sheet", v, np.array([[0, 1, 2], [0, 2, 3]]))
+    uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # corners (-L,-W) (L,-W) (L,W) (-L,W)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    ob = B.new_mesh_object("sheet", v, faces, uv=uv, face_uv=faces)
     ob.pass_index = 0
     mat = bpy.data.materials.new("paper")
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0.85, 0.85, 0.83, 1.0)
     bsdf.inputs["Roughness"].default_value = 0.9
+    if sheet["kind"] in BOARDS:
+        tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
+        tex.image = bpy.data.images.load(str(_board_png(BOARDS[sheet["kind"]])))
+        tex.interpolation = "Closest"
+        mat.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
     ob.data.materials.append(mat)
     return [ob]
+
+
+def _board_png(board) -> "Path":
+    """The board's printable image as a PNG in the temp folder (made once per board)."""
+    import tempfile  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    from PIL import Image  # noqa: PLC0415
+
+    from foot.atomic import atomic_path  # noqa: PLC0415
+    from foot.board import board_image  # noqa: PLC0415
+
+    path = Path(tempfile.gettempdir()) / f"foot_{board.name}.png"
+    if not path.is_file():
+        with atomic_path(path, ".png") as tmp:
+            Image.fromarray(board_image(board)).save(tmp, format="PNG")
+    return path

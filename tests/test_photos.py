@@ -28,9 +28,11 @@ def test_too_few_or_unreadable_photos_are_named(tmp_path):
     (tmp_path / "p" / "bad.jpg").write_bytes(b"not a jpeg")
     with pytest.raises(ValueError, match="cannot read photo .*bad.jpg"):
         upright_copy(tmp_path / "p" / "bad.jpg", tmp_path / "o.png", 64)
+    from foot.config import from_dict
     with pytest.raises(ValueError, match="images=DIR and out=DIR"):
-        from foot.config import from_dict
         from_dict(PhotosConfig, {"images": "x"})
+    with pytest.raises(ValueError, match="board must be one of .*aruco_a3"):
+        from_dict(PhotosConfig, {"images": "x", "out": "y", "board": "a4_sheet"})
 
 
 def test_shoe_sizes_follow_the_standard_units():

@@ -191,3 +191,28 @@ def test_killing_the_launcher_stops_its_render_workers(tmp_path, scans):
     n_staged = len(list((out / ".partial").glob("*/*.exr")))
     time.sleep(2)
     assert len(list((out / ".partial").glob("*/*.exr"))) == n_staged  # nothing renders on
+
+
+def test_scene_with_the_marker_board_shows_it_where_the_spec_puts_it(tmp_path, scans):
+    """The printed ArUco frame rendered by Blender decodes (not mirrored) and its corners
+    land where the board's geometry and the scene's cameras put them."""
+    from foot.board import BOARDS
+    from reconstruct.scale import detect_markers
+
+    out = tmp_path / "scene"
+    _run("synth.scene", f"out={out}", "views=2", "width=360", "height=480", "spp=2", "scan=toy_b",
+         "seed=2", f"scans={scans}", "threads=2", "sheet=aruco_a3")
+    board = BOARDS["aruco_a3"]
+    corners = np.asarray(json.loads((out / "scene.json").read_text())["sheet"]["corners"])
+    centre, x = corners.mean(0), corners[1] - corners[0]
+    x /= np.linalg.norm(x)
+    y = np.cross([0.0, 0.0, 1.0], x)
+    printed = board.corners()
+    world = centre + printed[..., :1] * x + printed[..., 1:2] * y  # (M, 4, 3), Z = 0
+    sc = Scene(out)
+    for cam in sc.cameras():
+        found = detect_markers(sc.image(cam.name), board)
+        assert len(found) >= 4, f"view {cam.name}: {len(found)} markers"
+        for i, uv in found.items():
+            err = np.linalg.norm(cam.project(world[i])[0] - uv, axis=1).max()
+            assert err < 2.5, (cam.name, i, err)  # about 1 px; a mirrored or shifted print is far off

@@ -1,0 +1,107 @@
+"""Photos without calibration: pose, scale and floor errors, and seconds per stage.
+
+Usage: python -m benchmarks.poses [--scene DIR] [--inputs oracle|pred] [--views N] [--seed S]
+
+A rendered eval scene with the printed ArUco frame under the foot (``synth.scene ...
+sheet=aruco_a3``; rendered into ``--scene`` with Blender when that folder is missing) is
+copied without its cameras; ``python -m reconstruct.poses board=aruco_a3`` recovers them from
+the TOC maps and the board. Printed: rotation and camera-centre errors after the best
+similarity, scale error (camera-to-camera distances), height and floor-tilt errors (no
+alignment: the board fixes them), the seconds of each command, and the chamfer of
+FOCUS-SfM, FOCUS-O and the hybrid from the recovered cameras against the calibrated run
+(meshes brought to the true frame by a rigid motion: the heading about Z and the floor
+position are the foot's, not the scene's).
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from foot import mesh_io
+from foot.camera import Camera
+from foot.metrics import evaluate
+from foot.scene import Scene
+from reconstruct.similarity import umeyama
+
+
+def timed(*args: str) -> float:
+    """Wall seconds of ``python -m ARGS``; a failure ends the benchmark with its last line."""
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise SystemExit(f"python -m {args[0]} failed after {time.perf_counter() - t0:.1f} s: {last}")
+    return time.perf_counter() - t0
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1))))
+
+
+def pose_table(got: dict[str, Camera], truth: dict[str, Camera]) -> tuple[dict, tuple]:
+    names = sorted(got)
+    C, T = np.array([got[n].center for n in names]), np.array([truth[n].center for n in names])
+    s, R, t = umeyama(C, T)
+    centre = np.linalg.norm(s * C @ R.T + t - T, axis=1)
+    rot = [angle_deg(got[n].R @ R.T, truth[n].R) for n in names]
+    i, j = np.triu_indices(len(names), 1)
+    ratio = np.linalg.norm(C[i] - C[j], axis=1) / np.linalg.norm(T[i] - T[j], axis=1)
+    tilt = [np.degrees(np.arccos(np.clip(got[n].R[:, 2] @ truth[n].R[:, 2], -1, 1))) for n in names]
+    row = {"views": len(names), "rotation deg (max)": max(rot), "centre mm (max)": 1e3 * centre.max(),
+           "scale error % (max)": 100 * np.abs(ratio - 1).max(),
+           "height error mm (max)": 1e3 * np.abs(C[:, 2] - T[:, 2]).max(), "floor tilt deg (max)": max(tilt)}
+    return row, (R, T.mean(0) - C.mean(0) @ R.T)  # the rigid part: the board fixed the scale
+
+
+def render(scene: Path, views: int, seed: int) -> None:
+    print(f"rendering {scene} (Blender, {views} views) ...", flush=True)
+    subprocess.run([sys.executable, "-m", "synth.scene", f"out={scene}", f"views={views}", "width=480",
+                    "height=640", "spp=16", "scan=scan_07", f"seed={seed}", "sheet=aruco_a3"], check=True)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", type=Path, default=Path("outputs/bench/board_scene"),
+                    help="calibrated scene with the board in view (rendered when missing)")
+    ap.add_argument("--inputs", choices=["oracle", "pred"], default="oracle")
+    ap.add_argument("--views", type=int, default=12)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    if not (args.scene / "cameras.json").is_file():
+        render(args.scene, args.views, args.seed)
+    if args.inputs == "pred" and not Scene(args.scene).map_names("pred"):
+        timed("train.predict", f"scene={args.scene}")
+    with tempfile.TemporaryDirectory() as tmp:
+        blind = Path(tmp) / "scene"
+        shutil.copytree(args.scene, blind, ignore=shutil.ignore_patterns("recon", "cameras.json", "sparse"))
+        secs = {"poses": timed("reconstruct.poses", f"scene={blind}", f"inputs={args.inputs}", "board=aruco_a3")}
+        got = {c.name: c for c in Scene(blind).cameras()}
+        truth = {c.name: c for c in Scene(args.scene).cameras()}
+        row, (R, t) = pose_table(got, truth)
+        print("\n== poses from TOC matches + the board, no cameras given")
+        for k, v in row.items():
+            print(f"{k:>24}: {v:.4g}" if isinstance(v, float) else f"{k:>24}: {v}")
+        gt = mesh_io.load_mesh(args.scene / "mesh.obj")
+        print(f"\n== reconstruction, inputs={args.inputs}: chamfer mean (mm) and seconds")
+        print(f"{'method':>8} {'calibrated':>11} {'recovered':>10} {'ratio':>6}")
+        secs["reconstruct (calibrated)"] = timed("reconstruct", f"scene={args.scene}", "method=all", f"inputs={args.inputs}")
+        secs["reconstruct (recovered)"] = timed("reconstruct", f"scene={blind}", "method=all", f"inputs={args.inputs}")
+        for m in ("sfm", "o", "sfm+o"):
+            cal = evaluate(mesh_io.load_mesh(args.scene / "recon" / m / "mesh.ply"), gt)["chamfer_mm"]["mean"]
+            v, f = mesh_io.load_mesh(blind / "recon" / m / "mesh.ply")
+            rec = evaluate((v @ R.T + t, f), gt)["chamfer_mm"]["mean"]
+            print(f"{m:>8} {cal:>11.3f} {rec:>10.3f} {rec / cal:>6.3f}")
+        print("\n== seconds (wall, whole commands)")
+        for k, v in secs.items():
+            print(f"{k:>26}: {v:.1f}")
+
+
+if __name__ == "__main__":
+    main()
