@@ -182,6 +182,8 @@ def noise_table(model, gt, views, seed, std: float = 0.005):
                 ("no smoothing, exact-label tolerance 0.002", SfmConfig(match=replace(m, smooth_target=0.0, noisy_toc_dist=0.002))),
                 ("smoothing, tolerance 0.002", SfmConfig(match=replace(m, noisy_toc_dist=0.002))),
                 ("smoothing at most 1 px", SfmConfig(match=replace(m, smooth_max_px=1.0))),
+                ("inverse-variance weighted triangulation", SfmConfig(weighted_triangulation=True)),
+                ("the paper's mean reprojection filter", SfmConfig(reproj_stat="mean")),
                 ("no reprojection filter", SfmConfig(max_reproj_px=1e9)),
                 ("no outlier removal", SfmConfig(outlier_std=1e9))]
     rows = []
@@ -203,6 +205,8 @@ def ablation_table(model, gt, views, seed):
                       ("sfm grid x8 (paper)", SfmConfig(match=MatchConfig(subpixel="grid"))),
                       ("sfm no subpixel", SfmConfig(match=MatchConfig(subpixel="none"))),
                       ("sfm no normal aggregation", SfmConfig(aggregate_normals=False)),
+                      ("sfm inverse-variance weighted triangulation", SfmConfig(weighted_triangulation=True)),
+                      ("sfm paper's mean reprojection filter", SfmConfig(reproj_stat="mean")),
                       ("sfm poisson depth 8", SfmConfig(poisson_depth=8))]:
         r = run_sfm(noisy, gt, cfg, seed)
         rows.append([name, f3(r["points"]["distance_mm"]["mean"]), f2(r["points"]["normal_deg"]["mean"]),

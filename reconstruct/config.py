@@ -64,8 +64,15 @@ class SfmConfig:
     """A track needs this many views (the sampled one included) to be triangulated."""
     refine_iters: int = 1
     """Gauss-Newton steps on the reprojection error after the linear DLT (0 = DLT only)."""
+    weighted_triangulation: bool = False
+    """With a declared TOC std, weight each observation by its inverse variance in those
+    steps. Off: measured worse (0.096 vs 0.089 mm under heteroscedastic noise), since a
+    track's views share the sampled pixel's TOC error and its own pixel is exact."""
     max_reproj_px: float = 3.0
-    """Reprojection filter: drop points whose largest reprojection error exceeds this (px)."""
+    """Reprojection filter: drop points whose reprojection error exceeds this (px)."""
+    reproj_stat: str = "max"
+    """Which error of a track's views the filter compares: 'max' (the worst view) or 'mean'
+    (the paper's; lets a track with one bad view through)."""
     floor_tol: float = 0.001
     """Below-floor filter: drop points with Z < -floor_tol (metres)."""
     outlier_k: int = 16

@@ -5,10 +5,18 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
-def reprojection_filter(errors: np.ndarray, max_px: float) -> np.ndarray:
-    """Keep tracks whose largest reprojection error (errors (N, V) px, NaN = unobserved) is <= max_px."""
-    worst = np.nanmax(np.where(np.isnan(errors), -np.inf, errors), axis=1)
-    return np.isfinite(worst) & (worst <= max_px)
+def reprojection_filter(errors: np.ndarray, max_px: float, stat: str = "max") -> np.ndarray:
+    """Keep tracks whose largest (``stat="max"``) or mean (``"mean"``, the paper's filter)
+    reprojection error over their views (errors (N, V) px, NaN = unobserved) is <= max_px."""
+    observed = ~np.isnan(errors)
+    if stat == "max":
+        value = np.max(np.where(observed, errors, -np.inf), axis=1)
+    elif stat == "mean":
+        value = np.sum(np.where(observed, errors, 0.0), axis=1) / np.maximum(observed.sum(1), 1)
+        value[~observed.any(1)] = np.inf
+    else:
+        raise ValueError(f"stat must be 'max' or 'mean', got {stat!r}")
+    return np.isfinite(value) & (value <= max_px)
 
 
 def floor_filter(points: np.ndarray, tol: float) -> np.ndarray:

@@ -43,10 +43,11 @@ def oriented_points(views: list[View], cfg: SfmConfig, rng: np.random.Generator,
     if len(tracks) == 0:
         raise InputError(f"no TOC matches between any two of the views {[v.name for v in views]}")
     with timer("sfm.triangulate"):
-        X = triangulate(tracks.uv, tracks.valid, cams, cfg.refine_iters)
+        w = inverse_variances(tracks, views) if cfg.weighted_triangulation else None
+        X = triangulate(tracks.uv, tracks.valid, cams, cfg.refine_iters, w)
     with timer("sfm.filter"):
         keep = reprojection_filter(reprojection_errors(X, tracks.uv, tracks.valid, cams),
-                                   cfg.max_reproj_px)
+                                   cfg.max_reproj_px, cfg.reproj_stat)
         counts["reprojection"] = int(keep.sum())
         keep &= floor_filter(X, cfg.floor_tol)
         counts["floor"] = int(keep.sum())
@@ -61,6 +62,23 @@ def oriented_points(views: list[View], cfg: SfmConfig, rng: np.random.Generator,
         N = aggregate_normals(tracks.normal, tracks.valid, R,
                               ref=None if cfg.aggregate_normals else tracks.ref)
     return PointCloud(X, N, tracks, counts)
+
+
+def inverse_variances(tracks: Tracks, views: list[View]) -> np.ndarray | None:
+    """(M, V) weights 1 / s^2 of every observation, s the declared TOC std (channel mean) at
+    its pixel; None when no view declares one (oracle labels: all equal)."""
+    if all(v.toc_std is None for v in views):
+        return None
+    out = np.ones(tracks.valid.shape)
+    for k, v in enumerate(views):
+        idx = np.flatnonzero(tracks.valid[:, k])
+        if v.toc_std is None or len(idx) == 0:
+            continue
+        h, w = v.mask.shape
+        col = np.clip(np.floor(tracks.uv[idx, k, 0]).astype(np.int64), 0, w - 1)
+        row = np.clip(np.floor(tracks.uv[idx, k, 1]).astype(np.int64), 0, h - 1)
+        out[idx, k] = 1.0 / np.maximum(v.toc_std[row, col].mean(-1), 1e-4) ** 2
+    return out
 
 
 def sole_completion(views: list[View], pc: PointCloud, cfg: SfmConfig,

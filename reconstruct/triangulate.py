@@ -78,9 +78,10 @@ def reprojection_errors(X: np.ndarray, uv: np.ndarray, valid: np.ndarray,
     return out
 
 
-def _normal_equations(X, uv, cameras, per_view):
-    """Gauss-Newton normal equations of the reprojection error: JtJ (M, 3, 3), Jtr (M, 3),
-    cost (M,) (inf where a point is behind one of its cameras). Zero skew assumed."""
+def _normal_equations(X, uv, cameras, per_view, weights=None):
+    """Gauss-Newton normal equations of the (weighted) reprojection error: JtWJ (M, 3, 3),
+    JtWr (M, 3), cost (M,) (inf where a point is behind one of its cameras). Zero skew
+    assumed; ``weights`` (M, V) or None (all 1)."""
     M = len(X)
     ids, rows, rhs, cost_ids, costs = [], [], [], [], []
     for v, (cam, idx) in enumerate(zip(cameras, per_view)):
@@ -88,12 +89,13 @@ def _normal_equations(X, uv, cameras, per_view):
         iz = 1.0 / Xc[:, 2:3]
         proj = (Xc[:, :2] * iz) @ cam.K[:2, :2].T + cam.K[:2, 2]
         r = proj - uv[idx, v]
-        costs.append(np.where(Xc[:, 2] > 0, np.square(r).sum(1), np.inf))
+        w = np.ones((len(idx), 1)) if weights is None else weights[idx, v][:, None]
+        costs.append(np.where(Xc[:, 2] > 0, w[:, 0] * np.square(r).sum(1), np.inf))
         cost_ids.append(idx)
         for k in range(2):
             Jk = (cam.R[k] - Xc[:, k:k + 1] * iz * cam.R[2]) * (cam.K[k, k] * iz)  # (n, 3)
-            rows.append(Jk)
-            rhs.append(Jk * r[:, k:k + 1])
+            rows.append(Jk * np.sqrt(w))
+            rhs.append(Jk * r[:, k:k + 1] * w)
             ids.append(idx)
     JtJ = _sym_sum(ids, rows, M, 3)
     flat_ids, g = np.concatenate(ids), np.concatenate(rhs)
@@ -103,17 +105,18 @@ def _normal_equations(X, uv, cameras, per_view):
 
 
 def refine(X: np.ndarray, uv: np.ndarray, valid: np.ndarray, cameras: list[Camera],
-           iters: int = 2) -> np.ndarray:
-    """Gauss-Newton steps on the summed squared reprojection error of each track.
+           iters: int = 2, weights: np.ndarray | None = None) -> np.ndarray:
+    """Gauss-Newton steps on the summed squared reprojection error of each track, each
+    observation weighted by ``weights`` (M, V) (None: equal; e.g. inverse variances).
 
     Args/returns as :func:`dlt`; ``X`` (M, 3) is the start. A step is kept only where it
     lowers the error and keeps the point in front of its cameras.
     """
     per_view = _per_view(valid)
-    JtJ, Jtr, c0 = _normal_equations(X, uv, cameras, per_view)
+    JtJ, Jtr, c0 = _normal_equations(X, uv, cameras, per_view, weights)
     for _ in range(iters):
         Xn = X - np.linalg.solve(JtJ + 1e-9 * np.eye(3), Jtr[..., None])[..., 0]
-        JtJ1, Jtr1, c1 = _normal_equations(Xn, uv, cameras, per_view)
+        JtJ1, Jtr1, c1 = _normal_equations(Xn, uv, cameras, per_view, weights)
         better = c1 < c0
         X = np.where(better[:, None], Xn, X)
         c0 = np.where(better, c1, c0)
@@ -123,8 +126,9 @@ def refine(X: np.ndarray, uv: np.ndarray, valid: np.ndarray, cameras: list[Camer
 
 
 def triangulate(uv: np.ndarray, valid: np.ndarray, cameras: list[Camera],
-                refine_iters: int = 2) -> np.ndarray:
-    """DLT then ``refine_iters`` Gauss-Newton steps -> (M, 3) world points (metres)."""
+                refine_iters: int = 2, weights: np.ndarray | None = None) -> np.ndarray:
+    """DLT then ``refine_iters`` Gauss-Newton steps (observations weighted by ``weights``
+    (M, V), None = equal) -> (M, 3) world points (metres)."""
     if uv.ndim != 3 or uv.shape[1] != len(cameras) or valid.shape != uv.shape[:2]:
         raise ValueError(f"uv must be (M, {len(cameras)}, 2) with valid (M, V); got {uv.shape}, {valid.shape}")
     if len(uv) and valid.sum(1).min() < 2:
@@ -132,4 +136,4 @@ def triangulate(uv: np.ndarray, valid: np.ndarray, cameras: list[Camera],
     if len(uv) == 0:
         return np.zeros((0, 3))
     X = dlt(uv, valid, cameras)
-    return refine(X, uv, valid, cameras, refine_iters) if refine_iters > 0 else X
+    return refine(X, uv, valid, cameras, refine_iters, weights) if refine_iters > 0 else X

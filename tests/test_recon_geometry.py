@@ -98,6 +98,10 @@ def test_sampling_excludes_boundary_pixels():
 def test_reprojection_filter_drops_bad_track():
     err = np.array([[0.1, np.nan, 2.9], [0.1, 3.5, np.nan], [np.inf, 0.0, 0.0]])
     assert reprojection_filter(err, 3.0).tolist() == [True, False, False]
+    # the paper's mean filter lets the one bad view of the second track through
+    assert reprojection_filter(err, 3.0, "mean").tolist() == [True, True, False]
+    with pytest.raises(ValueError, match="stat"):
+        reprojection_filter(err, 3.0, "median")
 
 
 def test_floor_filter():
@@ -132,3 +136,14 @@ def test_spread_views_picks_evenly_spaced_azimuths():
     pick = spread_views(cams, 5)
     assert pick == [0, 6, 12, 18, 24]
     assert spread_views(cams, 40) == list(range(30))
+
+
+def test_weighted_refinement_follows_the_confident_view():
+    cams = _ring(3)
+    X = np.array([[0.1, 0.01, 0.03]])
+    uv = np.stack([c.project(X)[0] for c in cams], 1)
+    uv[0, 2] += [6.0, 0.0]  # view 2 is off by 6 px
+    valid = np.ones((1, 3), bool)
+    equal = triangulate(uv, valid, cams, 5)
+    trusted = triangulate(uv, valid, cams, 5, weights=np.array([[1.0, 1.0, 1e-4]]))
+    assert np.linalg.norm(trusted - X) < 0.1 * np.linalg.norm(equal - X)

@@ -266,3 +266,26 @@ def test_scene_model_digest(tmp_path):
     assert scene_model_digest(tmp_path) == "abc123"
     (tmp_path / "scene.json").write_text('not json')
     assert scene_model_digest(tmp_path) is None
+
+
+def test_obj_fast_path_reads_what_the_general_reader_reads(tmp_path):
+    from foot.objfile import ObjMesh, _read_general, _read_triangles, read_obj, write_obj
+
+    rng = np.random.default_rng(0)
+    v = rng.random((30, 3))
+    f = rng.integers(0, 30, (40, 3))
+    uv, fuv = rng.random((25, 2)), rng.integers(0, 25, (40, 3))
+    for name, mesh in (("plain", ObjMesh(v, f)), ("uv", ObjMesh(v, f, uv, fuv))):
+        write_obj(tmp_path / f"{name}.obj", mesh)
+        fast, general = _read_triangles(tmp_path / f"{name}.obj"), _read_general(tmp_path / f"{name}.obj")
+        assert fast is not None
+        assert np.array_equal(fast.verts, general.verts) and np.array_equal(fast.faces, general.faces)
+        if name == "uv":
+            assert np.array_equal(fast.face_uv, general.face_uv) and np.allclose(fast.uv, general.uv)
+    # quads, relative indices and materials go to the general reader, with the same result
+    (tmp_path / "q.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf -4 -3 -2\n")
+    assert _read_triangles(tmp_path / "q.obj") is None
+    assert read_obj(tmp_path / "q.obj").faces.tolist() == [[0, 1, 2], [0, 2, 3], [0, 1, 2]]
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n")
+    with pytest.raises(ValueError, match="out of range"):
+        read_obj(tmp_path / "bad.obj")
