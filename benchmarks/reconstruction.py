@@ -129,7 +129,9 @@ def f3(x):
 
 
 def mesh_cols(m):
-    return [f3(m["chamfer_mm"]["mean"]), f3(m["gt_to_pred"]["chamfer_mm"]["mean"]), f2(m["normal_deg"]["mean"])]
+    """Chamfer both ways, each way (mesh -> truth, truth -> mesh), normal error: means."""
+    return [f3(m["chamfer_mm"]["mean"]), f3(m["pred_to_gt"]["chamfer_mm"]["mean"]),
+            f3(m["gt_to_pred"]["chamfer_mm"]["mean"]), f2(m["normal_deg"]["mean"])]
 
 
 def sfm_table(scenes, seed):
@@ -144,7 +146,7 @@ def sfm_table(scenes, seed):
                      wall("sfm.sole"), wall("sfm.poisson"), wall(*st)])
     table("FOCUS-SfM on oracle labels, 480x640 (targets: mesh chamfer <= 1.5 mm, normal <= 10 deg; "
           "wall seconds per stage)",
-          ["views", "points", "pts mm", "pts deg", "chamfer mm", "gt->mesh mm", "normal deg",
+          ["views", "points", "pts mm", "pts deg", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg",
            "seen-part mm", "match s", "triang s", "sole s", "poisson s", "total s"], rows)
 
 
@@ -159,7 +161,7 @@ def o_table(model, gt, views, seed, adam: bool):
     rows.append(["sfm+o (hybrid)", "-", *mesh_cols(e), f2(wall), "-"])
     table("FOCUS-O and the hybrid on oracle labels, 15 views (targets: FOCUS-O <= 5 s; "
           "sfm+o <= 1.0 mm on feet FIND did not generate)",
-          ["method", "final loss", "chamfer mm", "gt->mesh mm", "normal deg", "wall s", "cpu s"], rows)
+          ["method", "final loss", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg", "wall s", "cpu s"], rows)
 
 
 def sole_table(model, gt, views, unseen, seed):
@@ -170,8 +172,8 @@ def sole_table(model, gt, views, unseen, seed):
     for name, sole in (("sfm+o, no sole completion", False), ("sfm+o (default)", True)):
         e, _ = run_hybrid(model, views, gt, seed, ReconConfig(sfm=SfmConfig(sole=sole)))
         rows.append([name, *mesh_cols(e), "-"])
-    table("The unseen sole, 15 views, oracle labels", ["variant", "chamfer mm", "gt->mesh mm",
-                                                       "normal deg", "seen-part mm"], rows)
+    table("The unseen sole, 15 views, oracle labels", ["variant", "chamfer mm", "mesh->gt mm",
+                                                       "gt->mesh mm", "normal deg", "seen-part mm"], rows)
 
 
 def noise_table(model, gt, views, seed, std: float = 0.005):
@@ -195,7 +197,7 @@ def noise_table(model, gt, views, seed, std: float = 0.005):
     rows.append(["sfm+o (hybrid)", "-", "-", "-", *mesh_cols(e)])
     table(f"TOC noise std {std} declared as toc_std, 15 views (targets: points <= 0.25 mm, "
           f"SfM mesh <= 2.0 mm)", ["variant", "points", "pts mean mm", "pts median mm",
-                                   "chamfer mm", "gt->mesh mm", "normal deg"], rows)
+                                   "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg"], rows)
 
 
 def ablation_table(model, gt, views, seed):
@@ -215,7 +217,7 @@ def ablation_table(model, gt, views, seed):
     for name, cfg in [("focus-o uncertainty", OptimConfig()), ("focus-o unweighted", OptimConfig(uncertainty=False))]:
         rows.append([name, "-", "-", *mesh_cols(run_o(model, noisy, gt, pc, cfg, seed)["mesh"])])
     table("Ablations with heteroscedastic noise, 15 views (TOC std 0.0005-0.004, normals ~4 deg)",
-          ["variant", "pts mm", "pts deg", "chamfer mm", "gt->mesh mm", "normal deg"], rows)
+          ["variant", "pts mm", "pts deg", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg"], rows)
 
 
 def cli_table(foot, n_views: int = 15):
