@@ -34,11 +34,13 @@ class PoseError(ValueError):
 @dataclass(frozen=True)
 class PoseResult:
     """Recovered cameras (registered views only, COLMAP's frame until moved), the names
-    of views left out, and the mapper's mean reprojection error (pixels)."""
+    of views left out, the mapper's mean reprojection error (pixels), and the TOC tracks the
+    mapper worked from, restricted to the registered views (columns in ``cameras`` order)."""
     cameras: list[Camera]
     unregistered: list[str]
     reprojection_px: float
     n_points: int
+    tracks: Tracks | None = None
 
 
 def _pycolmap():
@@ -134,7 +136,19 @@ def recover_poses(views: list[View], cfg: PoseConfig, rng: np.random.Generator,
         raise PoseError(f"no two of the {len(views)} photos could be registered (too few TOC "
                         f"matches: check the predictions of {[v.name for v in views]})")
     rec = max(models.values(), key=lambda r: r.num_reg_images())
-    return _result(rec, views, cfg)
+    res = _result(rec, views, cfg)
+    return replace(res, tracks=registered_tracks(tracks, views, res.cameras))
+
+
+def registered_tracks(tracks: Tracks, views: list[View], cameras: list[Camera]) -> Tracks:
+    """``tracks`` over ``views`` narrowed to the columns of ``cameras`` (by name, in their
+    order); a track's ``ref`` is -1 when its sampled view did not register."""
+    col = {v.name: k for k, v in enumerate(views)}
+    idx = np.array([col[c.name] for c in cameras])
+    new = np.full(len(views), -1)
+    new[idx] = np.arange(len(idx))
+    return Tracks(tracks.uv[:, idx], tracks.valid[:, idx], tracks.normal[:, idx], tracks.toc,
+                  tracks.toc_std, new[tracks.ref])
 
 
 def _result(rec, views: list[View], cfg: PoseConfig) -> PoseResult:
@@ -169,18 +183,21 @@ def mean_foot_points(model, toc: np.ndarray) -> np.ndarray:
 
 
 def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConfig,
-                  rng: np.random.Generator) -> tuple[list[Camera], dict]:
+                  rng: np.random.Generator, tracks: Tracks | None = None) -> tuple[list[Camera], dict]:
     """Move cameras from COLMAP's arbitrary frame to the world frame by the similarity that
     best maps their triangulated TOC tracks onto the mean FIND foot (either side, trimmed).
 
-    Returns the moved cameras and ``{"side", "scale", "rms_m", "scale_source"}``; the cameras
-    then have the mean foot's scale, not a metric one.
+    ``tracks``: the mapper's tracks over ``cameras`` (:attr:`PoseResult.tracks`); None =
+    match the views again with the recovered cameras. Returns the moved cameras and
+    ``{"side", "scale", "rms_m", "scale_source"}``; the cameras then have the mean foot's
+    scale, not a metric one.
     """
     from .similarity import robust_similarity  # noqa: PLC0415
 
-    by_name = {v.name: v for v in views}
-    posed = [replace(by_name[c.name], camera=c) for c in cameras]
-    tracks = match_views(posed, cfg.match, rng)
+    if tracks is None:
+        by_name = {v.name: v for v in views}
+        posed = [replace(by_name[c.name], camera=c) for c in cameras]
+        tracks = match_views(posed, cfg.match, rng)
     tracks = tracks.subset(tracks.valid.sum(1) >= 2)
     X = triangulate(tracks.uv, tracks.valid, cameras)
     err = reprojection_errors(X, tracks.uv, tracks.valid, cameras)
@@ -331,7 +348,7 @@ def run_poses(args: PosesArgs) -> dict:
              or args.pose.focal_ratio * max(v.camera.width, v.camera.height) for v in views]
     rng = np.random.default_rng(args.seed)
     result = recover_poses(views, args.pose, rng, focal)
-    cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng)
+    cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)
     warning = (f"no reference in view: metric scale from the mean FIND foot, expect an error "
                f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length")
     if args.board:
