@@ -244,7 +244,7 @@ def test_points_ply(tmp_path):
 
 
 def test_check_scene_cli(tmp_path, capsys):
-    from foot.scene import main
+    from foot.scene_check import main
 
     cams = _cams(2)
     write_cameras(tmp_path, cams, _images(cams))
