@@ -81,15 +81,3 @@ def board_image(board: Board, px_per_m: float = 4000.0) -> np.ndarray:
         row = int(round((board.sheet_m[1] / 2 - y) * px_per_m)) - side // 2
         img[row:row + side, col:col + side] = marker
     return img
-
-
-def board_texture_lookup(board: Board, image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Grey values (N,) of the printed sheet at board points ``xy`` (N, 2) metres (nearest
-    pixel of ``image`` from :func:`board_image`); NaN off the paper."""
-    h, w = image.shape
-    col = np.floor((xy[:, 0] / board.sheet_m[0] + 0.5) * w).astype(np.int64)
-    row = np.floor((0.5 - xy[:, 1] / board.sheet_m[1]) * h).astype(np.int64)
-    inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
-    out = np.full(len(xy), np.nan)
-    out[inside] = image[row[inside], col[inside]]
-    return out

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .board import BOARDS
+
 #: the repository root (the folder that holds ``foot/`` and ``models/``)
 ROOT = Path(__file__).resolve().parents[1]
 #: the predictor checkpoint that ships with the project, and its facts beside it
@@ -10,5 +12,6 @@ SHIPPED_PREDICTOR = ROOT / "models" / "foot_predictor.ckpt"
 SHIPPED_PREDICTOR_FACTS = SHIPPED_PREDICTOR.with_suffix(".json")
 
 #: reference sheets a user stands on for metric scale: (long, short) side in metres
-#: (a printed marker frame, foot.board.BOARDS, is a sheet too: ``sheet=aruco_a3``)
-SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159), "aruco_a3": (0.420, 0.297)}
+#: (every printed marker frame of foot.board.BOARDS is a sheet too: ``sheet=aruco_a3``)
+SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159),
+          **{name: board.sheet_m for name, board in BOARDS.items()}}

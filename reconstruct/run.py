@@ -81,15 +81,17 @@ def load_views(scene: Scene, inputs: str, n_views: int = 0, mask_threshold: floa
     return usable_views(views, min_views)
 
 
-def _sfm(views, cfg: ReconConfig, rng, timer, mesh: bool = True) -> tuple[PointCloud, Result]:
+def _sfm(views, cfg: ReconConfig, rng, timer, mesh: bool = True):
+    """The SfM point cloud, its sole completion (shared with the hybrid) and, with ``mesh``,
+    the FOCUS-SfM result: ``(PointCloud, sole (points, normals), Result)``."""
     pc = oriented_points(views, cfg.sfm, rng, timer)
-    if not mesh:
-        return pc, Result(np.zeros((0, 3)), np.zeros((0, 3), np.int64), pc.points, pc.normals,
-                          timer=timer, counts=pc.counts)
     sole = sole_completion(views, pc, cfg.sfm, timer)
+    if not mesh:
+        return pc, sole, Result(np.zeros((0, 3)), np.zeros((0, 3), np.int64), pc.points,
+                                pc.normals, timer=timer, counts=pc.counts)
     v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, (sole,), timer)
-    return pc, Result(v, f, pc.points, pc.normals, timer=timer,
-                      counts={**pc.counts, "sole_points": len(sole[0])})
+    return pc, sole, Result(v, f, pc.points, pc.normals, timer=timer,
+                            counts={**pc.counts, "sole_points": len(sole[0])})
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
@@ -106,15 +108,16 @@ def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
                        regions=region_faces(model))
 
 
-def _hybrid(views, pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> Result:
+def _hybrid(pc: PointCloud, sole, o: Result, cfg: ReconConfig, timer, rng) -> Result:
     """SfM points, plus the model's surface where the data leave a gap and the model agrees
     with the data around it, plus the sole completion where it does not.
 
     The model is trusted at a place when the 16 SfM points nearest to it lie within
     ``fill_misfit`` plus three times the cloud's roughness (:func:`roughness`: noisy points
-    cannot show a misfit smaller than their own scatter) of the model surface (median). Trusted model samples with no SfM point
-    within ``fill_radius`` fill in; sole-completion points join only where the model is not
+    cannot show a misfit smaller than their own scatter) of the model surface (median).
+    Trusted model samples with no SfM point within ``fill_radius`` fill in; sole-completion points join only where the model is not
     trusted (an out-of-model foot, whose fitted surface would fold against the SfM points).
+    ``sole``: the sole completion's (points, normals) of :func:`_sfm`.
     """
     c = cfg.sfm
     with timer("hybrid.fill"):
@@ -126,7 +129,6 @@ def _hybrid(views, pc: PointCloud, o: Result, cfg: ReconConfig, timer, rng) -> R
         bound = c.fill_misfit + 3.0 * roughness(pc.points, tree)
         trusted = lambda p: np.median(misfit[tree.query(p, k=16)[1]], axis=1) <= bound
         fill = (tree.query(pts)[0] > c.fill_radius) & trusted(pts)
-    sole = sole_completion(views, pc, c, timer)
     if len(sole[0]):
         keep = ~trusted(sole[0])
         sole = (sole[0][keep], sole[1][keep])
@@ -150,9 +152,9 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     """Run the requested methods, sharing the SfM point cloud and the model fit."""
     rng = rng or np.random.default_rng(cfg.seed)
     out: dict[str, Result] = {}
-    pc, sfm_res = None, None
+    pc, sole, sfm_res = None, None, None
     if "sfm" in methods or "sfm+o" in methods:
-        pc, sfm_res = _sfm(views, cfg, rng, StageTimer(), mesh="sfm" in methods)
+        pc, sole, sfm_res = _sfm(views, cfg, rng, StageTimer(), mesh="sfm" in methods)
         if "sfm" in methods:
             out["sfm"] = sfm_res
     if "o" in methods or "sfm+o" in methods:
@@ -166,7 +168,7 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
             timer.stages.update({k: dict(v) for k, v in sfm_res.timer.stages.items()
                                  if k not in ("sfm.poisson", "sfm.crop")})
             timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
-            out["sfm+o"] = _hybrid(views, pc, o, cfg, timer, rng)
+            out["sfm+o"] = _hybrid(pc, sole, o, cfg, timer, rng)
     return out
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from foot.board import Board
 from foot.camera import Camera
 
+from .filters import reprojection_filter
 from .similarity import umeyama
 from .triangulate import reprojection_errors, triangulate
 
@@ -26,14 +27,13 @@ class BoardError(ValueError):
 class BoardFit:
     """A similarity ``X_board = scale * R @ X + t`` from the recovered frame to the board's,
     with the corners it rests on: ``corners`` triangulated ones, ``rms_mm`` their residual
-    after the fit (board units), ``views`` photos each marker was found in."""
+    after the fit (millimetres on the board)."""
 
     scale: float
     R: np.ndarray
     t: np.ndarray
     corners: int
     rms_mm: float
-    views: dict
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """(N, 3) recovered-frame points -> board frame (metres, sheet at Z = 0)."""
@@ -81,11 +81,10 @@ def fit_board(cameras: list[Camera], detections: list[dict[int, np.ndarray]], bo
     X = triangulate(uv, valid, cameras, 2)
     err = reprojection_errors(X, uv, valid, cameras)
     B = board.corners()[ids].reshape(-1, 3)
-    keep = np.nanmax(err, axis=1) < 3.0  # a corner the views disagree on (a bad detection)
+    keep = reprojection_filter(err, 3.0)  # drops a corner the views disagree on (bad detection)
     if keep.sum() < 4 * min_markers:
         raise BoardError(f"board {board.name}: only {int(keep.sum())} marker corners agree "
                          f"between photos")
     s, R, t = umeyama(X[keep], B[keep])
     res = np.linalg.norm(s * X[keep] @ R.T + t - B[keep], axis=1)
-    return BoardFit(s, R, t, int(keep.sum()), float(np.sqrt(np.mean(res ** 2)) * 1e3),
-                    {int(i): [cameras[k].name for k in seen[i]] for i in ids})
+    return BoardFit(s, R, t, int(keep.sum()), float(np.sqrt(np.mean(res ** 2)) * 1e3))

@@ -4,12 +4,25 @@ similarity frame as pose recovery leaves them."""
 import numpy as np
 import pytest
 
-from foot.board import BOARDS, board_image, board_texture_lookup
+from foot.board import BOARDS, Board, board_image
 from foot.camera import Camera
+from reconstruct.poses import _moved
 from reconstruct.scale import BoardError, detect_markers, fit_board
 from tests.helpers.synthetic import ring_cameras
 
 BOARD = BOARDS["aruco_a3"]
+
+
+def _sheet_grey(board: Board, image: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Grey values (N,) of the printed sheet at board points ``xy`` (N, 2) metres (nearest
+    pixel of ``image`` from :func:`board_image`); NaN off the paper."""
+    h, w = image.shape
+    col = np.floor((xy[:, 0] / board.sheet_m[0] + 0.5) * w).astype(np.int64)
+    row = np.floor((0.5 - xy[:, 1] / board.sheet_m[1]) * h).astype(np.int64)
+    inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
+    out = np.full(len(xy), np.nan)
+    out[inside] = image[row[inside], col[inside]]
+    return out
 
 
 def _photo(cam: Camera, sheet: np.ndarray, rng) -> np.ndarray:
@@ -17,21 +30,12 @@ def _photo(cam: Camera, sheet: np.ndarray, rng) -> np.ndarray:
     o, d = cam.rays()
     t = -o[:, 2] / d[:, 2]
     xy = (o + t[:, None] * d)[:, :2]
-    grey = board_texture_lookup(BOARD, sheet, xy)
+    grey = _sheet_grey(BOARD, sheet, xy)
     grey = np.where(np.isnan(grey), 90.0, grey)
     foot = (xy[:, 0] / 0.13) ** 2 + (xy[:, 1] / 0.05) ** 2 < 1
     grey[foot & (t > 0)] = 160.0
     img = grey.reshape(cam.height, cam.width) + rng.normal(0, 2.0, (cam.height, cam.width))
     return np.clip(img, 0, 255).astype(np.uint8)
-
-
-def _moved(cams, s, R, t):
-    """The same cameras in the frame X' = s R X + t (what pose recovery returns)."""
-    out = []
-    for c in cams:
-        Rn = c.R @ R.T
-        out.append(Camera(c.K, Rn, s * c.t - Rn @ t, c.width, c.height, c.name))
-    return out
 
 
 def test_board_geometry():
@@ -55,7 +59,8 @@ def test_scale_and_floor_from_the_board():
     a = 0.9
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
-    fit = fit_board(_moved(cams, 3.7, R, np.array([0.2, 1.0, -0.4])), detections, BOARD)
+    moved_cams = [_moved(c, 3.7, R, np.array([0.2, 1.0, -0.4])) for c in cams]
+    fit = fit_board(moved_cams, detections, BOARD)
     assert abs(fit.scale * 3.7 - 1.0) < 0.005  # scale error <= 0.5 %
     true = np.array([c.center for c in cams])
     moved = 3.7 * true @ R.T + np.array([0.2, 1.0, -0.4])

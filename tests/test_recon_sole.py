@@ -99,11 +99,12 @@ def test_hybrid_fills_from_the_model_only_where_it_agrees_with_the_points(loaf):
     v, f, views = loaf
     cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7))
     pc = oriented_points(views, cfg.sfm, np.random.default_rng(0))
-    exact = _hybrid(views, pc, Result(v, f), cfg, StageTimer(), np.random.default_rng(0))
+    sole = sole_completion(views, pc, cfg.sfm)
+    exact = _hybrid(pc, sole, Result(v, f), cfg, StageTimer(), np.random.default_rng(0))
     assert exact.counts["fill_points"] > 1000 and exact.counts["sole_points"] == 0
     from foot.geometry import vertex_normals
     off = v + 0.002 * vertex_normals(v, f)  # a model 2 mm too fat: it folds against every point
-    wrong = _hybrid(views, pc, Result(off, f), cfg, StageTimer(), np.random.default_rng(0))
+    wrong = _hybrid(pc, sole, Result(off, f), cfg, StageTimer(), np.random.default_rng(0))
     assert wrong.counts["fill_points"] == 0 and wrong.counts["sole_points"] > 1000
     for res in (exact, wrong):
         assert evaluate((res.verts, res.faces), (v, f), n=3000)["chamfer_mm"]["mean"] < 1.0
