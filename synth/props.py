@@ -114,7 +114,9 @@ def add_sheet(sheet: dict | None) -> list:
 
 
 def _board_png(board) -> "Path":
-    """The board's printable image as a PNG in the temp folder (made once per board)."""
+    """The board's printable image as a PNG in the temp folder, made once per board layout
+    (the name carries a digest of the board's definition, so a changed board is redrawn)."""
+    import hashlib  # noqa: PLC0415
     import tempfile  # noqa: PLC0415
     from pathlib import Path  # noqa: PLC0415
 
@@ -123,7 +125,8 @@ def _board_png(board) -> "Path":
     from foot.atomic import atomic_path  # noqa: PLC0415
     from foot.board import board_image  # noqa: PLC0415
 
-    path = Path(tempfile.gettempdir()) / f"foot_{board.name}.png"
+    digest = hashlib.sha256(repr(board).encode()).hexdigest()[:12]
+    path = Path(tempfile.gettempdir()) / f"foot_{board.name}_{digest}.png"
     if not path.is_file():
         with atomic_path(path, ".png") as tmp:
             Image.fromarray(board_image(board)).save(tmp, format="PNG")
