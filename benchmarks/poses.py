@@ -1,11 +1,14 @@
 """Photos without calibration: pose, scale and floor errors, and seconds per stage.
 
-Usage: python -m benchmarks.poses [--scene DIR] [--inputs oracle|pred] [--views N] [--seed S]
+Usage: python -m benchmarks.poses [--scene DIR] [--sheet aruco_a3|a4|letter] [--inputs oracle|pred]
+                                  [--poses-from auto|toc|board] [--views N] [--seed S]
 
-A rendered eval scene with the printed ArUco frame under the foot (``synth.scene ...
-sheet=aruco_a3``; rendered into ``--scene`` with Blender when that folder is missing) is
-copied without its cameras; ``python -m reconstruct.poses board=aruco_a3`` recovers them from
-the TOC maps and the board. Printed: rotation and camera-centre errors after the best
+A rendered eval scene with the printed ArUco frame (or a plain sheet of paper, ``--sheet``)
+under the foot (``synth.scene ... sheet=aruco_a3``; rendered into ``--scene`` with Blender
+when that folder is missing) is copied without its cameras; ``python -m reconstruct.poses
+board=SHEET`` recovers them:
+from the board's markers (``--poses-from auto`` or ``board``), or from the TOC maps with the
+board fixing only scale and floor (``toc``). Printed: rotation and camera-centre errors after the best
 similarity, scale error (camera-to-camera distances), height and floor-tilt errors (no
 alignment: the board fixes them), the seconds of each command, and the chamfer of
 FOCUS-SfM, FOCUS-O and the hybrid from the recovered cameras against the calibrated run
@@ -60,32 +63,39 @@ def pose_table(got: dict[str, Camera], truth: dict[str, Camera]) -> tuple[dict, 
     return row, (R, T.mean(0) - C.mean(0) @ R.T)  # the rigid part: the board fixed the scale
 
 
-def render(scene: Path, views: int, seed: int) -> None:
+def render(scene: Path, views: int, seed: int, sheet: str) -> None:
     print(f"rendering {scene} (Blender, {views} views) ...", flush=True)
     subprocess.run([sys.executable, "-m", "synth.scene", f"out={scene}", f"views={views}", "width=480",
-                    "height=640", "spp=16", "scan=scan_07", f"seed={seed}", "sheet=aruco_a3"], check=True)
+                    "height=640", "spp=16", "scan=scan_07", f"seed={seed}", f"sheet={sheet}"], check=True)
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", type=Path, default=Path("outputs/bench/board_scene"),
-                    help="calibrated scene with the board in view (rendered when missing)")
+    ap.add_argument("--scene", type=Path, default=None,
+                    help="calibrated scene with the sheet in view (rendered when missing; default "
+                         "outputs/bench/SHEET_scene)")
+    ap.add_argument("--sheet", choices=["aruco_a3", "a4", "letter"], default="aruco_a3")
     ap.add_argument("--inputs", choices=["oracle", "pred"], default="oracle")
+    ap.add_argument("--poses-from", choices=["auto", "toc", "board"], default="auto")
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    if args.scene is None:
+        args.scene = Path("outputs/bench") / ("board_scene" if args.sheet == "aruco_a3" else f"{args.sheet}_scene")
     if not (args.scene / "cameras.json").is_file():
-        render(args.scene, args.views, args.seed)
+        render(args.scene, args.views, args.seed, args.sheet)
     if args.inputs == "pred" and not Scene(args.scene).map_names("pred"):
         timed("train.predict", f"scene={args.scene}")
     with tempfile.TemporaryDirectory() as tmp:
         blind = Path(tmp) / "scene"
         shutil.copytree(args.scene, blind, ignore=shutil.ignore_patterns("recon", "cameras.json", "sparse"))
-        secs = {"poses": timed("reconstruct.poses", f"scene={blind}", f"inputs={args.inputs}", "board=aruco_a3")}
+        secs = {"poses": timed("reconstruct.poses", f"scene={blind}", f"inputs={args.inputs}", f"board={args.sheet}",
+                                 f"poses_from={args.poses_from}")}
         got = {c.name: c for c in Scene(blind).cameras()}
         truth = {c.name: c for c in Scene(args.scene).cameras()}
         row, (R, t) = pose_table(got, truth)
-        print("\n== poses from TOC matches + the board, no cameras given")
+        print(f"\n== poses (poses_from={args.poses_from}, inputs={args.inputs}), no cameras given")
+        row["heading error deg"] = float(np.degrees(np.arctan2(R[1, 0], R[0, 0])))
         for k, v in row.items():
             print(f"{k:>24}: {v:.4g}" if isinstance(v, float) else f"{k:>24}: {v}")
         gt = mesh_io.load_mesh(args.scene / "mesh.obj")

@@ -66,6 +66,32 @@ BOARDS = {
 }
 
 
+@dataclass(frozen=True)
+class Sheet:
+    """A plain sheet of paper (no markers): its four corners are the reference, in the same
+    frame as a board's (origin at the centre, X along the long side, sheet at Z = 0).
+    Which way round it lies comes from the foot on it (``reconstruct.sheet``)."""
+
+    name: str
+    sheet_m: tuple[float, float]
+
+    def corners(self) -> np.ndarray:
+        """(1, 4, 3) the sheet's corners (-X, -Y), (+X, -Y), (+X, +Y), (-X, +Y), as one
+        four-cornered "marker" with id 0."""
+        L, W = self.sheet_m[0] / 2, self.sheet_m[1] / 2
+        return np.array([[[-L, -W, 0.0], [L, -W, 0.0], [L, W, 0.0], [-L, W, 0.0]]])
+
+    @property
+    def ids(self) -> np.ndarray:
+        return np.arange(1)
+
+
+#: plain paper sizes that ``board=`` also names (ISO A4, US Letter)
+PAPER = {"a4": Sheet("a4", (0.297, 0.210)), "letter": Sheet("letter", (0.2794, 0.2159))}
+#: every reference a user can stand on: the marker boards and plain paper
+REFERENCES = {**BOARDS, **PAPER}
+
+
 def board_image(board: Board, px_per_m: float = 4000.0) -> np.ndarray:
     """The printable sheet as an (H, W) uint8 image, rows along -Y, columns along +X
     (``px_per_m`` 4000 is about 100 dpi; print it at 100 % scale)."""

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .board import BOARDS
+from .board import REFERENCES
 
 #: the repository root (the folder that holds ``foot/`` and ``models/``)
 ROOT = Path(__file__).resolve().parents[1]
@@ -12,6 +12,5 @@ SHIPPED_PREDICTOR = ROOT / "models" / "foot_predictor.ckpt"
 SHIPPED_PREDICTOR_FACTS = SHIPPED_PREDICTOR.with_suffix(".json")
 
 #: reference sheets a user stands on for metric scale: (long, short) side in metres
-#: (every printed marker frame of foot.board.BOARDS is a sheet too: ``sheet=aruco_a3``)
-SHEETS = {"a4": (0.297, 0.210), "letter": (0.2794, 0.2159),
-          **{name: board.sheet_m for name, board in BOARDS.items()}}
+#: (plain paper and every printed marker frame of foot.board: ``sheet=a4``, ``sheet=aruco_a3``)
+SHEETS = {name: ref.sheet_m for name, ref in REFERENCES.items()}

@@ -44,10 +44,11 @@ class PhotosConfig:
     """images: folder of photos (JPEG or PNG, any size); out: output folder; ckpt: predictor
     checkpoint (None: the shipped one); method: which reconstruction becomes ``foot.ply``
     (sfm, o or sfm+o; all three are run); long_side: photos are resized to this (pixels);
-    min_photos: fewer is an error; threads: threads of every step; board: the printed ArUco
-    frame the foot stands on (``foot.board.BOARDS``, e.g. aruco_a3; print
-    ``docs/board_aruco_a3.png`` at 100 %), which fixes the metric scale and the floor; None =
-    scale from the mean FIND foot."""
+    min_photos: fewer is an error; threads: threads of every step; board: what the foot stands
+    on (``foot.board.REFERENCES``): the printed ArUco frame aruco_a3 (print
+    ``docs/board_aruco_a3.png`` at 100 %) or a plain sheet of paper (a4, letter), which gives
+    the cameras, the metric scale and the floor; None = cameras from TOC matches and scale
+    from the mean FIND foot."""
     images: Optional[str] = None
     out: Optional[str] = None
     ckpt: Optional[str] = None
@@ -64,10 +65,10 @@ class PhotosConfig:
             raise ValueError(f"method must be sfm, o or sfm+o, got {self.method!r}")
         if self.long_side < 64:
             raise ValueError(f"long_side must be >= 64, got {self.long_side}")
-        from foot.board import BOARDS  # noqa: PLC0415
+        from foot.board import REFERENCES  # noqa: PLC0415
 
-        if self.board is not None and self.board not in BOARDS:
-            raise ValueError(f"board must be one of {sorted(BOARDS)} or null, got {self.board!r}")
+        if self.board is not None and self.board not in REFERENCES:
+            raise ValueError(f"board must be one of {sorted(REFERENCES)} or null, got {self.board!r}")
 
 
 def list_photos(folder: Path, min_photos: int) -> list[Path]:

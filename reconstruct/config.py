@@ -185,6 +185,8 @@ class PoseConfig:
     """Tracks used for the floor frame must reproject within this in every view."""
     threads: int = 2
     """Threads of COLMAP's mapper."""
+    board_min_markers: int = 4
+    """Markers a photo must show to be posed from the board (``poses_from=board``)."""
 
 
 @dataclass(frozen=True)

@@ -192,6 +192,15 @@ def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConf
     ``{"side", "scale", "rms_m", "scale_source"}``; the cameras then have the mean foot's
     scale, not a metric one.
     """
+    side, s, R, t, rms = foot_similarity(cameras, views, model, cfg, rng, tracks)
+    moved = [_moved(c, s, R, t) for c in cameras]
+    return moved, {"side": side, "scale": s, "rms_m": rms, "scale_source": "mean FIND foot"}
+
+
+def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseConfig,
+                    rng: np.random.Generator, tracks: Tracks | None = None):
+    """(side, s, R, t, rms_m): the trimmed similarity ``x' = s R x + t`` that maps the TOC
+    tracks triangulated with ``cameras`` onto the mean FIND foot at their TOCs."""
     from .similarity import robust_similarity  # noqa: PLC0415
 
     if tracks is None:
@@ -211,41 +220,117 @@ def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConf
         s, R, t, rms = robust_similarity(X[ok], target)
         if best is None or rms / s < best[4] / best[1]:
             best = (side, s, R, t, rms)
-    side, s, R, t, rms = best
-    moved = [_moved(c, s, R, t) for c in cameras]
-    return moved, {"side": side, "scale": s, "rms_m": rms, "scale_source": "mean FIND foot"}
+    return best
 
 
-def onto_board(cameras: list[Camera], folder: Path, photos: dict[str, str],
+def heading_only(s: float, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion (Rz, t) about the floor's normal that gives a metric, floor-levelled
+    frame the foot's heading and origin in the floor plane, from the similarity
+    ``x' = s R x + t`` onto the foot frame; lengths and the floor plane stay."""
+    x = R.T @ np.array([1.0, 0.0, 0.0])  # the foot's X axis in the levelled frame
+    yaw = np.arctan2(x[1], x[0])
+    Rz = np.array([[np.cos(yaw), np.sin(yaw), 0.0], [-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    origin = -R.T @ t / s
+    origin[2] = 0.0
+    return Rz, -Rz @ origin
+
+
+def board_detections(views: list[View], folder: Path, photos: dict[str, str], target) -> list[dict]:
+    """What of ``target`` (a :class:`foot.board.Board` or plain :class:`foot.board.Sheet`)
+    every view's photo shows: marker id -> (4, 2) corner pixels. A sheet is one "marker"
+    (id 0), its corners put in order by the foot on it (``reconstruct.sheet``)."""
+    from PIL import Image, ImageOps  # noqa: PLC0415
+
+    from foot.board import Sheet  # noqa: PLC0415
+
+    from .scale import detect_markers  # noqa: PLC0415
+    from .sheet import detect_sheet, order_by_foot  # noqa: PLC0415
+
+    out = []
+    for view in views:
+        if view.name not in photos:
+            raise PoseError(f"view {view.name!r}: no photo to find the {target.name} sheet in")
+        with Image.open(folder / photos[view.name]) as im:
+            rgb = np.asarray(ImageOps.exif_transpose(im).convert("RGB"))
+        scale = view.camera.width / rgb.shape[1]  # photo pixels -> prediction pixels
+        if not isinstance(target, Sheet):
+            out.append({i: c * scale for i, c in detect_markers(rgb, target).items()})
+            continue
+        corners, ends = detect_sheet(rgb), heel_and_toe(view)
+        out.append({} if corners is None or ends is None else
+                   {0: order_by_foot(corners * scale, target.sheet_m, *ends)})
+    return out
+
+
+def heel_and_toe(view: View) -> tuple[np.ndarray, np.ndarray] | None:
+    """Image centroids (pixels) of the view's heel (TOC x < 0.3) and toes (TOC x > 0.7)."""
+    rows, cols = np.nonzero(view.mask)
+    x = view.toc[rows, cols, 0]
+    heel, toe = x < 0.3, x > 0.7
+    if heel.sum() < 10 or toe.sum() < 10:
+        return None
+    uv = np.stack([cols, rows], 1) + 0.5
+    return uv[heel].mean(0), uv[toe].mean(0)
+
+
+def _min_markers(target, cfg: PoseConfig) -> int:
+    from foot.board import Sheet  # noqa: PLC0415
+
+    return 1 if isinstance(target, Sheet) else cfg.board_min_markers
+
+
+def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: dict[str, str],
                board_name: str) -> tuple[list[Camera], dict]:
-    """Metric scale and floor from the board's markers in the photos (reconstruct.scale).
+    """Metric scale and floor from the board (or sheet) in the photos (reconstruct.scale).
 
     The cameras (in the foot frame at the mean foot's scale) are moved by the similarity onto
     the board, then turned about Z and shifted in the floor plane back to the foot's heading
     and origin: lengths and the floor come from the board, the axes from the foot.
     """
-    from PIL import Image, ImageOps  # noqa: PLC0415
+    from foot.board import REFERENCES, Sheet  # noqa: PLC0415
 
-    from foot.board import BOARDS  # noqa: PLC0415
+    from .scale import BoardError, fit_board  # noqa: PLC0415
 
-    from .scale import detect_markers, fit_board  # noqa: PLC0415
-
-    board = BOARDS[board_name]
-    detections = []
-    for c in cameras:
-        if c.name not in photos:
-            raise PoseError(f"view {c.name!r}: no photo to find the board in")
-        with Image.open(folder / photos[c.name]) as im:
-            detections.append(detect_markers(np.asarray(ImageOps.exif_transpose(im).convert("L")), board))
-    fit = fit_board(cameras, detections, board)
-    x = fit.R @ np.array([1.0, 0.0, 0.0])
-    yaw = np.arctan2(x[1], x[0])
-    Rz = np.array([[np.cos(yaw), np.sin(yaw), 0.0], [-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-    t = Rz @ fit.t
-    t[:2] = 0.0  # the foot frame's origin stays where it was in the floor plane
-    moved = [_moved(c, fit.scale, Rz @ fit.R, t) for c in cameras]
+    target = REFERENCES[board_name]
+    by_name = {v.name: v for v in views}
+    detections = board_detections([by_name[c.name] for c in cameras], folder, photos, target)
+    try:
+        fit = fit_board(cameras, detections, target, 1 if isinstance(target, Sheet) else 3)
+    except BoardError as e:
+        raise PoseError(str(e)) from e
+    Rz, t = heading_only(1.0 / fit.scale, fit.R.T, -fit.R.T @ fit.t / fit.scale)
+    moved = [_moved(c, fit.scale, Rz @ fit.R, Rz @ fit.t + t) for c in cameras]
     return moved, {"scale_source": f"board {board_name}", "board_scale": fit.scale,
                    "board_corners": fit.corners, "board_rms_mm": fit.rms_mm}
+
+
+def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], board_name: str,
+                   focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
+    """Cameras from the board (or sheet) alone (:func:`reconstruct.scale.board_cameras`:
+    metric, sheet at Z = 0), turned about Z and shifted in the floor plane to the foot's
+    heading and origin (from the TOC tracks triangulated with them). Returns (cameras,
+    unposed names, RMS px, frame)."""
+    from foot.board import REFERENCES  # noqa: PLC0415
+
+    from .scale import BoardError, board_cameras  # noqa: PLC0415
+
+    target = REFERENCES[board_name]
+    detections = board_detections(views, folder, photos, target)
+    sizes = [(v.name, v.camera.width, v.camera.height) for v in views]
+    try:
+        posed = board_cameras(sizes, detections, target, focal, _min_markers(target, cfg))
+    except BoardError as e:
+        raise PoseError(str(e)) from e
+    if len(posed.cameras) < cfg.min_views:
+        raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
+                        f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
+    side, s, R, t, rms = foot_similarity(posed.cameras, views, model, cfg, rng)
+    Rz, shift = heading_only(s, R, t)
+    cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
+    frame = {"side": side, "scale": 1.0, "rms_m": rms, "scale_source": f"board {board_name}",
+             "pose_source": f"board {board_name}", "mean_foot_scale": s,
+             "board_markers": {v.name: len(d) for v, d in zip(views, detections)}}
+    return cams, posed.unposed, posed.rms_px, frame
 
 
 def _moved(cam: Camera, s: float, R: np.ndarray, t: np.ndarray) -> Camera:
@@ -261,13 +346,18 @@ class PosesArgs:
     """scene: a folder of photos (``images/`` or ``rgb/``) and their ``pred/`` (or ``oracle/``)
     EXRs, without cameras; inputs: pred | oracle; focal_px: prior focal length of every view
     (None: from EXIF, else ``pose.focal_ratio`` times the long side); overwrite: replace an
-    existing cameras.json; seed: sampling seed; board: a printed marker frame in view
-    (``foot.board.BOARDS``, e.g. aruco_a3) that fixes the metric scale and the floor, None =
-    scale from the mean FIND foot; pose: :class:`reconstruct.config.PoseConfig`."""
+    existing cameras.json; seed: sampling seed; board: what the foot stands on
+    (``foot.board.REFERENCES``: the printed marker frame aruco_a3, or plain paper a4 /
+    letter), which fixes the metric scale and the floor, None = scale from the mean FIND
+    foot; poses_from: where the cameras come from: toc (TOC matches and COLMAP's mapper; a
+    board then only fixes scale and floor), board (the board's markers or the sheet's
+    corners alone, planar calibration: works with coarse predictions), auto = board when one
+    is given, else toc; pose: :class:`reconstruct.config.PoseConfig`."""
     scene: str | None = None
     inputs: str = "pred"
     focal_px: float | None = None
     board: str | None = None
+    poses_from: str = "auto"
     overwrite: bool = False
     seed: int = 0
     pose: PoseConfig = field(default_factory=PoseConfig)
@@ -277,10 +367,14 @@ class PosesArgs:
             raise ValueError("scene=DIR is required (python -m reconstruct.poses --help)")
         if self.inputs not in ("pred", "oracle"):
             raise ValueError(f"inputs must be pred or oracle, got {self.inputs!r}")
-        from foot.board import BOARDS  # noqa: PLC0415
+        if self.poses_from not in ("auto", "toc", "board"):
+            raise ValueError(f"poses_from must be auto, toc or board, got {self.poses_from!r}")
+        if self.poses_from == "board" and self.board is None:
+            raise ValueError("poses_from=board needs board=NAME (the printed board in view)")
+        from foot.board import REFERENCES  # noqa: PLC0415
 
-        if self.board is not None and self.board not in BOARDS:
-            raise ValueError(f"board must be one of {sorted(BOARDS)} or null, got {self.board!r}")
+        if self.board is not None and self.board not in REFERENCES:
+            raise ValueError(f"board must be one of {sorted(REFERENCES)} or null, got {self.board!r}")
 
 
 #: what a scale taken from the mean FIND foot may be off by (the spread of adult foot sizes)
@@ -347,20 +441,37 @@ def run_poses(args: PosesArgs) -> dict:
     focal = [args.focal_px or exif_focal_px(folder / photos.get(v.name, ""), v.camera.width, v.camera.height)
              or args.pose.focal_ratio * max(v.camera.width, v.camera.height) for v in views]
     rng = np.random.default_rng(args.seed)
-    result = recover_poses(views, args.pose, rng, focal)
-    cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)
-    warning = (f"no reference in view: metric scale from the mean FIND foot, expect an error "
-               f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length")
-    if args.board:
-        cams, board = onto_board(cams, folder, photos, args.board)
-        frame, warning = {**frame, **board}, None
+    if args.board and args.poses_from != "toc":
+        cams, unregistered, reproj, frame = posed_by_board(views, folder, photos, args.board, focal,
+                                                           default_model(), args.pose, rng)
+        points, warning = 0, None
+    else:
+        cams, unregistered, reproj, points, frame, warning = _posed_by_toc(views, folder, photos, focal,
+                                                                           args, rng)
     write_model_text(folder / "sparse" / "0", cams, [photos.get(c.name, f"{c.name}.png") for c in cams])
     write_cameras(folder, cams, image_paths=photos)
-    report = {"registered": [c.name for c in cams], "unregistered": result.unregistered,
-              "reprojection_px": result.reprojection_px, "points": result.n_points,
+    report = {"registered": [c.name for c in cams], "unregistered": unregistered,
+              "reprojection_px": reproj, "points": points,
               "focal_px": {c.name: float(c.K[0, 0]) for c in cams}, **frame, "warning": warning}
     write_json_atomic(folder / "poses.json", report)
     return report
+
+
+def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
+    """Cameras from TOC matches (COLMAP's mapper), moved to the foot frame; a board, when
+    given, then fixes scale and floor. Returns (cameras, unregistered, RMS px, 3D points,
+    frame, warning)."""
+    from foot.model import default_model  # noqa: PLC0415
+
+    result = recover_poses(views, args.pose, rng, focal)
+    cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)
+    frame["pose_source"] = "toc"
+    warning = (f"no reference in view: metric scale from the mean FIND foot, expect an error "
+               f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length")
+    if args.board:
+        cams, board = onto_board(cams, views, folder, photos, args.board)
+        frame, warning = {**frame, **board}, None
+    return cams, result.unregistered, result.reprojection_px, result.n_points, frame, warning
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -380,10 +491,13 @@ def main(argv: list[str] | None = None) -> None:
 
 
 USAGE = """usage: python -m reconstruct.poses scene=DIR [inputs=pred|oracle] [focal_px=F] [overwrite=false]
+       [board=aruco_a3] [poses_from=auto|toc|board]
 
 Camera poses of photos taken without calibration, from the TOC correspondences of their
 predictions (DIR/pred/NAME.exr): writes DIR/cameras.json, DIR/sparse/0 (COLMAP text model)
-and DIR/poses.json, in the world frame of the mean FIND foot (metres, floor Z = 0)."""
+and DIR/poses.json, in the world frame of the mean FIND foot (metres, floor Z = 0). With
+board=NAME in view the cameras come from the board's markers (metric, floor from the sheet)
+unless poses_from=toc."""
 
 
 if __name__ == "__main__":

@@ -4,6 +4,12 @@ Cameras recovered from TOC matches (reconstruct.poses) live in an arbitrary simi
 Every marker corner found in two or more photos is triangulated in that frame; the
 similarity that maps them onto the board's printed coordinates (Umeyama) gives the scale
 and puts the sheet, and so the floor, at Z = 0. OpenCV detects the markers.
+
+The board alone also gives the cameras (:func:`board_cameras`): its marker corners are a
+calibration target, so OpenCV's planar calibration (one focal length per photo size, from the
+prior, and every view's pose, jointly refined) places each photo that sees enough markers
+in the board frame directly. That needs no TOC at all, so it works however coarse the
+predictions are.
 """
 from __future__ import annotations
 
@@ -11,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from foot.board import Board
-from foot.camera import Camera
+from foot.board import Board, Sheet
+from foot.camera import Camera, intrinsics
 
 from .filters import reprojection_filter
 from .similarity import umeyama
@@ -59,9 +65,10 @@ def detect_markers(image: np.ndarray, board: Board) -> dict[int, np.ndarray]:
     return out
 
 
-def fit_board(cameras: list[Camera], detections: list[dict[int, np.ndarray]], board: Board,
+def fit_board(cameras: list[Camera], detections: list[dict[int, np.ndarray]], board: Board | Sheet,
               min_markers: int = 3) -> BoardFit:
-    """The similarity onto the board from per-photo detections (one dict per camera).
+    """The similarity onto the board from per-photo detections (one dict per camera); a
+    plain :class:`foot.board.Sheet` is one four-cornered marker (id 0).
 
     Raises:
         BoardError: fewer than ``min_markers`` markers seen in two or more photos.
@@ -88,3 +95,61 @@ def fit_board(cameras: list[Camera], detections: list[dict[int, np.ndarray]], bo
     s, R, t = umeyama(X[keep], B[keep])
     res = np.linalg.norm(s * X[keep] @ R.T + t - B[keep], axis=1)
     return BoardFit(s, R, t, int(keep.sum()), float(np.sqrt(np.mean(res ** 2)) * 1e3))
+
+
+@dataclass(frozen=True)
+class BoardCameras:
+    """Cameras posed from the board (board frame: metres, sheet at Z = 0), the views that
+    saw too few markers, and the calibration's RMS reprojection error (pixels)."""
+
+    cameras: list[Camera]
+    unposed: list[str]
+    rms_px: float
+
+
+def board_cameras(sizes: list[tuple[str, int, int]], detections: list[dict[int, np.ndarray]],
+                  board: Board | Sheet, focal_px: list[float], min_markers: int = 4) -> BoardCameras:
+    """Every view's camera from its marker corners (planar calibration, no TOC needed).
+
+    ``sizes``: (name, width, height) per view; ``detections``: :func:`detect_markers` per
+    view; ``focal_px``: prior focal length per view (pixels). Views of one size share one
+    focal length, refined with their poses; the principal point stays at the image centre
+    and the lens is taken as distortion-free. Views with fewer than ``min_markers`` markers
+    are left out (named in ``unposed``).
+
+    Raises:
+        BoardError: fewer than two views see ``min_markers`` markers.
+    """
+    import cv2  # noqa: PLC0415
+
+    corners = board.corners()
+    use = [k for k, d in enumerate(detections) if len(d) >= min_markers]
+    if len(use) < 2:
+        raise BoardError(f"board {board.name}: only {len(use)} photos show {min_markers} or more "
+                         f"markers, need 2 (is the sheet in view, flat and lit?)")
+    flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO
+             | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
+    cams: dict[int, Camera] = {}
+    sq_err, n_pts = 0.0, 0
+    for (w, h), group in _by_size(sizes, use).items():
+        obj = [corners[sorted(detections[k])].reshape(-1, 3).astype(np.float32) for k in group]
+        img = [np.concatenate([detections[k][i] for i in sorted(detections[k])]).astype(np.float32)
+               for k in group]
+        f0 = float(np.median([focal_px[k] for k in group]))
+        K0 = intrinsics(f0, w, h)  # the project's pixel convention throughout (centres at +0.5)
+        rms, K, _, rvecs, tvecs = cv2.calibrateCamera(obj, img, (w, h), K0.copy(), np.zeros(5), flags=flags)
+        for k, r, t in zip(group, rvecs, tvecs):
+            name = sizes[k][0]
+            cams[k] = Camera(K=intrinsics(float(K[0, 0]), w, h), R=cv2.Rodrigues(r)[0], t=t.ravel(),
+                             width=w, height=h, name=name)
+        sq_err += rms ** 2 * sum(len(o) for o in obj)
+        n_pts += sum(len(o) for o in obj)
+    unposed = [sizes[k][0] for k in range(len(sizes)) if k not in cams]
+    return BoardCameras([cams[k] for k in sorted(cams)], unposed, float(np.sqrt(sq_err / n_pts)))
+
+
+def _by_size(sizes: list[tuple[str, int, int]], use: list[int]) -> dict[tuple[int, int], list[int]]:
+    groups: dict[tuple[int, int], list[int]] = {}
+    for k in use:
+        groups.setdefault((sizes[k][1], sizes[k][2]), []).append(k)
+    return groups

@@ -109,3 +109,81 @@ def test_poses_with_the_board_in_view_are_metric(tmp_path):
     # the floor's normal seen from each camera (R e_z, blind to the heading about Z)
     tilt = [np.degrees(np.arccos(np.clip(got[c.name].R[:, 2] @ c.R[:, 2], -1, 1))) for c in cams]
     assert max(tilt) < 0.5, tilt  # floor tilt <= 0.5 deg
+
+
+def _rotation_deg(Ra, Rb) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(Ra @ Rb.T) - 1) / 2, -1, 1))))
+
+
+def test_cameras_from_the_board_alone():
+    """Planar calibration on the marker corners: the true poses and focal length back from a
+    focal prior 15 % off, in the board frame itself (no similarity), and a view showing too
+    few markers is named."""
+    from reconstruct.scale import board_cameras
+
+    rng = np.random.default_rng(3)
+    sheet = board_image(BOARD)
+    cams = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.5, elevations=(35.0, 60.0), f=420.0,
+                        width=360, height=480)
+    detections = [detect_markers(_photo(c, sheet, rng), BOARD) for c in cams]
+    detections[3] = dict(list(detections[3].items())[:2])  # as if the sheet were mostly hidden
+    sizes = [(c.name, c.width, c.height) for c in cams]
+    got = board_cameras(sizes, detections, BOARD, [1.15 * 420.0] * len(cams))
+    assert got.unposed == [cams[3].name] and len(got.cameras) == 7
+    truth = {c.name: c for c in cams}
+    for c in got.cameras:
+        assert _rotation_deg(c.R, truth[c.name].R) < 0.1
+        assert np.linalg.norm(c.center - truth[c.name].center) < 0.001  # within 1 mm
+        assert abs(c.K[0, 0] / 420.0 - 1) < 0.01
+    assert got.rms_px < 1.0  # the synthetic photo samples the sheet at its nearest pixel
+
+
+def test_cameras_from_the_board_need_two_views():
+    from reconstruct.scale import board_cameras
+
+    with pytest.raises(BoardError, match="photos show 4 or more markers"):
+        board_cameras([("a", 100, 100), ("b", 100, 100)], [{0: np.zeros((4, 2))}, {}], BOARD, [80.0, 80.0])
+
+
+def test_board_poses_do_not_need_a_fine_toc(tmp_path):
+    """With the board in view the cameras come from its markers: a TOC 30x coarser than the
+    matching tolerance (as today's predictions are) still gives poses within the issue's
+    1 deg / 5 mm, and only the foot's heading about Z is taken from the TOC."""
+    from PIL import Image
+
+    from foot.exr import read_maps
+    from foot.model import default_model
+    from foot.scene import Scene
+    from reconstruct.poses import PosesArgs, run_poses
+    from tests.helpers.synthetic import write_scene
+
+    model = default_model()
+    verts, faces = model.posed(z_s=model.shape.latent(np.array([-0.5, 0.7, 0.2])), side="left", level=2)
+    verts = verts - [verts[:, 0].mean(), verts[:, 1].mean(), verts[:, 2].min()]
+    cams = ring_cameras(9, target=(0.0, 0.0, 0.04), radius=0.5, elevations=(35.0, 55.0), f=420.0,
+                        width=360, height=480)
+    folder = write_scene(tmp_path / "s", verts, faces, model.surface_toc(2), cams, gt_mesh=False)
+    scene, rng, sheet = Scene(folder), np.random.default_rng(5), board_image(BOARD)
+    (folder / "images").mkdir()
+    for c in cams:
+        maps = read_maps(folder / "oracle" / f"{c.name}.exr")
+        coarse = maps["toc"] + rng.normal(0, 0.06, maps["toc"].shape) + rng.normal(0, 0.04, 3)
+        scene.write_maps("pred", c.name, {**maps, "toc": np.clip(coarse, 0, 1).astype(np.float32)},
+                         float_normals=True)
+        Image.fromarray(_photo(c, sheet, rng)).save(folder / "images" / f"{c.name}.png")
+    (folder / "cameras.json").unlink()
+    report = run_poses(PosesArgs(scene=str(folder), inputs="pred", board="aruco_a3"))
+    assert report["pose_source"] == "board aruco_a3" and report["side"] == "left"
+    got = {c.name: c for c in Scene(folder).cameras()}
+    C = np.array([got[c.name].center for c in cams])
+    T = np.array([c.center for c in cams])
+    # the frame is the board's turned about Z to the foot's heading: a rigid motion, no scale
+    yaw = [np.arctan2(*(got[c.name].R.T @ c.R)[[1, 0], 0]) for c in cams]
+    assert np.ptp(yaw) < np.deg2rad(0.2)
+    assert abs(np.degrees(np.median(yaw))) < 10  # the heading from a coarse TOC
+    assert np.abs(C[:, 2] - T[:, 2]).max() < 0.001  # heights above the floor within 1 mm
+    Rz = got[cams[0].name].R.T @ cams[0].R
+    aligned = C @ Rz  # Rz.T applied to each centre: back to the true frame
+    shift = (T - aligned).mean(0)
+    assert np.linalg.norm(aligned + shift - T, axis=1).max() < 0.005  # centres within 5 mm
+    assert max(_rotation_deg(got[c.name].R @ Rz, c.R) for c in cams) < 1.0

@@ -1,0 +1,107 @@
+"""reconstruct.sheet: the corners of a plain A4 sheet under the foot, found to a fraction of
+a pixel on photos synthesised by ray-casting the floor (no Blender), and ordered by the foot."""
+import numpy as np
+import pytest
+
+from foot.camera import Camera
+from reconstruct.sheet import _signed_area, detect_sheet, order_by_foot
+from tests.helpers.synthetic import ring_cameras
+
+A4 = (0.297, 0.210)
+
+
+def sheet_corners(size=A4) -> np.ndarray:
+    L, W = size
+    return np.array([[-L / 2, -W / 2, 0], [L / 2, -W / 2, 0], [L / 2, W / 2, 0], [-L / 2, W / 2, 0]])
+
+
+def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3) -> np.ndarray:
+    """RGB photo: white paper on a brown floor, a skin-coloured foot (heel at -X) hiding its
+    middle and part of one long edge; pixel values box-filtered over sub-pixel rays."""
+    L, W = size
+    acc = np.zeros((cam.height, cam.width, 3))
+    for i in range(supersample):
+        for j in range(supersample):
+            off = (np.array([j, i]) + 0.5) / supersample - 0.5
+            o, d = cam.rays()  # rays through pixel centres, shifted below
+            uv = cam.pixel_centers().reshape(-1, 2) + off
+            d = cam.pixel_rays_camera(uv) @ cam.R  # camera -> world directions
+            t = -o[:, 2] / d[:, 2]
+            xy = (o + t[:, None] * d)[:, :2]
+            paper = (np.abs(xy[:, 0]) < L / 2) & (np.abs(xy[:, 1]) < W / 2)
+            foot = ((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] + 0.05) / 0.06) ** 2 < 1
+            rgb = np.where(paper[:, None], [235.0, 232.0, 228.0], [120.0, 85.0, 60.0])
+            rgb = np.where(foot[:, None], [210.0, 160.0, 130.0], rgb)
+            acc += rgb.reshape(cam.height, cam.width, 3)
+    img = acc / supersample ** 2 + rng.normal(0, 2.0, acc.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_corner_order_of_a_sheet_seen_from_above_is_positive():
+    for c in ring_cameras(6, target=(0, 0, 0), elevations=(30.0, 70.0)):
+        assert _signed_area(c.project(sheet_corners())[0]) > 0
+
+
+@pytest.mark.parametrize("k", [0, 3, 5])
+def test_sheet_corners_to_a_fraction_of_a_pixel(k):
+    rng = np.random.default_rng(k)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
+                       width=360, height=480)[k]
+    got = detect_sheet(sheet_photo(cam, rng))
+    assert got is not None
+    truth = cam.project(sheet_corners())[0]
+    heel, toe = cam.project(np.array([[-0.12, 0.0, 0.03], [0.12, 0.0, 0.01]]))[0]
+    ordered = order_by_foot(got, A4, heel, toe)
+    err = np.linalg.norm(ordered - truth, axis=1)
+    assert err.max() < 0.5, err  # sub-pixel on every corner, in the sheet's own order
+
+
+def test_no_sheet_is_none():
+    rng = np.random.default_rng(0)
+    floor = np.clip(rng.normal(100, 10, (120, 160, 3)), 0, 255).astype(np.uint8)
+    assert detect_sheet(floor) is None
+
+
+def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
+    """Photos of a FIND foot on an A4 sheet, no cameras, TOC 30x coarser than matching needs:
+    run_poses(board=a4) poses every photo from the sheet's corners, within the issue's
+    1 deg / 5 mm, lengths within 0.5 % and the floor within 0.5 deg."""
+    from PIL import Image
+
+    from foot.exr import read_maps
+    from foot.model import default_model
+    from foot.scene import Scene
+    from reconstruct.poses import PosesArgs, run_poses
+    from tests.helpers.synthetic import write_scene
+
+    model = default_model()
+    verts, faces = model.posed(z_s=model.shape.latent(np.array([0.4, 0.2, -0.6])), side="right", level=2)
+    verts = verts - [verts[:, 0].mean(), verts[:, 1].mean(), verts[:, 2].min()]
+    cams = ring_cameras(10, target=(0.0, 0.0, 0.04), radius=0.55, elevations=(40.0, 60.0), f=420.0,
+                        width=360, height=480)
+    folder = write_scene(tmp_path / "s", verts, faces, model.surface_toc(2), cams, gt_mesh=False)
+    scene, rng = Scene(folder), np.random.default_rng(7)
+    (folder / "images").mkdir()
+    for c in cams:
+        maps = read_maps(folder / "oracle" / f"{c.name}.exr")
+        coarse = maps["toc"] + rng.normal(0, 0.06, maps["toc"].shape) + rng.normal(0, 0.04, 3)
+        scene.write_maps("pred", c.name, {**maps, "toc": np.clip(coarse, 0, 1).astype(np.float32)},
+                         float_normals=True)
+        Image.fromarray(sheet_photo(c, rng)).save(folder / "images" / f"{c.name}.png")
+    (folder / "cameras.json").unlink()
+    report = run_poses(PosesArgs(scene=str(folder), inputs="pred", board="a4"))
+    assert report["pose_source"] == "board a4" and report["unregistered"] == []
+    got = {c.name: c for c in Scene(folder).cameras()}
+    C = np.array([got[c.name].center for c in cams])
+    T = np.array([c.center for c in cams])
+    pair = lambda X: np.linalg.norm(X[:, None] - X[None], axis=-1)[np.triu_indices(len(X), 1)]
+    assert np.abs(pair(C) / pair(T) - 1).max() < 0.005  # lengths within 0.5 %
+    assert np.abs(C[:, 2] - T[:, 2]).max() < 0.002  # heights above the floor within 2 mm
+    tilt = [np.degrees(np.arccos(np.clip(got[c.name].R[:, 2] @ c.R[:, 2], -1, 1))) for c in cams]
+    assert max(tilt) < 0.5, tilt
+    Rz = got[cams[0].name].R.T @ cams[0].R  # the heading about Z is the foot's
+    back = C @ Rz
+    back += (T - back).mean(0)
+    assert np.linalg.norm(back - T, axis=1).max() < 0.005  # centres within 5 mm
+    rot = [np.degrees(np.arccos(np.clip((np.trace(got[c.name].R @ Rz @ c.R.T) - 1) / 2, -1, 1))) for c in cams]
+    assert max(rot) < 1.0, rot
