@@ -58,6 +58,8 @@ def pose_table(got: dict[str, Camera], truth: dict[str, Camera]) -> tuple[dict, 
     ratio = np.linalg.norm(C[i] - C[j], axis=1) / np.linalg.norm(T[i] - T[j], axis=1)
     tilt = [np.degrees(np.arccos(np.clip(got[n].R[:, 2] @ truth[n].R[:, 2], -1, 1))) for n in names]
     row = {"views": len(names), "rotation deg (max)": max(rot), "centre mm (max)": 1e3 * centre.max(),
+           "scale error % (similarity)": 100 * abs(1 / s - 1),
+           "focal error % (max)": 100 * max(abs(got[n].K[0, 0] / truth[n].K[0, 0] - 1) for n in names),
            "scale error % (max)": 100 * np.abs(ratio - 1).max(),
            "height error mm (max)": 1e3 * np.abs(C[:, 2] - T[:, 2]).max(), "floor tilt deg (max)": max(tilt)}
     return row, (R, T.mean(0) - C.mean(0) @ R.T)  # the rigid part: the board fixed the scale

@@ -135,3 +135,23 @@ def test_epochs_set_the_number_of_steps(shards, tmp_path):
     train_from_dict({**TINY, "data": shards, "out": str(tmp_path / "ep"), "epochs": 1, "workers": 0,
                      "val_every": 0})
     assert _ckpt(tmp_path / "ep")["step"] == 5
+
+
+def test_init_starts_from_another_checkpoints_weights(shards, tmp_path):
+    """init=CKPT (fine-tuning): the new run's step-0 weights are the exported fp16 ones, its
+    optimiser starts fresh, and a network that does not match is named."""
+    from train.checkpoint import export_checkpoint
+
+    base = {**TINY, "data": shards, "workers": 0}
+    train_from_dict(base, {"out": str(tmp_path / "a"), "steps": 4})
+    export_checkpoint(tmp_path / "a" / "last.ckpt", tmp_path / "a.ckpt")
+    shipped = torch.load(tmp_path / "a.ckpt", weights_only=True)["model"]
+    train_from_dict(base, {"out": str(tmp_path / "c"), "steps": 3, "init": str(tmp_path / "a.ckpt"),
+                           "optim": {"lr": 0.0, "warmup_steps": 1}})
+    c = _ckpt(tmp_path / "c")
+    assert c["step"] == 3 and c["config"]["init"] == str(tmp_path / "a.ckpt")
+    conv = [k for k, v in shipped.items() if v.is_floating_point() and "running" not in k and v.ndim == 4]
+    assert conv and all(torch.allclose(c["model"][k], shipped[k].float()) for k in conv)  # lr 0: unchanged
+    with pytest.raises(ValueError, match="was trained with model"):
+        train_from_dict({**base, "model": {"widths": [8, 16, 24]}},
+                        {"out": str(tmp_path / "d"), "steps": 1, "init": str(tmp_path / "a.ckpt")})

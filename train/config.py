@@ -126,7 +126,10 @@ class TrainConfig:
     budget_s: wall-clock seconds for this invocation: then validate, checkpoint and stop (run
     again to continue). stop_at: stop (checkpoint, no validation) at this step, as if
     interrupted; the schedule still runs to ``steps``. channels_last: NHWC memory layout
-    (about a third faster convolutions on CPU; same results).
+    (about a third faster convolutions on CPU; same results). init: a checkpoint whose
+    weights a new run starts from (fine-tuning, e.g. the shipped models/foot_predictor.ckpt;
+    same network config); the optimiser and schedule start fresh, and a run resumed from
+    out/last.ckpt ignores it.
     The defaults (96x128, 2000 steps of 8, foot crops) fit about 15 CPU-minutes on 2 cores
     (0.43 CPU-s/step with the loader): at equal CPU they beat 192x256 (train/README.md).
     """
@@ -157,6 +160,7 @@ class TrainConfig:
     budget_s: Optional[float] = None
     stop_at: Optional[int] = None
     channels_last: bool = True
+    init: Optional[str] = None
     model: ModelConfig = field(default_factory=ModelConfig)
     aug: AugConfig = field(default_factory=AugConfig)
     loss: LossConfig = field(default_factory=LossConfig)

@@ -120,7 +120,7 @@ def finite_json(x):
 
 #: settings a resumed run must share with its checkpoint (data order, sizes, schedule, losses)
 RESUME_KEYS = ("data", "steps", "epochs", "width", "height", "batch_size", "seed", "shuffle_buffer",
-               "val_scans", "aug", "loss", "optim")
+               "val_scans", "aug", "loss", "optim", "init")
 
 
 def changed_settings(saved: dict, now: dict) -> list[str]:
@@ -233,6 +233,15 @@ class Run:
             nxt = 1 + max((e for e, _ in data["streams"].values()), default=0)
             self.streams = {s: (nxt, 0) for s in range(self.d.world * max(self.workers, 1))}
 
+    def start_from(self, path: Path) -> None:
+        """Load the weights of checkpoint ``path`` (fine-tuning); a different network config
+        is an error."""
+        ck = load_checkpoint(path, map_location=self.d.device)
+        if ck["model_config"] != to_dict(self.cfg.model):
+            raise ValueError(f"init={path} was trained with model {ck['model_config']}, "
+                             f"the config asks for {to_dict(self.cfg.model)}")
+        self.model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ck["model"].items()})
+
     def payload(self, streams: dict, skipped: int) -> dict[str, Any]:
         return {"model": self.model.state_dict(), "model_config": to_dict(self.cfg.model),
                 "config": to_dict(self.cfg), "step": self.step,
@@ -304,6 +313,10 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         run.resume(ckpt)
         if d.rank == 0:
             log.info("resumed from %s at step %d", ckpt, run.step)
+    elif cfg.init:
+        run.start_from(Path(cfg.init))
+        if d.rank == 0:
+            log.info("starting from the weights of %s", cfg.init)
     if run.step >= run.steps or (cfg.stop_at is not None and run.step >= cfg.stop_at):
         if d.rank == 0:
             log.info("%s is already at step %d >= %d: nothing to do", ckpt, run.step, run.steps)
