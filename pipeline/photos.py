@@ -13,8 +13,10 @@ Each step is the command a user would type (``sys.executable -m ...``, logs in `
    ``.csv`` with EU / UK / US / Mondopoint sizes, and ``OUT/index.html`` (photos, predictions,
    mesh views, measurements).
 
-With ``board=aruco_a3`` (the foot standing on the printed marker frame) the scale and the
-floor come from the board's markers; without a reference in view the metric scale is the
+With ``board=aruco_a3`` (the foot standing on the printed marker frame) or ``board=a4`` /
+``board=letter`` (a plain sheet of paper) the cameras, the scale and the floor come from the
+board's markers or the sheet's corners, so even coarse predictions give metric poses;
+without a reference in view the cameras come from TOC matches and the metric scale is the
 mean FIND foot's (``OUT/poses.json`` says so and by how much it may be off).
 """
 from __future__ import annotations
@@ -158,7 +160,8 @@ def page(out: Path, names: list[str], report: dict, measurements: dict, method: 
 figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
 <h1>Foot reconstruction from {len(names)} photos</h1>
 <p>{html.escape(report.get('warning', ''))}</p>
-<p>Registered {len(report['registered'])} photos ({report['reprojection_px']:.2f} px reprojection error),
+<p>Registered {len(report['registered'])} photos ({report['reprojection_px']:.2f} px reprojection error,
+cameras from {html.escape(str(report.get('pose_source', 'toc')))}),
 {report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
 <h2>Mesh</h2><div class="row">{views}</div>
 <h2>Measurements</h2><table>{meas}</table><p>Sizes: {sizes}</p>
@@ -215,7 +218,8 @@ def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> di
 
 USAGE = __doc__.split("\n\n")[0] + """
 
-usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=sfm+o] [long_side=640]"""
+usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=sfm+o] [long_side=640]
+       [board=aruco_a3|a4|letter]"""
 
 
 def main(argv=None) -> int:

@@ -185,6 +185,9 @@ class PoseConfig:
     """Tracks used for the floor frame must reproject within this in every view."""
     threads: int = 2
     """Threads of COLMAP's mapper."""
+    heading_reproj_px: float = 20.0
+    """With cameras from a board, the TOC tracks that give the foot's heading (and side)
+    must reproject within this: a coarse TOC is enough for a direction."""
     board_min_markers: int = 4
     """Markers a photo must show to be posed from the board (``poses_from=board``)."""
 

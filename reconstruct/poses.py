@@ -198,9 +198,11 @@ def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConf
 
 
 def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseConfig,
-                    rng: np.random.Generator, tracks: Tracks | None = None):
+                    rng: np.random.Generator, tracks: Tracks | None = None,
+                    max_reproj_px: float | None = None):
     """(side, s, R, t, rms_m): the trimmed similarity ``x' = s R x + t`` that maps the TOC
-    tracks triangulated with ``cameras`` onto the mean FIND foot at their TOCs."""
+    tracks triangulated with ``cameras`` (those reprojecting within ``max_reproj_px``,
+    default ``cfg.max_reproj_px``) onto the mean FIND foot at their TOCs."""
     from .similarity import robust_similarity  # noqa: PLC0415
 
     if tracks is None:
@@ -210,7 +212,8 @@ def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseCo
     tracks = tracks.subset(tracks.valid.sum(1) >= 2)
     X = triangulate(tracks.uv, tracks.valid, cameras)
     err = reprojection_errors(X, tracks.uv, tracks.valid, cameras)
-    ok = np.nanmax(np.where(tracks.valid, err, np.nan), axis=1) < cfg.max_reproj_px
+    limit = cfg.max_reproj_px if max_reproj_px is None else max_reproj_px
+    ok = np.nanmax(np.where(tracks.valid, err, np.nan), axis=1) < limit
     if ok.sum() < 50:
         raise PoseError(f"only {ok.sum()} TOC tracks triangulate consistently: the poses are not usable")
     dst = mean_foot_points(model, tracks.toc[ok])
@@ -256,10 +259,17 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
         if not isinstance(target, Sheet):
             out.append({i: c * scale for i, c in detect_markers(rgb, target).items()})
             continue
-        corners, ends = detect_sheet(rgb), heel_and_toe(view)
+        corners, ends = detect_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2])), heel_and_toe(view)
         out.append({} if corners is None or ends is None else
                    {0: order_by_foot(corners * scale, target.sheet_m, *ends)})
     return out
+
+
+def _foot_mask(view: View, shape: tuple[int, int]) -> np.ndarray:
+    """The view's foot mask at the photo's size (nearest pixel)."""
+    rows = (np.arange(shape[0]) + 0.5) * view.mask.shape[0] / shape[0]
+    cols = (np.arange(shape[1]) + 0.5) * view.mask.shape[1] / shape[1]
+    return view.mask[rows.astype(int)[:, None], cols.astype(int)[None, :]] > 0
 
 
 def heel_and_toe(view: View) -> tuple[np.ndarray, np.ndarray] | None:
@@ -324,7 +334,8 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    side, s, R, t, rms = foot_similarity(posed.cameras, views, model, cfg, rng)
+    side, s, R, t, rms = foot_similarity(posed.cameras, views, model, cfg, rng,
+                                         max_reproj_px=cfg.heading_reproj_px)
     Rz, shift = heading_only(s, R, t)
     cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
     frame = {"side": side, "scale": 1.0, "rms_m": rms, "scale_source": f"board {board_name}",

@@ -108,44 +108,69 @@ class BoardCameras:
 
 
 def board_cameras(sizes: list[tuple[str, int, int]], detections: list[dict[int, np.ndarray]],
-                  board: Board | Sheet, focal_px: list[float], min_markers: int = 4) -> BoardCameras:
+                  board: Board | Sheet, focal_px: list[float], min_markers: int = 4,
+                  max_rms_px: float = 2.0) -> BoardCameras:
     """Every view's camera from its marker corners (planar calibration, no TOC needed).
 
     ``sizes``: (name, width, height) per view; ``detections``: :func:`detect_markers` per
     view; ``focal_px``: prior focal length per view (pixels). Views of one size share one
     focal length, refined with their poses; the principal point stays at the image centre
-    and the lens is taken as distortion-free. Views with fewer than ``min_markers`` markers
-    are left out (named in ``unposed``).
+    and the lens is taken as distortion-free. Views with fewer than ``min_markers`` markers,
+    or whose corners reproject worse than ``max_rms_px`` (RMS, pixels: a misdetection) after
+    the fit, are left out (named in ``unposed``) and the rest refitted.
 
     Raises:
-        BoardError: fewer than two views see ``min_markers`` markers.
+        BoardError: fewer than two views see ``min_markers`` markers, or fewer than two are
+        left after the reprojection check.
     """
-    import cv2  # noqa: PLC0415
-
     corners = board.corners()
     use = [k for k, d in enumerate(detections) if len(d) >= min_markers]
     if len(use) < 2:
         raise BoardError(f"board {board.name}: only {len(use)} photos show {min_markers} or more "
                          f"markers, need 2 (is the sheet in view, flat and lit?)")
-    flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO
-             | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
     cams: dict[int, Camera] = {}
     sq_err, n_pts = 0.0, 0
     for (w, h), group in _by_size(sizes, use).items():
-        obj = [corners[sorted(detections[k])].reshape(-1, 3).astype(np.float32) for k in group]
-        img = [np.concatenate([detections[k][i] for i in sorted(detections[k])]).astype(np.float32)
-               for k in group]
         f0 = float(np.median([focal_px[k] for k in group]))
-        K0 = intrinsics(f0, w, h)  # the project's pixel convention throughout (centres at +0.5)
-        rms, K, _, rvecs, tvecs = cv2.calibrateCamera(obj, img, (w, h), K0.copy(), np.zeros(5), flags=flags)
-        for k, r, t in zip(group, rvecs, tvecs):
-            name = sizes[k][0]
-            cams[k] = Camera(K=intrinsics(float(K[0, 0]), w, h), R=cv2.Rodrigues(r)[0], t=t.ravel(),
-                             width=w, height=h, name=name)
-        sq_err += rms ** 2 * sum(len(o) for o in obj)
+        while True:
+            obj = [corners[sorted(detections[k])].reshape(-1, 3) for k in group]
+            img = [np.concatenate([detections[k][i] for i in sorted(detections[k])]) for k in group]
+            fitted, rms = _calibrate(obj, img, w, h, f0)
+            bad = [k for k, r in zip(group, rms) if r > max_rms_px]
+            if not bad or len(group) - len(bad) < 2:
+                break
+            group = [k for k in group if k not in bad]
+        if max(rms) > max_rms_px:
+            continue  # this photo size gives no consistent views
+        for k, (K, R, t) in zip(group, fitted):
+            cams[k] = Camera(K=K, R=R, t=t, width=w, height=h, name=sizes[k][0])
+        sq_err += float(sum(r ** 2 * len(o) for r, o in zip(rms, obj)))
         n_pts += sum(len(o) for o in obj)
+    if len(cams) < 2:
+        raise BoardError(f"board {board.name}: the corners found in the photos do not agree on one "
+                         f"camera geometry (reprojection above {max_rms_px} px): misdetected sheet?")
     unposed = [sizes[k][0] for k in range(len(sizes)) if k not in cams]
     return BoardCameras([cams[k] for k in sorted(cams)], unposed, float(np.sqrt(sq_err / n_pts)))
+
+
+def _calibrate(obj: list[np.ndarray], img: list[np.ndarray], w: int, h: int, f0: float):
+    """OpenCV's planar calibration of one photo size: ([(K, R, t)] per view, [RMS px] per
+    view); one focal length from the prior ``f0``, principal point at the centre, no
+    distortion. The project's pixel convention throughout (centres at +0.5)."""
+    import cv2  # noqa: PLC0415
+
+    flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO
+             | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
+    obj32 = [o.astype(np.float32) for o in obj]
+    img32 = [i.astype(np.float32) for i in img]
+    _, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj32, img32, (w, h), intrinsics(f0, w, h), np.zeros(5),
+                                                   flags=flags)
+    out, rms = [], []
+    for o, i, r, t in zip(obj32, img, rvecs, tvecs):
+        proj = cv2.projectPoints(o, r, t, K, dist)[0].reshape(-1, 2)
+        rms.append(float(np.sqrt(np.mean(np.sum((proj - i) ** 2, axis=1)))))
+        out.append((intrinsics(float(K[0, 0]), w, h), cv2.Rodrigues(r)[0], t.ravel()))
+    return out, rms
 
 
 def _by_size(sizes: list[tuple[str, int, int]], use: list[int]) -> dict[tuple[int, int], list[int]]:

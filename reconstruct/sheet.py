@@ -24,14 +24,20 @@ class SheetConfig:
 
     min_area: float = 0.02
     """Smallest sheet, as a fraction of the photo's area."""
+    texture: float = 4.0
+    """Weight of the local colour spread against whiteness (paper is plain, floors are not)."""
     profile_px: float = 6.0
-    """Half-length of the grey profile sampled across an edge."""
+    """Length of the whiteness profile sampled across an edge on the paper's side (twice
+    that off the paper)."""
     samples: int = 80
     """Profiles per edge (spread over its middle 80 %)."""
-    min_contrast: float = 0.15
+    min_contrast: float = 0.1
     """Paper minus floor grey (0..1) a profile needs to count."""
+    min_seen: float = 0.15
+    """Fraction of an edge that must show paper against floor (a hidden edge is no edge)."""
     trim_px: float = 0.75
-    """Edge points farther than this from the fitted line are dropped, and the line refitted."""
+    """Edge points farther than this (or three robust sigmas, if more) from the fitted line
+    are dropped, and the line refitted."""
 
 
 def whiteness(rgb: np.ndarray) -> np.ndarray:
@@ -40,29 +46,66 @@ def whiteness(rgb: np.ndarray) -> np.ndarray:
     return np.clip(x.mean(-1) - (x.max(-1) - x.min(-1)), 0.0, 1.0)
 
 
-def rough_quad(white: np.ndarray, cfg: SheetConfig) -> np.ndarray | None:
-    """(4, 2) corners (project pixel convention, centres at +0.5) of the largest bright
-    region's convex hull reduced to four vertices, or None when there is no such region."""
+def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
+    """(H, W) in [0, 1]: :func:`whiteness` less ``cfg.texture`` times the local colour spread
+    (7x7 box), so a bright but textured floor scores low and plain paper high."""
     import cv2  # noqa: PLC0415
 
-    u8 = np.clip(white * 255, 0, 255).astype(np.uint8)
+    x = np.asarray(rgb, np.float32) / 255.0
+    mean = cv2.blur(x, (7, 7))
+    spread = np.sqrt(np.clip(cv2.blur(x * x, (7, 7)) - mean * mean, 0.0, None)).sum(-1)
+    return np.clip(whiteness(rgb) - cfg.texture * spread, 0.0, 1.0)
+
+
+def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> np.ndarray | None:
+    """(H, W) bool: the paper. Otsu's threshold of ``score``, opened to cut thin joins; of
+    the bright regions, those that border the ``foot`` mask most (the foot stands on the
+    paper and may cut it in two: every region touching the foot at least a third as much as
+    the most touching one), or the largest without a mask. None when smaller than
+    ``cfg.min_area``."""
+    import cv2  # noqa: PLC0415
+
+    u8 = np.clip(score * 255, 0, 255).astype(np.uint8)
     _, binary = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+    binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=4)
     if n < 2:
         return None
-    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    if stats[k, cv2.CC_STAT_AREA] < cfg.min_area * white.size:
+    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
+    if foot is not None and foot.any():
+        r = max(3, int(0.03 * np.hypot(*score.shape)))
+        ring = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+        touch = np.bincount(labels[ring & ~foot], minlength=n)[1:].astype(float)
+        if touch.max() > 0:
+            keep = 1 + np.flatnonzero((touch >= touch.max() / 3) & (area >= cfg.min_area * score.size / 4))
+            region = np.isin(labels, keep)
+            return region if region.sum() >= cfg.min_area * score.size else None
+    k = 1 + int(np.argmax(area))
+    if area[k - 1] < cfg.min_area * score.size:
         return None
-    contours, _ = cv2.findContours((labels == k).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    hull = cv2.convexHull(max(contours, key=len))
-    perimeter = cv2.arcLength(hull, True)
-    for eps in np.linspace(0.005, 0.1, 40):
-        quad = cv2.approxPolyDP(hull, eps * perimeter, True)
-        if len(quad) == 4:
-            return quad.reshape(4, 2).astype(np.float64) + 0.5
-        if len(quad) < 4:
-            return None
-    return None
+    return labels == k
+
+
+def rough_quad(region: np.ndarray) -> np.ndarray | None:
+    """(4, 2) corners (project pixel convention, centres at +0.5) of the region's convex
+    hull as a quadrilateral: the hull (which bridges where the foot bites into an edge) is
+    simplified, and its four longest sides, extended, meet at the corners, so a corner the
+    foot hides is still found. None when the hull has fewer than four sides."""
+    import cv2  # noqa: PLC0415
+
+    contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    hull = cv2.convexHull(np.concatenate(contours))
+    poly = cv2.approxPolyDP(hull, 0.015 * cv2.arcLength(hull, True), True).reshape(-1, 2).astype(np.float64)
+    if len(poly) < 4:
+        return None
+    side = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1)
+    keep = np.sort(np.argsort(side)[-4:])
+    lines = [(poly[i], np.roll(poly, -1, axis=0)[i] - poly[i]) for i in keep]
+    try:
+        quad = np.array([_meet(lines[i - 1], lines[i]) for i in range(4)])
+    except np.linalg.LinAlgError:
+        return None
+    return quad + 0.5
 
 
 def _sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -84,11 +127,16 @@ def edge_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray
     """
     s = np.linspace(0.1, 0.9, cfg.samples)
     base = a + s[:, None] * (b - a)
-    offs = np.linspace(-cfg.profile_px, cfg.profile_px, int(8 * cfg.profile_px) + 1)
+    # the rough edge lies a few pixels inside the paper (the texture window and the opening
+    # shrink the region), so the profile reaches twice as far out as in
+    p = cfg.profile_px
+    offs = np.linspace(-p, 2 * p, int(12 * p) + 1)
     prof = _sample(img, base[:, None, :] + offs[None, :, None] * outward)  # (S, O)
-    inner = np.median(prof[:, offs < -cfg.profile_px / 2], axis=1)
-    outer = np.median(prof[:, offs > cfg.profile_px / 2], axis=1)
-    good = (inner - outer > cfg.min_contrast) & (np.abs(inner - paper) < 0.25 * (paper - outer))
+    inner = np.median(prof[:, offs < -p / 2], axis=1)
+    outer = np.median(prof[:, offs > 1.5 * p], axis=1)
+    good = (inner - outer > cfg.min_contrast) & (np.abs(inner - paper) < 0.5 * (paper - outer))
+    if good.mean() < cfg.min_seen:
+        return None
     level = (inner + outer) / 2
     pts = []
     for k in np.flatnonzero(good):
@@ -102,14 +150,15 @@ def edge_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray
     if len(pts) < 8:
         return None
     pts = np.array(pts)
-    pts = pts[np.abs((pts - a) @ outward) < 2.0]  # near the hull's edge first
+    pts = pts[np.abs((pts - a) @ outward) < cfg.profile_px]  # near the hull's edge first
     for _ in range(3):
         if len(pts) < 8:
             return None
         centre = pts.mean(0)
         direction = np.linalg.svd(pts - centre)[2][0]
         normal = np.array([-direction[1], direction[0]])
-        pts = pts[np.abs((pts - centre) @ normal) < cfg.trim_px]
+        res = np.abs((pts - centre) @ normal)
+        pts = pts[res < max(cfg.trim_px, 3.0 * 1.4826 * np.median(res))]
     if len(pts) < 8:
         return None
     centre = pts.mean(0)
@@ -123,13 +172,16 @@ def _meet(l1, l2) -> np.ndarray:
     return p + s[0] * d
 
 
-def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig()) -> np.ndarray | None:
+def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
+                 foot: np.ndarray | None = None) -> np.ndarray | None:
     """(4, 2) sub-pixel corners of the sheet in an (H, W, 3) uint8 photo, or None when no
-    four-sided bright region is found. Their order is the one the sheet's corners (-X, -Y),
-    (+X, -Y), (+X, +Y), (-X, +Y) take in a photo from above, up to a cyclic shift
+    four-sided bright region is found; ``foot``: (H, W) bool mask of the foot (picks the
+    paper it stands on). Their order is the one the sheet's corners (-X, -Y), (+X, -Y),
+    (+X, +Y), (-X, +Y) take in a photo from above, up to a cyclic shift
     (:func:`order_by_foot` picks it)."""
     white = whiteness(rgb)
-    quad = rough_quad(white, cfg)
+    region = sheet_region(paper_score(rgb, cfg), cfg, foot)
+    quad = None if region is None else rough_quad(region)
     if quad is None:
         return None
     if _signed_area(quad) < 0:

@@ -15,9 +15,11 @@ def sheet_corners(size=A4) -> np.ndarray:
     return np.array([[-L / 2, -W / 2, 0], [L / 2, -W / 2, 0], [L / 2, W / 2, 0], [-L / 2, W / 2, 0]])
 
 
-def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3) -> np.ndarray:
-    """RGB photo: white paper on a brown floor, a skin-coloured foot (heel at -X) hiding its
-    middle and part of one long edge; pixel values box-filtered over sub-pixel rays."""
+def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3, foot_y: float | None = -0.02,
+                foot_mask: np.ndarray | None = None) -> np.ndarray:
+    """RGB photo: white paper on a brown floor, a skin-coloured foot standing on it (an
+    ellipse, heel at -X, centred at ``foot_y`` across the sheet, 12 cm wide; None = none),
+    or painted where ``foot_mask`` (H, W) is set; box-filtered over sub-pixel rays."""
     L, W = size
     acc = np.zeros((cam.height, cam.width, 3))
     for i in range(supersample):
@@ -29,11 +31,15 @@ def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3) -> np.ndarray:
             t = -o[:, 2] / d[:, 2]
             xy = (o + t[:, None] * d)[:, :2]
             paper = (np.abs(xy[:, 0]) < L / 2) & (np.abs(xy[:, 1]) < W / 2)
-            foot = ((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] + 0.05) / 0.06) ** 2 < 1
+            foot = (np.zeros(len(xy), bool) if foot_y is None else
+                    ((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] - foot_y) / 0.06) ** 2 < 1)
             rgb = np.where(paper[:, None], [235.0, 232.0, 228.0], [120.0, 85.0, 60.0])
             rgb = np.where(foot[:, None], [210.0, 160.0, 130.0], rgb)
             acc += rgb.reshape(cam.height, cam.width, 3)
-    img = acc / supersample ** 2 + rng.normal(0, 2.0, acc.shape)
+    img = acc / supersample ** 2
+    if foot_mask is not None:
+        img[foot_mask] = [210.0, 160.0, 130.0]
+    img = img + rng.normal(0, 2.0, acc.shape)
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
@@ -42,7 +48,7 @@ def test_corner_order_of_a_sheet_seen_from_above_is_positive():
         assert _signed_area(c.project(sheet_corners())[0]) > 0
 
 
-@pytest.mark.parametrize("k", [0, 3, 5])
+@pytest.mark.parametrize("k", [0, 3, 5, 6])
 def test_sheet_corners_to_a_fraction_of_a_pixel(k):
     rng = np.random.default_rng(k)
     cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
@@ -56,6 +62,16 @@ def test_sheet_corners_to_a_fraction_of_a_pixel(k):
     assert err.max() < 0.5, err  # sub-pixel on every corner, in the sheet's own order
 
 
+def test_a_sheet_whose_edge_the_foot_hides_is_refused():
+    """A foot over most of one long edge (and so over its corners' neighbourhood): no corners
+    rather than wrong ones."""
+    rng = np.random.default_rng(1)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
+                       width=360, height=480)[1]
+    assert detect_sheet(sheet_photo(cam, rng, foot_y=-0.085)) is None
+    assert detect_sheet(sheet_photo(cam, rng)) is not None  # the same view, the foot in the middle
+
+
 def test_no_sheet_is_none():
     rng = np.random.default_rng(0)
     floor = np.clip(rng.normal(100, 10, (120, 160, 3)), 0, 255).astype(np.uint8)
@@ -64,8 +80,10 @@ def test_no_sheet_is_none():
 
 def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
     """Photos of a FIND foot on an A4 sheet, no cameras, TOC 30x coarser than matching needs:
-    run_poses(board=a4) poses every photo from the sheet's corners, within the issue's
-    1 deg / 5 mm, lengths within 0.5 % and the floor within 0.5 deg."""
+    run_poses(board=a4) poses the photos that show all four edges from the sheet's corners,
+    within the issue's 1 deg / 5 mm, lengths within 0.5 % and the floor within 0.5 deg; the
+    photos where the foot hides an edge (a 26 cm foot on 29.7 cm of paper) are named as
+    left out, never posed wrongly."""
     from PIL import Image
 
     from foot.exr import read_maps
@@ -87,11 +105,15 @@ def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
         coarse = maps["toc"] + rng.normal(0, 0.06, maps["toc"].shape) + rng.normal(0, 0.04, 3)
         scene.write_maps("pred", c.name, {**maps, "toc": np.clip(coarse, 0, 1).astype(np.float32)},
                          float_normals=True)
-        Image.fromarray(sheet_photo(c, rng)).save(folder / "images" / f"{c.name}.png")
+        photo = sheet_photo(c, rng, foot_y=None, foot_mask=maps["mask"][..., 0] > 0.5 if maps["mask"].ndim == 3
+                            else maps["mask"] > 0.5)
+        Image.fromarray(photo).save(folder / "images" / f"{c.name}.png")
     (folder / "cameras.json").unlink()
     report = run_poses(PosesArgs(scene=str(folder), inputs="pred", board="a4"))
-    assert report["pose_source"] == "board a4" and report["unregistered"] == []
+    assert report["pose_source"] == "board a4" and len(report["registered"]) >= 3, report
+    assert sorted(report["registered"] + report["unregistered"]) == [c.name for c in cams]
     got = {c.name: c for c in Scene(folder).cameras()}
+    cams = [c for c in cams if c.name in got]
     C = np.array([got[c.name].center for c in cams])
     T = np.array([c.center for c in cams])
     pair = lambda X: np.linalg.norm(X[:, None] - X[None], axis=-1)[np.triu_indices(len(X), 1)]
