@@ -188,6 +188,10 @@ class PoseConfig:
     heading_reproj_px: float = 20.0
     """With cameras from a board, the TOC tracks that give the foot's heading (and side)
     must reproject within this: a coarse TOC is enough for a direction."""
+    board_max_rms_mm: float = 1.0
+    """poses_from=auto: cameras from TOC matches are kept when the board's corners,
+    triangulated with them, fit the printed board within this RMS (mm); else the cameras
+    come from the board alone."""
     board_min_markers: int = 4
     """Markers a photo must show to be posed from the board (``poses_from=board``)."""
 

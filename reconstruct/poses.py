@@ -362,8 +362,9 @@ class PosesArgs:
     letter), which fixes the metric scale and the floor, None = scale from the mean FIND
     foot; poses_from: where the cameras come from: toc (TOC matches and COLMAP's mapper; a
     board then only fixes scale and floor), board (the board's markers or the sheet's
-    corners alone, planar calibration: works with coarse predictions), auto = board when one
-    is given, else toc; pose: :class:`reconstruct.config.PoseConfig`."""
+    corners alone, planar calibration: works with coarse predictions), auto = toc, and with
+    a board in view the board's cameras when the TOC ones fail or disagree with it
+    (``pose.board_max_rms_mm``); pose: :class:`reconstruct.config.PoseConfig`."""
     scene: str | None = None
     inputs: str = "pred"
     focal_px: float | None = None
@@ -452,13 +453,23 @@ def run_poses(args: PosesArgs) -> dict:
     focal = [args.focal_px or exif_focal_px(folder / photos.get(v.name, ""), v.camera.width, v.camera.height)
              or args.pose.focal_ratio * max(v.camera.width, v.camera.height) for v in views]
     rng = np.random.default_rng(args.seed)
-    if args.board and args.poses_from != "toc":
+    toc_failed = None
+    if args.poses_from != "board":
+        try:
+            cams, unregistered, reproj, points, frame, warning = _posed_by_toc(views, folder, photos, focal,
+                                                                               args, rng)
+            if args.board and args.poses_from == "auto" and frame["board_rms_mm"] > args.pose.board_max_rms_mm:
+                toc_failed = (f"the board fits the TOC cameras to {frame['board_rms_mm']:.1f} mm RMS "
+                              f"(> {args.pose.board_max_rms_mm} mm)")
+        except PoseError as e:
+            if not (args.board and args.poses_from == "auto"):
+                raise
+            toc_failed = str(e)
+    if args.poses_from == "board" or toc_failed:
         cams, unregistered, reproj, frame = posed_by_board(views, folder, photos, args.board, focal,
                                                            default_model(), args.pose, rng)
         points, warning = 0, None
-    else:
-        cams, unregistered, reproj, points, frame, warning = _posed_by_toc(views, folder, photos, focal,
-                                                                           args, rng)
+        frame["toc_poses"] = toc_failed or "not tried (poses_from=board)"
     write_model_text(folder / "sparse" / "0", cams, [photos.get(c.name, f"{c.name}.png") for c in cams])
     write_cameras(folder, cams, image_paths=photos)
     report = {"registered": [c.name for c in cams], "unregistered": unregistered,
