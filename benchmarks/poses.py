@@ -94,6 +94,11 @@ def main(argv=None) -> None:
         secs = {"poses": timed("reconstruct.poses", f"scene={blind}", f"inputs={args.inputs}", f"board={args.sheet}",
                                  f"poses_from={args.poses_from}")}
         got = {c.name: c for c in Scene(blind).cameras()}
+        for kind in ("pred", "oracle"):  # as pipeline.photos does: unposed views take no part
+            for f in (blind / kind).glob("*.exr"):
+                if f.stem not in got:
+                    (blind / "unregistered" / kind).mkdir(parents=True, exist_ok=True)
+                    f.rename(blind / "unregistered" / kind / f.name)
         truth = {c.name: c for c in Scene(args.scene).cameras()}
         row, (R, t) = pose_table(got, truth)
         print(f"\n== poses (poses_from={args.poses_from}, inputs={args.inputs}), no cameras given")

@@ -77,7 +77,7 @@ def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = 
         ring = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
         touch = np.bincount(labels[ring & ~foot], minlength=n)[1:].astype(float)
         if touch.max() > 0:
-            keep = 1 + np.flatnonzero((touch >= touch.max() / 3) & (area >= cfg.min_area * score.size / 4))
+            keep = 1 + np.flatnonzero((touch >= touch.max() / 10) & (area >= cfg.min_area * score.size / 20))
             region = np.isin(labels, keep)
             return region if region.sum() >= cfg.min_area * score.size else None
     k = 1 + int(np.argmax(area))
