@@ -9,6 +9,11 @@ phone-like prior (EXIF, or ``focal_ratio`` times the long side). COLMAP's frame 
 (metres, Z up, floor Z = 0, foot along X) with the similarity that maps the triangulated
 tracks onto the mean FIND foot at their TOCs. Its scale is the mean foot's, so the metric
 error is the foot's deviation from the mean (a reference in view fixes it).
+
+With a reference in view (``board=``: the printed ArUco frame, or plain A4 / Letter paper)
+its markers or corners fix the scale and the floor (:func:`onto_board`) or, when the TOC
+cameras fail or disagree with it, give the cameras themselves (:func:`posed_by_board`,
+planar calibration), which needs no fine TOC.
 """
 from __future__ import annotations
 

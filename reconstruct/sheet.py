@@ -1,11 +1,12 @@
 """A plain sheet of paper (A4, US Letter) under the foot: its four corners in a photo.
 
-The sheet is the largest bright, unsaturated region of the photo. Its convex hull (which
-bridges where the foot and leg hide parts of it) is reduced to a quadrilateral, and each of
-the four edges is then found to a fraction of a pixel: the grey profile across the edge is
-sampled at many places along it, the point where it crosses half-way between paper and floor
-is kept, and a line is fitted through those points with the ones the foot hides trimmed away.
-Neighbouring lines meet at the corners.
+The paper is what is bright, unsaturated and plain (no texture) and borders the foot
+standing on it (which may cut it into pieces). The convex hull of those pieces (which
+bridges where the foot and leg hide parts of it) gives four rough sides, and each edge is
+then found to a fraction of a pixel: the whiteness profile across it is sampled at many
+places along it, the point where it crosses half-way between paper and floor is kept, and a
+line is fitted through those points with the ones the foot hides trimmed away. Neighbouring
+lines meet at the corners; an edge too little of which is seen makes the photo refuse.
 
 A rectangle looks the same turned by 180 deg, so which corner is which comes from the foot:
 the corner order is the one that puts the toes (high TOC x) towards the sheet's +X, the way
@@ -32,7 +33,7 @@ class SheetConfig:
     samples: int = 80
     """Profiles per edge (spread over its middle 80 %)."""
     min_contrast: float = 0.1
-    """Paper minus floor grey (0..1) a profile needs to count."""
+    """Paper minus floor whiteness (0..1) a profile needs to count."""
     min_seen: float = 0.15
     """Fraction of an edge that must show paper against floor (a hidden edge is no edge)."""
     trim_px: float = 0.75
