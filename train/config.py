@@ -91,12 +91,14 @@ class LossConfig:
 
     fg_threshold: label coverage from which a pixel counts as foot for the TOC/normal losses.
     toc_beta: 0 = the paper's TOC NLL; > 0 = beta-NLL weighting (see train.losses.toc_nll).
+    The default 0.5 is what the learning curve supports (README: at equal steps it beats the
+    plain NLL on mask, normals and TOC, at every budget measured).
     """
     mask: float = 1.0
     toc: float = 1.0
     normal: float = 0.2
     fg_threshold: float = 0.5
-    toc_beta: float = 0.0
+    toc_beta: float = 0.5
 
 
 @dataclass(frozen=True)
