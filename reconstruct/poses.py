@@ -11,9 +11,9 @@ tracks onto the mean FIND foot at their TOCs. Its scale is the mean foot's, so t
 error is the foot's deviation from the mean (a reference in view fixes it).
 
 With a reference in view (``board=``: the printed ArUco frame, or plain A4 / Letter paper)
-its markers or corners fix the scale and the floor (:func:`onto_board`) or, when the TOC
-cameras fail or disagree with it, give the cameras themselves (:func:`posed_by_board`,
-planar calibration), which needs no fine TOC.
+its markers or corners fix the scale and the floor (:func:`reconstruct.reference.onto_board`)
+or, when the TOC cameras fail or disagree with it, give the cameras themselves
+(:func:`reconstruct.reference.posed_by_board`, planar calibration), which needs no fine TOC.
 """
 from __future__ import annotations
 
@@ -231,124 +231,6 @@ def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseCo
     return best
 
 
-def heading_only(s: float, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rigid motion (Rz, t) about the floor's normal that gives a metric, floor-levelled
-    frame the foot's heading and origin in the floor plane, from the similarity
-    ``x' = s R x + t`` onto the foot frame; lengths and the floor plane stay."""
-    x = R.T @ np.array([1.0, 0.0, 0.0])  # the foot's X axis in the levelled frame
-    yaw = np.arctan2(x[1], x[0])
-    Rz = np.array([[np.cos(yaw), np.sin(yaw), 0.0], [-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-    origin = -R.T @ t / s
-    origin[2] = 0.0
-    return Rz, -Rz @ origin
-
-
-def board_detections(views: list[View], folder: Path, photos: dict[str, str], target) -> list[dict]:
-    """What of ``target`` (a :class:`foot.board.Board` or plain :class:`foot.board.Sheet`)
-    every view's photo shows: marker id -> (4, 2) corner pixels. A sheet is one "marker"
-    (id 0), its corners put in order by the foot on it (``reconstruct.sheet``)."""
-    from PIL import Image, ImageOps  # noqa: PLC0415
-
-    from foot.board import Sheet  # noqa: PLC0415
-
-    from .scale import detect_markers  # noqa: PLC0415
-    from .sheet import detect_sheet, order_by_foot  # noqa: PLC0415
-
-    out = []
-    for view in views:
-        if view.name not in photos:
-            raise PoseError(f"view {view.name!r}: no photo to find the {target.name} sheet in")
-        with Image.open(folder / photos[view.name]) as im:
-            rgb = np.asarray(ImageOps.exif_transpose(im).convert("RGB"))
-        scale = view.camera.width / rgb.shape[1]  # photo pixels -> prediction pixels
-        if not isinstance(target, Sheet):
-            out.append({i: c * scale for i, c in detect_markers(rgb, target).items()})
-            continue
-        corners, ends = detect_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2])), heel_and_toe(view)
-        out.append({} if corners is None or ends is None else
-                   {0: order_by_foot(corners * scale, target.sheet_m, *ends)})
-    return out
-
-
-def _foot_mask(view: View, shape: tuple[int, int]) -> np.ndarray:
-    """The view's foot mask at the photo's size (nearest pixel)."""
-    rows = (np.arange(shape[0]) + 0.5) * view.mask.shape[0] / shape[0]
-    cols = (np.arange(shape[1]) + 0.5) * view.mask.shape[1] / shape[1]
-    return view.mask[rows.astype(int)[:, None], cols.astype(int)[None, :]] > 0
-
-
-def heel_and_toe(view: View) -> tuple[np.ndarray, np.ndarray] | None:
-    """Image centroids (pixels) of the view's heel (TOC x < 0.3) and toes (TOC x > 0.7)."""
-    rows, cols = np.nonzero(view.mask)
-    x = view.toc[rows, cols, 0]
-    heel, toe = x < 0.3, x > 0.7
-    if heel.sum() < 10 or toe.sum() < 10:
-        return None
-    uv = np.stack([cols, rows], 1) + 0.5
-    return uv[heel].mean(0), uv[toe].mean(0)
-
-
-def _min_markers(target, cfg: PoseConfig) -> int:
-    from foot.board import Sheet  # noqa: PLC0415
-
-    return 1 if isinstance(target, Sheet) else cfg.board_min_markers
-
-
-def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: dict[str, str],
-               board_name: str) -> tuple[list[Camera], dict]:
-    """Metric scale and floor from the board (or sheet) in the photos (reconstruct.scale).
-
-    The cameras (in the foot frame at the mean foot's scale) are moved by the similarity onto
-    the board, then turned about Z and shifted in the floor plane back to the foot's heading
-    and origin: lengths and the floor come from the board, the axes from the foot.
-    """
-    from foot.board import REFERENCES, Sheet  # noqa: PLC0415
-
-    from .scale import BoardError, fit_board  # noqa: PLC0415
-
-    target = REFERENCES[board_name]
-    by_name = {v.name: v for v in views}
-    detections = board_detections([by_name[c.name] for c in cameras], folder, photos, target)
-    try:
-        fit = fit_board(cameras, detections, target, 1 if isinstance(target, Sheet) else 3)
-    except BoardError as e:
-        raise PoseError(str(e)) from e
-    Rz, t = heading_only(1.0 / fit.scale, fit.R.T, -fit.R.T @ fit.t / fit.scale)
-    moved = [_moved(c, fit.scale, Rz @ fit.R, Rz @ fit.t + t) for c in cameras]
-    return moved, {"scale_source": f"board {board_name}", "board_scale": fit.scale,
-                   "board_corners": fit.corners, "board_rms_mm": fit.rms_mm}
-
-
-def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], board_name: str,
-                   focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
-    """Cameras from the board (or sheet) alone (:func:`reconstruct.scale.board_cameras`:
-    metric, sheet at Z = 0), turned about Z and shifted in the floor plane to the foot's
-    heading and origin (from the TOC tracks triangulated with them). Returns (cameras,
-    unposed names, RMS px, frame)."""
-    from foot.board import REFERENCES  # noqa: PLC0415
-
-    from .scale import BoardError, board_cameras  # noqa: PLC0415
-
-    target = REFERENCES[board_name]
-    detections = board_detections(views, folder, photos, target)
-    sizes = [(v.name, v.camera.width, v.camera.height) for v in views]
-    try:
-        posed = board_cameras(sizes, detections, target, focal, _min_markers(target, cfg))
-    except BoardError as e:
-        raise PoseError(str(e)) from e
-    if len(posed.cameras) < cfg.min_views:
-        raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
-                        f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    side, s, R, t, rms = foot_similarity(posed.cameras, views, model, cfg, rng,
-                                         max_reproj_px=cfg.heading_reproj_px)
-    Rz, shift = heading_only(s, R, t)
-    cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
-    frame = {"side": side, "scale": 1.0, "rms_m": rms, "scale_source": f"board {board_name}",
-             "pose_source": f"board {board_name}", "mean_foot_scale": s,
-             "board_markers": {v.name: len(d) for v, d in zip(views, detections)}}
-    return cams, posed.unposed, posed.rms_px, frame
-
-
 def _moved(cam: Camera, s: float, R: np.ndarray, t: np.ndarray) -> Camera:
     """``cam`` after the world moved by ``x' = s R x + t`` (same image, metric frame)."""
     R_new = cam.R @ R.T
@@ -457,6 +339,8 @@ def run_poses(args: PosesArgs) -> dict:
     views = [v for v in views if v.mask.sum() >= 100]
     focal = [args.focal_px or exif_focal_px(folder / photos.get(v.name, ""), v.camera.width, v.camera.height)
              or args.pose.focal_ratio * max(v.camera.width, v.camera.height) for v in views]
+    from .reference import posed_by_board  # noqa: PLC0415
+
     rng = np.random.default_rng(args.seed)
     toc_failed = None
     if args.poses_from != "board":
@@ -489,6 +373,8 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
     given, then fixes scale and floor. Returns (cameras, unregistered, RMS px, 3D points,
     frame, warning)."""
     from foot.model import default_model  # noqa: PLC0415
+
+    from .reference import onto_board  # noqa: PLC0415
 
     result = recover_poses(views, args.pose, rng, focal)
     cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)

@@ -61,8 +61,8 @@ def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
 def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> np.ndarray | None:
     """(H, W) bool: the paper. Otsu's threshold of ``score``, opened to cut thin joins; of
     the bright regions, those that border the ``foot`` mask most (the foot stands on the
-    paper and may cut it in two: every region touching the foot at least a third as much as
-    the most touching one), or the largest without a mask. None when smaller than
+    paper and may cut it into pieces: every region touching the foot at least a tenth as much
+    as the most touching one), or the largest without a mask. None when smaller than
     ``cfg.min_area``."""
     import cv2  # noqa: PLC0415
 
@@ -110,12 +110,11 @@ def rough_quad(region: np.ndarray) -> np.ndarray | None:
 
 
 def _sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Bilinear grey values of ``img`` (H, W) at project pixel coordinates ``uv`` (..., 2)."""
-    from scipy.ndimage import map_coordinates  # noqa: PLC0415
+    """Bilinear values of ``img`` (H, W) at project pixel coordinates ``uv`` (..., 2)."""
+    from .matching import sample_bilinear  # noqa: PLC0415
 
-    flat = uv.reshape(-1, 2) - 0.5
-    out = map_coordinates(img, [flat[:, 1], flat[:, 0]], order=1, mode="nearest")
-    return out.reshape(uv.shape[:-1])
+    flat = uv.reshape(-1, 2)
+    return sample_bilinear(img[..., None], flat[:, 0], flat[:, 1])[:, 0].reshape(uv.shape[:-1])
 
 
 def edge_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray, paper: float,

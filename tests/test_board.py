@@ -8,7 +8,7 @@ from foot.board import BOARDS, Board, board_image
 from foot.camera import Camera
 from reconstruct.poses import _moved
 from reconstruct.scale import BoardError, detect_markers, fit_board
-from tests.helpers.synthetic import ring_cameras
+from tests.helpers.synthetic import floor_frame_errors, ring_cameras, rotation_deg
 
 BOARD = BOARDS["aruco_a3"]
 
@@ -100,19 +100,10 @@ def test_poses_with_the_board_in_view_are_metric(tmp_path):
         Image.fromarray(_photo(c, sheet, rng)).save(folder / "images" / f"{c.name}.png")
     report = run_poses(PosesArgs(scene=str(folder), inputs="oracle", board="aruco_a3"))
     assert report["scale_source"] == "board aruco_a3" and report["warning"] is None
-    got = {c.name: c for c in Scene(folder).cameras()}
-    C = np.array([got[c.name].center for c in cams])
-    T = np.array([c.center for c in cams])
-    pair = lambda X: np.linalg.norm(X[:, None] - X[None], axis=-1)[np.triu_indices(len(X), 1)]
-    assert np.abs(pair(C) / pair(T) - 1).max() < 0.005  # lengths within 0.5 %
-    assert np.abs(C[:, 2] - T[:, 2]).max() < 0.002  # heights above the floor within 2 mm
-    # the floor's normal seen from each camera (R e_z, blind to the heading about Z)
-    tilt = [np.degrees(np.arccos(np.clip(got[c.name].R[:, 2] @ c.R[:, 2], -1, 1))) for c in cams]
-    assert max(tilt) < 0.5, tilt  # floor tilt <= 0.5 deg
-
-
-def _rotation_deg(Ra, Rb) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(Ra @ Rb.T) - 1) / 2, -1, 1))))
+    err = floor_frame_errors({c.name: c for c in Scene(folder).cameras()}, cams)
+    assert err["pair"] < 0.005  # lengths within 0.5 %
+    assert err["height_m"] < 0.002  # heights above the floor within 2 mm
+    assert err["tilt_deg"] < 0.5, err  # floor tilt <= 0.5 deg
 
 
 def test_cameras_from_the_board_alone():
@@ -132,7 +123,7 @@ def test_cameras_from_the_board_alone():
     assert got.unposed == [cams[3].name] and len(got.cameras) == 7
     truth = {c.name: c for c in cams}
     for c in got.cameras:
-        assert _rotation_deg(c.R, truth[c.name].R) < 0.1
+        assert rotation_deg(c.R, truth[c.name].R) < 0.1
         assert np.linalg.norm(c.center - truth[c.name].center) < 0.001  # within 1 mm
         assert abs(c.K[0, 0] / 420.0 - 1) < 0.01
     assert got.rms_px < 1.0  # the synthetic photo samples the sheet at its nearest pixel
@@ -151,11 +142,10 @@ def test_board_poses_do_not_need_a_fine_toc(tmp_path):
     1 deg / 5 mm, and only the foot's heading about Z is taken from the TOC."""
     from PIL import Image
 
-    from foot.exr import read_maps
     from foot.model import default_model
     from foot.scene import Scene
     from reconstruct.poses import PosesArgs, run_poses
-    from tests.helpers.synthetic import write_scene
+    from tests.helpers.synthetic import write_coarse_predictions, write_scene
 
     model = default_model()
     verts, faces = model.posed(z_s=model.shape.latent(np.array([-0.5, 0.7, 0.2])), side="left", level=2)
@@ -163,13 +153,10 @@ def test_board_poses_do_not_need_a_fine_toc(tmp_path):
     cams = ring_cameras(9, target=(0.0, 0.0, 0.04), radius=0.5, elevations=(35.0, 55.0), f=420.0,
                         width=360, height=480)
     folder = write_scene(tmp_path / "s", verts, faces, model.surface_toc(2), cams, gt_mesh=False)
-    scene, rng, sheet = Scene(folder), np.random.default_rng(5), board_image(BOARD)
+    rng, sheet = np.random.default_rng(5), board_image(BOARD)
+    write_coarse_predictions(folder, cams, rng)
     (folder / "images").mkdir()
     for c in cams:
-        maps = read_maps(folder / "oracle" / f"{c.name}.exr")
-        coarse = maps["toc"] + rng.normal(0, 0.06, maps["toc"].shape) + rng.normal(0, 0.04, 3)
-        scene.write_maps("pred", c.name, {**maps, "toc": np.clip(coarse, 0, 1).astype(np.float32)},
-                         float_normals=True)
         Image.fromarray(_photo(c, sheet, rng)).save(folder / "images" / f"{c.name}.png")
     (folder / "cameras.json").unlink()
     report = run_poses(PosesArgs(scene=str(folder), inputs="pred", board="aruco_a3"))
@@ -186,4 +173,4 @@ def test_board_poses_do_not_need_a_fine_toc(tmp_path):
     aligned = C @ Rz  # Rz.T applied to each centre: back to the true frame
     shift = (T - aligned).mean(0)
     assert np.linalg.norm(aligned + shift - T, axis=1).max() < 0.005  # centres within 5 mm
-    assert max(_rotation_deg(got[c.name].R @ Rz, c.R) for c in cams) < 1.0
+    assert max(rotation_deg(got[c.name].R @ Rz, c.R) for c in cams) < 1.0

@@ -86,11 +86,10 @@ def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
     left out, never posed wrongly."""
     from PIL import Image
 
-    from foot.exr import read_maps
     from foot.model import default_model
     from foot.scene import Scene
     from reconstruct.poses import PosesArgs, run_poses
-    from tests.helpers.synthetic import write_scene
+    from tests.helpers.synthetic import floor_frame_errors, rotation_deg, write_coarse_predictions, write_scene
 
     model = default_model()
     verts, faces = model.posed(z_s=model.shape.latent(np.array([0.4, 0.2, -0.6])), side="right", level=2)
@@ -98,32 +97,26 @@ def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
     cams = ring_cameras(10, target=(0.0, 0.0, 0.04), radius=0.55, elevations=(40.0, 60.0), f=420.0,
                         width=360, height=480)
     folder = write_scene(tmp_path / "s", verts, faces, model.surface_toc(2), cams, gt_mesh=False)
-    scene, rng = Scene(folder), np.random.default_rng(7)
+    rng = np.random.default_rng(7)
     (folder / "images").mkdir()
-    for c in cams:
-        maps = read_maps(folder / "oracle" / f"{c.name}.exr")
-        coarse = maps["toc"] + rng.normal(0, 0.06, maps["toc"].shape) + rng.normal(0, 0.04, 3)
-        scene.write_maps("pred", c.name, {**maps, "toc": np.clip(coarse, 0, 1).astype(np.float32)},
-                         float_normals=True)
-        photo = sheet_photo(c, rng, foot_y=None, foot_mask=maps["mask"][..., 0] > 0.5 if maps["mask"].ndim == 3
-                            else maps["mask"] > 0.5)
-        Image.fromarray(photo).save(folder / "images" / f"{c.name}.png")
+    for c in cams:  # one view at a time: its coarse TOC, then its photo
+        mask = write_coarse_predictions(folder, [c], rng)[c.name]
+        Image.fromarray(sheet_photo(c, rng, foot_y=None, foot_mask=mask)).save(folder / "images" / f"{c.name}.png")
     (folder / "cameras.json").unlink()
     report = run_poses(PosesArgs(scene=str(folder), inputs="pred", board="a4"))
     assert report["pose_source"] == "board a4" and len(report["registered"]) >= 3, report
     assert sorted(report["registered"] + report["unregistered"]) == [c.name for c in cams]
     got = {c.name: c for c in Scene(folder).cameras()}
     cams = [c for c in cams if c.name in got]
+    err = floor_frame_errors(got, cams)
+    assert err["pair"] < 0.005  # lengths within 0.5 %
+    assert err["height_m"] < 0.002  # heights above the floor within 2 mm
+    assert err["tilt_deg"] < 0.5, err
     C = np.array([got[c.name].center for c in cams])
     T = np.array([c.center for c in cams])
-    pair = lambda X: np.linalg.norm(X[:, None] - X[None], axis=-1)[np.triu_indices(len(X), 1)]
-    assert np.abs(pair(C) / pair(T) - 1).max() < 0.005  # lengths within 0.5 %
-    assert np.abs(C[:, 2] - T[:, 2]).max() < 0.002  # heights above the floor within 2 mm
-    tilt = [np.degrees(np.arccos(np.clip(got[c.name].R[:, 2] @ c.R[:, 2], -1, 1))) for c in cams]
-    assert max(tilt) < 0.5, tilt
     Rz = got[cams[0].name].R.T @ cams[0].R  # the heading about Z is the foot's
     back = C @ Rz
     back += (T - back).mean(0)
     assert np.linalg.norm(back - T, axis=1).max() < 0.005  # centres within 5 mm
-    rot = [np.degrees(np.arccos(np.clip((np.trace(got[c.name].R @ Rz @ c.R.T) - 1) / 2, -1, 1))) for c in cams]
+    rot = [rotation_deg(got[c.name].R @ Rz, c.R) for c in cams]
     assert max(rot) < 1.0, rot

@@ -102,3 +102,41 @@ def add_noise(views, rng, toc_std=(0.0005, 0.004), normal_deg: float = 4.0):
         out.append(replace(v, toc=toc.astype(np.float32), normal=n.astype(np.float32),
                            toc_std=np.where(v.mask[..., None], std, 0).astype(np.float32)))
     return out
+
+
+def rotation_deg(Ra, Rb) -> float:
+    """Angle (degrees) of the rotation between ``Ra`` and ``Rb``."""
+    return float(np.degrees(np.arccos(np.clip((np.trace(Ra @ Rb.T) - 1) / 2, -1, 1))))
+
+
+def write_coarse_predictions(folder, cameras, rng, std: float = 0.06, offset: float = 0.04) -> dict:
+    """``pred/NAME.exr`` of a :func:`write_scene` folder: its oracle maps with the TOC made
+    coarse (per-pixel noise ``std`` plus one offset per view of ``offset``, TOC units, as
+    today's predictions are). Returns name -> the (H, W) bool foot mask."""
+    from pathlib import Path
+
+    from foot.exr import read_maps
+    from foot.scene import Scene
+
+    scene, masks = Scene(folder), {}
+    for c in cameras:
+        maps = read_maps(Path(folder) / "oracle" / f"{c.name}.exr")
+        coarse = maps["toc"] + rng.normal(0, std, maps["toc"].shape) + rng.normal(0, offset, 3)
+        scene.write_maps("pred", c.name, {**maps, "toc": np.clip(coarse, 0, 1).astype(np.float32)},
+                         float_normals=True)
+        m = maps["mask"]
+        masks[c.name] = (m[..., 0] if m.ndim == 3 else m) > 0.5
+    return masks
+
+
+def floor_frame_errors(got: dict, truth: list) -> dict:
+    """Metric-frame errors of recovered cameras ``got`` (name -> Camera) against ``truth``,
+    without any alignment: ``pair`` (max relative error of camera-to-camera distances),
+    ``height_m`` (max camera height error) and ``tilt_deg`` (max angle between the floor
+    normals each camera sees, blind to the heading about Z)."""
+    C = np.array([got[c.name].center for c in truth])
+    T = np.array([c.center for c in truth])
+    pair = lambda X: np.linalg.norm(X[:, None] - X[None], axis=-1)[np.triu_indices(len(X), 1)]  # noqa: E731
+    tilt = [np.degrees(np.arccos(np.clip(got[c.name].R[:, 2] @ c.R[:, 2], -1, 1))) for c in truth]
+    return {"pair": float(np.abs(pair(C) / pair(T) - 1).max()),
+            "height_m": float(np.abs(C[:, 2] - T[:, 2]).max()), "tilt_deg": float(max(tilt))}
