@@ -414,4 +414,6 @@ unless poses_from=toc."""
 
 
 if __name__ == "__main__":
-    main()
+    from reconstruct.poses import main as _main  # the module's own PoseError, not a __main__ copy
+
+    _main()

@@ -2,7 +2,8 @@
 on: the printed ArUco board (reconstruct.scale) or a plain sheet of paper
 (reconstruct.sheet). :func:`onto_board` fixes the scale and floor of cameras recovered from
 TOC matches (reconstruct.poses); :func:`posed_by_board` poses the photos from the reference
-alone. Either way the foot keeps its heading and origin in the floor plane
+alone (a board's marker corners by planar calibration, reconstruct.scale; a sheet's sides,
+three or four a photo, by reconstruct.sheet_fit). Either way the foot keeps its heading and origin in the floor plane
 (:func:`heading_only`).
 """
 from __future__ import annotations
@@ -31,14 +32,14 @@ def heading_only(s: float, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np
     return Rz, -Rz @ origin
 
 
-def board_detections(views: list[View], folder: Path, photos: dict[str, str], target) -> list[dict]:
-    """What of ``target`` (a :class:`foot.board.Board` or plain :class:`foot.board.Sheet`)
-    every view's photo shows: marker id -> (4, 2) corner pixels. A sheet is one "marker"
-    (id 0), its corners put in order by the foot on it (``reconstruct.sheet``)."""
+def board_detections(views: list[View], folder: Path, photos: dict[str, str], target) -> list:
+    """What of ``target`` every view's photo shows, in prediction pixels: for a
+    :class:`foot.board.Board` marker id -> (4, 2) corner pixels; for a plain
+    :class:`foot.board.Sheet` a :class:`reconstruct.sheet.SheetSighting` or None."""
     from PIL import Image, ImageOps  # noqa: PLC0415
 
     from .scale import detect_markers  # noqa: PLC0415
-    from .sheet import detect_sheet, order_by_foot  # noqa: PLC0415
+    from .sheet import find_sheet  # noqa: PLC0415
 
     out = []
     for view in views:
@@ -47,12 +48,26 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
         with Image.open(folder / photos[view.name]) as im:
             rgb = np.asarray(ImageOps.exif_transpose(im).convert("RGB"))
         scale = view.camera.width / rgb.shape[1]  # photo pixels -> prediction pixels
-        if not isinstance(target, Sheet):
+        if isinstance(target, Sheet):
+            sighting = find_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2]))
+            out.append(None if sighting is None else sighting.scaled(scale))
+        else:
             out.append({i: c * scale for i, c in detect_markers(rgb, target).items()})
-            continue
-        corners, ends = detect_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2])), heel_and_toe(view)
-        out.append({} if corners is None or ends is None else
-                   {0: order_by_foot(corners * scale, target.sheet_m, *ends)})
+    return out
+
+
+def _as_markers(detections: list, views: list[View], target) -> list[dict]:
+    """Sheet sightings as one four-cornered marker (id 0) where all four corners are seen,
+    put in the sheet's order by the foot on it; board detections as they are."""
+    from .sheet import order_by_foot  # noqa: PLC0415
+
+    if not isinstance(target, Sheet):
+        return detections
+    out = []
+    for sighting, view in zip(detections, views):
+        ends = heel_and_toe(view)
+        corners = None if sighting is None else sighting.corners
+        out.append({} if corners is None or ends is None else {0: order_by_foot(corners, target.sheet_m, *ends)})
     return out
 
 
@@ -74,10 +89,24 @@ def heel_and_toe(view: View) -> tuple[np.ndarray, np.ndarray] | None:
     return uv[heel].mean(0), uv[toe].mean(0)
 
 
-def _min_markers(target, markers: int) -> int:
-    """Markers a view of ``target`` needs: a plain sheet is one (its four corners), a board
-    ``markers``."""
-    return 1 if isinstance(target, Sheet) else markers
+def foot_cue(view: View, min_lean: float = 0.15):
+    """Which way the foot points in the view (:class:`reconstruct.sheet_fit.FootCue`): its
+    heel and toes when both are seen, else the mean TOC x of what is seen when that leans
+    at least ``min_lean`` towards the heel or the toes; None when neither tells."""
+    from .sheet_fit import FootCue  # noqa: PLC0415
+
+    if not view.mask.any():
+        return None
+    ends = heel_and_toe(view)
+    mean_x = float(view.toc[view.mask][:, 0].mean())
+    if ends is None and abs(mean_x - 0.5) < min_lean:
+        return None
+    return FootCue(ends, mean_x)
+
+
+def _seen(detection) -> int:
+    """Markers (a board) or sides (a sheet) one photo shows."""
+    return len(detection) if isinstance(detection, dict) else 0 if detection is None else detection.seen
 
 
 def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: dict[str, str],
@@ -92,9 +121,10 @@ def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: d
 
     target = REFERENCES[board_name]
     by_name = {v.name: v for v in views}
-    detections = board_detections([by_name[c.name] for c in cameras], folder, photos, target)
+    seen = [by_name[c.name] for c in cameras]
+    detections = _as_markers(board_detections(seen, folder, photos, target), seen, target)
     try:
-        fit = fit_board(cameras, detections, target, _min_markers(target, 3))
+        fit = fit_board(cameras, detections, target, 1 if isinstance(target, Sheet) else 3)
     except BoardError as e:
         raise PoseError(str(e)) from e
     Rz, t = heading_only(1.0 / fit.scale, fit.R.T, -fit.R.T @ fit.t / fit.scale)
@@ -110,12 +140,16 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     heading and origin (from the TOC tracks triangulated with them). Returns (cameras,
     unposed names, RMS px, frame)."""
     from .scale import BoardError, board_cameras  # noqa: PLC0415
+    from .sheet_fit import sheet_cameras  # noqa: PLC0415
 
     target = REFERENCES[board_name]
     detections = board_detections(views, folder, photos, target)
     sizes = [(v.name, v.camera.width, v.camera.height) for v in views]
     try:
-        posed = board_cameras(sizes, detections, target, focal, _min_markers(target, cfg.board_min_markers))
+        if isinstance(target, Sheet):
+            posed = sheet_cameras(sizes, detections, [foot_cue(v) for v in views], target, focal)
+        else:
+            posed = board_cameras(sizes, detections, target, focal, cfg.board_min_markers)
     except BoardError as e:
         raise PoseError(str(e)) from e
     if len(posed.cameras) < cfg.min_views:
@@ -127,5 +161,5 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
     frame = {"side": side, "scale": 1.0, "rms_m": rms, "scale_source": f"board {board_name}",
              "pose_source": f"board {board_name}", "mean_foot_scale": s,
-             "board_markers": {v.name: len(d) for v, d in zip(views, detections)}}
+             "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}
     return cams, posed.unposed, posed.rms_px, frame

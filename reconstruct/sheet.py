@@ -1,16 +1,20 @@
-"""A plain sheet of paper (A4, US Letter) under the foot: its four corners in a photo.
+"""A plain sheet of paper (A4, US Letter) under the foot: its sides in a photo.
 
-The paper is what is bright, unsaturated and plain (no texture) and borders the foot
-standing on it (which may cut it into pieces). The convex hull of those pieces (which
-bridges where the foot and leg hide parts of it) gives four rough sides, and each edge is
-then found to a fraction of a pixel: the whiteness profile across it is sampled at many
-places along it, the point where it crosses half-way between paper and floor is kept, and a
-line is fitted through those points with the ones the foot hides trimmed away. Neighbouring
-lines meet at the corners; an edge too little of which is seen makes the photo refuse.
+The paper is what is bright, unsaturated and plain (no texture), borders the foot standing
+on it (which may cut it into pieces) and is about as plain as the plainest such region (a
+distant glossy floor is plain too, but duller). Its outline, less where it meets the foot or
+the photo's border, falls into straight pieces; collinear pieces are one side, and a side
+with paper beyond it (the sole's line, a shadow) is none. Each side is then found to a
+fraction of a pixel: colour profiles across it are sampled at many places along it, the
+point where the colour leaves the paper's (half-way to the floor's) is kept, and a line is
+fitted through those points with the strays trimmed away. Neighbouring lines meet at the
+corners.
 
-A rectangle looks the same turned by 180 deg, so which corner is which comes from the foot:
-the corner order is the one that puts the toes (high TOC x) towards the sheet's +X, the way
-a person stands on the paper (its long side along the foot).
+A 26 cm foot on 29.7 cm of A4 often hides one side; the photo then reports three sides and
+the hidden one as missing (:class:`SheetSighting`), and ``reconstruct.sheet_fit`` fits the
+cameras to the sides every photo shows. A rectangle looks the same turned by 180 deg, so
+which corner is which comes from the foot: the order that puts the toes (high TOC x)
+towards the sheet's +X, the way a person stands on the paper (its long side along the foot).
 """
 from __future__ import annotations
 
@@ -21,7 +25,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SheetConfig:
-    """Tunables of :func:`detect_sheet` (pixels of the photo unless stated)."""
+    """Tunables of :func:`find_sheet` (pixels of the photo unless stated)."""
 
     min_area: float = 0.02
     """Smallest sheet, as a fraction of the photo's area."""
@@ -36,14 +40,32 @@ class SheetConfig:
     """Paper minus floor whiteness (0..1) a profile needs to count."""
     min_seen: float = 0.15
     """Fraction of an edge that must show paper against floor (a hidden edge is no edge)."""
+    same_paper: float = 0.85
+    """A bright region bordering the foot is paper when its median :func:`paper_score` is at
+    least this fraction of the best one's (a distant, glossy floor is plain too, but duller)."""
+    foot_gap: float = 0.015
+    """The paper's outline this close to the foot (fraction of the photo's diagonal) is the
+    foot's, not an edge of the sheet."""
+    min_side: float = 0.04
+    """Shortest straight piece of outline that counts as (part of) a side (fraction of the
+    photo's diagonal)."""
+    straight_px: float = 1.5
+    """How far a straight piece of outline may stray from its line."""
+    collinear_deg: float = 4.0
+    """Pieces turned less than this (and on one line) are one side."""
+    beyond: float = 0.01
+    """A side with more than this fraction of the paper beyond it is no side of the sheet."""
+    side_turn_deg: float = 30.0
+    """Sides face at least this far apart (else the weaker one is no side)."""
     trim_px: float = 0.75
     """Edge points farther than this (or three robust sigmas, if more) from the fitted line
     are dropped, and the line refitted."""
 
 
 def whiteness(rgb: np.ndarray) -> np.ndarray:
-    """(H, W, 3) uint8 -> (H, W) float in [0, 1]: bright and unsaturated is high (paper)."""
-    x = np.asarray(rgb, np.float32) / 255.0
+    """(..., 3) uint8 (or float in [0, 1]) -> (...) float in [0, 1]: bright and unsaturated
+    is high (paper)."""
+    x = np.asarray(rgb, np.float32) / 255.0 if np.asarray(rgb).dtype == np.uint8 else np.asarray(rgb, np.float32)
     return np.clip(x.mean(-1) - (x.max(-1) - x.min(-1)), 0.0, 1.0)
 
 
@@ -60,10 +82,10 @@ def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
 
 def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> np.ndarray | None:
     """(H, W) bool: the paper. Otsu's threshold of ``score``, opened to cut thin joins; of
-    the bright regions, those that border the ``foot`` mask most (the foot stands on the
-    paper and may cut it into pieces: every region touching the foot at least a tenth as much
-    as the most touching one), or the largest without a mask. None when smaller than
-    ``cfg.min_area``."""
+    the bright regions, those that border the ``foot`` mask (the foot stands on the paper and
+    may cut it into pieces: every region touching the foot at least a tenth as much as the
+    most touching one) and are about as plain as the plainest of them (``cfg.same_paper``),
+    or the largest without a mask. None when smaller than ``cfg.min_area``."""
     import cv2  # noqa: PLC0415
 
     u8 = np.clip(score * 255, 0, 255).astype(np.uint8)
@@ -78,8 +100,9 @@ def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = 
         ring = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
         touch = np.bincount(labels[ring & ~foot], minlength=n)[1:].astype(float)
         if touch.max() > 0:
-            keep = 1 + np.flatnonzero((touch >= touch.max() / 10) & (area >= cfg.min_area * score.size / 20))
-            region = np.isin(labels, keep)
+            near = 1 + np.flatnonzero((touch >= touch.max() / 10) & (area >= cfg.min_area * score.size / 20))
+            level = np.array([np.median(score[labels == k]) for k in near])
+            region = np.isin(labels, near[level >= cfg.same_paper * level.max()])
             return region if region.sum() >= cfg.min_area * score.size else None
     k = 1 + int(np.argmax(area))
     if area[k - 1] < cfg.min_area * score.size:
@@ -87,43 +110,134 @@ def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = 
     return labels == k
 
 
-def rough_quad(region: np.ndarray) -> np.ndarray | None:
-    """(4, 2) corners (project pixel convention, centres at +0.5) of the region's convex
-    hull as a quadrilateral: the hull (which bridges where the foot bites into an edge) is
-    simplified, and its four longest sides, extended, meet at the corners, so a corner the
-    foot hides is still found. None when the hull has fewer than four sides."""
+def paper_sides(region: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> list | None:
+    """The sheet's four sides, roughly: (centre, unit direction, outward unit normal) per
+    side, or None for the one side the foot hides; None when fewer than three are seen.
+
+    The region's outline, less where it meets the foot (or the photo's border), falls into
+    straight runs (Douglas-Peucker); collinear runs (a side the foot cuts in two) are one
+    side, and the longest runs facing four different ways (with no paper beyond them) are
+    the sides, in the order their outward normals turn; with three, the hidden one lies
+    between the two that do not meet at a corner of the paper. Pixels: the project
+    convention (centres at +0.5).
+    """
+    diagonal = float(np.hypot(*region.shape))
+    runs = _free_runs(region, foot, cfg.foot_gap * diagonal)
+    segs = [seg for run in runs for seg in _straight_pieces(run, cfg, diagonal)]
+    sides = []
+    rows, cols = np.nonzero(region)
+    paper = np.stack([cols, rows], 1) + 0.5
+    for pts in sorted(_merge_collinear(segs, cfg), key=len, reverse=True):
+        centre, d = fit_line(pts)
+        n = np.array([-d[1], d[0]])
+        n = -n if np.median((paper - centre) @ n) > 0 else n  # away from the paper
+        if np.mean((paper - centre) @ n > 3.0) > cfg.beyond:
+            continue  # paper on both sides: the foot's outline or a shadow, not the sheet's edge
+        if all(np.degrees(np.arccos(np.clip(n @ m, -1, 1))) > cfg.side_turn_deg for _, _, m in sides):
+            sides.append((centre, d, n))
+        if len(sides) == 4:
+            break
+    if len(sides) < 3:
+        return None
+    sides.sort(key=lambda side: np.arctan2(side[2][1], side[2][0]))
+    if len(sides) == 3:  # the hidden side lies between the two sides that meet away from the paper
+        gap = []
+        for i in range(3):
+            try:
+                corner = _meet(sides[i][:2], sides[(i + 1) % 3][:2])
+            except np.linalg.LinAlgError:
+                corner = np.array([np.inf, np.inf])
+            gap.append(np.min(np.linalg.norm(paper - corner, axis=1)))
+        k = int(np.argmax(gap))
+        sides.insert(k + 1, None)
+    return sides
+
+
+def _free_runs(region: np.ndarray, foot: np.ndarray | None, gap_px: float) -> list[np.ndarray]:
+    """Consecutive points (N, 2), project pixels, of the region's outline that are paper
+    against floor: not within ``gap_px`` of the foot nor on the photo's border."""
     import cv2  # noqa: PLC0415
 
+    h, w = region.shape
+    blocked = np.zeros((h, w), bool)
+    if foot is not None:
+        r = int(np.ceil(gap_px))
+        blocked = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
     contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    hull = cv2.convexHull(np.concatenate(contours))
-    poly = cv2.approxPolyDP(hull, 0.015 * cv2.arcLength(hull, True), True).reshape(-1, 2).astype(np.float64)
-    if len(poly) < 4:
-        return None
-    side = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1)
-    keep = np.sort(np.argsort(side)[-4:])
-    lines = [(poly[i], np.roll(poly, -1, axis=0)[i] - poly[i]) for i in keep]
-    try:
-        quad = np.array([_meet(lines[i - 1], lines[i]) for i in range(4)])
-    except np.linalg.LinAlgError:
-        return None
-    return quad + 0.5
+    runs = []
+    for c in contours:
+        c = c.reshape(-1, 2)
+        free = ~blocked[c[:, 1], c[:, 0]] & (c[:, 0] > 1) & (c[:, 1] > 1) & (c[:, 0] < w - 2) & (c[:, 1] < h - 2)
+        if free.all():
+            runs.append(c)
+            continue
+        start = int(np.argmin(free))  # a blocked point: runs are cut there
+        c, free = np.roll(c, -start, axis=0), np.roll(free, -start)
+        edges = np.flatnonzero(np.diff(free.astype(int)))
+        for a, b in zip(edges[::2] + 1, edges[1::2] + 1):
+            runs.append(c[a:b])
+        if len(edges) % 2:
+            runs.append(c[edges[-1] + 1:])
+    return [r.astype(np.float64) + 0.5 for r in runs]
+
+
+def _straight_pieces(run: np.ndarray, cfg: SheetConfig, diagonal: float) -> list[np.ndarray]:
+    """The straight pieces, at least ``cfg.min_side`` of the photo's ``diagonal`` long, of
+    one run of outline points (Douglas-Peucker to ``cfg.straight_px``)."""
+    import cv2  # noqa: PLC0415
+
+    if len(run) < 2:
+        return []
+    poly = cv2.approxPolyDP(run.astype(np.float32).reshape(-1, 1, 2), cfg.straight_px, False).reshape(-1, 2)
+    at, start = [], 0
+    for v in poly:  # the vertices' places along the run (it may pass a pixel twice)
+        start += int(np.argmin(np.sum((run[start:] - v) ** 2, axis=1)))
+        at.append(start)
+    return [run[a:b + 1] for a, b in zip(at[:-1], at[1:])
+            if np.linalg.norm(run[b] - run[a]) >= cfg.min_side * diagonal]
+
+
+def _merge_collinear(pieces: list[np.ndarray], cfg: SheetConfig) -> list[np.ndarray]:
+    """Pieces on one line (within ``cfg.collinear_deg`` and twice ``cfg.straight_px``: one
+    side the foot cuts in two) joined into one point set each."""
+    groups: list[np.ndarray] = []
+    for pts in sorted(pieces, key=len, reverse=True):
+        c, d = fit_line(pts)
+        for g, grp in enumerate(groups):
+            gc, gd = fit_line(grp)
+            normal = np.array([-gd[1], gd[0]])
+            close = abs((c - gc) @ normal) < 2 * cfg.straight_px
+            if close and np.degrees(np.arccos(min(1.0, abs(d @ gd)))) < cfg.collinear_deg:
+                groups[g] = np.concatenate([grp, pts])
+                break
+        else:
+            groups.append(pts)
+    return groups
 
 
 def _sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Bilinear values of ``img`` (H, W) at project pixel coordinates ``uv`` (..., 2)."""
+    """Bilinear values of ``img`` (H, W) or (H, W, C) at project pixel coordinates ``uv``
+    (..., 2): shape (...) or (..., C)."""
     from .matching import sample_bilinear  # noqa: PLC0415
 
     flat = uv.reshape(-1, 2)
-    return sample_bilinear(img[..., None], flat[:, 0], flat[:, 1])[:, 0].reshape(uv.shape[:-1])
+    if img.ndim == 2:
+        return sample_bilinear(img[..., None], flat[:, 0], flat[:, 1])[:, 0].reshape(uv.shape[:-1])
+    return sample_bilinear(img, flat[:, 0], flat[:, 1]).reshape(*uv.shape[:-1], img.shape[-1])
 
 
-def edge_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray, paper: float,
-              cfg: SheetConfig) -> tuple[np.ndarray, np.ndarray] | None:
-    """Sub-pixel line (point, unit direction) of the paper's edge near the segment a -> b.
+def edge_points(rgb: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray, paper: float,
+                cfg: SheetConfig, foot: np.ndarray | None = None) -> np.ndarray | None:
+    """(N, 2) sub-pixel points (project pixel convention) of the paper's edge near the
+    segment a -> b, the ones off the fitted line trimmed away (:func:`fit_line`).
 
-    ``img``: :func:`whiteness`; ``outward``: unit normal pointing off the paper; ``paper``:
-    the paper's whiteness. Profiles whose inner side is not paper (the foot, a shadow) are
-    skipped. None when too little of the edge is seen.
+    ``rgb``: (H, W, 3) float photo in [0, 1]; ``outward``: unit normal pointing off the
+    paper; ``paper``: the paper's :func:`whiteness`; ``foot``: (H, W) bool mask of the foot.
+    Each profile measures how far every sample's colour is from the paper's at its inner
+    end (so shading on the paper does not move the edge), and the edge is where that first
+    passes half the floor's. Profiles whose inner side is not paper (a shadow), with too
+    little contrast, or that cross the foot (its outline is no paper edge) are skipped.
+    None when too little of the edge is seen.
     """
     s = np.linspace(0.1, 0.9, cfg.samples)
     base = a + s[:, None] * (b - a)
@@ -131,10 +245,15 @@ def edge_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray
     # shrink the region), so the profile reaches twice as far out as in
     p = cfg.profile_px
     offs = np.linspace(-p, 2 * p, int(12 * p) + 1)
-    prof = _sample(img, base[:, None, :] + offs[None, :, None] * outward)  # (S, O)
-    inner = np.median(prof[:, offs < -p / 2], axis=1)
+    at = base[:, None, :] + offs[None, :, None] * outward
+    colour = _sample(rgb, at)  # (S, O, 3)
+    paper_rgb = np.median(colour[:, offs < -p / 2], axis=1)  # (S, 3)
+    prof = -np.linalg.norm(colour - paper_rgb[:, None], axis=-1)  # 0 on paper, below off it
+    inner = np.zeros(len(base))
     outer = np.median(prof[:, offs > 1.5 * p], axis=1)
-    good = (inner - outer > cfg.min_contrast) & (np.abs(inner - paper) < 0.5 * (paper - outer))
+    good = (inner - outer > cfg.min_contrast) & (np.abs(whiteness(paper_rgb) - paper) < 0.25)
+    if foot is not None:
+        good &= _sample(foot.astype(np.float32), at).max(axis=1) < 0.5
     if good.mean() < cfg.min_seen:
         return None
     level = (inner + outer) / 2
@@ -154,15 +273,16 @@ def edge_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray
     for _ in range(3):
         if len(pts) < 8:
             return None
-        centre = pts.mean(0)
-        direction = np.linalg.svd(pts - centre)[2][0]
-        normal = np.array([-direction[1], direction[0]])
-        res = np.abs((pts - centre) @ normal)
+        centre, direction = fit_line(pts)
+        res = np.abs((pts - centre) @ np.array([-direction[1], direction[0]]))
         pts = pts[res < max(cfg.trim_px, 3.0 * 1.4826 * np.median(res))]
-    if len(pts) < 8:
-        return None
-    centre = pts.mean(0)
-    return centre, np.linalg.svd(pts - centre)[2][0]
+    return pts if len(pts) >= 8 else None
+
+
+def fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Total least-squares line through (N, 2) points: (centre, unit direction)."""
+    centre = points.mean(0)
+    return centre, np.linalg.svd(points - centre)[2][0]
 
 
 def _meet(l1, l2) -> np.ndarray:
@@ -172,35 +292,91 @@ def _meet(l1, l2) -> np.ndarray:
     return p + s[0] * d
 
 
-def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
-                 foot: np.ndarray | None = None) -> np.ndarray | None:
-    """(4, 2) sub-pixel corners of the sheet in an (H, W, 3) uint8 photo, or None when no
-    four-sided bright region is found; ``foot``: (H, W) bool mask of the foot (picks the
-    paper it stands on). Their order is the one the sheet's corners (-X, -Y), (+X, -Y),
-    (+X, +Y), (-X, +Y) take in a photo from above, up to a cyclic shift
-    (:func:`order_by_foot` picks it)."""
+@dataclass(frozen=True)
+class SheetSighting:
+    """What one photo shows of the sheet: ``quad`` (4, 2) its corners (pixels; sub-pixel
+    where both edges meeting there are seen, else from the paper's outline), and ``edges``
+    the sub-pixel points of side i (corner i -> corner i + 1), or None for a side the foot
+    hides. Sides and corners run the way the sheet's (-X, -Y), (+X, -Y), (+X, +Y), (-X, +Y)
+    do in a photo from above, up to a cyclic shift (which the foot on it decides:
+    :func:`order_by_foot`, ``reconstruct.sheet_fit``)."""
+
+    quad: np.ndarray
+    edges: tuple
+
+    @property
+    def seen(self) -> int:
+        """How many of the four sides are seen."""
+        return sum(e is not None for e in self.edges)
+
+    @property
+    def corners(self) -> np.ndarray | None:
+        """(4, 2) sub-pixel corners when all four sides are seen, else None."""
+        return self.quad if self.seen == 4 else None
+
+    def scaled(self, factor: float) -> "SheetSighting":
+        """The same sighting in pixels ``factor`` times as large (another image size)."""
+        return SheetSighting(self.quad * factor, tuple(None if e is None else e * factor for e in self.edges))
+
+
+def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
+               foot: np.ndarray | None = None) -> SheetSighting | None:
+    """The sheet in an (H, W, 3) uint8 photo (``foot``: (H, W) bool mask of the foot, which
+    picks the paper it stands on and hides parts of it), or None when no bright region with
+    three or more straight sides is found."""
     white = whiteness(rgb)
+    colour = np.asarray(rgb, np.float32) / 255.0
     region = sheet_region(paper_score(rgb, cfg), cfg, foot)
-    quad = None if region is None else rough_quad(region)
-    if quad is None:
+    sides = None if region is None else paper_sides(region, cfg, foot)
+    if sides is None:
         return None
+    lines = [None if side is None else side[:2] for side in sides]
+    quad = _rough_corners(lines, region)
     if _signed_area(quad) < 0:
-        quad = quad[::-1]
+        lines = lines[::-1]
+        quad = _rough_corners(lines, region)
     paper = _paper_level(white, quad)
+    edges: list = [None] * 4
     for _ in range(2):
-        lines = []
         for i in range(4):
+            if lines[i] is None:
+                continue
             a, b = quad[i], quad[(i + 1) % 4]
             d = (b - a) / np.linalg.norm(b - a)
-            line = edge_line(white, a, b, np.array([-d[1], d[0]]), paper, cfg)  # off the paper
-            if line is None:
-                return None
-            lines.append(line)
-        try:
-            quad = np.array([_meet(lines[i - 1], lines[i]) for i in range(4)])
-        except np.linalg.LinAlgError:
-            return None
+            edges[i] = edge_points(colour, a, b, np.array([-d[1], d[0]]), paper, cfg, foot)  # off the paper
+            lines[i] = None if edges[i] is None else fit_line(edges[i])
+        quad = np.array([quad[i] if lines[i - 1] is None or lines[i] is None else _meet(lines[i - 1], lines[i])
+                         for i in range(4)])
+    return SheetSighting(quad, tuple(edges))
+
+
+def _rough_corners(lines: list, region: np.ndarray) -> np.ndarray:
+    """(4, 2) corners: corner i where sides i - 1 and i meet; next to a hidden side, where
+    the paper along the side that is seen ends (within 4 px of it)."""
+    rows, cols = np.nonzero(region)
+    paper = np.stack([cols, rows], 1) + 0.5
+    quad = np.zeros((4, 2))
+    for i in range(4):
+        before, after = lines[i - 1], lines[i]
+        if before is not None and after is not None:
+            quad[i] = _meet(before, after)
+            continue
+        (c, d), known = (before, _meet(lines[i - 2], before)) if after is None else (after, _meet(after, lines[(i + 1) % 4]))
+        near = paper[np.abs((paper - known) @ np.array([-d[1], d[0]])) < 4.0]
+        along = (near - known) @ d
+        far = along.max() if along.mean() > 0 else along.min()
+        quad[i] = known + far * d
     return quad
+
+
+def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
+                 foot: np.ndarray | None = None) -> np.ndarray | None:
+    """(4, 2) sub-pixel corners of the sheet (:func:`find_sheet`), or None unless all four
+    sides are seen. Their order is the one the sheet's corners (-X, -Y), (+X, -Y),
+    (+X, +Y), (-X, +Y) take in a photo from above, up to a cyclic shift
+    (:func:`order_by_foot` picks it)."""
+    sighting = find_sheet(rgb, cfg, foot)
+    return None if sighting is None else sighting.corners
 
 
 def _paper_level(white: np.ndarray, quad: np.ndarray) -> float:
@@ -225,11 +401,16 @@ def order_by_foot(corners: np.ndarray, size_m: tuple[float, float], heel_uv: np.
     """``corners`` (4, 2) cyclically shifted so they are the sheet's (-X, -Y), (+X, -Y),
     (+X, +Y), (-X, +Y) corners: the shift whose homography maps the heel -> toe direction
     (image points) closest to the sheet's +X."""
+    return np.roll(corners, -_foot_shift(corners, size_m, heel_uv, toe_uv), axis=0)
+
+
+def _foot_shift(corners: np.ndarray, size_m: tuple[float, float], heel_uv: np.ndarray,
+                toe_uv: np.ndarray) -> int:
     import cv2  # noqa: PLC0415
 
     L, W = size_m
     plane = np.array([[-L / 2, -W / 2], [L / 2, -W / 2], [L / 2, W / 2], [-L / 2, W / 2]])
-    best, best_score = corners, -np.inf
+    best, best_score = 0, -np.inf
     for shift in range(4):
         c = np.roll(corners, -shift, axis=0)
         H = cv2.getPerspectiveTransform(c.astype(np.float32), plane.astype(np.float32))
@@ -237,5 +418,5 @@ def order_by_foot(corners: np.ndarray, size_m: tuple[float, float], heel_uv: np.
         d = ends[1] - ends[0]
         score = d[0] / (np.linalg.norm(d) + 1e-12)
         if score > best_score:
-            best, best_score = c, score
+            best, best_score = shift, score
     return best

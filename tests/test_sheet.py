@@ -1,10 +1,14 @@
 """reconstruct.sheet: the corners of a plain A4 sheet under the foot, found to a fraction of
 a pixel on photos synthesised by ray-casting the floor (no Blender), and ordered by the foot."""
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from foot.camera import Camera
-from reconstruct.sheet import _signed_area, detect_sheet, order_by_foot
+from reconstruct.sheet import SheetConfig, _signed_area, detect_sheet, find_sheet, order_by_foot, sheet_region
 from tests.helpers.synthetic import ring_cameras
 
 A4 = (0.297, 0.210)
@@ -62,14 +66,45 @@ def test_sheet_corners_to_a_fraction_of_a_pixel(k):
     assert err.max() < 0.5, err  # sub-pixel on every corner, in the sheet's own order
 
 
-def test_a_sheet_whose_edge_the_foot_hides_is_refused():
-    """A foot over most of one long edge (and so over its corners' neighbourhood): no corners
-    rather than wrong ones."""
+def test_a_side_the_foot_hides_is_reported_hidden():
+    """A foot over most of one long side (and so over its corners' neighbourhood): no four
+    corners, but the three sides seen, each on its true line to a fraction of a pixel, and
+    the hidden one in its place in the cyclic order."""
     rng = np.random.default_rng(1)
     cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
                        width=360, height=480)[1]
-    assert detect_sheet(sheet_photo(cam, rng, foot_y=-0.085)) is None
+    photo = sheet_photo(cam, rng, foot_y=-0.085)
+    assert detect_sheet(photo) is None
+    got = find_sheet(photo)
+    assert got.seen == 3
+    truth = cam.project(sheet_corners())[0]
+    for i, pts in enumerate(got.edges):
+        if pts is None:
+            continue
+        dist = [_line_distance(pts, truth[k], truth[(k + 1) % 4]) for k in range(4)]
+        assert min(dist) < 0.3, dist
+    hidden = got.edges.index(None)  # the long side at -Y, between the two short sides
+    near = [int(np.argmin([_line_distance(got.edges[(hidden + j) % 4], truth[k], truth[(k + 1) % 4])
+                           for k in range(4)])) for j in (1, 3)]
+    assert sorted(near) == [1, 3]
     assert detect_sheet(sheet_photo(cam, rng)) is not None  # the same view, the foot in the middle
+
+
+def _line_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = (b - a) / np.linalg.norm(b - a)
+    return float(np.median(np.abs((pts - a) @ np.array([-d[1], d[0]]))))
+
+
+def test_the_paper_is_the_plainest_region_by_the_foot():
+    """A dull plain region (a distant glossy floor) touching the foot more than the paper
+    does is not taken for paper."""
+    score = np.zeros((200, 300))
+    score[100:180, 40:260] = 0.9  # the paper
+    score[0:60, :] = 0.5  # the far floor, plain but duller
+    foot = np.zeros((200, 300), bool)
+    foot[30:120, 120:180] = True  # the leg crosses the far floor, the foot stands on the paper
+    region = sheet_region(score, SheetConfig(), foot)
+    assert region[150, 100] and not region[20, 100]
 
 
 def test_no_sheet_is_none():
@@ -80,15 +115,14 @@ def test_no_sheet_is_none():
 
 def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
     """Photos of a FIND foot on an A4 sheet, no cameras, TOC 30x coarser than matching needs:
-    run_poses(board=a4) poses the photos that show all four edges from the sheet's corners,
-    within the issue's 1 deg / 5 mm, lengths within 0.5 % and the floor within 0.5 deg; the
-    photos where the foot hides an edge (a 26 cm foot on 29.7 cm of paper) are named as
-    left out, never posed wrongly."""
+    ``python -m reconstruct.poses board=a4`` poses the photos from the sheet's edges (those
+    where the foot hides a side too), within the issue's 1 deg / 5 mm, lengths within 0.5 %
+    and the floor within 0.5 deg. TOC poses fail on such a TOC, so this also runs the
+    fallback from the command line."""
     from PIL import Image
 
     from foot.model import default_model
     from foot.scene import Scene
-    from reconstruct.poses import PosesArgs, run_poses
     from tests.helpers.synthetic import floor_frame_errors, rotation_deg, write_coarse_predictions, write_scene
 
     model = default_model()
@@ -103,8 +137,12 @@ def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
         mask = write_coarse_predictions(folder, [c], rng)[c.name]
         Image.fromarray(sheet_photo(c, rng, foot_y=None, foot_mask=mask)).save(folder / "images" / f"{c.name}.png")
     (folder / "cameras.json").unlink()
-    report = run_poses(PosesArgs(scene=str(folder), inputs="pred", board="a4"))
-    assert report["pose_source"] == "board a4" and len(report["registered"]) >= 3, report
+    done = subprocess.run([sys.executable, "-m", "reconstruct.poses", f"scene={folder}", "inputs=pred", "board=a4"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    report = json.loads((folder / "poses.json").read_text())
+    hidden = sum(1 for v in report["board_seen"].values() if v == 3)
+    assert report["pose_source"] == "board a4" and len(report["registered"]) >= 8 and hidden, report
     assert sorted(report["registered"] + report["unregistered"]) == [c.name for c in cams]
     got = {c.name: c for c in Scene(folder).cameras()}
     cams = [c for c in cams if c.name in got]

@@ -1,0 +1,98 @@
+"""reconstruct.sheet_fit: cameras from the edges of a plain sheet, three or four sides a
+photo, fitted jointly with one focal length; checked against the true cameras."""
+import numpy as np
+import pytest
+
+from foot.board import PAPER
+from reconstruct.scale import BoardError
+from reconstruct.sheet import SheetSighting
+from reconstruct.sheet_fit import FootCue, sheet_cameras
+from tests.helpers.synthetic import ring_cameras, rotation_deg
+
+A4 = PAPER["a4"]
+HEEL_TOE = np.array([[-0.11, 0.0, 0.03], [0.11, 0.0, 0.01]])
+
+
+def sighting(cam, rng, hide: int | None = None, shift: int = 0, noise_px: float = 0.2,
+             off_px: dict | None = None) -> SheetSighting:
+    """What a detector would report: 60 noisy points on each side (corner i -> i + 1), the
+    side ``hide`` missing and its corners 15 px astray, sides ``off_px`` {side: pixels}
+    moved sideways (a misdetection), all in an arbitrary cyclic order (``shift``)."""
+    corners = cam.project(A4.corners()[0])[0]
+    quad = corners + rng.normal(0, 0.3, corners.shape)
+    edges = []
+    for i in range(4):
+        a, b = corners[i], corners[(i + 1) % 4]
+        d = (b - a) / np.linalg.norm(b - a)
+        normal = np.array([-d[1], d[0]])
+        s = np.linspace(0.15, 0.85, 60)[:, None]
+        pts = a + s * (b - a) + rng.normal(0, noise_px, (60, 1)) * normal
+        edges.append(pts + (off_px or {}).get(i, 0.0) * normal)
+    if hide is not None:
+        edges[hide] = None
+        quad[hide] += rng.normal(0, 15, 2)
+        quad[(hide + 1) % 4] += rng.normal(0, 15, 2)
+    return SheetSighting(np.roll(quad, -shift, axis=0), tuple(edges[shift:] + edges[:shift]))
+
+
+def cameras_and_inputs(rng, n=8, **kw):
+    cams = ring_cameras(n, target=(0.0, 0.0, 0.04), radius=0.5, elevations=(25.0, 45.0, 70.0), f=520.0)
+    hidden = {1: 2, 4: 0, 6: 3}  # a 26 cm foot hides one side in several photos
+    sights = [sighting(c, rng, hide=hidden.get(k), shift=k % 4, **kw) for k, c in enumerate(cams)]
+    headings = [FootCue(tuple(c.project(HEEL_TOE)[0]), 0.5) for c in cams]
+    sizes = [(c.name, c.width, c.height) for c in cams]
+    return cams, sizes, sights, headings
+
+
+def test_cameras_from_three_or_four_sides_a_photo():
+    rng = np.random.default_rng(0)
+    cams, sizes, sights, headings = cameras_and_inputs(rng)
+    got = sheet_cameras(sizes, sights, headings, A4, [600.0] * len(cams))  # focal prior 15 % off
+    assert got.unposed == [] and len(got.cameras) == len(cams)
+    for g, c, s in zip(got.cameras, cams, sights):  # the sheet frame is the world frame here
+        assert abs(g.K[0, 0] / 520.0 - 1) < 0.003
+        # three sides fix a camera with no redundancy: 0.2 px of noise moves it more
+        rot, centre = (0.1, 0.0015) if s.seen == 4 else (0.6, 0.008)
+        assert rotation_deg(g.R, c.R) < rot, g.name
+        assert np.linalg.norm(g.center - c.center) < centre, g.name
+    assert got.rms_px < 0.3
+
+
+def test_a_misdetected_side_is_dropped_not_fitted():
+    """One photo's side found 25 px off (the foot's sole taken for an edge): the photo is
+    still posed from its other three sides, as well as three sides allow (fitting the bad
+    side would move it by degrees)."""
+    rng = np.random.default_rng(1)
+    cams, sizes, sights, headings = cameras_and_inputs(rng)
+    sights[3] = sighting(cams[3], rng, off_px={1: 25.0})
+    got = {c.name: c for c in sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams)).cameras}
+    assert rotation_deg(got[cams[3].name].R, cams[3].R) < 0.6
+    assert np.linalg.norm(got[cams[3].name].center - cams[3].center) < 0.008
+
+
+def test_photos_without_the_foot_or_three_sides_are_left_out():
+    rng = np.random.default_rng(2)
+    cams, sizes, sights, headings = cameras_and_inputs(rng)
+    sights[2] = SheetSighting(sights[2].quad, (None, None) + sights[2].edges[2:])
+    headings[5] = None
+    sights[7] = None
+    got = sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams))
+    assert got.unposed == [cams[k].name for k in (2, 5, 7)]
+
+
+def test_too_few_photos_is_a_clear_error():
+    rng = np.random.default_rng(3)
+    cams, sizes, sights, headings = cameras_and_inputs(rng, n=3)
+    with pytest.raises(BoardError, match="only 1 photos show three or more of its sides"):
+        sheet_cameras(sizes, [sights[0], None, None], headings, A4, [520.0] * 3)
+
+
+def test_a_photo_from_behind_is_turned_by_the_heel_it_sees():
+    """Photo 4 stands at the heel's end (-X) and sees no toes: the mean TOC x it sees (the
+    heel, near 0) turns the sheet; the toes' cue (near 1) would turn it by 180 deg."""
+    rng = np.random.default_rng(4)
+    cams, sizes, sights, headings = cameras_and_inputs(rng)
+    for mean_x, want in ((0.1, 0.0), (0.9, 180.0)):
+        headings[4] = FootCue(None, mean_x)
+        got = {c.name: c for c in sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams)).cameras}
+        assert abs(rotation_deg(got[cams[4].name].R, cams[4].R) - want) < 0.6
