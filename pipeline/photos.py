@@ -15,7 +15,7 @@ Each step is the command a user would type (``sys.executable -m ...``, logs in `
 
 With ``board=aruco_a3`` (the foot standing on the printed marker frame) or ``board=a4`` /
 ``board=letter`` (a plain sheet of paper) the cameras, the scale and the floor come from the
-board's markers or the sheet's corners, so even coarse predictions give metric poses;
+board's markers or the sheet's sides, so even coarse predictions give metric poses;
 without a reference in view the cameras come from TOC matches and the metric scale is the
 mean FIND foot's (``OUT/poses.json`` says so and by how much it may be off).
 """

@@ -6,8 +6,9 @@ are rarely all in view. Three sides of a rectangle of known size do fix a camera
 and photos of one size share one focal length: every photo's pose and the focal lengths are
 fitted together (Levenberg-Marquardt, scipy) so that each side's sub-pixel edge points
 (reconstruct.sheet) lie on the projection of that side, with a robust loss. The start is
-OpenCV's planar calibration on the photos that show all four corners (else the focal prior),
-then each photo's pose from its corners (IPPE). A side whose points stay off its line after
+the focal length at which the photos that show all four corners see right angles (their
+vanishing points; else the focal prior), then each photo's pose from its corners (IPPE) and
+its edges, in every cyclic order of its sides. A side whose points stay off its line after
 the fit (the foot's sole or a shadow taken for an edge) is dropped, and a photo left with
 fewer than three sides, or fitting worse than ``max_rms_px``, is left out and named.
 """
@@ -20,7 +21,7 @@ import numpy as np
 from foot.board import Sheet
 from foot.camera import Camera, intrinsics
 
-from .scale import BoardCameras, BoardError, _by_size, _calibrate
+from .scale import BoardCameras, BoardError, _by_size
 from .sheet import SheetSighting
 
 
@@ -136,11 +137,11 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
     ``side_px`` (median) is dropped. None when no order fits within ``max_px`` (median)."""
     import cv2  # noqa: PLC0415
 
-    K = intrinsics(f, w, h) - np.array([[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]])  # OpenCV: centres at integers
+    K = intrinsics(f, w, h)  # with the project's pixels on both sides no half-pixel shift enters
     tries = []
     for k in range(4):
         edges = list(sighting.edges[k:] + sighting.edges[:k])
-        img = np.roll(sighting.quad, -k, axis=0) - 0.5
+        img = np.roll(sighting.quad, -k, axis=0)
         ok, rvec, tvec = cv2.solvePnP(corners, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
         if not ok:
             continue

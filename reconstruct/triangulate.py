@@ -115,7 +115,10 @@ def refine(X: np.ndarray, uv: np.ndarray, valid: np.ndarray, cameras: list[Camer
     per_view = _per_view(valid)
     JtJ, Jtr, c0 = _normal_equations(X, uv, cameras, per_view, weights)
     for _ in range(iters):
-        Xn = X - np.linalg.solve(JtJ + 1e-9 * np.eye(3), Jtr[..., None])[..., 0]
+        Xn = X.copy()
+        ok = np.isfinite(JtJ).all((1, 2)) & np.isfinite(Jtr).all(1)  # a point at a camera's centre: no step
+        damp = 1e-9 * (np.trace(JtJ[ok], axis1=1, axis2=2) / 3 + 1.0)  # relative: JtJ may be ~1e20 there
+        Xn[ok] = X[ok] - np.linalg.solve(JtJ[ok] + damp[:, None, None] * np.eye(3), Jtr[ok][..., None])[..., 0]
         JtJ1, Jtr1, c1 = _normal_equations(Xn, uv, cameras, per_view, weights)
         better = c1 < c0
         X = np.where(better[:, None], Xn, X)

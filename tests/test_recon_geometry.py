@@ -50,6 +50,24 @@ def test_gauss_newton_lowers_reprojection_error_under_noise():
     assert np.linalg.norm(ref - X, axis=1).mean() < 1e-3
 
 
+def test_refinement_leaves_a_degenerate_start_and_refines_the_rest():
+    """Starts at a camera's centre and in its image plane (Jacobians infinite, or ~1e20 and
+    of rank one: numpy's solve raised "Singular matrix") stop nothing: the other points are
+    refined as usual."""
+    from reconstruct.triangulate import refine
+
+    rng = np.random.default_rng(2)
+    cams = _ring(6)
+    X, uv, valid = _tracks(rng, cams, M=50)
+    start = X + rng.normal(0, 1e-3, X.shape)
+    start[0] = cams[0].center
+    start[1] = cams[0].center + 0.01 * cams[0].R[0] + 1e-9 * cams[0].R[2]  # in its image plane
+    valid[:2, 0] = True
+    got = refine(start, uv, valid, cams, iters=3)
+    assert np.all(got[0] == start[0]) and np.all(np.isfinite(got))
+    assert np.abs(got[2:] - X[2:]).max() < 1e-6
+
+
 def test_triangulate_rejects_single_view_tracks():
     cams = _ring(3)
     uv = np.zeros((2, 3, 2))

@@ -14,11 +14,11 @@ HEEL_TOE = np.array([[-0.11, 0.0, 0.03], [0.11, 0.0, 0.01]])
 
 
 def sighting(cam, rng, hide: int | None = None, shift: int = 0, noise_px: float = 0.2,
-             off_px: dict | None = None) -> SheetSighting:
+             off_px: dict | None = None, sheet=A4) -> SheetSighting:
     """What a detector would report: 60 noisy points on each side (corner i -> i + 1), the
     side ``hide`` missing and its corners 15 px astray, sides ``off_px`` {side: pixels}
     moved sideways (a misdetection), all in an arbitrary cyclic order (``shift``)."""
-    corners = cam.project(A4.corners()[0])[0]
+    corners = cam.project(sheet.corners()[0])[0]
     quad = corners + rng.normal(0, 0.3, corners.shape)
     edges = []
     for i in range(4):
@@ -35,19 +35,20 @@ def sighting(cam, rng, hide: int | None = None, shift: int = 0, noise_px: float 
     return SheetSighting(np.roll(quad, -shift, axis=0), tuple(edges[shift:] + edges[:shift]))
 
 
-def cameras_and_inputs(rng, n=8, **kw):
+def cameras_and_inputs(rng, n=8, sheet=A4):
     cams = ring_cameras(n, target=(0.0, 0.0, 0.04), radius=0.5, elevations=(25.0, 45.0, 70.0), f=520.0)
     hidden = {1: 2, 4: 0, 6: 3}  # a 26 cm foot hides one side in several photos
-    sights = [sighting(c, rng, hide=hidden.get(k), shift=k % 4, **kw) for k, c in enumerate(cams)]
+    sights = [sighting(c, rng, hide=hidden.get(k), shift=k % 4, sheet=sheet) for k, c in enumerate(cams)]
     headings = [FootCue(tuple(c.project(HEEL_TOE)[0]), 0.5) for c in cams]
     sizes = [(c.name, c.width, c.height) for c in cams]
     return cams, sizes, sights, headings
 
 
-def test_cameras_from_three_or_four_sides_a_photo():
+@pytest.mark.parametrize("paper", ["a4", "letter"])
+def test_cameras_from_three_or_four_sides_a_photo(paper):
     rng = np.random.default_rng(0)
-    cams, sizes, sights, headings = cameras_and_inputs(rng)
-    got = sheet_cameras(sizes, sights, headings, A4, [600.0] * len(cams))  # focal prior 15 % off
+    cams, sizes, sights, headings = cameras_and_inputs(rng, sheet=PAPER[paper])
+    got = sheet_cameras(sizes, sights, headings, PAPER[paper], [600.0] * len(cams))  # focal prior 15 % off
     assert got.unposed == [] and len(got.cameras) == len(cams)
     for g, c, s in zip(got.cameras, cams, sights):  # the sheet frame is the world frame here
         assert abs(g.K[0, 0] / 520.0 - 1) < 0.003

@@ -1,0 +1,112 @@
+"""Where poses from TOC matches alone stop working: pose error against TOC error.
+
+Usage: python -m benchmarks.poses_curve [--scene DIR] [--alphas 0,0.02,0.05,0.1,0.2,0.35,0.5,1]
+                                        [--plot PNG]
+
+A rendered eval scene with both the exact labels (``oracle/``) and the shipped predictor's
+maps (``pred/``) (default the A4 scene of ``benchmarks.poses``; run that first) gives TOC
+maps between the two: ``oracle + alpha * (pred - oracle)`` on the foot, the exact mask, so
+alpha = 1 is the predictor's own error with its spatial structure and alpha = 0 is exact.
+For each alpha the cameras are withheld and ``python -m reconstruct.poses poses_from=toc``
+(no reference) recovers them. Printed per alpha: the TOC error (median over the foot, box
+units), the views registered, rotation and camera-centre errors after the best similarity
+(or why it failed), and seconds; plotted to ``--plot``.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.poses import pose_table
+from foot.exr import read_maps, write_maps
+from foot.scene import Scene
+
+
+def blend(scene: Path, out: Path, alpha: float) -> float:
+    """Write ``out/pred/NAME.exr``: the oracle maps with the TOC moved ``alpha`` of the way
+    to the prediction (where the prediction has the foot too). Returns the median TOC error."""
+    errors = []
+    (out / "pred").mkdir(parents=True, exist_ok=True)
+    for f in sorted((scene / "oracle").glob("*.exr")):
+        truth, pred = read_maps(f), read_maps(scene / "pred" / f.name)
+        mask = truth["mask"] > 0.5
+        mask = mask[..., 0] if mask.ndim == 3 else mask
+        both = mask & ((pred["mask"][..., 0] if pred["mask"].ndim == 3 else pred["mask"]) > 0.5)
+        toc = truth["toc"].copy()
+        toc[both] += alpha * (pred["toc"][both] - truth["toc"][both])
+        errors.append(np.linalg.norm(toc[mask] - truth["toc"][mask], axis=1))
+        write_maps(out / "pred" / f.name, {**truth, "toc": np.clip(toc, 0, 1).astype(np.float32)}, float_normals=True)
+    return float(np.median(np.concatenate(errors)))
+
+
+def one(scene: Path, alpha: float, tmp: Path) -> dict:
+    blind = tmp / f"alpha_{alpha:g}"
+    shutil.copytree(scene, blind, ignore=shutil.ignore_patterns("recon", "cameras.json", "sparse", "pred", "poses.json"))
+    row = {"alpha": alpha, "toc error (median)": blend(scene, blind, alpha)}
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "reconstruct.poses", f"scene={blind}", "inputs=pred",
+                           "poses_from=toc"], capture_output=True, text=True)
+    row["seconds"] = time.perf_counter() - t0
+    if done.returncode != 0:
+        row["failed"] = (done.stderr.strip().splitlines() or ["?"])[-1][:90]
+        return row
+    got = {c.name: c for c in Scene(blind).cameras()}
+    truth = {c.name: c for c in Scene(scene).cameras()}
+    errors, _ = pose_table(got, truth)
+    row.update({k: errors[k] for k in ("views", "rotation deg (max)", "centre mm (max)")})
+    return row
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    ok = [r for r in rows if "failed" not in r and r["toc error (median)"] > 0]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.loglog([r["toc error (median)"] for r in ok], [r["rotation deg (max)"] for r in ok], "o-", label="rotation (deg, max)")
+    ax.loglog([r["toc error (median)"] for r in ok], [r["centre mm (max)"] for r in ok], "s-", label="centre (mm, max)")
+    for r in rows:
+        if "failed" in r:
+            ax.axvline(r["toc error (median)"], color="red", alpha=0.4)
+    ax.axhline(1.0, color="grey", ls=":")
+    ax.set_xlabel("TOC error, median (box units); red: poses failed")
+    ax.set_title("Poses from TOC matches alone (no reference in view)")
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", type=Path, default=Path("outputs/bench/a4_scene"))
+    ap.add_argument("--alphas", default="0,0.02,0.05,0.1,0.2,0.35,0.5,1")
+    ap.add_argument("--plot", type=Path, default=Path("outputs/bench/poses_curve.png"))
+    args = ap.parse_args(argv)
+    if not (args.scene / "pred").is_dir() or not (args.scene / "cameras.json").is_file():
+        raise SystemExit(f"{args.scene}: needs cameras.json, oracle/ and pred/ (run python -m benchmarks.poses "
+                         f"--sheet a4 --inputs pred first)")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for alpha in (float(a) for a in args.alphas.split(",")):
+            rows.append(one(args.scene, alpha, Path(tmp)))
+            r = rows[-1]
+            print(f"alpha {alpha:5.2f}  toc {r['toc error (median)']:.4f}  "
+                  + (f"FAILED: {r['failed']}" if "failed" in r else
+                     f"views {r['views']:2d}  rot {r['rotation deg (max)']:.3f} deg  centre {r['centre mm (max)']:.2f} mm")
+                  + f"  {r['seconds']:.0f} s", flush=True)
+    plot(rows, args.plot)
+    print(f"plot: {args.plot}")
+
+
+if __name__ == "__main__":
+    main()
