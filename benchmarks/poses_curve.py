@@ -77,7 +77,8 @@ def plot(rows: list[dict], path: Path) -> None:
     for r in rows:
         if "failed" in r:
             ax.axvline(r["toc error (median)"], color="red", alpha=0.4)
-    ax.axhline(1.0, color="grey", ls=":")
+    ax.axhline(1.0, color="C0", ls=":")  # the 1 deg
+    ax.axhline(5.0, color="C1", ls=":")  # and 5 mm
     ax.set_xlabel("TOC error, median (box units); red: poses failed")
     ax.set_title("Poses from TOC matches alone (no reference in view)")
     ax.legend()

@@ -159,7 +159,7 @@ def page(out: Path, names: list[str], report: dict, measurements: dict, method: 
 <style>body{{font-family:sans-serif;margin:24px}} .row{{display:flex;gap:8px;margin:6px 0}}
 figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
 <h1>Foot reconstruction from {len(names)} photos</h1>
-<p>{html.escape(report.get('warning', ''))}</p>
+<p>{html.escape(report.get('warning') or '')}</p>
 <p>Registered {len(report['registered'])} photos ({report['reprojection_px']:.2f} px reprojection error,
 cameras from {html.escape(str(report.get('pose_source', 'toc')))}),
 {report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>

@@ -278,6 +278,9 @@ class PosesArgs:
 
 #: what a scale taken from the mean FIND foot may be off by (the spread of adult foot sizes)
 MEAN_FOOT_SCALE_ERROR = 0.07
+#: the TOC error (median, box units) below which poses from TOC matches alone stay within
+#: 1 deg / 5 mm on the Blender A4 scene (benchmarks/poses_curve.py, README)
+TOC_ONLY_MAX_ERROR = 0.003
 
 
 def exif_focal_px(path: Path, width: int, height: int) -> float | None:
@@ -380,7 +383,10 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
     cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)
     frame["pose_source"] = "toc"
     warning = (f"no reference in view: metric scale from the mean FIND foot, expect an error "
-               f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length")
+               f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length; and poses from TOC matches "
+               f"alone are within 1 deg / 5 mm only for a TOC error below about {TOC_ONLY_MAX_ERROR} "
+               f"(benchmarks/poses_curve.py; the shipped predictor's is about 0.05): stand on a sheet "
+               f"of paper (board=a4 or letter) for poses that do not depend on it")
     if args.board:
         cams, board = onto_board(cams, views, folder, photos, args.board)
         frame, warning = {**frame, **board}, None

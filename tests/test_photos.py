@@ -49,3 +49,22 @@ def test_measurements_json_and_csv(tmp_path):
     text = (tmp_path / "measurements.csv").read_text()
     assert "length_mm,251.3" in text and "size_EU" in text
     assert json.loads((tmp_path / "measurements.json").read_text())["sizes"] == m["sizes"]
+
+
+@pytest.mark.parametrize("warning", [None, "no reference in view: <scale> & more"])
+def test_the_page_shows_the_warning_or_none(tmp_path, warning):
+    """index.html with a sheet in view (poses.json's warning is null) and without (the
+    warning, escaped)."""
+    from foot import mesh_io
+    from pipeline.photos import page
+    from tests.helpers.synthetic import ellipsoid
+
+    (tmp_path / "rgb").mkdir()
+    Image.new("RGB", (30, 40), (200, 180, 160)).save(tmp_path / "rgb" / "0000.png")
+    verts, faces, _ = ellipsoid(subdivisions=2)
+    mesh_io.save_mesh(tmp_path / "foot.ply", verts, faces)
+    report = {"warning": warning, "registered": ["0000"], "reprojection_px": 0.3, "pose_source": "board a4",
+              "side": "right", "unregistered": []}
+    text = page(tmp_path, ["0000"], report, {"length_mm": 251.3, "sizes": {"EU": 40}}, "sfm+o").read_text()
+    assert "cameras from board a4" in text and "length_mm" in text
+    assert ("&lt;scale&gt; &amp; more" in text) == (warning is not None) and "None" not in text
