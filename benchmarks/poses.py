@@ -65,6 +65,13 @@ def pose_table(got: dict[str, Camera], truth: dict[str, Camera]) -> tuple[dict, 
     return row, (R, T.mean(0) - C.mean(0) @ R.T)  # the rigid part: the board fixed the scale
 
 
+def stale_predictions(scene: Path, ckpt: Path = Path("models/foot_predictor.ckpt")) -> bool:
+    """True when ``scene/pred`` is missing or older than the shipped checkpoint (predicted by
+    an earlier one)."""
+    made = scene / "pred" / "predict.json"
+    return not made.is_file() or made.stat().st_mtime < ckpt.stat().st_mtime
+
+
 def render(scene: Path, views: int, seed: int, sheet: str) -> None:
     print(f"rendering {scene} (Blender, {views} views) ...", flush=True)
     subprocess.run([sys.executable, "-m", "synth.scene", f"out={scene}", f"views={views}", "width=480",
@@ -86,7 +93,7 @@ def main(argv=None) -> None:
         args.scene = Path("outputs/bench") / ("board_scene" if args.sheet == "aruco_a3" else f"{args.sheet}_scene")
     if not (args.scene / "cameras.json").is_file():
         render(args.scene, args.views, args.seed, args.sheet)
-    if args.inputs == "pred" and not Scene(args.scene).map_names("pred"):
+    if args.inputs == "pred" and stale_predictions(args.scene):
         timed("train.predict", f"scene={args.scene}")
     with tempfile.TemporaryDirectory() as tmp:
         blind = Path(tmp) / "scene"

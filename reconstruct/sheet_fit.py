@@ -53,7 +53,7 @@ class FootCue:
 
 def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighting | None],
                   cues: list[FootCue | None], sheet: Sheet, focal_px: list[float],
-                  max_rms_px: float = 2.0, side_px: float = 2.0) -> BoardCameras:
+                  max_rms_px: float = 2.0, side_px: float = 2.0, max_std_mm: float = 2.0) -> BoardCameras:
     """Every view's camera (sheet frame: metres, sheet at Z = 0) from the sheet's edges.
 
     ``sizes``: (name, width, height) per view; ``sightings``: per view, the sheet
@@ -62,7 +62,9 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     toe (a rectangle fits the same turned by 180 deg), or None; ``focal_px``: prior focal length
     per view (pixels). The principal point stays at the image centre and the lens is taken
     as distortion-free. ``side_px``: a side whose points lie farther than this from its
-    fitted line (median) is dropped.
+    fitted line (median) is dropped; ``max_std_mm``: a view whose camera centre the fit
+    leaves more uncertain than this (one sigma, from the residuals and the Jacobian: three
+    sides seen nearly head-on pin a camera down poorly) is left out.
 
     Raises:
         BoardError: fewer than two views show three sides that fit one geometry.
@@ -81,19 +83,8 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
             oriented = _orient(f, sightings[k], cues[k], corners, w, h, max_rms_px, side_px)
             if oriented is not None:
                 edges[k], poses[k] = oriented
-        group = sorted(poses)
-        while len(group) >= 2:
-            f, fitted = _fit(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
-            poses.update(zip(group, fitted))
-            res = {k: _residuals(f, poses[k], edges[k], corners, w, h) for k in group}
-            bad_sides = [(k, i) for k in group for i, e in enumerate(res[k])
-                         if e is not None and np.median(np.abs(e)) > side_px]
-            for k, i in bad_sides:
-                edges[k][i] = None
-            bad = [k for k in group if _rms(res[k]) > max_rms_px or sum(e is not None for e in edges[k]) < 3]
-            if not bad and not bad_sides:
-                break
-            group = [k for k in group if k not in bad]
+        f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
+                              (max_rms_px, side_px, 1e-3 * max_std_mm))
         if len(group) < 2:
             continue  # this photo size gives no consistent views
         for k in group:
@@ -106,6 +97,50 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
                          f"geometry (RMS above {max_rms_px} px): misdetected sheet?")
     unposed = [sizes[k][0] for k in range(len(sizes)) if k not in cams]
     return BoardCameras([cams[k] for k in sorted(cams)], unposed, float(np.sqrt(sq_err / n_pts)))
+
+
+def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
+               limits: tuple[float, float, float]) -> tuple[float, list[int]]:
+    """Joint fit of one photo size (``poses`` and ``edges`` updated in place), dropping the
+    sides off their line and the views that fit badly, keep fewer than three sides or whose
+    centre is too uncertain (``limits``: RMS px, side px, centre sigma m), until none is
+    dropped. Returns (focal, views kept)."""
+    max_rms_px, side_px, max_std_m = limits
+    while len(group) >= 2:
+        f, fitted = _fit(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
+        poses.update(zip(group, fitted))
+        res = {k: _residuals(f, poses[k], edges[k], corners, w, h) for k in group}
+        bad_sides = [(k, i) for k in group for i, e in enumerate(res[k])
+                     if e is not None and np.median(np.abs(e)) > side_px]
+        for k, i in bad_sides:
+            edges[k][i] = None
+        bad = [k for k in group if _rms(res[k]) > max_rms_px or sum(e is not None for e in edges[k]) < 3
+               or _centre_sigma(f, poses[k], edges[k], corners, w, h) > max_std_m]
+        if not bad and not bad_sides:
+            break
+        group = [k for k in group if k not in bad]
+    return f, group
+
+
+def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> float:
+    """One-sigma uncertainty (metres, root of the covariance's trace) of a view's camera
+    centre, focal length held: residual variance times (J^T J)^-1, carried to the centre."""
+    x0 = np.concatenate(pose)
+
+    def res(x):
+        return np.concatenate([e for e in _residuals(f, (x[:3], x[3:]), edges, corners, w, h) if e is not None])
+
+    def centre(x):
+        return -_rotation(x[:3]).T @ x[3:]
+
+    r0, c0, step = res(x0), centre(x0), 1e-6
+    J, Jc = np.zeros((len(r0), 6)), np.zeros((3, 6))
+    for k in range(6):
+        x = x0.copy()
+        x[k] += step
+        J[:, k], Jc[:, k] = (res(x) - r0) / step, (centre(x) - c0) / step
+    cov = (r0 @ r0 / max(len(r0) - 6, 1)) * np.linalg.pinv(J.T @ J)
+    return float(np.sqrt(np.trace(Jc @ cov @ Jc.T)))
 
 
 def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> float:

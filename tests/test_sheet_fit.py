@@ -46,17 +46,29 @@ def cameras_and_inputs(rng, n=8, sheet=A4):
 
 @pytest.mark.parametrize("paper", ["a4", "letter"])
 def test_cameras_from_three_or_four_sides_a_photo(paper):
+    """Four-sided photos within 0.1 deg / 1.5 mm, three-sided ones within the issue's
+    1 deg / 5 mm or left out: three sides seen nearly head-on pin a camera down poorly
+    (0.2 px of edge noise moves it by up to 8 mm), and the fit's own uncertainty says so."""
     rng = np.random.default_rng(0)
     cams, sizes, sights, headings = cameras_and_inputs(rng, sheet=PAPER[paper])
     got = sheet_cameras(sizes, sights, headings, PAPER[paper], [600.0] * len(cams))  # focal prior 15 % off
-    assert got.unposed == [] and len(got.cameras) == len(cams)
-    for g, c, s in zip(got.cameras, cams, sights):  # the sheet frame is the world frame here
+    three = {c.name for c, s in zip(cams, sights) if s.seen == 3}
+    assert set(got.unposed) <= three and len(got.cameras) >= 6
+    truth = {c.name: c for c in cams}
+    for g in got.cameras:  # the sheet frame is the world frame here
+        c = truth[g.name]
         assert abs(g.K[0, 0] / 520.0 - 1) < 0.003
-        # three sides fix a camera with no redundancy: 0.2 px of noise moves it more
-        rot, centre = (0.1, 0.0015) if s.seen == 4 else (0.6, 0.008)
+        rot, centre = (1.0, 0.005) if g.name in three else (0.1, 0.0015)
         assert rotation_deg(g.R, c.R) < rot, g.name
         assert np.linalg.norm(g.center - c.center) < centre, g.name
     assert got.rms_px < 0.3
+    loose = {g.name: g for g in sheet_cameras(sizes, sights, headings, PAPER[paper], [600.0] * len(cams),
+                                             max_std_mm=1e9).cameras}
+    assert sorted(loose) == sorted(truth)  # with no limit on the uncertainty every photo is posed
+    if got.unposed:
+        worst = max(np.linalg.norm(loose[n].center - truth[n].center) for n in got.unposed)
+        kept = max(np.linalg.norm(g.center - truth[g.name].center) for g in got.cameras)
+        assert worst > kept  # and the ones left out are the ones it poses worst
 
 
 def test_a_misdetected_side_is_dropped_not_fitted():
@@ -77,7 +89,7 @@ def test_photos_without_the_foot_or_three_sides_are_left_out():
     sights[2] = SheetSighting(sights[2].quad, (None, None) + sights[2].edges[2:])
     headings[5] = None
     sights[7] = None
-    got = sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams))
+    got = sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams), max_std_mm=1e9)
     assert got.unposed == [cams[k].name for k in (2, 5, 7)]
 
 
@@ -95,5 +107,6 @@ def test_a_photo_from_behind_is_turned_by_the_heel_it_sees():
     cams, sizes, sights, headings = cameras_and_inputs(rng)
     for mean_x, want in ((0.1, 0.0), (0.9, 180.0)):
         headings[4] = FootCue(None, mean_x)
-        got = {c.name: c for c in sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams)).cameras}
+        got = {c.name: c for c in sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams),
+                                                max_std_mm=1e9).cameras}  # it shows three sides only
         assert abs(rotation_deg(got[cams[4].name].R, cams[4].R) - want) < 0.6
