@@ -194,6 +194,11 @@ class PoseConfig:
     come from the board alone."""
     board_min_markers: int = 4
     """Markers a photo must show to be posed from the board (``poses_from=board``)."""
+    sheet_max_std_mm: float = 5.0
+    """A photo posed from a plain sheet's sides whose camera centre the fit leaves more
+    uncertain than this (one sigma, mm; three sides seen head-on) is left out. Lower keeps
+    only sharper cameras, but a reconstruction needs the views more than their last
+    millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
 
 
 @dataclass(frozen=True)

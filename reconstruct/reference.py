@@ -147,7 +147,8 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     sizes = [(v.name, v.camera.width, v.camera.height) for v in views]
     try:
         if isinstance(target, Sheet):
-            posed = sheet_cameras(sizes, detections, [foot_cue(v) for v in views], target, focal)
+            posed = sheet_cameras(sizes, detections, [foot_cue(v) for v in views], target, focal,
+                                  max_std_mm=cfg.sheet_max_std_mm)
         else:
             posed = board_cameras(sizes, detections, target, focal, cfg.board_min_markers)
     except BoardError as e:

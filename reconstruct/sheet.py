@@ -46,7 +46,7 @@ class SheetConfig:
     foot_gap: float = 0.015
     """The paper's outline this close to the foot (fraction of the photo's diagonal) is the
     foot's, not an edge of the sheet."""
-    min_side: float = 0.04
+    min_side: float = 0.03
     """Shortest straight piece of outline that counts as (part of) a side (fraction of the
     photo's diagonal)."""
     straight_px: float = 1.5

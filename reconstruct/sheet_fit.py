@@ -21,6 +21,7 @@ import numpy as np
 from foot.board import Sheet
 from foot.camera import Camera, intrinsics
 
+from .config import PoseConfig
 from .scale import BoardCameras, BoardError, _by_size
 from .sheet import SheetSighting
 
@@ -53,7 +54,8 @@ class FootCue:
 
 def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighting | None],
                   cues: list[FootCue | None], sheet: Sheet, focal_px: list[float],
-                  max_rms_px: float = 2.0, side_px: float = 2.0, max_std_mm: float = 2.0) -> BoardCameras:
+                  max_rms_px: float = 2.0, side_px: float = 2.0,
+                  max_std_mm: float = PoseConfig.sheet_max_std_mm) -> BoardCameras:
     """Every view's camera (sheet frame: metres, sheet at Z = 0) from the sheet's edges.
 
     ``sizes``: (name, width, height) per view; ``sightings``: per view, the sheet

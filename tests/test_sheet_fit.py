@@ -48,10 +48,13 @@ def cameras_and_inputs(rng, n=8, sheet=A4):
 def test_cameras_from_three_or_four_sides_a_photo(paper):
     """Four-sided photos within 0.1 deg / 1.5 mm, three-sided ones within the issue's
     1 deg / 5 mm or left out: three sides seen nearly head-on pin a camera down poorly
-    (0.2 px of edge noise moves it by up to 8 mm), and the fit's own uncertainty says so."""
+    (0.2 px of edge noise moves it by up to 8 mm), and the fit's own uncertainty says so
+    (here held to 2 mm; the default 5 mm keeps more photos, which a reconstruction needs more
+    than their last millimetres)."""
     rng = np.random.default_rng(0)
     cams, sizes, sights, headings = cameras_and_inputs(rng, sheet=PAPER[paper])
-    got = sheet_cameras(sizes, sights, headings, PAPER[paper], [600.0] * len(cams))  # focal prior 15 % off
+    # focal prior 15 % off; views pinned down worse than 2 mm (one sigma) left out
+    got = sheet_cameras(sizes, sights, headings, PAPER[paper], [600.0] * len(cams), max_std_mm=2.0)
     three = {c.name for c, s in zip(cams, sights) if s.seen == 3}
     assert set(got.unposed) <= three and len(got.cameras) >= 6
     truth = {c.name: c for c in cams}
