@@ -385,7 +385,7 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
     warning = (f"no reference in view: metric scale from the mean FIND foot, expect an error "
                f"of about {100 * MEAN_FOOT_SCALE_ERROR:.0f} % in every length; and poses from TOC matches "
                f"alone are within 1 deg / 5 mm only for a TOC error below about {TOC_ONLY_MAX_ERROR} "
-               f"(benchmarks/poses_curve.py; the shipped predictor's is about 0.05): stand on a sheet "
+               f"(benchmarks/poses_curve.py; the shipped predictor's is about 0.06): stand on a sheet "
                f"of paper (board=a4 or letter) for poses that do not depend on it")
     if args.board:
         cams, board = onto_board(cams, views, folder, photos, args.board)
