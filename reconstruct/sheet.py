@@ -80,34 +80,47 @@ def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
     return np.clip(whiteness(rgb) - cfg.texture * spread, 0.0, 1.0)
 
 
-def sheet_region(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> np.ndarray | None:
-    """(H, W) bool: the paper. Otsu's threshold of ``score``, opened to cut thin joins; of
-    the bright regions, those that border the ``foot`` mask (the foot stands on the paper and
-    may cut it into pieces: every region touching the foot at least a tenth as much as the
-    most touching one) and are about as plain as the plainest of them (``cfg.same_paper``),
-    or the largest without a mask. None when smaller than ``cfg.min_area``."""
+def bright(score: np.ndarray) -> np.ndarray:
+    """(H, W) bool: ``score`` above Otsu's threshold, opened (5x5) to cut thin joins."""
     import cv2  # noqa: PLC0415
 
     u8 = np.clip(score * 255, 0, 255).astype(np.uint8)
     _, binary = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=4)
+    return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+
+
+def sheet_regions(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> list[np.ndarray]:
+    """(H, W) bool candidates for the paper, likeliest first: of the :func:`bright` regions
+    of ``score``, those that border the ``foot`` mask (the foot
+    stands on the paper and may cut it into pieces: every region touching the foot at least
+    a tenth as much as the most touching one), grouped with those about as plain
+    (``cfg.same_paper``), plainest group first (a hazy far floor can be plainer than the
+    paper: :func:`find_sheet` takes the first group that has the sides of a sheet); without
+    a mask, the largest region. Groups smaller than ``cfg.min_area`` are left out."""
+    import cv2  # noqa: PLC0415
+
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(bright(score).astype(np.uint8), connectivity=4)
     if n < 2:
-        return None
+        return []
     area = stats[1:, cv2.CC_STAT_AREA].astype(float)
+    big_enough = cfg.min_area * score.size
+    touch = np.zeros(n - 1)
     if foot is not None and foot.any():
         r = max(3, int(0.03 * np.hypot(*score.shape)))
         ring = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
         touch = np.bincount(labels[ring & ~foot], minlength=n)[1:].astype(float)
-        if touch.max() > 0:
-            near = 1 + np.flatnonzero((touch >= touch.max() / 10) & (area >= cfg.min_area * score.size / 20))
-            level = np.array([np.median(score[labels == k]) for k in near])
-            region = np.isin(labels, near[level >= cfg.same_paper * level.max()])
-            return region if region.sum() >= cfg.min_area * score.size else None
-    k = 1 + int(np.argmax(area))
-    if area[k - 1] < cfg.min_area * score.size:
-        return None
-    return labels == k
+    if touch.max() == 0:
+        k = int(np.argmax(area))
+        return [labels == k + 1] if area[k] >= big_enough else []
+    near = 1 + np.flatnonzero((touch >= touch.max() / 10) & (area >= big_enough / 20))
+    level = np.array([np.median(score[labels == k]) for k in near])
+    groups = []
+    for k in np.argsort(-level):
+        group = tuple(near[(level <= level[k]) & (level >= cfg.same_paper * level[k])])
+        if group not in groups:
+            groups.append(group)
+    regions = [np.isin(labels, g) for g in groups]
+    return [r for r in regions if r.sum() >= big_enough]
 
 
 def paper_sides(region: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> list | None:
@@ -322,12 +335,24 @@ class SheetSighting:
 def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
                foot: np.ndarray | None = None) -> SheetSighting | None:
     """The sheet in an (H, W, 3) uint8 photo (``foot``: (H, W) bool mask of the foot, which
-    picks the paper it stands on and hides parts of it), or None when no bright region with
-    three or more straight sides is found."""
+    picks the paper it stands on and hides parts of it): the first candidate region
+    (:func:`sheet_regions`) with three or more sides seen, or None."""
     white = whiteness(rgb)
     colour = np.asarray(rgb, np.float32) / 255.0
-    region = sheet_region(paper_score(rgb, cfg), cfg, foot)
-    sides = None if region is None else paper_sides(region, cfg, foot)
+    score = paper_score(rgb, cfg)
+    if foot is not None:  # a predicted mask that spills onto the paper: paper-plain pixels are no foot
+        foot = foot & ~bright(score)
+    for region in sheet_regions(score, cfg, foot):
+        sighting = _sighting(white, colour, region, cfg, foot)
+        if sighting is not None and sighting.seen >= 3:
+            return sighting
+    return None
+
+
+def _sighting(white: np.ndarray, colour: np.ndarray, region: np.ndarray, cfg: SheetConfig,
+              foot: np.ndarray | None) -> SheetSighting | None:
+    """The sheet's sides in one candidate region, refined on the photo's colours."""
+    sides = paper_sides(region, cfg, foot)
     if sides is None:
         return None
     lines = [None if side is None else side[:2] for side in sides]

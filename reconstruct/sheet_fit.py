@@ -10,7 +10,8 @@ the focal length at which the photos that show all four corners see right angles
 vanishing points; else the focal prior), then each photo's pose from its corners (IPPE) and
 its edges, in every cyclic order of its sides. A side whose points stay off its line after
 the fit (the foot's sole or a shadow taken for an edge) is dropped, and a photo left with
-fewer than three sides, or fitting worse than ``max_rms_px``, is left out and named.
+fewer than three sides, fitting worse than ``max_rms_px``, or whose camera the fit pins down
+worse than ``max_std_mm`` (three sides seen head-on) is left out and named.
 """
 from __future__ import annotations
 

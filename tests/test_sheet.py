@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from foot.camera import Camera
-from reconstruct.sheet import SheetConfig, _signed_area, detect_sheet, find_sheet, order_by_foot, sheet_region
+from reconstruct.sheet import SheetConfig, _signed_area, detect_sheet, find_sheet, order_by_foot, sheet_regions
 from tests.helpers.synthetic import ring_cameras
 
 A4 = (0.297, 0.210)
@@ -95,16 +95,37 @@ def _line_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.median(np.abs((pts - a) @ np.array([-d[1], d[0]]))))
 
 
-def test_the_paper_is_the_plainest_region_by_the_foot():
-    """A dull plain region (a distant glossy floor) touching the foot more than the paper
-    does is not taken for paper."""
+def test_paper_candidates_plainest_first_each_alone():
+    """Plain regions by the foot are candidates, plainest first and not merged with one much
+    duller (a distant glossy floor) or much brighter (a hazy far floor)."""
     score = np.zeros((200, 300))
     score[100:180, 40:260] = 0.9  # the paper
     score[0:60, :] = 0.5  # the far floor, plain but duller
     foot = np.zeros((200, 300), bool)
     foot[30:120, 120:180] = True  # the leg crosses the far floor, the foot stands on the paper
-    region = sheet_region(score, SheetConfig(), foot)
-    assert region[150, 100] and not region[20, 100]
+    first, second = sheet_regions(score, SheetConfig(), foot)
+    assert first[150, 100] and not first[20, 100]
+    assert second[20, 100] and not second[150, 100]
+
+
+def test_a_plainer_far_floor_does_not_hide_the_paper():
+    """A hazy far floor plainer than the paper, by the leg: the sheet is still found (the
+    far floor has no sides of a sheet)."""
+    rng = np.random.default_rng(3)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
+                       width=360, height=480)[0]
+    mask = np.zeros((cam.height, cam.width), bool)
+    mask[230:290, 120:240] = True  # the foot on the paper
+    mask[0:260, 170:200] = True  # and the leg, up across the far floor
+    photo = sheet_photo(cam, rng, foot_y=None, foot_mask=mask)
+    far = np.zeros(mask.shape, bool)
+    far[:80] = True  # the far floor, hazy white and plain, with a ragged lower edge
+    far[80:100] = rng.random((20, mask.shape[1])) < 0.5
+    photo[far & ~mask] = 250
+    truth = cam.project(sheet_corners())[0]
+    got = detect_sheet(photo, foot=mask)
+    assert got is not None
+    assert min(np.abs(np.roll(got, -k, axis=0) - truth).max() for k in range(4)) < 0.5
 
 
 def test_no_sheet_is_none():
