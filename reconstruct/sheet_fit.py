@@ -81,11 +81,10 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     sq_err, n_pts = 0.0, 0
     for (w, h), group in _by_size(sizes, use).items():
         f = _start_focal([sightings[k] for k in group], w, h, float(np.median([focal_px[k] for k in group])))
-        edges, poses = {}, {}
-        for k in group:
-            oriented = _orient(f, sightings[k], cues[k], corners, w, h, max_rms_px, side_px)
-            if oriented is not None:
-                edges[k], poses[k] = oriented
+        edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, max_rms_px)
+        if len(poses) >= 2:  # the focal length refined on all views, then every view turned again with it
+            f, _ = _fit(f, list(poses.values()), list(edges.values()), corners, w, h)
+            edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, max_rms_px)
         f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
                               (max_rms_px, side_px, 1e-3 * max_std_mm))
         if len(group) < 2:
@@ -117,8 +116,9 @@ def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np
                      if e is not None and np.median(np.abs(e)) > side_px]
         for k, i in bad_sides:
             edges[k][i] = None
-        bad = [k for k in group if _rms(res[k]) > max_rms_px or sum(e is not None for e in edges[k]) < 3
-               or _centre_sigma(f, poses[k], edges[k], corners, w, h) > max_std_m]
+        changed = {k for k, _ in bad_sides}  # judged again once refitted without those sides
+        bad = [k for k in group if sum(e is not None for e in edges[k]) < 3 or k not in changed and (
+               _rms(res[k]) > max_rms_px or _centre_sigma(f, poses[k], edges[k], corners, w, h) > max_std_m)]
         if not bad and not bad_sides:
             break
         group = [k for k in group if k not in bad]
@@ -146,6 +146,17 @@ def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: i
     return float(np.sqrt(np.trace(Jc @ cov @ Jc.T)))
 
 
+def _orient_all(f: float, group: list[int], sightings: list, cues: list, corners: np.ndarray, w: int, h: int,
+                max_px: float) -> tuple[dict, dict]:
+    """:func:`_orient` every view of ``group``: ({view: edges}, {view: pose}) of those it turns."""
+    edges, poses = {}, {}
+    for k in group:
+        oriented = _orient(f, sightings[k], cues[k], corners, w, h, max_px)
+        if oriented is not None:
+            edges[k], poses[k] = oriented
+    return edges, poses
+
+
 def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> float:
     """The median of the focal lengths at which each view that shows all four corners sees
     the sheet's sides at right angles (their vanishing points, principal point at the
@@ -166,13 +177,14 @@ def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> f
 
 
 def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray, w: int, h: int,
-            max_px: float, side_px: float):
+            max_px: float):
     """(edges, pose) of one view with the focal length held: every cyclic order of its
     sides is fitted (IPPE on its corners, then its edges). With four sides seen the long
     and short ones go where they fit best (median residual) and, of the two turns that fit
     alike (a rectangle turned by 180 deg), the one that puts the toes towards +X is kept;
-    three sides fit any order, so the toes alone decide. A side off its line by more than
-    ``side_px`` (median) is dropped. None when no order fits within ``max_px`` (median)."""
+    three sides fit any order, so the toes alone decide. No side is dropped here: the focal
+    length is not refined yet (:func:`_fit_group` drops them). None when no order fits
+    within ``max_px`` (median)."""
     import cv2  # noqa: PLC0415
 
     K = intrinsics(f, w, h)  # with the project's pixels on both sides no half-pixel shift enters
@@ -187,8 +199,7 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
         res = _residuals(f, pose, edges, corners, w, h)
         spread = float(np.median(np.abs(np.concatenate([e for e in res if e is not None]))))
         if spread <= max_px and pose[1][2] > 0:
-            kept = [None if r is None or np.median(np.abs(r)) > side_px else e for e, r in zip(edges, res)]
-            tries.append((spread, k, kept, pose))
+            tries.append((spread, k, edges, pose))
     if not tries:
         return None
     tries.sort(key=lambda t: t[0])
@@ -196,7 +207,7 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
         tries = [t for t in tries if t[1] % 2 == tries[0][1] % 2]
     toward = [cue.toward_x(f, t[3], w, h) for t in tries]
     _, _, edges, pose = tries[int(np.argmax(toward))]
-    return (edges, pose) if sum(e is not None for e in edges) >= 3 else None
+    return edges, pose
 
 
 def _fit(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True):
