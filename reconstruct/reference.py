@@ -16,7 +16,7 @@ from foot.board import REFERENCES, Sheet
 from foot.camera import Camera
 
 from .config import PoseConfig
-from .poses import PoseError, _moved, foot_similarity
+from .toc_poses import PoseError, _moved, foot_similarity
 from .views import View
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from foot.board import BOARDS, Board, board_image
 from foot.camera import Camera
-from reconstruct.poses import _moved
+from reconstruct.toc_poses import _moved
 from reconstruct.scale import BoardError, detect_markers, fit_board
 from tests.helpers.synthetic import floor_frame_errors, ring_cameras, rotation_deg
 
