@@ -4,7 +4,8 @@ The paper is what is bright, unsaturated and plain (no texture), borders the foo
 on it (which may cut it into pieces) and is about as plain as the plainest such region (a
 distant glossy floor is plain too, but duller). Its outline, less where it meets the foot or
 the photo's border, falls into straight pieces; collinear pieces are one side, and a side
-with paper beyond it (the sole's line, a shadow) is none. Each side is then found to a
+with paper beyond it (the sole's line, a shadow) is none (:mod:`reconstruct.sheet_outline`).
+Each side is then found to a
 fraction of a pixel: colour profiles across it are sampled at many places along it, the
 point where the colour leaves the paper's (half-way to the floor's) is kept, and a line is
 fitted through those points with the strays trimmed away. Neighbouring lines meet at the
@@ -22,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .sheet_outline import meet, bright, fit_line, paper_sides, pixel_centres, sheet_regions
+
 
 @dataclass(frozen=True)
 class SheetConfig:
@@ -37,7 +40,7 @@ class SheetConfig:
     samples: int = 80
     """Profiles per edge (spread over its middle 80 %)."""
     min_contrast: float = 0.1
-    """Paper minus floor whiteness (0..1) a profile needs to count."""
+    """Colour distance (RGB in 0..1) from the paper to the floor a profile needs to count."""
     min_seen: float = 0.15
     """Fraction of an edge that must show paper against floor (a hidden edge is no edge)."""
     same_paper: float = 0.85
@@ -80,154 +83,6 @@ def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
     return np.clip(whiteness(rgb) - cfg.texture * spread, 0.0, 1.0)
 
 
-def bright(score: np.ndarray) -> np.ndarray:
-    """(H, W) bool: ``score`` above Otsu's threshold, opened (5x5) to cut thin joins."""
-    import cv2  # noqa: PLC0415
-
-    u8 = np.clip(score * 255, 0, 255).astype(np.uint8)
-    _, binary = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
-
-
-def sheet_regions(score: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> list[np.ndarray]:
-    """(H, W) bool candidates for the paper, likeliest first: of the :func:`bright` regions
-    of ``score``, those that border the ``foot`` mask (the foot
-    stands on the paper and may cut it into pieces: every region touching the foot at least
-    a tenth as much as the most touching one), grouped with those about as plain
-    (``cfg.same_paper``), plainest group first (a hazy far floor can be plainer than the
-    paper: :func:`find_sheet` takes the first group that has the sides of a sheet); without
-    a mask, the largest region. Groups smaller than ``cfg.min_area`` are left out."""
-    import cv2  # noqa: PLC0415
-
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(bright(score).astype(np.uint8), connectivity=4)
-    if n < 2:
-        return []
-    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
-    big_enough = cfg.min_area * score.size
-    touch = np.zeros(n - 1)
-    if foot is not None and foot.any():
-        r = max(3, int(0.03 * np.hypot(*score.shape)))
-        ring = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
-        touch = np.bincount(labels[ring & ~foot], minlength=n)[1:].astype(float)
-    if touch.max() == 0:
-        k = int(np.argmax(area))
-        return [labels == k + 1] if area[k] >= big_enough else []
-    near = 1 + np.flatnonzero((touch >= touch.max() / 10) & (area >= big_enough / 20))
-    level = np.array([np.median(score[labels == k]) for k in near])
-    groups = []
-    for k in np.argsort(-level):
-        group = tuple(near[(level <= level[k]) & (level >= cfg.same_paper * level[k])])
-        if group not in groups:
-            groups.append(group)
-    regions = [np.isin(labels, g) for g in groups]
-    return [r for r in regions if r.sum() >= big_enough]
-
-
-def paper_sides(region: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = None) -> list | None:
-    """The sheet's four sides, roughly: (centre, unit direction, outward unit normal) per
-    side, or None for the one side the foot hides; None when fewer than three are seen.
-
-    The region's outline, less where it meets the foot (or the photo's border), falls into
-    straight runs (Douglas-Peucker); collinear runs (a side the foot cuts in two) are one
-    side, and the longest runs facing four different ways (with no paper beyond them) are
-    the sides, in the order their outward normals turn; with three, the hidden one lies
-    between the two that do not meet at a corner of the paper. Pixels: the project
-    convention (centres at +0.5).
-    """
-    diagonal = float(np.hypot(*region.shape))
-    runs = _free_runs(region, foot, cfg.foot_gap * diagonal)
-    segs = [seg for run in runs for seg in _straight_pieces(run, cfg, diagonal)]
-    sides = []
-    rows, cols = np.nonzero(region)
-    paper = np.stack([cols, rows], 1) + 0.5
-    for pts in sorted(_merge_collinear(segs, cfg), key=len, reverse=True):
-        centre, d = fit_line(pts)
-        n = np.array([-d[1], d[0]])
-        n = -n if np.median((paper - centre) @ n) > 0 else n  # away from the paper
-        if np.mean((paper - centre) @ n > 3.0) > cfg.beyond:
-            continue  # paper on both sides: the foot's outline or a shadow, not the sheet's edge
-        if all(np.degrees(np.arccos(np.clip(n @ m, -1, 1))) > cfg.side_turn_deg for _, _, m in sides):
-            sides.append((centre, d, n))
-        if len(sides) == 4:
-            break
-    if len(sides) < 3:
-        return None
-    sides.sort(key=lambda side: np.arctan2(side[2][1], side[2][0]))
-    if len(sides) == 3:  # the hidden side lies between the two sides that meet away from the paper
-        gap = []
-        for i in range(3):
-            try:
-                corner = _meet(sides[i][:2], sides[(i + 1) % 3][:2])
-            except np.linalg.LinAlgError:
-                corner = np.array([np.inf, np.inf])
-            gap.append(np.min(np.linalg.norm(paper - corner, axis=1)))
-        k = int(np.argmax(gap))
-        sides.insert(k + 1, None)
-    return sides
-
-
-def _free_runs(region: np.ndarray, foot: np.ndarray | None, gap_px: float) -> list[np.ndarray]:
-    """Consecutive points (N, 2), project pixels, of the region's outline that are paper
-    against floor: not within ``gap_px`` of the foot nor on the photo's border."""
-    import cv2  # noqa: PLC0415
-
-    h, w = region.shape
-    blocked = np.zeros((h, w), bool)
-    if foot is not None:
-        r = int(np.ceil(gap_px))
-        blocked = cv2.dilate(foot.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
-    contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    runs = []
-    for c in contours:
-        c = c.reshape(-1, 2)
-        free = ~blocked[c[:, 1], c[:, 0]] & (c[:, 0] > 1) & (c[:, 1] > 1) & (c[:, 0] < w - 2) & (c[:, 1] < h - 2)
-        if free.all():
-            runs.append(c)
-            continue
-        start = int(np.argmin(free))  # a blocked point: runs are cut there
-        c, free = np.roll(c, -start, axis=0), np.roll(free, -start)
-        edges = np.flatnonzero(np.diff(free.astype(int)))
-        for a, b in zip(edges[::2] + 1, edges[1::2] + 1):
-            runs.append(c[a:b])
-        if len(edges) % 2:
-            runs.append(c[edges[-1] + 1:])
-    return [r.astype(np.float64) + 0.5 for r in runs]
-
-
-def _straight_pieces(run: np.ndarray, cfg: SheetConfig, diagonal: float) -> list[np.ndarray]:
-    """The straight pieces, at least ``cfg.min_side`` of the photo's ``diagonal`` long, of
-    one run of outline points (Douglas-Peucker to ``cfg.straight_px``)."""
-    import cv2  # noqa: PLC0415
-
-    if len(run) < 2:
-        return []
-    poly = cv2.approxPolyDP(run.astype(np.float32).reshape(-1, 1, 2), cfg.straight_px, False).reshape(-1, 2)
-    at, start = [], 0
-    for v in poly:  # the vertices' places along the run (it may pass a pixel twice)
-        start += int(np.argmin(np.sum((run[start:] - v) ** 2, axis=1)))
-        at.append(start)
-    return [run[a:b + 1] for a, b in zip(at[:-1], at[1:])
-            if np.linalg.norm(run[b] - run[a]) >= cfg.min_side * diagonal]
-
-
-def _merge_collinear(pieces: list[np.ndarray], cfg: SheetConfig) -> list[np.ndarray]:
-    """Pieces on one line (within ``cfg.collinear_deg`` and twice ``cfg.straight_px``: one
-    side the foot cuts in two) joined into one point set each."""
-    groups: list[np.ndarray] = []
-    for pts in sorted(pieces, key=len, reverse=True):
-        c, d = fit_line(pts)
-        for g, grp in enumerate(groups):
-            gc, gd = fit_line(grp)
-            normal = np.array([-gd[1], gd[0]])
-            close = abs((c - gc) @ normal) < 2 * cfg.straight_px
-            if close and np.degrees(np.arccos(min(1.0, abs(d @ gd)))) < cfg.collinear_deg:
-                groups[g] = np.concatenate([grp, pts])
-                break
-        else:
-            groups.append(pts)
-    return groups
-
-
 def _sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """Bilinear values of ``img`` (H, W) or (H, W, C) at project pixel coordinates ``uv``
     (..., 2): shape (...) or (..., C)."""
@@ -261,23 +116,22 @@ def edge_points(rgb: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarr
     at = base[:, None, :] + offs[None, :, None] * outward
     colour = _sample(rgb, at)  # (S, O, 3)
     paper_rgb = np.median(colour[:, offs < -p / 2], axis=1)  # (S, 3)
-    prof = -np.linalg.norm(colour - paper_rgb[:, None], axis=-1)  # 0 on paper, below off it
-    inner = np.zeros(len(base))
-    outer = np.median(prof[:, offs > 1.5 * p], axis=1)
-    good = (inner - outer > cfg.min_contrast) & (np.abs(whiteness(paper_rgb) - paper) < 0.25)
+    dist = np.linalg.norm(colour - paper_rgb[:, None], axis=-1)  # 0 on paper, rising off it
+    floor = np.median(dist[:, offs > 1.5 * p], axis=1)
+    good = (floor > cfg.min_contrast) & (np.abs(whiteness(paper_rgb) - paper) < 0.25)
     if foot is not None:
         good &= _sample(foot.astype(np.float32), at).max(axis=1) < 0.5
     if good.mean() < cfg.min_seen:
         return None
-    level = (inner + outer) / 2
+    level = floor / 2
     pts = []
     for k in np.flatnonzero(good):
-        below = np.flatnonzero(prof[k] < level[k])
-        j = below[0] if len(below) else 0
+        past = np.flatnonzero(dist[k] > level[k])
+        j = past[0] if len(past) else 0
         if j == 0:
             continue
-        p0, p1 = prof[k, j - 1], prof[k, j]
-        frac = (p0 - level[k]) / (p0 - p1)
+        d0, d1 = dist[k, j - 1], dist[k, j]
+        frac = (level[k] - d0) / (d1 - d0)
         pts.append(base[k] + (offs[j - 1] + frac * (offs[j] - offs[j - 1])) * outward)
     if len(pts) < 8:
         return None
@@ -290,19 +144,6 @@ def edge_points(rgb: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarr
         res = np.abs((pts - centre) @ np.array([-direction[1], direction[0]]))
         pts = pts[res < max(cfg.trim_px, 3.0 * 1.4826 * np.median(res))]
     return pts if len(pts) >= 8 else None
-
-
-def fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Total least-squares line through (N, 2) points: (centre, unit direction)."""
-    centre = points.mean(0)
-    return centre, np.linalg.svd(points - centre)[2][0]
-
-
-def _meet(l1, l2) -> np.ndarray:
-    (p, d), (q, e) = l1, l2
-    A = np.stack([d, -e], 1)
-    s = np.linalg.solve(A, q - p)
-    return p + s[0] * d
 
 
 @dataclass(frozen=True)
@@ -340,9 +181,10 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
     white = whiteness(rgb)
     colour = np.asarray(rgb, np.float32) / 255.0
     score = paper_score(rgb, cfg)
+    lit = bright(score)
     if foot is not None:  # a predicted mask that spills onto the paper: paper-plain pixels are no foot
-        foot = foot & ~bright(score)
-    for region in sheet_regions(score, cfg, foot):
+        foot = foot & ~lit
+    for region in sheet_regions(score, lit, cfg, foot):
         sighting = _sighting(white, colour, region, cfg, foot)
         if sighting is not None and sighting.seen >= 3:
             return sighting
@@ -352,14 +194,15 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
 def _sighting(white: np.ndarray, colour: np.ndarray, region: np.ndarray, cfg: SheetConfig,
               foot: np.ndarray | None) -> SheetSighting | None:
     """The sheet's sides in one candidate region, refined on the photo's colours."""
-    sides = paper_sides(region, cfg, foot)
+    paper = pixel_centres(region)
+    sides = paper_sides(region, cfg, foot, paper)
     if sides is None:
         return None
     lines = [None if side is None else side[:2] for side in sides]
-    quad = _rough_corners(lines, region)
+    quad = _rough_corners(lines, paper)
     if _signed_area(quad) < 0:
         lines = lines[::-1]
-        quad = _rough_corners(lines, region)
+        quad = _rough_corners(lines, paper)
     paper = _paper_level(white, quad)
     edges: list = [None] * 4
     for _ in range(2):
@@ -370,23 +213,21 @@ def _sighting(white: np.ndarray, colour: np.ndarray, region: np.ndarray, cfg: Sh
             d = (b - a) / np.linalg.norm(b - a)
             edges[i] = edge_points(colour, a, b, np.array([-d[1], d[0]]), paper, cfg, foot)  # off the paper
             lines[i] = None if edges[i] is None else fit_line(edges[i])
-        quad = np.array([quad[i] if lines[i - 1] is None or lines[i] is None else _meet(lines[i - 1], lines[i])
+        quad = np.array([quad[i] if lines[i - 1] is None or lines[i] is None else meet(lines[i - 1], lines[i])
                          for i in range(4)])
     return SheetSighting(quad, tuple(edges))
 
 
-def _rough_corners(lines: list, region: np.ndarray) -> np.ndarray:
+def _rough_corners(lines: list, paper: np.ndarray) -> np.ndarray:
     """(4, 2) corners: corner i where sides i - 1 and i meet; next to a hidden side, where
-    the paper along the side that is seen ends (within 4 px of it)."""
-    rows, cols = np.nonzero(region)
-    paper = np.stack([cols, rows], 1) + 0.5
+    the paper (its pixel centres, (N, 2)) along the side that is seen ends (within 4 px of it)."""
     quad = np.zeros((4, 2))
     for i in range(4):
         before, after = lines[i - 1], lines[i]
         if before is not None and after is not None:
-            quad[i] = _meet(before, after)
+            quad[i] = meet(before, after)
             continue
-        (c, d), known = (before, _meet(lines[i - 2], before)) if after is None else (after, _meet(after, lines[(i + 1) % 4]))
+        (c, d), known = (before, meet(lines[i - 2], before)) if after is None else (after, meet(after, lines[(i + 1) % 4]))
         near = paper[np.abs((paper - known) @ np.array([-d[1], d[0]])) < 4.0]
         along = (near - known) @ d
         far = along.max() if along.mean() > 0 else along.min()

@@ -92,7 +92,7 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
         for k in group:
             rvec, tvec = poses[k]
             cams[k] = Camera(K=intrinsics(f, w, h), R=_rotation(rvec), t=tvec, width=w, height=h, name=sizes[k][0])
-            r = np.concatenate([e for e in _residuals(f, poses[k], edges[k], corners, w, h) if e is not None])
+            r = _seen(_residuals(f, poses[k], edges[k], corners, w, h))
             sq_err, n_pts = sq_err + float(r @ r), n_pts + len(r)
     if len(cams) < 2:
         raise BoardError(f"sheet {sheet.name}: the edges found in the photos do not agree on one camera "
@@ -131,7 +131,7 @@ def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: i
     x0 = np.concatenate(pose)
 
     def res(x):
-        return np.concatenate([e for e in _residuals(f, (x[:3], x[3:]), edges, corners, w, h) if e is not None])
+        return _seen(_residuals(f, (x[:3], x[3:]), edges, corners, w, h))
 
     def centre(x):
         return -_rotation(x[:3]).T @ x[3:]
@@ -197,7 +197,7 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
             continue
         _, (pose,) = _fit(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
         res = _residuals(f, pose, edges, corners, w, h)
-        spread = float(np.median(np.abs(np.concatenate([e for e in res if e is not None]))))
+        spread = float(np.median(np.abs(_seen(res))))
         if spread <= max_px and pose[1][2] > 0:
             tries.append((spread, k, edges, pose))
     if not tries:
@@ -226,8 +226,7 @@ def _fit(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, 
 
     def residuals(x):
         fx, ps = unpack(x)
-        return np.concatenate([e for p, view in zip(ps, edges) for e in _residuals(fx, p, view, corners, w, h)
-                               if e is not None])
+        return np.concatenate([_seen(_residuals(fx, p, view, corners, w, h)) for p, view in zip(ps, edges)])
 
     sparsity = lil_matrix((sum(counts), len(x0)), dtype=int)
     sparsity[:, :lead] = 1
@@ -257,8 +256,13 @@ def _residuals(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int)
     return out
 
 
+def _seen(res: list) -> np.ndarray:
+    """The residuals of the sides seen (:func:`_residuals`), end to end."""
+    return np.concatenate([e for e in res if e is not None])
+
+
 def _rms(res: list) -> float:
-    r = np.concatenate([e for e in res if e is not None])
+    r = _seen(res)
     return float(np.sqrt(np.mean(r ** 2)))
 
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from foot.camera import Camera
-from reconstruct.sheet import SheetConfig, _signed_area, detect_sheet, find_sheet, order_by_foot, sheet_regions
+from reconstruct.sheet import SheetConfig, _signed_area, detect_sheet, find_sheet, order_by_foot
+from reconstruct.sheet_outline import bright, sheet_regions
 from tests.helpers.synthetic import ring_cameras
 
 A4 = (0.297, 0.210)
@@ -103,7 +104,7 @@ def test_paper_candidates_plainest_first_each_alone():
     score[0:60, :] = 0.5  # the far floor, plain but duller
     foot = np.zeros((200, 300), bool)
     foot[30:120, 120:180] = True  # the leg crosses the far floor, the foot stands on the paper
-    first, second = sheet_regions(score, SheetConfig(), foot)
+    first, second = sheet_regions(score, bright(score), SheetConfig(), foot)
     assert first[150, 100] and not first[20, 100]
     assert second[20, 100] and not second[150, 100]
 
