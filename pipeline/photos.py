@@ -8,7 +8,8 @@ Each step is the command a user would type (``sys.executable -m ...``, logs in `
    ``OUT/sparse/0`` COLMAP text model, ``OUT/poses.json``); the predictions of photos that do
    not register move to ``OUT/unregistered/``
 4. ``python -m reconstruct scene=OUT method=METHOD inputs=pred``: FOCUS-SfM, FOCUS-O, hybrid
-5. ``python -m reconstruct.measure``: measurements of the chosen mesh
+5. ``python -m reconstruct.measure_fuse``: measurements of every mesh, each taken from the
+   method the measurement benchmark shows best, with error bars
 6. ``OUT/foot.ply``, ``OUT/foot.stl`` (for orthotics labs), ``OUT/measurements.json`` and
    ``.csv`` with EU / UK / US / Mondopoint sizes, and ``OUT/index.html`` (photos, predictions,
    mesh views, measurements).
@@ -111,17 +112,31 @@ def shoe_sizes(length_mm: float) -> dict[str, float]:
             "US_women": round((uk + 2.5) * 2) / 2, "Mondopoint": int(5 * round(length_mm / 5))}
 
 
+def size_range(length_mm: float, sigma_mm: float) -> dict:
+    """Each size of :func:`shoe_sizes` over the foot length +- its error bar (mm): the size
+    where both ends agree, else the range ``"LO-HI"``."""
+    lo, mid, hi = (shoe_sizes(length_mm + d) for d in (-sigma_mm, 0.0, sigma_mm))
+    return {k: mid[k] if lo[k] == hi[k] else f"{lo[k]}-{hi[k]}" for k in mid}
+
+
 def write_measurements(measure_json: Path, out: Path) -> dict:
-    """``out/measurements.json`` and ``.csv`` from measure's output, with shoe sizes."""
+    """``out/measurements.json`` and ``.csv`` from measure's output (mm), with shoe sizes, the
+    error bars (one sigma, mm) where measure gives them and the sizes they span."""
     m = json.loads(measure_json.read_text())
+    bars, sources = m.get("error_bars_mm", {}), m.get("sources", {})
     m["sizes"] = shoe_sizes(float(m["length_mm"]))
+    m["size_range"] = size_range(float(m["length_mm"]), float(bars.get("length_mm", 0.0)))
     write_json_atomic(out / "measurements.json", m, indent=2)
-    rows = [(k, v) for k, v in m.items() if k.endswith("_mm")] + [(f"size_{k}", v) for k, v in m["sizes"].items()]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["measurement", "value"])
-    for k, v in rows:
-        w.writerow([k, f"{v:.1f}" if isinstance(v, float) else v])
+    w.writerow(["measurement", "value", "error_bar_1sigma", "range", "source"])
+    for k, v in m.items():
+        if k.endswith("_mm") and isinstance(v, (int, float)):
+            bar = bars.get(k)
+            w.writerow([k, f"{v:.1f}", "" if bar is None else f"{bar:.1f}",
+                        "" if bar is None else f"{v - bar:.1f}-{v + bar:.1f}", sources.get(k, "")])
+    for k, v in m["sizes"].items():
+        w.writerow([f"size_{k}", v, "", m["size_range"][k], "length_mm"])
     write_text_atomic(out / "measurements.csv", buf.getvalue())
     return m
 
@@ -137,11 +152,38 @@ def export_mesh(ply: Path, out: Path) -> None:
     mm.export(out / "foot.stl")
 
 
+def foot_part(ply: Path, measurements: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh below the measurement height (``settings.cut``, metres; the leg left out)."""
+    from foot.geometry import cut_below  # noqa: PLC0415
+    from foot.mesh_io import load_mesh  # noqa: PLC0415
+
+    verts, faces = load_mesh(ply)
+    cut = float(measurements.get("settings", {}).get("cut", 0.10))
+    return cut_below(np.asarray(verts, float), np.asarray(faces), cut)
+
+
+def measurement_rows(m: dict) -> str:
+    """Table rows: each measurement (mm) with its error bar and the method it comes from."""
+    bars, sources = m.get("error_bars_mm", {}), m.get("sources", {})
+    rows = []
+    for k, v in m.items():
+        if k.endswith("_mm") and isinstance(v, (int, float)):
+            bar = f" &plusmn; {bars[k]:.1f}" if k in bars else ""
+            rows.append(f"<tr><td>{html.escape(k[:-3].replace('_', ' '))}</td><td>{v:.1f}{bar} mm</td>"
+                        f"<td>{html.escape(sources.get(k, ''))}</td></tr>")
+    return "".join(rows)
+
+
+def sizes_line(m: dict) -> str:
+    """The sizes, as the range the length's error bar spans where it spans two."""
+    sizes = m.get("size_range") or m["sizes"]
+    return " &middot; ".join(f"{html.escape(k)} {html.escape(str(v))}" for k, v in sizes.items())
+
+
 def page(out: Path, names: list[str], report: dict, measurements: dict, method: str) -> Path:
     """``out/index.html``: photos and predictions, the mesh from above and the side, measurements."""
     from pipeline.report_figures import mesh_views  # noqa: PLC0415
     from pipeline.report_sections import img_tag  # noqa: PLC0415
-    from foot.mesh_io import load_mesh  # noqa: PLC0415
 
     rows = []
     for n in names:
@@ -150,11 +192,12 @@ def page(out: Path, names: list[str], report: dict, measurements: dict, method: 
         if prev.is_file():
             tiles.append(img_tag(Image.open(prev), "prediction", 600))
         rows.append('<div class="row">' + "".join(tiles) + "</div>")
-    verts, faces = load_mesh(out / "foot.ply")
-    views = img_tag(mesh_views(np.asarray(verts), np.asarray(faces), None, 10.0, 300), "top, medial, lateral", 900)
-    meas = "".join(f"<tr><td>{html.escape(k)}</td><td>{v:.1f} mm</td></tr>"
-                   for k, v in measurements.items() if k.endswith("_mm") and isinstance(v, float))
-    sizes = " &middot; ".join(f"{k} {v}" for k, v in measurements["sizes"].items())
+    verts, faces = foot_part(out / "foot.ply", measurements)
+    views = img_tag(mesh_views(verts, faces, None, 10.0, 300), "top, medial, lateral", 900)
+    landmarks = out / "measure" / "landmarks.png"
+    if landmarks.is_file():
+        views += img_tag(Image.open(landmarks), "landmarks", 900)
+    meas, sizes = measurement_rows(measurements), sizes_line(measurements)
     text = f"""<!doctype html><html><head><meta charset="utf-8"><title>Foot from photos</title>
 <style>body{{font-family:sans-serif;margin:24px}} .row{{display:flex;gap:8px;margin:6px 0}}
 figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
@@ -164,7 +207,10 @@ figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
 cameras from {html.escape(str(report.get('pose_source', 'toc')))}),
 {report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
 <h2>Mesh</h2><div class="row">{views}</div>
-<h2>Measurements</h2><table>{meas}</table><p>Sizes: {sizes}</p>
+<h2>Measurements</h2><p>One-sigma error bars from the spread of the three reconstructions,
+calibrated on <code>python -m benchmarks.measurements</code>; definitions: ISO 7250-1 foot length
+and breadth, ball girth over the first and fifth metatarsal heads, sizes from ISO 9407 Mondopoint.</p>
+<table>{meas}</table><p>Sizes: {sizes}</p>
 <h2>Photos and predictions</h2>{''.join(rows)}
 </body></html>"""
     write_text_atomic(out / "index.html", text)
@@ -204,7 +250,7 @@ def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> di
         log(f"warning: {len(left_out)} photos did not register and are left out: {left_out}")
     step("reconstruct", "reconstruct", f"scene={out}", "method=all", "inputs=pred")
     mesh = out / "recon" / cfg.method / "mesh.ply"
-    step("measure", "reconstruct.measure", f"mesh={mesh}", f"out={out / 'measure'}")
+    step("measure", "reconstruct.measure_fuse", f"recon={out / 'recon'}", f"out={out / 'measure'}")
     export_mesh(mesh, out)
     measurements = write_measurements(out / "measure" / "measurements.json", out)
     report = json.loads((out / "poses.json").read_text())

@@ -66,5 +66,30 @@ def test_the_page_shows_the_warning_or_none(tmp_path, warning):
     report = {"warning": warning, "registered": ["0000"], "reprojection_px": 0.3, "pose_source": "board a4",
               "side": "right", "unregistered": []}
     text = page(tmp_path, ["0000"], report, {"length_mm": 251.3, "sizes": {"EU": 40}}, "sfm+o").read_text()
-    assert "cameras from board a4" in text and "length_mm" in text
+    assert "cameras from board a4" in text and "<td>length</td><td>251.3 mm</td>" in text
     assert ("&lt;scale&gt; &amp; more" in text) == (warning is not None) and "None" not in text
+
+
+def test_the_page_shows_the_foot_below_the_cut_with_error_bars_and_size_ranges(tmp_path):
+    """The mesh views leave out what is above the measurement height (the leg); each value
+    carries its error bar and source; the sizes are the range the length's bar spans."""
+    import trimesh
+
+    from foot import mesh_io
+    from pipeline.photos import foot_part, page
+
+    foot = trimesh.creation.box(extents=(0.26, 0.1, 0.06))
+    foot.apply_translation((0.13, 0, 0.03))
+    leg = trimesh.creation.cylinder(radius=0.04, height=0.3)
+    leg.apply_translation((0.05, 0, 0.2))
+    both = trimesh.util.concatenate([foot, leg])
+    mesh_io.save_mesh(tmp_path / "foot.ply", both.vertices, both.faces)
+    m = {"length_mm": 262.5, "error_bars_mm": {"length_mm": 2.0}, "sources": {"length_mm": "o"},
+         "settings": {"cut": 0.10}, "sizes": shoe_sizes(262.5), "size_range": {"Mondopoint": "260-265"}}
+    v, f = foot_part(tmp_path / "foot.ply", m)
+    assert v[np.unique(f)][:, 2].max() <= 0.10 + 1e-9 and len(f) > 0
+    (tmp_path / "rgb").mkdir()
+    Image.new("RGB", (30, 40), (200, 180, 160)).save(tmp_path / "rgb" / "0000.png")
+    report = {"warning": None, "registered": ["0000"], "reprojection_px": 0.3, "side": "right", "unregistered": []}
+    text = page(tmp_path, ["0000"], report, m, "sfm+o").read_text()
+    assert "262.5 &plusmn; 2.0 mm" in text and "<td>o</td>" in text and "Mondopoint 260-265" in text

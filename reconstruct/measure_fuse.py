@@ -1,0 +1,140 @@
+"""One set of foot measurements from every reconstruction of a run, each with an error bar.
+
+``python -m reconstruct.measure_fuse recon=DIR out=DIR [side=auto]`` measures
+``DIR/{o,sfm,sfm+o}/mesh.ply`` (whichever exist) with :func:`reconstruct.measure.measure`,
+then takes each measurement from the method (or the mean of the methods) that
+``python -m benchmarks.measurements`` shows most accurate for it (``SOURCE``) and gives it a
+one-sigma error bar from the spread of the methods (``error_bar``, calibrated on the same
+benchmark). Writes ``out/measurements.json`` (values, error bars, sources, every method's
+values) and ``out/landmarks.png`` (the primary mesh cut at the measurement height, landmarks).
+
+All values and error bars are millimetres.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+KEYS = ("length_mm", "ball_width_mm", "heel_width_mm", "ball_girth_mm", "instep_height_mm",
+        "arch_height_mm")
+METHODS = ("o", "sfm", "sfm+o")
+
+#: the methods each measurement is taken from (their mean), by the benchmark's accuracy
+SOURCE = {"length_mm": ("o",), "ball_width_mm": ("sfm",), "heel_width_mm": ("sfm",),
+          "ball_girth_mm": ("sfm",), "instep_height_mm": ("sfm",), "arch_height_mm": ("o",)}
+#: error bar (mm, one sigma) = sqrt(FLOOR ** 2 + (SCALE * spread) ** 2), spread = the std of
+#: the methods' values; FLOOR is what the benchmark's source keeps when the methods agree
+FLOOR = {"length_mm": 2.0, "ball_width_mm": 3.0, "heel_width_mm": 3.0, "ball_girth_mm": 5.0,
+         "instep_height_mm": 3.0, "arch_height_mm": 3.0}
+SCALE = 0.5
+#: the mesh whose landmarks are drawn and whose other values pass through
+PRIMARY = "sfm+o"
+
+
+def measure_mesh(path: Path, side: str = "auto") -> dict:
+    """``{"values": {key: mm}, "side", "measurements": Measurements}`` of one mesh file."""
+    from reconstruct.measure import load_foot_mesh, measure
+
+    v, f = load_foot_mesh(Path(path))
+    m = measure(v, f, side=side)
+    return {"values": {k: float(getattr(m, k)) for k in KEYS}, "side": m.side, "measurements": m,
+            "mesh": str(path)}
+
+
+def measure_meshes(recon: Path, side: str = "auto") -> dict:
+    """{method: :func:`measure_mesh`} for each method's ``recon/METHOD/mesh.ply``; the side
+    (auto) is FOCUS-O's, whose toes are the model's, else the first method's; a mesh that
+    cannot be measured is left out."""
+    order = [m for m in METHODS if (Path(recon) / m / "mesh.ply").is_file()]
+    out: dict = {}
+    for method in order:
+        try:
+            out[method] = measure_mesh(Path(recon) / method / "mesh.ply", side)
+        except ValueError as e:
+            print(f"measure_fuse: {method} mesh left out: {e}", file=sys.stderr)
+            continue
+        side = out[method]["side"] if side == "auto" else side
+    return out
+
+
+def error_bar(key: str, values: list[float]) -> float:
+    """One-sigma error bar (mm) of measurement ``key`` from the methods' ``values`` (mm)."""
+    spread = float(np.std(values)) if len(values) > 1 else 2.0 * FLOOR[key]
+    return float(np.hypot(FLOOR.get(key, 3.0), SCALE * spread))
+
+
+def fuse(per: dict) -> dict:
+    """``{"values", "sigmas", "sources", "side"}`` from :func:`measure_meshes`' output:
+    each key from its ``SOURCE`` methods (those present; else every method), with its bar."""
+    if not per:
+        raise ValueError("measure_fuse: no mesh could be measured")
+    values, sigmas, sources = {}, {}, {}
+    for k in KEYS:
+        src = [m for m in SOURCE.get(k, (PRIMARY,)) if m in per] or list(per)
+        values[k] = float(np.mean([per[m]["values"][k] for m in src]))
+        sigmas[k] = error_bar(k, [p["values"][k] for p in per.values()])
+        sources[k] = "+".join(src)
+    primary = per.get(PRIMARY) or next(iter(per.values()))
+    return {"values": values, "sigmas": sigmas, "sources": sources, "side": primary["side"]}
+
+
+def to_json(per: dict, fused: dict) -> dict:
+    """The measurements.json document: fused values at the top level (``KEY_mm``), their
+    error bars (``error_bars_mm``), sources, and every method's values."""
+    primary = per.get(PRIMARY) or next(iter(per.values()))
+    m = primary["measurements"].to_dict()
+    m.update(fused["values"])
+    return {**m, "error_bars_mm": fused["sigmas"], "sources": fused["sources"], "primary": primary["mesh"],
+            "methods": {k: p["values"] for k, p in per.items()}}
+
+
+USAGE = """usage: python -m reconstruct.measure_fuse recon=DIR out=DIR [side=right|left|auto]
+
+Measure every reconstruction in DIR (o/, sfm/, sfm+o/ mesh.ply) and write one set of
+measurements with error bars (mm) to OUT/measurements.json and the landmarks to OUT/landmarks.png."""
+
+
+@dataclass(frozen=True)
+class FuseArgs:
+    """recon: folder of method folders; out: output folder; side: right | left | auto."""
+    recon: Optional[str] = None
+    out: Optional[str] = None
+    side: str = "auto"
+
+    def validate(self) -> None:
+        if not self.recon or not self.out:
+            raise ValueError("recon=DIR and out=DIR are required (python -m reconstruct.measure_fuse --help)")
+        if self.side not in ("right", "left", "auto"):
+            raise ValueError(f"side must be right, left or auto, got {self.side!r}")
+
+
+def main(argv=None) -> int:
+    from foot.atomic import write_json_atomic
+    from foot.config import from_cli
+    from foot.errors import cli_errors
+    from reconstruct.measure import load_foot_mesh
+    from reconstruct.measure_png import draw_landmarks
+
+    with cli_errors():
+        args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)
+        per = measure_meshes(Path(args.recon), args.side)
+        fused = fuse(per)
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        doc = to_json(per, fused)
+        write_json_atomic(out / "measurements.json", doc, indent=2)
+        primary = per.get(PRIMARY) or next(iter(per.values()))
+        shown = replace(primary["measurements"], **fused["values"])  # the primary's landmarks, fused values
+        draw_landmarks(*load_foot_mesh(Path(primary["mesh"])), shown, out / "landmarks.png")
+    for k in KEYS:
+        print(f"{k[:-3]:>14}: {fused['values'][k]:7.1f} +- {fused['sigmas'][k]:4.1f} mm ({fused['sources'][k]})")
+    print(f"wrote {out / 'measurements.json'} and {out / 'landmarks.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
