@@ -8,16 +8,25 @@ The mesh is in metres in the world frame (floor Z = 0, sole on it) and is first 
 ``cut`` (10 cm) so the leg is ignored. The foot's long axis is the principal axis of the
 sole's footprint (exact area moments of the down-facing triangles near the floor, projected
 on the floor); it points from the heel to the toes (the leg stands over the heel). Positions
-along the foot are fractions of the length from the back of the heel:
+along the foot are fractions of the length from the back of the heel. The definitions are
+those shoes are fitted by (docs/conventions.md, "Foot measurements"):
 
-* length: heel to the tip of the longest toe along the axis;
-* ball width: width across the axis of the band 60-75 %; its medial and lateral extremes are
-  the ball points (first and fifth metatarsal heads);
-* heel width: width across the axis of the band 10-20 %;
-* ball girth: perimeter of the section by the vertical plane through both ball points;
-* instep height: top of the foot (highest surface point) at 50 %;
+* length: ISO 7250-1 foot length: the back of the heel (pternion) to the tip of the longest
+  toe, parallel to the foot's long axis;
+* ball width: ISO 7250-1 foot breadth: the greatest width across the axis in the band
+  60-75 %; its medial and lateral extremes are the ball points (first and fifth metatarsal heads);
+* heel width: the greatest width across the axis of the band 10-20 % (heel breadth, as lasts use);
+* ball girth: the ball (joint) girth of the footwear sizing standards (ISO/TS 19408): the
+  tape's loop round the foot over both ball points, in the vertical plane through them (the
+  perimeter of the section's convex hull: a tape bridges dents and holes);
+* instep height: top of the foot at 50 % (the median of the tops of 5 sections over 45-55 %);
 * arch height: underside of the medial arch at 40 %, a quarter of the width in from the
   medial edge, above the floor.
+
+What a reconstruction gets wrong is kept out: the leg above ``cut``; the lowest ``skirt`` (6 mm),
+where a closed sole flares, sets no extreme of the length, widths or girth; holes are
+bridged (girth) or skipped (instep); a lump narrower than the instep window is outvoted.
+The shoe size (ISO 9407 Mondopoint: the foot length in mm, to 5 mm) is pipeline.photos'.
 
 All outputs are millimetres. ``measure`` is pure; the CLI is a thin wrapper.
 """
@@ -52,6 +61,13 @@ class MeasureSettings:
     """Arch probe: this fraction of the local width in from the medial edge."""
     max_floor_gap: float = 0.02
     """The lowest point must be within this height of the floor (metres), else an error."""
+    skirt: float = 0.006
+    """Surface within this height (metres) of the lowest point sets no extreme of the length, the
+    widths or the girth: a reconstruction's closed sole flares out there (a skirt), while a
+    foot's heel, toe and widest points lie higher (FIND feet: above 10 mm)."""
+    instep_window: float = 0.05
+    """Instep: the median of the tops of 5 sections over ``instep_at`` +- this (fractions of the
+    length), so that a lump narrower than the window does not raise it."""
 
 
 @dataclass(frozen=True)
@@ -113,17 +129,18 @@ def measure(verts, faces, side: str = "auto",
                          "expected the sole on the floor Z = 0 (metres, world frame)")
     v, f = cut_below(v, f, settings.cut)
     frame = foot_frame(v, f, settings)
-    ball = band_extremes(v, f, frame, settings.ball_band)
-    heel = band_extremes(v, f, frame, settings.heel_band)
+    ball = band_extremes(v, f, frame, settings.ball_band, settings.skirt)
+    heel = band_extremes(v, f, frame, settings.heel_band, settings.skirt)
     side, source = _side(v, frame, ball, side)
     medial = 1.0 if side == "right" else -1.0
     m_ball = ball["max"] if medial > 0 else ball["min"]
     l_ball = ball["min"] if medial > 0 else ball["max"]
-    girth = section_girth(v, f, frame, m_ball, l_ball)
-    instep = top_at(v, f, frame, settings.instep_at)
+    girth = section_girth(v, f, frame, m_ball, l_ball, settings.skirt)
+    instep = instep_top(v, f, frame, settings.instep_at, settings.instep_window)
     arch = underside_at(v, f, frame, settings.arch_at, settings.arch_inset, medial)
-    u, _ = frame.uw(v)
-    lm = {"heel": v[np.argmin(u)], "toe": v[np.argmax(u)],
+    above = _above_skirt(v, f, settings.skirt)
+    u, _ = frame.uw(above)
+    lm = {"heel": above[np.argmin(u)], "toe": above[np.argmax(u)],
           "ball_medial": m_ball, "ball_lateral": l_ball,
           "heel_medial": heel["max"] if medial > 0 else heel["min"],
           "heel_lateral": heel["min"] if medial > 0 else heel["max"],
@@ -149,7 +166,7 @@ def foot_frame(v: np.ndarray, f: np.ndarray, settings: MeasureSettings) -> FootF
         w_hi = _band_width(v, f, frame, u.max() - 0.4 * np.ptp(u), u.max() - 0.25 * np.ptp(u))
         flip = w_lo > w_hi
     axis = -axis if flip else axis
-    u = v[:, :2] @ axis
+    u = _above_skirt(v, f, settings.skirt)[:, :2] @ axis
     return FootFrame(origin=axis * u.min(), axis=axis, length=float(np.ptp(u)))
 
 
@@ -172,23 +189,48 @@ def footprint_axis(v: np.ndarray, f: np.ndarray, sole_height: float) -> np.ndarr
     return evecs[:, np.argmax(evals)]
 
 
-def band_extremes(v, f, frame: FootFrame, band: tuple[float, float]) -> dict:
-    """Width across the axis of the part of the mesh in ``band`` (fractions of the length),
-    exact (triangles clipped at the band's planes): ``{"width", "max", "min"}`` with the
-    (3,) surface points of largest and smallest w."""
-    bv = _band_vertices(v, f, frame, *(frame.length * np.asarray(band)))
+def band_extremes(v, f, frame: FootFrame, band: tuple[float, float], skirt: float = 0.0) -> dict:
+    """Width across the axis (metres) of the part of the mesh in ``band`` (fractions of the
+    length) higher than ``skirt`` above the lowest point, exact (triangles clipped at the
+    band's planes): ``{"width", "max", "min"}`` with the (3,) points of largest and smallest w."""
+    bv = _band_vertices(*_above_skirt_mesh(v, f, skirt), frame, *(frame.length * np.asarray(band)))
     _, w = frame.uw(bv)
     return {"width": float(np.ptp(w)), "max": bv[np.argmax(w)], "min": bv[np.argmin(w)]}
 
 
-def section_girth(v, f, frame: FootFrame, p_med: np.ndarray, p_lat: np.ndarray) -> float:
-    """Perimeter (metres) of the section by the vertical plane through both ball points."""
+def section_girth(v, f, frame: FootFrame, p_med: np.ndarray, p_lat: np.ndarray,
+                  skirt: float = 0.0) -> float:
+    """Girth (metres) at the ball: the perimeter of the convex hull of the section by the
+    vertical plane through both ball points, as a tape measure spans it (holes and dents are
+    bridged). Section points within ``skirt`` of the lowest point are pulled in across to the
+    span of the points above it (a flared sole does not widen the tape's loop)."""
+    from scipy.spatial import ConvexHull
+
     d = (p_med - p_lat)[:2]
     normal = frame.axis if np.linalg.norm(d) < 1e-9 else np.array([d[1], -d[0]]) / np.linalg.norm(d)
     seg, _ = plane_segments(v, f, p_med, np.array([normal[0], normal[1], 0.0]))
     u_mid, _ = frame.uw(seg.mean(axis=1))
-    near = (u_mid > 0.4 * frame.length)  # the forefoot loop only, never the heel or leg
-    return float(np.linalg.norm(seg[near, 1] - seg[near, 0], axis=1).sum())
+    pts = seg[u_mid > 0.4 * frame.length].reshape(-1, 3)  # the forefoot loop, never the heel or leg
+    across = pts[:, :2] @ np.array([-normal[1], normal[0]])
+    high = pts[:, 2] > v[:, 2].min() + skirt
+    if high.sum() >= 3:
+        across = np.clip(across, across[high].min(), across[high].max())
+    return float(ConvexHull(np.stack([across, pts[:, 2]], axis=1)).area)  # 2-D: the perimeter
+
+
+def instep_top(v, f, frame: FootFrame, frac: float, window: float) -> np.ndarray:
+    """(3,) instep point: the section top of median height among 5 sections over ``frac`` +-
+    ``window`` (fractions of the length); sections without surface (holes) are skipped."""
+    tops = []
+    for x in np.linspace(frac - window, frac + window, 5):
+        try:
+            tops.append(top_at(v, f, frame, float(x)))
+        except ValueError:
+            continue
+    if not tops:
+        raise ValueError(f"measure: no surface at {100 * frac:.0f} % of the foot length")
+    tops = np.array(tops)
+    return tops[np.argsort(tops[:, 2])[(len(tops) - 1) // 2]]
 
 
 def top_at(v, f, frame: FootFrame, frac: float) -> np.ndarray:
@@ -230,6 +272,19 @@ def _band_vertices(v, f, frame: FootFrame, u0: float, u1: float) -> np.ndarray:
     if len(bf) == 0:
         raise ValueError(f"measure: no surface between {u0:.3f} and {u1:.3f} m along the foot")
     return bv[np.unique(bf)]
+
+
+def _above_skirt_mesh(v, f, skirt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh higher than ``skirt`` (metres) above its lowest point (clipped exactly)."""
+    if skirt <= 0:
+        return v, f
+    return clip_plane(v, f, np.array([0.0, 0.0, v[:, 2].min() + skirt]), np.array([0.0, 0.0, 1.0]))
+
+
+def _above_skirt(v, f, skirt: float) -> np.ndarray:
+    """(N, 3) vertices of :func:`_above_skirt_mesh` (all of ``v`` when nothing is that high)."""
+    av, af = _above_skirt_mesh(v, f, skirt)
+    return av[np.unique(af)] if len(af) else v
 
 
 def _band_width(v, f, frame: FootFrame, u0: float, u1: float) -> float:
