@@ -10,7 +10,7 @@ export PYTHONDONTWRITEBYTECODE = 1
 # Debian libraries that `import bpy` needs on a minimal system.
 DEB_LIBS := libx11-6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1
 
-.PHONY: setup test test-slow test-all demo demo-train dataset train scene predict reconstruct eval bench clean-demo browser slurm
+.PHONY: setup test test-slow test-all demo demo-train dataset train scene predict reconstruct eval bench clean-demo browser slurm textures
 
 setup: $(STAMP)
 
@@ -44,6 +44,18 @@ test-all: setup
 
 dataset: setup
 	$(BIN)/python -m synth.dataset
+
+# Floor photos (wood, parquet, tiles, carpets, rugs, concrete, stone) from the free texture
+# sets of these Debian packages into cache/textures/{train,heldout} and SOURCES.json (licences:
+# docs/textures.md); fetched at build time, never committed. Use: texture_dir=cache/textures/train
+TEXTURE_DEBS := sweethome3d sweethome3d-furniture ufoai-textures
+
+textures: setup
+	@tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; chmod a+rwx "$$tmp"; \
+	(cd "$$tmp" && (apt-get download -qq $(TEXTURE_DEBS) 2>/dev/null \
+	  || (apt-get update -qq && apt-get download -qq $(TEXTURE_DEBS)))) \
+	  || { echo "error: apt-get download $(TEXTURE_DEBS) failed"; exit 1; }; \
+	$(BIN)/python -m synth.textures debs="$$tmp" out=cache/textures
 
 scene: setup
 	$(BIN)/python -m synth.scene

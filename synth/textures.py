@@ -1,0 +1,531 @@
+"""Floor photos from Debian's free texture sets: ``python -m synth.textures debs=DIR out=cache/textures``.
+
+``make textures`` downloads the packages of :data:`PACKAGES` with ``apt-get download`` into a
+temporary folder and runs this command on it. Only floor-like photographs are kept (wood,
+parquet, laminate, tiles, carpets and rugs, concrete, stone; see docs/textures.md), each
+
+* read from the package's own archive (a jar, a furniture library, a pk3: all zip files),
+* rejected with a reason when it does not decode, is tiny (short side below ``min_px``), is a
+  strip (long/short side above ``max_aspect``), has transparent pixels, is flat or synthetic
+  looking (grey-level spread below ``min_std`` or fewer than ``min_colours`` colours), or is a
+  pixel-exact duplicate of one kept before it,
+* shrunk to at most ``max_px`` on its long side and written as JPEG to ``OUT/train/`` or
+  ``OUT/heldout/``.
+
+The split is deterministic and by group: a group is a set of near-identical images (8x8
+average hash within ``near_bits`` bits, e.g. one tile in three dirt levels) keyed by its
+smallest output name, so no variant of a held-out floor is trained on; within each kind
+(wood, tiles, carpet, ...) the groups with the smallest SHA-1 of their key are held out,
+``heldout`` of them (:func:`assign_splits`).
+``OUT/SOURCES.json`` lists every kept file (split, source package and version, path inside
+the package, licence and copyright holders from the package's ``copyright`` file, kind, size)
+and every rejected one with its reason. ``texture_dir=OUT/train`` then renders on them.
+"""
+from __future__ import annotations
+
+import fnmatch
+import hashlib
+import io
+import re
+import subprocess
+import tarfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator, Optional
+
+#: the Debian packages ``make textures`` downloads (``apt-get download``), in this order
+PACKAGES = ("sweethome3d", "sweethome3d-furniture", "ufoai-textures")
+
+# -- what is taken from each package ----------------------------------------------------------
+
+#: Sweet Home 3D's default texture catalog: the entries of category Floor (GPL-2+)
+SH3D_JAR = "usr/share/sweethome3d/sweethome3d.jar"
+SH3D_CATALOG = "com/eteks/sweethome3d/io/DefaultTexturesCatalog.properties"
+
+#: material photos of the furniture libraries of sweethome3d-furniture, by library (the
+#: folder the package's copyright file names) and path inside its .sh3f zip; one copy each
+SH3F_DIR = "usr/share/sweethome3d/furniture"
+SH3F_PICKS = {
+    "BlendSwap-CC-0": (
+        "blendswap-cc-0/antiqueChair/cherry.jpg", "blendswap-cc-0/bedWithTexture/wood10.jpg",
+        "blendswap-cc-0/bookcase/wood11.jpg", "blendswap-cc-0/table/Wood_013_COLOR.jpg",
+        "blendswap-cc-0/deckChair/BEuropean_Beech.jpg", "blendswap-cc-0/drawersCabinet/american_oak.jpg",
+        "blendswap-cc-0/drawersCabinet/marble_14.jpg", "blendswap-cc-0/oakChair/oak.jpg",
+        "blendswap-cc-0/televisionCabinet/wood9.jpg"),
+    "BlendSwap-CC-BY": (
+        "blendswap-cc-by/wardrobe/Wood1.jpg", "blendswap-cc-by/kitchenChair/Wood_plancks_003_COLOR.jpg",
+        "blendswap-cc-by/fountain/white-marble.jpg", "blendswap-cc-by/chair_deck/wood5.jpg",
+        "blendswap-cc-by/workbench/beech.jpg"),
+    "KatorLegaz": ("katorlegaz/oriental-rug/rug.jpg", "katorlegaz/bathmat/bathmat.jpg"),
+    "Scopia": (
+        "scopia/aquarium/granite.jpg", "scopia/bathroom_vanity/marble_public_dom_clair.jpg",
+        "scopia/coffee-table2/little_stones.jpg", "scopia/contemp_living_room/big_brown_wood_tile.jpg",
+        "scopia/dining_room/butcherblock_tileable.jpg", "scopia/doll-house/oak-brown-parquet_little.jpg",
+        "scopia/doormat/texturedoormat.jpeg", "scopia/swimming-pool/swimming-pool-tiles.jpg",
+        "scopia/stoneGrillDevice/textureStone.jpg", "scopia/round-table/oaktexture.jpg",
+        "scopia/wood_bank/madera_pino.jpg", "scopia/silla_teca/teca_tileable.jpg",
+        "scopia/wooden_office_alder_table/alder_tileable.jpg",
+        "scopia/wooden_office_pear_table/pear_wood.jpg", "scopia/frame1/burlwood2_tileable.jpg"),
+}
+
+#: UFO:AI's texture pk3: floor-like diffuse maps by name (normal/gloss/specular maps excluded)
+UFOAI_PK3 = "usr/share/games/ufoai/base/0textures.pk3"
+UFOAI_INCLUDE = re.compile(
+    r"^textures/(tex_buildings/(carpet|concrete|floor|tile|wizwood|woodceiling)"
+    r"|tex_ctp1/(concrete|marble|tiles|wood)|tex_furniture/jap_carpet|tex_material/(s_)?wood"
+    r"|tex_mattn/(concrete|floor|stone|wood)|tex_misc/laminate|tex_nature/(stone|tile_teracota|wood_chips)"
+    r"|tex_trak/trak4_concrete)[^/]*\.(png|jpe?g|tga)$")
+UFOAI_MAPS = re.compile(r"_(nm|gm|sm|rm|hm|s|h|n|glow|bump|spec)\.[a-z]+$")
+#: picked out by eye: sci-fi or painted, blood, walls, signs, tree rings, shutters, doors
+UFOAI_EXCLUDE = frozenset(f"textures/{p}" for p in (
+    "tex_buildings/concrete012.png", "tex_buildings/concrete013.png", "tex_buildings/concrete019.png",
+    "tex_buildings/concrete021.png", "tex_buildings/floor031.jpg", "tex_mattn/carpet001.png",
+    "tex_mattn/concrete004.jpg", "tex_mattn/floor002.jpg", "tex_mattn/wood003.jpg",
+    "tex_mattn/wood013.jpg", "tex_mattn/wood014.jpg", "tex_mattn/wood021.jpg", "tex_mattn/wood026.png"))
+UFOAI_COPYRIGHT_PREFIX = "base/"
+
+#: words of a file name -> the kind of floor (first match wins)
+KINDS = (("parquet", "parquet"), ("laminate", "laminate"), ("rug", "rug"), ("carpet", "carpet"),
+         ("mat", "carpet"), ("tile", "tiles"), ("concrete", "concrete"), ("marble", "stone"),
+         ("granite", "stone"), ("stone", "stone"), ("pebble", "stone"), ("paving", "stone"),
+         ("grass", "grass"), ("wood", "wood"), ("oak", "wood"), ("beech", "wood"),
+         ("cherry", "wood"), ("pine", "wood"), ("pino", "wood"), ("teca", "wood"),
+         ("alder", "wood"), ("pear", "wood"), ("butcherblock", "wood"))
+
+
+@dataclass(frozen=True)
+class TexturesArgs:
+    """debs: folder with the downloaded .deb files of :data:`PACKAGES`; out: the folder to
+    write (replaced as a whole); heldout: fraction of each kind's groups held out; min_px:
+    shortest side kept; max_px: long side of the written images; max_aspect: longest strip kept;
+    min_std: grey-level spread (0-255) below which an image is flat; min_colours: distinct
+    colours of its 64x64 thumbnail below which it is synthetic; max_same: fraction of
+    identical horizontal neighbours above which it is synthetic (flat fills); near_bits:
+    average-hash distance that puts two images in one group; quality: JPEG quality."""
+    debs: Optional[str] = None
+    out: str = "cache/textures"
+    heldout: float = 0.18
+    min_px: int = 128
+    max_px: int = 1024
+    max_aspect: float = 3.0
+    min_std: float = 3.0
+    min_colours: int = 32
+    max_same: float = 0.5
+    near_bits: int = 6
+    quality: int = 92
+
+    def validate(self) -> None:
+        if not self.debs:
+            raise ValueError("debs=DIR (the downloaded .deb files) is required (make textures runs it)")
+        if not 0.0 < self.heldout < 1.0:
+            raise ValueError(f"heldout: expected a fraction in (0, 1), got {self.heldout}")
+        if self.min_px < 1 or self.max_px < self.min_px:
+            raise ValueError(f"need 1 <= min_px <= max_px, got {self.min_px}, {self.max_px}")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One image offered by a package: ``name`` (the output stem), its encoded ``data``,
+    ``package`` / ``version``, ``original`` (path in the package, ``ARCHIVE!MEMBER`` inside a
+    zip), ``licence`` and ``copyright`` (holders) and ``kind``."""
+    name: str
+    data: bytes
+    package: str
+    original: str
+    licence: str
+    copyright: str = ""
+    version: str = ""
+    kind: str = "floor"
+
+
+@dataclass
+class Result:
+    """What :func:`select` kept (``files``, SOURCES.json rows with the encoded JPEG under
+    ``"_jpeg"``) and rejected (``rejected``: original, package, reason)."""
+    files: list = field(default_factory=list)
+    rejected: list = field(default_factory=list)
+
+
+# -- the split ---------------------------------------------------------------------------------
+
+def hash_fraction(key: str) -> float:
+    """Where ``key``'s SHA-1 falls in [0, 1): the same on every machine and run."""
+    return int(hashlib.sha1(key.encode("utf-8")).hexdigest()[:12], 16) / float(1 << 48)
+
+
+def assign_splits(keys: dict[str, str], heldout: float) -> dict[str, str]:
+    """``{group key: kind}`` -> ``{group key: "train" | "heldout"}``: within each kind the
+    groups are ordered by the SHA-1 of their key and the first ``round(heldout * n)`` (at
+    least one where a kind has three or more groups) are held out. Deterministic, every kind
+    is represented in both splits where it can be, and the held-out share is ``heldout`` up
+    to rounding."""
+    splits = {}
+    by_kind: dict[str, list[str]] = {}
+    for key, kind in keys.items():
+        by_kind.setdefault(kind, []).append(key)
+    for kind, members in by_kind.items():
+        members.sort(key=lambda k: (hash_fraction(k), k))
+        n_out = round(heldout * len(members))
+        if len(members) >= 3:
+            n_out = max(1, n_out)
+        for i, key in enumerate(members):
+            splits[key] = "heldout" if i < n_out else "train"
+    return splits
+
+
+def average_hash(im) -> int:
+    """64-bit average hash of a PIL image (8x8 grey thumbnail above its mean)."""
+    import numpy as np  # noqa: PLC0415
+    from PIL import Image  # noqa: PLC0415
+
+    g = np.asarray(im.convert("L").resize((8, 8), Image.BILINEAR), dtype=np.float64).ravel()
+    return int("".join("1" if v > g.mean() else "0" for v in g), 2)
+
+
+def _groups(hashes: list[int], near_bits: int) -> list[int]:
+    """Union-find over images whose average hashes differ in at most ``near_bits`` bits:
+    the representative index of each image's group."""
+    parent = list(range(len(hashes)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(hashes)):
+        for j in range(i):
+            if bin(hashes[i] ^ hashes[j]).count("1") <= near_bits:
+                parent[root(i)] = root(j)
+    return [root(i) for i in range(len(hashes))]
+
+
+# -- checks and selection ----------------------------------------------------------------------
+
+def opaque_part(im, tol: float = 0.001, steps: int = 15):
+    """``im`` cropped to its opaque part (alpha >= 250 on all but ``tol`` of the pixels):
+    the bounding box of the opaque pixels, shrunk by 1 % a side up to ``steps`` times (a
+    rug's fringe); None when no such crop exists (a round rug)."""
+    import numpy as np  # noqa: PLC0415
+
+    if "A" not in im.getbands() and "transparency" not in im.info:
+        return im
+    rgba = im.convert("RGBA")
+    alpha = np.asarray(rgba.getchannel("A")) >= 250
+    if not alpha.any():
+        return None
+    ys, xs = np.nonzero(alpha)
+    x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1
+    for _ in range(steps + 1):
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return None
+        if (~alpha[y0:y1, x0:x1]).mean() <= tol:
+            return rgba.crop((int(x0), int(y0), int(x1), int(y1))).convert("RGB")
+        dx, dy = max(1, (x1 - x0) // 100), max(1, (y1 - y0) // 100)
+        x0, x1, y0, y1 = x0 + dx, x1 - dx, y0 + dy, y1 - dy
+    return None
+
+
+def check_photo(im, args: TexturesArgs):
+    """(RGB image, None) for a usable floor photo (cropped to its opaque part), else
+    (None, why not)."""
+    import numpy as np  # noqa: PLC0415
+    from PIL import Image  # noqa: PLC0415
+
+    w, h = im.size
+    if min(w, h) < args.min_px:
+        return None, f"tiny: {w}x{h} px, the short side is below min_px={args.min_px}"
+    opaque = opaque_part(im)
+    if opaque is None:
+        return None, "transparent: no opaque rectangle covers the image (a cut-out, not a floor)"
+    rgb = opaque.convert("RGB")
+    w, h = rgb.size
+    if min(w, h) < args.min_px:
+        return None, f"tiny: {w}x{h} px once cropped to its opaque part, below min_px={args.min_px}"
+    if max(w, h) > args.max_aspect * min(w, h):
+        return None, f"strip: {w}x{h} px, longer than max_aspect={args.max_aspect:g} times its width"
+    grey = np.asarray(rgb.convert("L"), dtype=np.float64)
+    if grey.std() < args.min_std:
+        return None, f"flat: grey-level spread {grey.std():.1f} is below min_std={args.min_std:g} (not a photo)"
+    small = np.asarray(rgb.resize((64, 64), Image.NEAREST))
+    colours = len(np.unique(small.reshape(-1, 3), axis=0))
+    if colours < args.min_colours:
+        return None, f"synthetic: {colours} distinct colours, below min_colours={args.min_colours} (not a photo)"
+    a = np.asarray(rgb, dtype=np.int16)
+    same = float((np.abs(np.diff(a, axis=1)).sum(-1) == 0).mean())
+    if same > args.max_same:
+        return None, (f"synthetic: {100 * same:.0f} % of neighbouring pixels are identical, above "
+                      f"max_same={args.max_same:g} (flat fills, not a photo)")
+    return rgb, None
+
+
+def decode(data: bytes):
+    """A fully decoded PIL image of ``data`` (EXIF orientation applied); ValueError if not."""
+    from PIL import Image, ImageOps  # noqa: PLC0415
+
+    try:
+        im = Image.open(io.BytesIO(data))
+        im.load()
+        return ImageOps.exif_transpose(im)
+    except Exception as e:  # Pillow raises many types for broken files
+        raise ValueError(f"undecodable: {type(e).__name__}: {e}") from None
+
+
+def select(candidates: Iterable[Candidate], args: TexturesArgs) -> Result:
+    """Check, de-duplicate, shrink, encode and split the candidates (see the module doc)."""
+    from PIL import Image  # noqa: PLC0415
+
+    result, kept, seen, names = Result(), [], {}, set()
+    for c in candidates:
+        try:
+            rgb, reason = check_photo(decode(c.data), args)
+        except ValueError as e:
+            reason = str(e)
+        if reason is None:
+            digest = hashlib.sha1(rgb.tobytes() + repr(rgb.size).encode()).hexdigest()
+            if digest in seen:
+                reason = f"duplicate of {seen[digest]}"
+        if reason is not None:
+            result.rejected.append({"original": c.original, "package": c.package, "reason": reason})
+            continue
+        seen[digest] = c.original
+        name = c.name
+        for k in range(2, 1000):
+            if name not in names:
+                break
+            name = f"{c.name}_{k}"
+        names.add(name)
+        if max(rgb.size) > args.max_px:
+            s = args.max_px / max(rgb.size)
+            rgb = rgb.resize((max(1, round(rgb.width * s)), max(1, round(rgb.height * s))), Image.LANCZOS)
+        buf = io.BytesIO()
+        rgb.save(buf, "JPEG", quality=args.quality)
+        kept.append((name, c, rgb.size, average_hash(rgb), buf.getvalue()))
+    reps = _groups([k[3] for k in kept], args.near_bits)
+    group_key: dict[int, str] = {}
+    for (name, *_), r in zip(kept, reps):
+        group_key[r] = min(group_key.get(r, name), name)
+    kinds = {name: c.kind for name, c, *_ in kept}
+    splits = assign_splits({key: kinds[key] for key in group_key.values()}, args.heldout)
+    for (name, c, size, _, jpeg), r in zip(kept, reps):
+        split = splits[group_key[r]]
+        result.files.append({
+            "file": f"{split}/{name}.jpg", "split": split, "group": group_key[r],
+            "package": c.package, "version": c.version, "original": c.original,
+            "licence": c.licence, "copyright": c.copyright, "kind": c.kind,
+            "size": list(size), "_jpeg": jpeg})
+    return result
+
+
+def write(result: Result, out, extra: Optional[dict] = None) -> dict:
+    """Write the kept images under ``out/train`` / ``out/heldout`` and ``out/SOURCES.json``
+    into a fresh folder that then replaces ``out`` whole; the SOURCES.json dict."""
+    import shutil  # noqa: PLC0415
+
+    from foot.atomic import replace_folder, write_bytes_atomic, write_json_atomic  # noqa: PLC0415
+
+    out = Path(out)
+    if out.exists() and any(out.iterdir()) and not (out / "SOURCES.json").is_file():
+        raise ValueError(f"refusing to replace {out}: it is not empty and has no SOURCES.json "
+                         f"(not written by synth.textures)")
+    stage = out.with_name(f".{out.name}.new")
+    if stage.exists():
+        shutil.rmtree(stage)
+    (stage / "train").mkdir(parents=True)
+    (stage / "heldout").mkdir()
+    rows = []
+    for row in result.files:
+        row = dict(row)
+        write_bytes_atomic(stage / row["file"], row.pop("_jpeg"))
+        rows.append(row)
+    counts = {s: sum(r["split"] == s for r in rows) for s in ("train", "heldout")}
+    doc = {**(extra or {}), "counts": counts, "files": rows, "rejected": result.rejected}
+    write_json_atomic(stage / "SOURCES.json", doc)
+    replace_folder(stage, out)
+    return doc
+
+
+# -- reading the packages ----------------------------------------------------------------------
+
+def kind_of(name: str) -> str:
+    """The kind of floor a file name (its last part) says (``floor`` when it says none)."""
+    low = name.replace("\\", "/").rsplit("/", 1)[-1].lower().replace("tileable", "")
+    return next((k for word, k in KINDS if word in low), "floor")
+
+
+def parse_copyright(text: str) -> list[tuple[list[str], str, str]]:
+    """A machine-readable Debian copyright file -> (file patterns, copyright, licence) per
+    ``Files:`` paragraph, in order (the last match wins, as DEP-5 says)."""
+    out = []
+    for para in re.split(r"\n\s*\n", text):
+        fields: dict[str, list[str]] = {}
+        key = None
+        for line in para.splitlines():
+            if line[:1] in (" ", "\t") and key:
+                fields[key].append(line.strip())
+            elif ":" in line:
+                key, value = line.split(":", 1)
+                key = key.strip().lower()
+                fields[key] = [value.strip()] if value.strip() else []
+        if "files" in fields and "license" in fields:
+            pats = [p for line in fields["files"] for p in line.split()]
+            holders = "; ".join(x for x in fields.get("copyright", []) if x and x != ".")
+            out.append((pats, holders, fields["license"][0] if fields["license"] else ""))
+    return out
+
+
+def licence_of(path: str, paragraphs) -> tuple[str, str]:
+    """(licence, copyright holders) of ``path`` under the parsed copyright ``paragraphs``."""
+    found = ("", "")
+    for pats, holders, lic in paragraphs:
+        if any(fnmatch.fnmatchcase(path, p) for p in pats):
+            found = (lic, holders)
+    if not found[0]:
+        raise ValueError(f"the copyright file gives no licence for {path}")
+    return found
+
+
+def unpack_deb(deb: Path, members: Iterable[str], dest: Path) -> dict[str, Path]:
+    """Extract ``members`` (paths without ``./``) of a .deb's data into ``dest`` with
+    ``dpkg-deb --fsys-tarfile``, streaming; {member: extracted path}. Missing ones raise."""
+    want = set(members)
+    found: dict[str, Path] = {}
+    proc = subprocess.Popen(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=subprocess.PIPE)
+    try:
+        with tarfile.open(fileobj=proc.stdout, mode="r|") as tar:
+            for info in tar:
+                name = info.name.removeprefix("./")
+                if name in want and info.isfile():
+                    target = dest / name
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    with tar.extractfile(info) as src, open(target, "wb") as dst:
+                        while chunk := src.read(1 << 20):
+                            dst.write(chunk)
+                    found[name] = target
+    finally:
+        proc.stdout.close()
+        if proc.wait() != 0 and len(found) < len(want):
+            raise ValueError(f"dpkg-deb could not read {deb}")
+    missing = sorted(want - set(found))
+    if missing:
+        raise ValueError(f"{deb.name} lacks {missing}")
+    return found
+
+
+def deb_version(deb: Path) -> str:
+    """The ``Version`` field of a .deb."""
+    return subprocess.run(["dpkg-deb", "-f", str(deb), "Version"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+
+
+def find_deb(folder: Path, package: str) -> Path:
+    """The downloaded ``PACKAGE_*.deb`` in ``folder``."""
+    debs = sorted(folder.glob(f"{package}_*.deb"))
+    if not debs:
+        raise FileNotFoundError(f"no {package}_*.deb in {folder} (make textures downloads it "
+                                f"with apt-get download {package})")
+    return debs[-1]
+
+
+def catalog_floors(properties: str) -> list[tuple[str, str]]:
+    """(image path in the jar, name) of the ``category#N=Floor`` entries of a Sweet Home 3D
+    texture catalog (a Java properties file)."""
+    entries: dict[str, dict[str, str]] = {}
+    for line in properties.splitlines():
+        m = re.match(r"\s*(name|category|image)#(\d+)\s*=\s*(.*?)\s*$", line)
+        if m:
+            entries.setdefault(m.group(2), {})[m.group(1)] = m.group(3)
+    return [(e["image"].lstrip("/"), e.get("name", "")) for _, e in sorted(entries.items(), key=lambda kv: int(kv[0]))
+            if e.get("category") == "Floor" and "image" in e]
+
+
+def _stem(path: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", Path(path).stem)
+
+
+def package_candidates(package: str, deb: Path, work: Path) -> Iterator[Candidate]:
+    """The floor-photo candidates of one downloaded package (see :data:`PACKAGES`)."""
+    doc = f"usr/share/doc/{package}/copyright"
+    version = deb_version(deb)
+    if package == "sweethome3d":
+        got = unpack_deb(deb, [SH3D_JAR, doc], work)
+        paras = parse_copyright(got[doc].read_text(errors="replace"))
+        lic, holders = licence_of("sweethome3d.jar", paras)
+        with zipfile.ZipFile(got[SH3D_JAR]) as z:
+            for member, title in catalog_floors(z.read(SH3D_CATALOG).decode("latin-1")):
+                yield Candidate(f"sh3d_{_stem(member)}", z.read(member), package,
+                                f"{SH3D_JAR}!{member}", lic, holders, version, kind_of(f"{title} {Path(member).name}"))
+    elif package == "sweethome3d-furniture":
+        libs = {lib: f"{SH3F_DIR}/{lib}.sh3f" for lib in SH3F_PICKS}
+        got = unpack_deb(deb, [*libs.values(), doc], work)
+        paras = parse_copyright(got[doc].read_text(errors="replace"))
+        for lib, members in SH3F_PICKS.items():
+            lic, holders = licence_of(f"{lib}/x", paras)
+            with zipfile.ZipFile(got[libs[lib]]) as z:
+                for member in members:
+                    folder = Path(member).parent.name
+                    yield Candidate(f"sh3f_{_stem(folder)}_{_stem(member)}", z.read(member), package,
+                                    f"{libs[lib]}!{member}", lic, holders, version, kind_of(member))
+    elif package == "ufoai-textures":
+        got = unpack_deb(deb, [UFOAI_PK3, doc], work)
+        paras = parse_copyright(got[doc].read_text(errors="replace"))
+        with zipfile.ZipFile(got[UFOAI_PK3]) as z:
+            for member in sorted(z.namelist()):
+                if not UFOAI_INCLUDE.match(member) or UFOAI_MAPS.search(member) or member in UFOAI_EXCLUDE:
+                    continue
+                lic, holders = licence_of(UFOAI_COPYRIGHT_PREFIX + member, paras)
+                folder = Path(member).parent.name.removeprefix("tex_")
+                yield Candidate(f"ufoai_{folder}_{_stem(member)}", z.read(member), package,
+                                f"{UFOAI_PK3}!{member}", lic, holders, version, kind_of(member))
+    else:
+        raise ValueError(f"unknown texture package {package}; known: {list(PACKAGES)}")
+
+
+def run_textures(args: TexturesArgs) -> dict:
+    """The whole command: read every package of ``args.debs``, select, write; SOURCES.json."""
+    import tempfile  # noqa: PLC0415
+
+    from foot.atomic import check_writable  # noqa: PLC0415
+
+    folder = Path(args.debs).expanduser()
+    check_writable(Path(args.out).parent)
+    debs = {p: find_deb(folder, p) for p in PACKAGES}
+    with tempfile.TemporaryDirectory(prefix="textures-") as tmp:
+        candidates = (c for p in PACKAGES for c in package_candidates(p, debs[p], Path(tmp) / p))
+        result = select(candidates, args)
+    extra = {"note": "floor photos extracted by python -m synth.textures (make textures); see docs/textures.md",
+             "packages": {p: {"deb": d.name, "version": deb_version(d)} for p, d in debs.items()},
+             "heldout": args.heldout}
+    return write(result, Path(args.out), extra)
+
+
+USAGE = """usage: python -m synth.textures debs=DIR [out=cache/textures] [heldout=0.18] [max_px=1024]
+
+Floor photos (wood, parquet, laminate, tiles, carpets, rugs, concrete, stone) from the Debian
+packages sweethome3d, sweethome3d-furniture and ufoai-textures downloaded into DIR (make
+textures does the download): OUT/train/*.jpg, OUT/heldout/*.jpg and OUT/SOURCES.json (source,
+licence and split of every file, and why each rejected one was left out). Render on them
+with python -m synth.dataset texture_dir=OUT/train."""
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m synth.textures debs=DIR [out=cache/textures] [KEY=VALUE ...]``."""
+    import sys  # noqa: PLC0415
+
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(TexturesArgs, sys.argv[1:] if argv is None else argv, USAGE)
+        doc = run_textures(args)
+    kinds: dict[str, int] = {}
+    for row in doc["files"]:
+        kinds[row["kind"]] = kinds.get(row["kind"], 0) + 1
+    print(f"{args.out}: {doc['counts']['train']} train + {doc['counts']['heldout']} held-out floor "
+          f"photos ({', '.join(f'{n} {k}' for k, n in sorted(kinds.items()))}); "
+          f"{len(doc['rejected'])} rejected (reasons in SOURCES.json)")
+
+
+if __name__ == "__main__":
+    main()
