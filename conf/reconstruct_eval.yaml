@@ -2,16 +2,13 @@
 #   python -m reconstruct.eval scene=DIR [methods=[sfm,o]] [cut=0.10] [n=10000] [seed=0]
 # For every DIR/recon/METHOD/mesh.ply: the paper's chamfer (mm) and normal (deg) errors
 # against DIR/mesh.obj, written to DIR/recon/METHOD/metrics.json, and a table on stdout.
+# Every key and its default comes from reconstruct/eval.py (EvalConfig): scene, methods
+# (null = every recon/METHOD folder), cut (metres above the floor), n (samples per mesh), seed.
 defaults:
+  - reconstruct_eval_defaults
   - _self_
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
-
-scene: data/scene
-methods: null           # null = every recon/METHOD folder
-cut: 0.10               # metres above the floor
-n: 10000                # samples per mesh
-seed: 0
 
 hydra:
   output_subdir: null

@@ -4,6 +4,7 @@ A reader never sees a half-written file, and a failed write leaves nothing behin
 """
 from __future__ import annotations
 
+import errno
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -51,11 +52,16 @@ def atomic_path(path, suffix: str = "") -> Iterator[Path]:
 
 
 def replace_folder(new, final) -> Path:
-    """Put the finished folder ``new`` at ``final``: the old ``final`` (if any) moves aside to
-    a hidden name and is removed only after the rename, so ``final`` is always a whole folder."""
+    """Put the finished folder ``new`` at ``final``. On Linux the two are exchanged in one
+    atomic rename (``renameat2`` with ``RENAME_EXCHANGE``), so ``final`` is the old or the new
+    folder at every moment, never missing; elsewhere the old ``final`` moves aside to a hidden
+    name first. The old folder is removed after the swap."""
     import shutil
 
     new, final = Path(new), Path(final)
+    if final.is_dir() and exchange_paths(new, final):
+        shutil.rmtree(new, ignore_errors=True)  # ``new`` now names the old folder
+        return final
     old = final.with_name(f".{final.name}.old{os.getpid()}")
     if old.exists():
         shutil.rmtree(old)
@@ -64,6 +70,30 @@ def replace_folder(new, final) -> Path:
     os.replace(new, final)
     shutil.rmtree(old, ignore_errors=True)
     return final
+
+
+#: renameat2 flag that swaps two paths atomically (linux/fs.h)
+RENAME_EXCHANGE = 2
+
+
+def exchange_paths(a, b) -> bool:
+    """Swap the paths ``a`` and ``b`` (both must exist) in one atomic step; False where the
+    system cannot (not Linux, an old C library, a file system without the call)."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    rc = fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), RENAME_EXCHANGE)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
 
 
 def check_writable(folder) -> None:

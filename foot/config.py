@@ -122,25 +122,181 @@ def _flat(d: Mapping, prefix: str = "") -> dict[str, Any]:
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
-def hydra_main(config_name: str, defaults: Mapping, task) -> None:
+def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
     """Run ``task(config_dict)`` as a hydra command of ``conf/CONFIG_NAME.yaml``.
 
     ``defaults`` (plain dicts of dataclass defaults, e.g. ``to_dict(TrainConfig())``) is
     registered as the config ``CONFIG_NAME_defaults``, which the YAML lists first under
     ``defaults:``: the dataclasses are the one source of every default and the YAML holds
-    only what the command sets differently (plus hydra's own settings). Unknown keys are
-    refused by hydra, naming the key."""
+    only what the command sets differently (plus hydra's own settings).
+
+    Before hydra writes anything (its run folder, ``.hydra/``, the job log): a malformed or
+    unknown key, or a config that ``check(config_dict)`` refuses (it raises ValueError, e.g.
+    by building the command's dataclass), ends the command with one ``error:`` line naming
+    the key and exit status 2. A run that fails afterwards removes the ``.hydra/`` folder and
+    job log it wrote (and its run folder when that is left empty); Ctrl-C ends it with one
+    line and exit status 130."""
+    import sys  # noqa: PLC0415
+
     import hydra  # noqa: PLC0415
     from hydra.core.config_store import ConfigStore  # noqa: PLC0415
     from omegaconf import OmegaConf  # noqa: PLC0415
 
+    from foot.errors import cli_errors  # noqa: PLC0415
+
     ConfigStore.instance().store(name=f"{config_name}_defaults", node=dict(defaults))
+    written: dict = {}
 
     @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base=None)
     def _main(cfg) -> None:
+        written.update(_hydra_outputs())
         task(OmegaConf.to_container(cfg, resolve=True))
 
-    _main()
+    with cli_errors():
+        run_dir = precheck(config_name, defaults, sys.argv[1:], check)
+    before = _existing(run_dir)
+    try:
+        with cli_errors():
+            _main()
+    except SystemExit as e:
+        if e.code not in (None, 0):
+            _remove_new(written, before)
+        raise
+
+
+#: hydra's flags that print something instead of running (its own checks apply)
+_INFO_FLAGS = ("-h", "--help", "--hydra-help", "--version", "-c", "--cfg", "-i", "--info",
+               "-sc", "--shell-completion", "-cp", "--config-path", "-cn", "--config-name",
+               "-cd", "--config-dir", "-p", "--package", "--experimental-rerun")
+
+
+def precheck(config_name: str, defaults: Mapping, argv: list[str], check=None):
+    """Refuse malformed and unknown keys of a hydra command's ``argv`` (ValueError naming the
+    argument), compose its config as hydra will and run ``check`` on it; the run folder it
+    will write (a Path), or None when hydra's own flags or a sweep are in ``argv``."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415
+
+    flags = [a for a in argv if a.startswith("-")]
+    if any(a.split("=", 1)[0] in _INFO_FLAGS for a in flags):
+        return None
+    args = [a for a in argv if not a.startswith("-")]
+    parser, known = OverridesParser.create(), compose(config_name, defaults)
+    sweep = False
+    for a in args:
+        o = _parse(parser, a)
+        key = o.key_or_group
+        if not key.startswith("hydra") and not _has_key(known, key):
+            raise ValueError(f"unknown key {key!r} in {a!r} ({_cmd(config_name)} --help lists the keys)")
+        sweep = sweep or o.is_sweep_override()
+    if sweep or any(a in ("-m", "--multirun") for a in flags):
+        return None
+    cfg, run_dir = _compose_with_hydra(config_name, args)
+    check_types(known, cfg)
+    if check is not None:
+        check(cfg)
+    return run_dir
+
+
+def check_types(defaults: Mapping, config: Mapping, prefix: str = "") -> None:
+    """ValueError naming the first key of ``config`` whose value is not of its default's
+    type (int, float, bool; a number for a float), e.g. ``n: expected an integer, got 'abc'``."""
+    for key, default in defaults.items():
+        if key not in config:
+            continue
+        if isinstance(default, Mapping) and isinstance(config[key], Mapping):
+            check_types(default, config[key], f"{prefix}{key}.")
+        elif type(default).__name__ in _SCALARS:
+            _scalar(f"{prefix}{key}", config[key], type(default).__name__)
+
+
+def _parse(parser, arg: str):
+    """One hydra override, or ValueError naming it and what is wrong."""
+    from hydra.errors import HydraException  # noqa: PLC0415
+
+    try:
+        return parser.parse_override(arg)
+    except HydraException as e:
+        why = str(e).strip().splitlines()[0] if str(e).strip() else "cannot be parsed"
+        raise ValueError(f"malformed argument {arg!r}: {why} (arguments are key=value, lists as "
+                         "key=[a,b], text with spaces or commas in quotes)") from None
+
+
+def _has_key(cfg: Mapping, dotted: str) -> bool:
+    node = cfg
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def _cmd(config_name: str) -> str:
+    return {"dataset": "python -m synth.dataset", "scene": "python -m synth.scene", "predict":
+            "python -m train.predict", "reconstruct_eval": "python -m reconstruct.eval"}.get(
+                config_name, f"python -m {config_name}")
+
+
+def _compose_with_hydra(config_name: str, overrides: list[str]):
+    """``(config dict, run folder or None)`` composed by hydra itself, with nothing written;
+    hydra's own refusals become ValueError with their first line."""
+    from hydra import compose as hydra_compose, initialize_config_dir  # noqa: PLC0415
+    from hydra.errors import HydraException  # noqa: PLC0415
+    from omegaconf import OmegaConf  # noqa: PLC0415
+    from omegaconf.errors import OmegaConfBaseException  # noqa: PLC0415
+
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            cfg = hydra_compose(config_name, overrides=overrides, return_hydra_config=True)
+        try:
+            run_dir = OmegaConf.select(cfg, "hydra.run.dir")
+        except OmegaConfBaseException:
+            run_dir = None
+        keys = [k for k in cfg if k != "hydra"]
+        config = OmegaConf.to_container(OmegaConf.masked_copy(cfg, keys), resolve=True)
+    except (HydraException, OmegaConfBaseException) as e:
+        raise ValueError(str(e).strip().splitlines()[0]) from None
+    return config, (Path(run_dir) if run_dir else None)
+
+
+def _hydra_outputs() -> dict:
+    """What hydra wrote for the running job: its run folder, ``.hydra/`` and job log."""
+    from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
+
+    h = HydraConfig.get()
+    run = Path(h.runtime.output_dir)
+    out = {"run": run, "log": run / f"{h.job.name}.log"}
+    if h.output_subdir:
+        out["subdir"] = run / h.output_subdir
+    return out
+
+
+def _existing(run_dir) -> set:
+    """The paths of a run folder (and its ancestors) that exist before hydra runs."""
+    if run_dir is None:
+        return set()
+    run_dir = Path(run_dir).absolute()
+    found = {p for p in (run_dir, *run_dir.parents) if p.exists()}
+    if run_dir.is_dir():
+        found |= {p.absolute() for p in run_dir.iterdir()}
+    return found
+
+
+def _remove_new(written: dict, before: set) -> None:
+    """Remove what a failed hydra run wrote that was not there before: ``.hydra/``, the job
+    log, and the run folder (and new parents) when left empty."""
+    import shutil  # noqa: PLC0415
+
+    if not written:
+        return
+    for key in ("subdir", "log"):
+        p = written.get(key)
+        if p is not None and p.absolute() not in before and p.exists():
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+    run = written["run"].absolute()
+    for d in (run, *run.parents):
+        if d in before or not d.is_dir() or any(d.iterdir()):
+            break
+        d.rmdir()
 
 
 def compose(config_name: str, defaults: Mapping, overrides: Mapping | None = None) -> dict:

@@ -2,7 +2,8 @@
 
 Every CLI entry point runs its work inside :func:`cli_errors`; an ``OSError`` (missing file,
 disk full, read-only folder, ...) or a ``ValueError`` (bad input) ends the command with
-``error: ...`` on stderr and exit status 2 instead of a traceback.
+``error: ...`` on stderr and exit status 2 instead of a traceback; Ctrl-C
+(``KeyboardInterrupt``) ends it with ``interrupted`` on stderr and exit status 130.
 """
 from __future__ import annotations
 
@@ -39,9 +40,12 @@ def error_line(e: BaseException) -> str:
 @contextmanager
 def cli_errors(*extra: type[BaseException], stream=None) -> Iterator[None]:
     """Turn OSError / ValueError (and the ``extra`` types) raised inside into ``error: LINE``
-    on stderr and exit status 2."""
+    on stderr and exit status 2, and Ctrl-C into ``interrupted`` and exit status 130."""
     try:
         yield
     except (OSError, ValueError, *extra) as e:
         print(f"error: {error_line(e)}", file=stream or sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print("interrupted", file=stream or sys.stderr)
+        raise SystemExit(130) from None

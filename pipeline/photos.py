@@ -34,9 +34,10 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
-from PIL import Image, ImageOps
+from PIL import Image
 
 from foot.atomic import check_writable, write_json_atomic, write_text_atomic
+from foot.children import stop_on_signals
 from pipeline.runcmd import CommandError, run_command, stage_env
 
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png")
@@ -86,12 +87,12 @@ def list_photos(folder: Path, min_photos: int) -> list[Path]:
 
 
 def upright_copy(src: Path, dst: Path, long_side: int) -> tuple[int, int]:
-    """``src`` turned upright (EXIF) and resized to ``long_side`` as a PNG at ``dst``; (w, h)."""
-    try:
-        with Image.open(src) as im:
-            im = ImageOps.exif_transpose(im).convert("RGB")
-    except OSError as e:
-        raise ValueError(f"cannot read photo {src}: {e}") from e
+    """``src`` read by :func:`foot.photo.read_photo` (upright, 8/16-bit, grey, palette, alpha,
+    CMYK; anything else refused naming the file) and resized to ``long_side`` as an 8-bit RGB
+    PNG at ``dst``; (w, h)."""
+    from foot.photo import read_photo, to_uint8  # noqa: PLC0415
+
+    im = Image.fromarray(to_uint8(read_photo(src)))
     s = long_side / max(im.size)
     im = im.resize((max(1, round(im.width * s)), max(1, round(im.height * s))), Image.Resampling.LANCZOS)
     dst.parent.mkdir(parents=True, exist_ok=True)
@@ -180,8 +181,10 @@ def sizes_line(m: dict) -> str:
     return " &middot; ".join(f"{html.escape(k)} {html.escape(str(v))}" for k, v in sizes.items())
 
 
-def page(out: Path, names: list[str], report: dict, measurements: dict, method: str) -> Path:
-    """``out/index.html``: photos and predictions, the mesh from above and the side, measurements."""
+def page(out: Path, names: list[str], report: dict, measurements: dict, method: str,
+         warnings: tuple = ()) -> Path:
+    """``out/index.html``: the warnings, photos and predictions, the mesh from above and the
+    side, measurements."""
     from pipeline.report_figures import mesh_views  # noqa: PLC0415
     from pipeline.report_sections import img_tag  # noqa: PLC0415
 
@@ -203,6 +206,7 @@ def page(out: Path, names: list[str], report: dict, measurements: dict, method: 
 figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
 <h1>Foot reconstruction from {len(names)} photos</h1>
 <p>{html.escape(report.get('warning') or '')}</p>
+{''.join(f'<p class="warning">warning: {html.escape(w)}</p>' for w in warnings)}
 <p>Registered {len(report['registered'])} photos ({report['reprojection_px']:.2f} px reprojection error,
 cameras from {html.escape(str(report.get('pose_source', 'toc')))}),
 {report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
@@ -218,48 +222,93 @@ and breadth, ball girth over the first and fifth metatarsal heads, sizes from IS
 
 
 def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> dict:
-    """Every step of the module doc; returns a summary (also ``OUT/photos.json``)."""
+    """Every step of the module doc, built in a staging folder beside ``out=`` and swapped in
+    whole when it ends well (:mod:`pipeline.photos_out`); returns the summary (also
+    ``OUT/photos.json``). A failed step raises RuntimeError with the step's own error line."""
+    from pipeline.photos_out import check_out, failed_path, staging, swap_in  # noqa: PLC0415
+
     src, out = Path(cfg.images), Path(cfg.out)
     photos = list_photos(src, cfg.min_photos)
-    check_writable(out)
-    for sub in ("rgb", "pred", "recon", "measure"):
-        if (out / sub).exists() and not (out / "photos.json").is_file():
-            raise ValueError(f"out={out} holds a {sub}/ folder of something else: give a new folder")
-    t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
-    names = []
+    check_out(out, src)
+    check_writable(out.resolve().parent)
+    with stop_on_signals(), staging(out) as stage:
+        try:
+            summary = build(cfg, photos, stage, log, python)
+        except StepFailed as e:
+            raise RuntimeError(e.line(failed_path(out) / "logs")) from None
+        summary["page"] = str(out / "index.html")
+        write_json_atomic(stage / "photos.json", summary)
+        swap_in(stage, out)
+    return summary
+
+
+#: the command each step runs (``python -m MODULE [ARGS]``; tests swap in stand-ins)
+STEPS = {"predict": ("train.predict",), "poses": ("reconstruct.poses",), "reconstruct": ("reconstruct",),
+         "measure": ("reconstruct.measure_fuse",)}
+
+
+class StepFailed(Exception):
+    """A step's command failed: its name, its own error line and what it was doing."""
+
+    def __init__(self, name: str, reason: str, what: str = ""):
+        super().__init__(f"{name}: {reason}")
+        self.name, self.reason, self.what = name, reason, what
+
+    def line(self, logs: Path) -> str:
+        """One line: what failed, the step's own error (no second 'error:'), its log."""
+        head = self.what or f"{self.name} failed"
+        return f"{head}: {self.reason} (log: {logs / f'{self.name}.log'})"
+
+
+def take_photos(photos: list[Path], rgb: Path, long_side: int) -> list[str]:
+    """Upright copies of ``photos`` as ``rgb/STEM.png``; the stems (two photos with one stem
+    are refused by name)."""
+    seen: dict[str, Path] = {}
     for p in photos:
-        upright_copy(p, out / "rgb" / f"{p.stem}.png", cfg.long_side)
-        names.append(p.stem)
-    (out / "cameras.json").unlink(missing_ok=True)  # an earlier run's poses are recovered again
+        if p.stem in seen:
+            raise ValueError(f"photos {seen[p.stem].name} and {p.name} have the same name: rename one")
+        seen[p.stem] = p
+    for p in photos:
+        upright_copy(p, rgb / f"{p.stem}.png", long_side)
+    return list(seen)
 
-    def step(name: str, module: str, *args: str) -> None:
+
+def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) -> dict:
+    """Run every step into the (staging) folder ``out``; the summary."""
+    from pipeline.orientation import orientation_warnings  # noqa: PLC0415
+
+    t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
+    names = take_photos(photos, out / "rgb", cfg.long_side)
+    warnings = orientation_warnings(out / "rgb", names)
+    for w in warnings:
+        log(f"warning: {w}")
+
+    def step(name: str, *args: str, what: str = "") -> None:
         log(f"{name} ...")
-        run_command([python, "-m", module, *args], logs / f"{name}.log", log, 30.0, env)
+        try:
+            run_command([python, "-m", *STEPS[name], *args], logs / f"{name}.log", log, 30.0, env)
+        except CommandError as e:
+            raise StepFailed(name, e.reason, what) from None
 
-    step("predict", "train.predict", f"scene={out}", *([f"ckpt={cfg.ckpt}"] if cfg.ckpt else []))
-    try:
-        step("poses", "reconstruct.poses", f"scene={out}", "inputs=pred",
-             *([f"board={cfg.board}"] if cfg.board else []))
-    except CommandError as e:
-        raise RuntimeError(f"the photos' camera poses could not be recovered: {e.last}") from e
+    step("predict", f"scene={out}", *([f"ckpt={cfg.ckpt}"] if cfg.ckpt else []))
+    step("poses", f"scene={out}", "inputs=pred", *([f"board={cfg.board}"] if cfg.board else []),
+         what="the photos' camera poses could not be recovered")
     left_out = json.loads((out / "poses.json").read_text())["unregistered"]
     for name in left_out:  # photos without a camera take no part in the reconstruction
         (out / "unregistered").mkdir(exist_ok=True)
         shutil.move(str(out / "pred" / f"{name}.exr"), str(out / "unregistered" / f"{name}.exr"))
     if left_out:
         log(f"warning: {len(left_out)} photos did not register and are left out: {left_out}")
-    step("reconstruct", "reconstruct", f"scene={out}", "method=all", "inputs=pred")
+    step("reconstruct", f"scene={out}", "method=all", "inputs=pred")
     mesh = out / "recon" / cfg.method / "mesh.ply"
-    step("measure", "reconstruct.measure_fuse", f"recon={out / 'recon'}", f"out={out / 'measure'}")
+    step("measure", f"recon={out / 'recon'}", f"out={out / 'measure'}")
     export_mesh(mesh, out)
     measurements = write_measurements(out / "measure" / "measurements.json", out)
     report = json.loads((out / "poses.json").read_text())
-    index = page(out, names, report, measurements, cfg.method)
-    summary = {"config": asdict(cfg), "photos": names, "registered": report["registered"],
-               "seconds": time.perf_counter() - t0, "page": str(index), "length_mm": measurements["length_mm"],
-               "sizes": measurements["sizes"]}
-    write_json_atomic(out / "photos.json", summary)
-    return summary
+    page(out, names, report, measurements, cfg.method, warnings)
+    return {"config": asdict(cfg), "photos": names, "registered": report["registered"],
+            "seconds": time.perf_counter() - t0, "length_mm": measurements["length_mm"],
+            "sizes": measurements["sizes"], "warnings": warnings}
 
 
 USAGE = __doc__.split("\n\n")[0] + """

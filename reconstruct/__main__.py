@@ -36,13 +36,19 @@ def _model_loader(path, scene):
     return load
 
 
+def recon_config(c: dict) -> ReconConfig:
+    """The :class:`ReconConfig` of a resolved config (ValueError naming a bad key)."""
+    whole_number("views", c["views"])
+    return ReconConfig(sfm=from_dict(SfmConfig, c.get("sfm")), optim=from_dict(OptimConfig, c.get("optim")),
+                       seed=whole_number("seed", c["seed"]))
+
+
 def task(c: dict) -> None:
     """Reconstruct the scene of a resolved config; bad input -> one error line."""
     from .run import reconstruct_scene
 
     with cli_errors(InputError, KeyError):
-        rc = ReconConfig(sfm=from_dict(SfmConfig, c.get("sfm")),
-                         optim=from_dict(OptimConfig, c.get("optim")), seed=whole_number("seed", c["seed"]))
+        rc = recon_config(c)
         written = reconstruct_scene(c["scene"], str(c["method"]), str(c["inputs"]),
                                     whole_number("views", c["views"]), rc,
                                     _model_loader(c.get("model"), c["scene"]))
@@ -54,7 +60,8 @@ def main() -> None:
     """``conf/reconstruct.yaml`` over the dataclass defaults of its sfm and optim groups."""
     from foot.config import hydra_main, to_dict
 
-    hydra_main("reconstruct", {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())}, task)
+    hydra_main("reconstruct", {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())}, task,
+               check=recon_config)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,8 @@ the oriented point cloud's accuracy when ``points.ply`` exists) and prints a tab
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Optional
 
 from foot.atomic import write_json_atomic
 from foot import mesh_io
@@ -12,6 +14,24 @@ from foot.metrics import evaluate
 from foot.scene import Scene
 
 from .run import point_metrics
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """scene: the scene folder; methods: the recon/METHOD folders to score (None: every one;
+    a list or a comma-separated string); cut: metres above the floor kept; n: samples per
+    mesh; seed: of the sampling."""
+    scene: str = "data/scene"
+    methods: Optional[tuple] = None
+    cut: float = 0.10
+    n: int = 10000
+    seed: int = 0
+
+    def method_list(self) -> Optional[list]:
+        """``methods`` as a list of names (None: every method)."""
+        if isinstance(self.methods, str):
+            return [m.strip() for m in self.methods.split(",") if m.strip()]
+        return list(self.methods) if self.methods else None
 
 
 def score_scene(folder, methods=None, cut: float = 0.10, n: int = 10000, seed: int = 0) -> dict:
@@ -52,23 +72,22 @@ def format_table(scores: dict) -> str:
     return "\n".join(rows)
 
 
+def task(config: dict) -> None:
+    """Score the scene of a resolved config and print the table; bad input -> one error line."""
+    from foot.config import from_dict
+    from foot.errors import cli_errors
+
+    with cli_errors(KeyError):
+        c = from_dict(EvalConfig, config)
+        scores = score_scene(c.scene, c.method_list(), c.cut, c.n, c.seed)
+    print(format_table(scores))
+
+
 def main() -> None:
-    import hydra
-    from omegaconf import OmegaConf
+    """``conf/reconstruct_eval.yaml`` (hydra's settings) over :class:`EvalConfig`'s defaults."""
+    from foot.config import from_dict, hydra_main, to_dict
 
-    @hydra.main(config_path="../conf", config_name="reconstruct_eval", version_base=None)
-    def _run(cfg) -> None:
-        c = OmegaConf.to_container(cfg, resolve=True)
-        methods = c["methods"]
-        if isinstance(methods, str):
-            methods = [m.strip() for m in methods.split(",")]
-        from foot.errors import cli_errors
-
-        with cli_errors(KeyError):
-            scores = score_scene(c["scene"], methods, float(c["cut"]), int(c["n"]), int(c["seed"]))
-        print(format_table(scores))
-
-    _run()
+    hydra_main("reconstruct_eval", to_dict(EvalConfig()), task, check=lambda c: from_dict(EvalConfig, c))
 
 
 if __name__ == "__main__":

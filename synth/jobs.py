@@ -19,11 +19,8 @@ from __future__ import annotations
 import json
 import queue as queue_mod
 import shutil
-import signal
-import threading
 import time
 import traceback
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -254,34 +251,13 @@ class _WorkerProgress:
 
 
 def _init_worker(q) -> None:
-    """Pool initialiser: keep the progress queue, and die with the parent (Linux
-    PR_SET_PDEATHSIG), so a killed ``synth.dataset`` leaves no render process behind."""
+    """Pool initialiser: keep the progress queue, and die with the parent
+    (:func:`foot.children.die_with_parent`), so a killed ``synth.dataset`` leaves no render
+    process behind."""
+    from foot.children import die_with_parent  # noqa: PLC0415
+
     _WorkerProgress.queue = q
-    try:
-        import ctypes  # noqa: PLC0415
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the SIGTERM handler of the parent still works
-        pass
-
-
-@contextmanager
-def stop_on_signals():
-    """SIGTERM / SIGHUP raise SystemExit in the main thread, so pools shut down their workers
-    (as Ctrl-C does) instead of the process vanishing and leaving them to run on."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise SystemExit(128 + signum)
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+    die_with_parent()
 
 
 def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render") -> list[dict]:
@@ -300,6 +276,8 @@ def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render
         groups = [jobs[w::workers] for w in range(workers)]  # one Blender per worker process
         ctx = mp.get_context("spawn")
         q = ctx.Queue()
+        from foot.children import stop_on_signals  # noqa: PLC0415
+
         with stop_on_signals(), ctx.Pool(workers, initializer=_init_worker, initargs=(q,)) as pool:
             res = pool.map_async(_worker, groups, chunksize=1)
             while not res.ready():

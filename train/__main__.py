@@ -19,7 +19,7 @@ def run(config: dict) -> None:
 
 def main() -> None:
     check_out_argument(sys.argv[1:])
-    hydra_main("train", to_dict(TrainConfig()), run)
+    hydra_main("train", to_dict(TrainConfig()), run, check=lambda c: from_dict(TrainConfig, c))
 
 
 def check_out_argument(argv: list[str]) -> None:

@@ -30,7 +30,6 @@ from typing import Optional
 import numpy as np
 import torch
 import torch.nn.functional as F
-from PIL import Image
 from tqdm import tqdm
 
 from foot.atomic import check_writable, replace_folder, write_json_atomic
@@ -88,17 +87,14 @@ def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tupl
 
 
 def load_image(path: Path) -> np.ndarray:
-    """An 8-bit RGB(A)/grey image -> (H, W, 3) float32 display sRGB in [0, 1], upright as
-    its EXIF orientation says."""
-    from PIL import ImageOps  # noqa: PLC0415
+    """A photo (any kind :func:`foot.photo.read_photo` accepts: 8/16-bit, grey, palette, alpha,
+    CMYK) -> (H, W, 3) float32 display sRGB in [0, 1], upright as its EXIF orientation says."""
+    from foot.photo import PhotoError, read_photo  # noqa: PLC0415
 
     try:
-        with Image.open(path) as im:
-            im.load()
-            upright = ImageOps.exif_transpose(im)  # phone photos: the sensor's rows + an EXIF turn
-            rgb = np.asarray(upright.convert("RGB"), dtype=np.float32) / 255.0
-    except Exception as e:
-        raise PredictError(f"cannot read image {path}: {e}") from e
+        rgb = read_photo(path)
+    except PhotoError as e:
+        raise PredictError(str(e)) from None
     if rgb.shape[0] < 8 or rgb.shape[1] < 8:
         raise PredictError(f"image {path} is too small ({rgb.shape[1]}x{rgb.shape[0]})")
     return rgb
@@ -300,7 +296,7 @@ def main() -> None:
         with cli_errors():
             run_predict(from_dict(PredictConfig, config))
 
-    hydra_main("predict", to_dict(PredictConfig()), task)
+    hydra_main("predict", to_dict(PredictConfig()), task, check=lambda c: from_dict(PredictConfig, c))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,62 @@
+"""Photos turned against the others: the photos command's warning about mixed orientations.
+
+A phone held sideways without an EXIF orientation tag gives a landscape photo whose foot lies
+across the frame while the other photos, taken upright, are portrait. The predictor and the
+poses then see a foot turned by 90 degrees in those views and the mesh comes out short. The
+check is on what is known for sure, the frames' aspect: when the photos are a mix of portrait
+and landscape, the smaller group is named (a tie names the landscape ones). The foot's own
+direction in a frame (its predicted mask's principal axis) is reported per photo as a help
+(``mask_axis_deg``) but not used to warn: it differs between views of one foot.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+from PIL import Image
+
+
+def frame_kind(size: tuple[int, int]) -> str:
+    """'landscape', 'portrait' or 'square' of a (width, height)."""
+    w, h = size
+    return "landscape" if w > h else "portrait" if h > w else "square"
+
+
+def turned_photos(sizes: dict[str, tuple[int, int]]) -> tuple[list[str], str, str]:
+    """``(names, their kind, the others' kind)`` of the photos framed against the majority
+    (portrait vs landscape; square frames take no side); ``([], "", "")`` when none."""
+    kinds = {n: frame_kind(s) for n, s in sizes.items()}
+    land = sorted(n for n, k in kinds.items() if k == "landscape")
+    port = sorted(n for n, k in kinds.items() if k == "portrait")
+    if not land or not port:
+        return [], "", ""
+    return (port, "portrait", "landscape") if len(port) < len(land) else (land, "landscape", "portrait")
+
+
+def orientation_warnings(rgb: Path, names: list[str]) -> list[str]:
+    """The warning lines (none or one) for the upright copies ``rgb/NAME.png`` of the photos."""
+    sizes = {}
+    for n in names:
+        with Image.open(Path(rgb) / f"{n}.png") as im:
+            sizes[n] = im.size
+    turned, kind, other = turned_photos(sizes)
+    if not turned:
+        return []
+    return [f"{len(turned)} of {len(names)} photos are {kind} ({', '.join(turned)}) and the others "
+            f"{other}: if the phone was turned without an orientation tag, the foot lies across those "
+            "frames and the mesh may come out short; turn them upright (or leave them out) and run again"]
+
+
+def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:
+    """The angle (degrees, 0 = along the frame's height, 90 = across it) of the principal axis
+    of a mask's pixels above ``threshold``; None for fewer than 10 pixels or a round blob."""
+    ys, xs = np.nonzero(np.asarray(mask) > threshold)
+    if len(xs) < 10:
+        return None
+    cov = np.cov(np.stack([xs, ys]).astype(np.float64))
+    vals, vecs = np.linalg.eigh(cov)
+    if vals[1] < 1.2 * max(vals[0], 1e-9):
+        return None
+    vx, vy = vecs[:, 1]
+    return float(np.degrees(np.arctan2(abs(vx), abs(vy))))

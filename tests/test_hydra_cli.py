@@ -1,0 +1,92 @@
+"""Every hydra command (foot.config.hydra_main) ends bad keys in one error line naming the key,
+exit status 2 and nothing written; Ctrl-C in one line and exit status 130."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from foot.config import precheck, to_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def defaults(name: str) -> dict:
+    from reconstruct.config import OptimConfig, SfmConfig
+    from reconstruct.eval import EvalConfig
+    from synth.config import cli_defaults
+    from train.config import TrainConfig
+    from train.predict import PredictConfig
+
+    return {"train": lambda: to_dict(TrainConfig()), "predict": lambda: to_dict(PredictConfig()),
+            "dataset": cli_defaults, "scene": lambda: cli_defaults(camera=False),
+            "reconstruct": lambda: {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())},
+            "reconstruct_eval": lambda: to_dict(EvalConfig())}[name]()
+
+
+COMMANDS = ["train", "predict", "dataset", "scene", "reconstruct", "reconstruct_eval"]
+
+
+@pytest.fixture(autouse=True)
+def _store():
+    """hydra's config store holds each command's defaults, as hydra_main registers them."""
+    from hydra.core.config_store import ConfigStore
+
+    for name in COMMANDS:
+        ConfigStore.instance().store(name=f"{name}_defaults", node=defaults(name))
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+@pytest.mark.parametrize("arg, match", [
+    ("bogus=1", "unknown key 'bogus' in 'bogus=1'"),
+    ("+bogus.deeper=1", "unknown key 'bogus.deeper'"),
+    ("KEY=[1", "malformed argument 'KEY=\\[1'"),
+    ("KEY", "malformed argument 'KEY'"),
+    ("KEY=abc", "KEY: expected an integer, got 'abc'"),
+])
+def test_bad_keys_are_named_before_hydra_runs(name, arg, match):
+    key = "batch_size" if name == "predict" else "seed"  # an integer key of each command
+    with pytest.raises(ValueError, match=match.replace("KEY", key)) as e:
+        precheck(name, defaults(name), [arg.replace("KEY", key)])
+    assert "\n" not in str(e.value)
+
+
+def test_a_nested_unknown_key_and_a_good_config_with_its_run_folder(tmp_path):
+    with pytest.raises(ValueError, match="unknown key 'sfm.bogus'"):
+        precheck("reconstruct", defaults("reconstruct"), ["sfm.bogus=1"])
+    assert precheck("train", defaults("train"), [f"out={tmp_path}/t", "steps=5"]) == tmp_path / "t"
+    assert precheck("train", defaults("train"), ["--help"]) is None
+
+
+def _cli(*args, cwd=ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("module", ["reconstruct", "reconstruct.eval"])
+def test_the_commands_say_one_line_and_exit_2(module, tmp_path):
+    r = _cli(module, "bogus=1", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+        f"error: unknown key 'bogus' in 'bogus=1' (python -m {module} --help lists the keys)"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_train_leaves_no_hydra_folder_or_log(tmp_path):
+    for args in (["steps=abc"], [f"data={tmp_path / 'none'}"]):
+        r = _cli("train", f"out={tmp_path / 'run'}", *args)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not (tmp_path / "run").exists(), list((tmp_path / "run").rglob("*"))
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "notes.txt").write_text("mine")
+    r = _cli("train", f"out={tmp_path / 'run'}", f"data={tmp_path / 'none'}")
+    assert r.returncode == 2 and sorted(p.name for p in (tmp_path / "run").iterdir()) == ["notes.txt"]
+
+
+def test_ctrl_c_is_one_line_and_exit_130(capsys):
+    from foot.errors import cli_errors
+
+    with pytest.raises(SystemExit) as e:
+        with cli_errors():
+            raise KeyboardInterrupt
+    assert e.value.code == 130 and capsys.readouterr().err == "interrupted\n"
