@@ -2,6 +2,11 @@
 random moments and corrupt files injected, then counts of what was lost or duplicated.
 
     python -m benchmarks.soak [--n 200] [--kills 3] [--seed 0] [--out /tmp/soak]
+    python -m benchmarks.soak --photos [--runs 50] [--seed 0] [--out /tmp/soak_photos] [--real IMAGES]
+
+``--photos``: the photos command's soak (:mod:`benchmarks.soak_photos`): runs into one out=
+with random kills, bad photos and reruns, counting runs that mixed, orphaned a step or were
+refused wrongly (all must be 0).
 
 Prints one table: per stage the kills (SIGKILL at a random moment), the runs that resumed,
 and every bad input met with the line the command reported it with; then samples lost and
@@ -68,8 +73,17 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--kills", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="/tmp/soak")
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--photos", action="store_true", help="the photos command's soak")
+    ap.add_argument("--runs", type=int, default=50, help="photos soak: runs")
+    ap.add_argument("--real", default=None, help="photos soak: a folder of real photos (the real steps run)")
     args = ap.parse_args()
+    if args.photos:
+        from benchmarks.soak_photos import report, soak  # noqa: PLC0415
+
+        work = Path(args.out or "/tmp/soak_photos")
+        raise SystemExit(1 if report(soak(args.runs, args.seed, work, args.real), work) else 0)
+    args.out = args.out or "/tmp/soak"
     rng, out = random.Random(args.seed), Path(args.out)
     import shutil
     shutil.rmtree(out, ignore_errors=True)

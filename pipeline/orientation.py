@@ -5,8 +5,9 @@ across the frame while the other photos, taken upright, are portrait. The predic
 poses then see a foot turned by 90 degrees in those views and the mesh comes out short. The
 check is on what is known for sure, the frames' aspect: when the photos are a mix of portrait
 and landscape, the smaller group is named (a tie names the landscape ones). The foot's own
-direction in a frame (its predicted mask's principal axis) is reported per photo as a help
-(``mask_axis_deg``) but not used to warn: it differs between views of one foot.
+direction in a frame (its predicted mask's principal axis, :func:`foot_axes`) goes to
+``photos.json`` per photo as a help but is not used to warn: it differs between views of one
+foot (from the side it lies across a portrait frame, from the front along it).
 """
 from __future__ import annotations
 
@@ -60,3 +61,16 @@ def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:
         return None
     vx, vy = vecs[:, 1]
     return float(np.degrees(np.arctan2(abs(vx), abs(vy))))
+
+
+def foot_axes(pred: Path, names: list[str]) -> dict[str, Optional[float]]:
+    """``{name: mask_axis_deg}`` of the predictions ``pred/NAME.exr`` that exist."""
+    from foot.exr import read_maps  # noqa: PLC0415
+
+    out = {}
+    for n in names:
+        path = Path(pred) / f"{n}.exr"
+        if path.is_file():
+            axis = mask_axis_deg(read_maps(path)["mask"])
+            out[n] = None if axis is None else round(axis, 1)
+    return out

@@ -275,7 +275,7 @@ def take_photos(photos: list[Path], rgb: Path, long_side: int) -> list[str]:
 
 def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) -> dict:
     """Run every step into the (staging) folder ``out``; the summary."""
-    from pipeline.orientation import orientation_warnings  # noqa: PLC0415
+    from pipeline.orientation import foot_axes, orientation_warnings  # noqa: PLC0415
 
     t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
     names = take_photos(photos, out / "rgb", cfg.long_side)
@@ -293,6 +293,7 @@ def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) ->
     step("predict", f"scene={out}", *([f"ckpt={cfg.ckpt}"] if cfg.ckpt else []))
     step("poses", f"scene={out}", "inputs=pred", *([f"board={cfg.board}"] if cfg.board else []),
          what="the photos' camera poses could not be recovered")
+    axes = foot_axes(out / "pred", names)
     left_out = json.loads((out / "poses.json").read_text())["unregistered"]
     for name in left_out:  # photos without a camera take no part in the reconstruction
         (out / "unregistered").mkdir(exist_ok=True)
@@ -308,7 +309,7 @@ def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) ->
     page(out, names, report, measurements, cfg.method, warnings)
     return {"config": asdict(cfg), "photos": names, "registered": report["registered"],
             "seconds": time.perf_counter() - t0, "length_mm": measurements["length_mm"],
-            "sizes": measurements["sizes"], "warnings": warnings}
+            "sizes": measurements["sizes"], "warnings": warnings, "foot_axis_deg": axes}
 
 
 USAGE = __doc__.split("\n\n")[0] + """

@@ -184,3 +184,15 @@ def test_mixed_orientations_are_named_in_a_warning(tmp_path):
     assert len(w) == 1 and "2 of 5 photos are landscape (01, 03)" in w[0]
     assert "warning: 2 of 5 photos are landscape" in (out / "index.html").read_text()
     assert "warning: 2 of 5" in r.stdout
+
+
+def test_turned_frames_and_the_foot_axis():
+    from pipeline.orientation import mask_axis_deg, turned_photos
+
+    assert turned_photos({"a": (60, 80), "b": (60, 80), "c": (80, 60)}) == (["c"], "landscape", "portrait")
+    assert turned_photos({"a": (80, 60), "b": (80, 60), "c": (60, 80)}) == (["c"], "portrait", "landscape")
+    assert turned_photos({"a": (60, 80), "b": (60, 60)}) == ([], "", "")
+    yy, xx = np.mgrid[0:80, 0:60]
+    upright = ((xx - 30) / 8) ** 2 + ((yy - 40) / 30) ** 2 < 1
+    assert mask_axis_deg(upright) < 1 and mask_axis_deg(upright.T) > 89
+    assert mask_axis_deg(((xx - 30) ** 2 + (yy - 40) ** 2) < 100) is None  # round: no axis
