@@ -31,6 +31,9 @@ SOURCE = {"length_mm": ("o",), "ball_width_mm": ("sfm",), "heel_width_mm": ("sfm
 FLOOR = {"length_mm": 2.0, "ball_width_mm": 3.0, "heel_width_mm": 3.0, "ball_girth_mm": 5.0,
          "instep_height_mm": 3.0, "arch_height_mm": 3.0}
 SCALE = 0.5
+#: what the benchmark's source measures too much (mm, median over its scenes), taken off; by
+#: the reconstruction's inputs (predictions are what photos give; oracle labels need none)
+BIAS = {"pred": {k: 0.0 for k in KEYS}, "oracle": {k: 0.0 for k in KEYS}}
 #: the mesh whose landmarks are drawn and whose other values pass through
 PRIMARY = "sfm+o"
 
@@ -67,15 +70,30 @@ def error_bar(key: str, values: list[float]) -> float:
     return float(np.hypot(FLOOR.get(key, 3.0), SCALE * spread))
 
 
-def fuse(per: dict) -> dict:
+def inputs_of(recon: Path) -> str:
+    """What the reconstructions in ``recon`` were made from (their config.json): pred or oracle."""
+    import json
+
+    for m in METHODS:
+        cfg = Path(recon) / m / "config.json"
+        if cfg.is_file():
+            return str(json.loads(cfg.read_text()).get("inputs", "pred"))
+    return "pred"
+
+
+def fuse(per: dict, inputs: str = "pred") -> dict:
     """``{"values", "sigmas", "sources", "side"}`` from :func:`measure_meshes`' output:
-    each key from its ``SOURCE`` methods (those present; else every method), with its bar."""
+    each key from its ``SOURCE`` methods (those present; else every method) less the
+    benchmark's ``BIAS`` of that source for ``inputs`` (only when every source is present),
+    with its bar."""
     if not per:
         raise ValueError("measure_fuse: no mesh could be measured")
     values, sigmas, sources = {}, {}, {}
     for k in KEYS:
-        src = [m for m in SOURCE.get(k, (PRIMARY,)) if m in per] or list(per)
-        values[k] = float(np.mean([per[m]["values"][k] for m in src]))
+        want = SOURCE.get(k, (PRIMARY,))
+        src = [m for m in want if m in per] or list(per)
+        bias = BIAS.get(inputs, {}).get(k, 0.0) if len(src) == len(want) and set(src) <= set(want) else 0.0
+        values[k] = float(np.mean([per[m]["values"][k] for m in src])) - bias
         sigmas[k] = error_bar(k, [p["values"][k] for p in per.values()])
         sources[k] = "+".join(src)
     primary = per.get(PRIMARY) or next(iter(per.values()))
@@ -122,7 +140,7 @@ def main(argv=None) -> int:
     with cli_errors():
         args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)
         per = measure_meshes(Path(args.recon), args.side)
-        fused = fuse(per)
+        fused = fuse(per, inputs_of(Path(args.recon)))
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         doc = to_json(per, fused)

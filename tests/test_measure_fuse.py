@@ -34,6 +34,17 @@ def test_fuse_takes_each_measurement_from_its_source():
         assert fused["sigmas"][k] == pytest.approx(mf.error_bar(k, [per[m]["values"][k] for m in per]))
 
 
+def test_the_benchmarks_bias_is_taken_off_predictions_only(monkeypatch):
+    monkeypatch.setattr(mf, "BIAS", {"pred": {k: 2.5 for k in mf.KEYS}, "oracle": {}})
+    per = _per({"o": _values(0.0), "sfm": _values(10.0), "sfm+o": _values(20.0)})
+    pred, oracle = mf.fuse(per, "pred"), mf.fuse(per, "oracle")
+    for k in mf.KEYS:
+        assert pred["values"][k] == pytest.approx(oracle["values"][k] - 2.5)
+    only = _per({"sfm+o": _values(5.0)})  # the bias belongs to the source, not to a fallback
+    assert mf.fuse(only, "pred")["values"]["length_mm"] == only["sfm+o"]["values"]["length_mm"] or \
+        mf.SOURCE["length_mm"] == ("sfm+o",)
+
+
 def test_fuse_falls_back_to_the_methods_present():
     only = _per({"sfm+o": _values(5.0)})
     fused = mf.fuse(only)

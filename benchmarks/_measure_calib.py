@@ -1,0 +1,94 @@
+"""Calibration of reconstruct.measure_fuse on the measurement benchmark's records (mm).
+
+For each measurement: which source (a method or the mean of two) is most accurate once its
+median bias on the benchmark is taken off, judged leave-one-scan-out (the bias from the other
+scan's scenes, the error on this scan's); the bias to take off; and the error bar's FLOOR and
+SCALE (``hypot(FLOOR, SCALE * spread of the methods)``) that put 68 % of the leave-one-scan-out
+errors within one bar, the sharpest such bars over a few SCALEs.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CANDIDATES = (("o",), ("sfm",), ("sfm+o",), ("o", "sfm"), ("o", "sfm+o"))
+SCALES = (0.0, 0.25, 0.5, 1.0)
+COVER = 0.68
+
+
+def runs(rows: list[dict], inputs: str) -> list[dict]:
+    """One item per (scene, cameras) of ``inputs``: scan, {method: {key: value}}, {key: truth}."""
+    out: dict = {}
+    for r in rows:
+        if r["inputs"] != inputs or r["method"] == "fused":
+            continue
+        item = out.setdefault((r["scene"], r["cameras"]), {"scan": "_".join(r["scene"].split("_")[:2]),
+                                                           "values": {}, "truth": {}})
+        item["values"].setdefault(r["method"], {})[r["key"]] = r["value"]
+        item["truth"][r["key"]] = r["truth"]
+    return [v for v in out.values() if len(v["values"]) == 3]
+
+
+def _errors(items, key, cand) -> np.ndarray:
+    return np.array([np.mean([it["values"][m][key] for m in cand]) - it["truth"][key] for it in items])
+
+
+def _spreads(items, key) -> np.ndarray:
+    return np.array([np.std([v[key] for v in it["values"].values()]) for it in items])
+
+
+def loso(items, key, cand) -> np.ndarray:
+    """Errors (mm) with the bias from the other scans' runs taken off, leave-one-scan-out."""
+    err, scans = _errors(items, key, cand), np.array([it["scan"] for it in items])
+    out = np.empty_like(err)
+    for s in set(scans):
+        rest = err[scans != s]
+        out[scans == s] = err[scans == s] - (np.median(rest) if len(rest) else 0.0)
+    return out
+
+
+def floor_for(err: np.ndarray, spread: np.ndarray, scale: float) -> float:
+    """The smallest FLOOR (mm) with ``COVER`` of ``|err|`` within ``hypot(FLOOR, scale * spread)``."""
+    need = np.sqrt(np.maximum(err ** 2 - (scale * spread) ** 2, 0.0))
+    return float(np.quantile(need, COVER)) if len(need) else 0.0
+
+
+def calibrate(rows: list[dict], keys, inputs: str = "pred") -> dict | None:
+    """{"source", "bias", "floor", "scale", "loso" (key: median, max |err|), "coverage_loso"}."""
+    items = runs(rows, inputs)
+    if len({it["scan"] for it in items}) < 2:
+        return None
+    source = {k: min(CANDIDATES, key=lambda c: float(np.sqrt(np.mean(loso(items, k, c) ** 2)))) for k in keys}
+    bias = {k: float(np.median(_errors(items, k, source[k]))) for k in keys}
+    res = {k: loso(items, k, source[k]) for k in keys}
+    spr = {k: _spreads(items, k) for k in keys}
+
+    def mean_bar(scale):
+        return np.mean([np.hypot(floor_for(res[k], spr[k], scale), scale * spr[k]).mean() for k in keys])
+
+    scale = min(SCALES, key=mean_bar)
+    floor = {k: floor_for(res[k], spr[k], scale) for k in keys}
+    return {"source": source, "bias": bias, "floor": floor, "scale": scale,
+            "loso": {k: (float(np.median(np.abs(res[k]))), float(np.max(np.abs(res[k])))) for k in keys},
+            "coverage_loso": _coverage_loso(items, keys, res, spr, scale), "runs": len(items)}
+
+
+def _coverage_loso(items, keys, res, spr, scale) -> float:
+    """Fraction within one bar when the FLOOR too comes from the other scan's runs."""
+    scans = np.array([it["scan"] for it in items])
+    hits = []
+    for k in keys:
+        for s in set(scans):
+            f = floor_for(res[k][scans != s], spr[k][scans != s], scale)
+            hits += list(np.abs(res[k][scans == s]) <= np.hypot(f, scale * spr[k][scans == s]))
+    return float(np.mean(hits))
+
+
+def print_calibration(cal: dict, keys) -> None:
+    print(f"\n== calibration on predictions ({cal['runs']} runs), leave-one-scan-out: source, bias "
+          f"taken off, |error| median / max, FLOOR (SCALE {cal['scale']})")
+    print("| mm | source | bias | error median / max | FLOOR |\n|---|---|---|---|---|")
+    for k in keys:
+        md, mx = cal["loso"][k]
+        print(f"| {k[:-3].replace('_', ' ')} | {'+'.join(cal['source'][k])} | {cal['bias'][k]:+.1f} | "
+              f"{md:.1f} / {mx:.1f} | {cal['floor'][k]:.1f} |")
+    print(f"leave-one-scan-out: {100 * cal['coverage_loso']:.0f} % of true values within one bar")
