@@ -21,7 +21,12 @@ those shoes are fitted by (docs/conventions.md, "Foot measurements"):
   perimeter of the section's convex hull: a tape bridges dents and holes);
 * instep height: top of the foot at 50 % (the median of the tops of 5 sections over 45-55 %);
 * arch height: underside of the medial arch at 40 %, a quarter of the width in from the
-  medial edge, above the floor.
+  medial edge, above the floor;
+* arch length: the back of the heel to the medial ball point (first metatarsal head), along
+  the axis (the heel-to-ball length a Brannock device calls arch length);
+* arch index: Cavanagh & Rodgers' (1987): the footprint without the toes in thirds along the
+  axis, the middle third's share of its area (:mod:`reconstruct.footprint`; the footprint is
+  the surface within ``footprint_height``, 3 mm, of the lowest point). Dimensionless.
 
 What a reconstruction gets wrong is kept out: the leg above ``cut``; the lowest ``skirt`` (6 mm),
 where a closed sole flares, sets no extreme of the length, widths or girth; holes are
@@ -42,6 +47,8 @@ import numpy as np
 from foot.atomic import write_json_atomic
 from foot.geometry import check_mesh, clip_plane, cut_below, face_cross, plane_segments
 
+from .footprint import arch_index
+
 
 @dataclass(frozen=True)
 class MeasureSettings:
@@ -61,6 +68,9 @@ class MeasureSettings:
     """Arch probe: this fraction of the local width in from the medial edge."""
     max_floor_gap: float = 0.02
     """The lowest point must be within this height of the floor (metres), else an error."""
+    footprint_height: float = 0.003
+    """Arch index: the footprint is the down-facing surface within this height (metres) of the
+    lowest point (the contact an ink print of the standing foot records)."""
     skirt: float = 0.006
     """Surface within this height (metres) of the lowest point sets no extreme of the length, the
     widths or the girth: a reconstruction's closed sole flares out there (a skirt), while a
@@ -90,6 +100,10 @@ class Measurements:
     """name -> (x, y, z) metres: heel, toe, ball_medial, ball_lateral, heel_medial,
     heel_lateral, instep, arch."""
     settings: MeasureSettings
+    arch_length_mm: float = 0.0
+    """Heel to the medial ball point along the axis (mm)."""
+    arch_index: Optional[float] = None
+    """Cavanagh-Rodgers arch index (dimensionless; None without a footprint)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -150,7 +164,9 @@ def measure(verts, faces, side: str = "auto",
         heel_width_mm=1000.0 * heel["width"], ball_girth_mm=1000.0 * girth,
         instep_height_mm=1000.0 * float(instep[2]), arch_height_mm=1000.0 * float(arch[2]),
         side=side, side_source=source, axis=(float(frame.axis[0]), float(frame.axis[1]), 0.0),
-        landmarks={k: tuple(float(c) for c in p) for k, p in lm.items()}, settings=settings)
+        landmarks={k: tuple(float(c) for c in p) for k, p in lm.items()}, settings=settings,
+        arch_length_mm=1000.0 * float(frame.uw(m_ball[None])[0][0]),
+        arch_index=arch_index(v, f, frame.origin, frame.axis, settings.footprint_height)[0])
 
 
 def foot_frame(v: np.ndarray, f: np.ndarray, settings: MeasureSettings) -> FootFrame:
