@@ -99,19 +99,20 @@ def one_run(i: int, kind: str, pool: list[Path], work: Path, rng: random.Random,
     t0 = time.monotonic()
     p = subprocess.Popen(command(images, out, real), cwd=ROOT, env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
+    stage, in_step = work / f".out.partial-{p.pid}", False
     if kind in ("sigterm", "sigkill"):
         try:
             p.wait(timeout=rng.uniform(0.2, window))
         except subprocess.TimeoutExpired:
+            in_step = bool(live(str(stage)))
             p.send_signal(signal.SIGTERM if kind == "sigterm" else signal.SIGKILL)
     stdout, stderr = p.communicate()
     wall = time.monotonic() - t0
-    stage = work / f".out.partial-{p.pid}"
     deadline = time.monotonic() + 5.0
     while live(str(stage)) and time.monotonic() < deadline:
         time.sleep(0.05)
-    return judge(kind, p.returncode, stdout, stderr, out, before, [c.stem for c in chosen],
-                 bool(live(str(stage))), wall, real)
+    return {**judge(kind, p.returncode, stdout, stderr, out, before, [c.stem for c in chosen],
+                    bool(live(str(stage))), wall, real), "killed_in_step": in_step}
 
 
 def judge(kind: str, rc: int, stdout: str, stderr: str, out: Path, before, chosen: list, orphan: bool,
@@ -150,11 +151,12 @@ def soak(runs: int, seed: int, work: Path, real_images: str | None = None) -> li
 def report(results: list[dict], work: Path) -> int:
     """Print the table; the number of problems."""
     kinds = Counter(r["kind"] for r in results)
-    print("\n| run kind | runs | exit 0 | exit 2 | exit 130/143/-9 |\n|---|---|---|---|---|")
+    print("\n| run kind | runs | exit 0 | exit 2 | killed (143, -15, -9) | killed while a step ran |\n"
+          "|---|---|---|---|---|---|")
     for k in KINDS:
         rs = [r for r in results if r["kind"] == k]
         print(f"| {k} | {kinds[k]} | {sum(r['rc'] == 0 for r in rs)} | {sum(r['rc'] == 2 for r in rs)} | "
-              f"{sum(r['rc'] in (130, 143, -9) for r in rs)} |")
+              f"{sum(r['rc'] in (143, -15, -9) for r in rs)} | {sum(r['killed_in_step'] for r in rs)} |")
     stale = [p.name for p in work.glob(".out.partial-*")]
     counts = {k: sum(r[k] for r in results) for k in ("mixed", "orphaned", "refused_wrongly", "bad_line")}
     print(f"\n{len(results)} runs: mixed {counts['mixed']}, orphaned {counts['orphaned']}, "
