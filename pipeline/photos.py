@@ -136,6 +136,8 @@ def write_measurements(measure_json: Path, out: Path) -> dict:
             bar = bars.get(k)
             w.writerow([k, f"{v:.1f}", "" if bar is None else f"{bar:.1f}",
                         "" if bar is None else f"{v - bar:.1f}-{v + bar:.1f}", sources.get(k, "")])
+    if isinstance(m.get("arch_index"), float):  # dimensionless (reconstruct.footprint)
+        w.writerow(["arch_index", f"{m['arch_index']:.3f}", "", "", ""])
     for k, v in m["sizes"].items():
         w.writerow([f"size_{k}", v, "", m["size_range"][k], "length_mm"])
     write_text_atomic(out / "measurements.csv", buf.getvalue())
@@ -172,6 +174,8 @@ def measurement_rows(m: dict) -> str:
             bar = f" &plusmn; {bars[k]:.1f}" if k in bars else ""
             rows.append(f"<tr><td>{html.escape(k[:-3].replace('_', ' '))}</td><td>{v:.1f}{bar} mm</td>"
                         f"<td>{html.escape(sources.get(k, ''))}</td></tr>")
+    if isinstance(m.get("arch_index"), float):
+        rows.append(f"<tr><td>arch index (Cavanagh-Rodgers)</td><td>{m['arch_index']:.3f}</td><td></td></tr>")
     return "".join(rows)
 
 

@@ -78,3 +78,18 @@ def test_no_footprint_without_a_down_facing_floor():
     assert len(up) < len(f)
     ai, _ = arch_index(v, up, np.zeros(2), np.array([1.0, 0.0]), 0.003)
     assert ai is None
+
+
+def test_photos_csv_and_page_report_the_arch_measurements(tmp_path):
+    import json
+
+    from pipeline.photos import measurement_rows, write_measurements
+
+    v, f = _foot()
+    doc = {**measure(v, f, side="right").to_dict()}
+    (tmp_path / "m.json").write_text(json.dumps(doc))
+    m = write_measurements(tmp_path / "m.json", tmp_path)
+    text = (tmp_path / "measurements.csv").read_text()
+    assert f"arch_index,{doc['arch_index']:.3f}" in text and f"arch_length_mm,{1000 * UB:.1f}" in text
+    rows = measurement_rows(m)
+    assert "arch index" in rows and f"{doc['arch_index']:.3f}" in rows and "arch length" in rows
