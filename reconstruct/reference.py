@@ -36,7 +36,7 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
     """What of ``target`` every view's photo shows, in prediction pixels: for a
     :class:`foot.board.Board` marker id -> (4, 2) corner pixels; for a plain
     :class:`foot.board.Sheet` a :class:`reconstruct.sheet.SheetSighting` or None."""
-    from PIL import Image, ImageOps  # noqa: PLC0415
+    from foot.photo import read_photo, to_uint8  # noqa: PLC0415
 
     from .scale import detect_markers  # noqa: PLC0415
     from .sheet import find_sheet  # noqa: PLC0415
@@ -45,8 +45,7 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
     for view in views:
         if view.name not in photos:
             raise PoseError(f"view {view.name!r}: no photo to find the {target.name} sheet in")
-        with Image.open(folder / photos[view.name]) as im:
-            rgb = np.asarray(ImageOps.exif_transpose(im).convert("RGB"))
+        rgb = to_uint8(read_photo(folder / photos[view.name]))  # upright, 16-bit scaled
         scale = view.camera.width / rgb.shape[1]  # photo pixels -> prediction pixels
         if isinstance(target, Sheet):
             sighting = find_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2]))
