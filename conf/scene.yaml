@@ -28,6 +28,7 @@ texture_dir: null       # null = the CC0 floor photos of scikit-image
 appearance:
   n_distractors: [0, 0] # no clutter in an eval scene
   leg_prob: 1.0         # the shin above the cut, as in a photo
+  leg_length: [0.7, 0.9] # up past every camera: no view looks down into the top of the tube
 
 hydra:
   help:

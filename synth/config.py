@@ -33,7 +33,23 @@ class CameraShell:
         distance: (min, max) camera-to-target distance, metres.
         elevation_deg: (min, max) elevation above the floor plane; ~5 = low side view, 90 = top.
         azimuth_deg: (min, max) azimuth about world Z (0 = looking from +X, toes side).
-        roll_deg: (min, max) roll about the optical axis (hand-held phone tilt).
+        roll_deg: (min, max) roll about the optical axis: the whole circle, as people hold
+            a phone (portrait, landscape, upside down and tilted between).
+        roll_quarter_prob: probability that the roll is a quarter turn (0, 90, 180 or 270
+            deg, a phone held square) plus a jitter uniform in +-``roll_jitter_deg``, instead
+            of uniform in ``roll_deg``.
+        roll_jitter_deg: that jitter, degrees.
+        standing_prob: probability of a view from a standing person looking down at their
+            own foot: the camera's direction from the foot is that of an eye
+            ``standing_height`` above the floor, ``standing_ahead`` ahead of the foot's
+            centre along the toes (+X) and within +-``standing_side`` across, image-up
+            towards the toes (then rolled as above).
+        standing_height: (min, max) height of that eye above the floor, metres.
+        standing_ahead: (min, max) offset of that eye along +X from the foot's centre, metres.
+        standing_side: max offset of that eye across the foot (Y), metres.
+        away_prob: probability that the camera looks at the floor ``away_m`` beside the
+            foot instead (samples with little or no foot: a floor is no foot).
+        away_m: (min, max) horizontal offset of that look-at point from the foot, metres.
         lookat_jitter: max offset of the look-at point from the foot's centre, metres (per axis).
         focal_ratio: (min, max) of fx / image width (a phone's main camera is ~0.8-1.3).
         min_height: the camera centre is kept at least this high above the floor, metres.
@@ -47,7 +63,15 @@ class CameraShell:
     distance: tuple[float, float] = (0.25, 0.55)
     elevation_deg: tuple[float, float] = (5.0, 89.0)
     azimuth_deg: tuple[float, float] = (0.0, 360.0)
-    roll_deg: tuple[float, float] = (-20.0, 20.0)
+    roll_deg: tuple[float, float] = (-180.0, 180.0)
+    roll_quarter_prob: float = 0.6
+    roll_jitter_deg: float = 12.0
+    standing_prob: float = 0.2
+    standing_height: tuple[float, float] = (0.9, 1.5)
+    standing_ahead: tuple[float, float] = (-0.05, 0.25)
+    standing_side: float = 0.2
+    away_prob: float = 0.05
+    away_m: tuple[float, float] = (0.35, 1.0)
     lookat_jitter: float = 0.03
     focal_ratio: tuple[float, float] = (0.8, 1.3)
     min_height: float = 0.02
@@ -64,6 +88,14 @@ class CameraShell:
         _check_range("camera.azimuth_deg", self.azimuth_deg)
         _check_range("camera.roll_deg", self.roll_deg, -180.0, 180.0)
         _check_range("camera.focal_ratio", self.focal_ratio, 0.05)
+        for name in ("roll_quarter_prob", "standing_prob", "away_prob"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"camera.{name} must be in [0, 1], got {getattr(self, name)}")
+        _check_range("camera.standing_height", self.standing_height, 0.05)
+        _check_range("camera.standing_ahead", self.standing_ahead)
+        _check_range("camera.away_m", self.away_m, 0.0)
+        if self.roll_jitter_deg < 0 or self.standing_side < 0:
+            raise ValueError("camera.roll_jitter_deg and camera.standing_side must be >= 0")
         if self.lookat_jitter < 0:
             raise ValueError(f"camera.lookat_jitter must be >= 0, got {self.lookat_jitter}")
 
@@ -116,8 +148,8 @@ class Appearance:
     photo_floor_prob: float = 0.5
     photo_floor_scale: tuple[float, float] = (1.0, 4.0)
     leg_prob: float = 0.9
-    leg_length: tuple[float, float] = (0.15, 0.4)
-    trouser_prob: float = 0.5
+    leg_length: tuple[float, float] = (0.2, 0.7)
+    trouser_prob: float = 0.4
     n_distractors: tuple[int, int] = (0, 2)
 
     def validate(self) -> None:

@@ -117,3 +117,29 @@ def leg_meshes(leg: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         out["trouser"] = tube(leg["centre"], leg["axes"], lambda h: leg_radii(h) * tr["scale"],
                               tr["start"], L)
     return out
+
+
+#: clearance a camera keeps from the leg's (or trouser's) outer surface, metres
+CAMERA_CLEARANCE_M = 0.04
+
+
+def outside_leg(eye, leg: dict, clearance: float = CAMERA_CLEARANCE_M) -> np.ndarray:
+    """``eye`` (3,) world metres, moved straight away from the leg's axis when it lies
+    within ``clearance`` of the leg (or its trouser): a camera never sits inside the tube.
+
+    The bound is the widest section (the flared top, times the trouser's scale)."""
+    eye = np.asarray(eye, dtype=np.float64).copy()
+    centre, n = np.asarray(leg["centre"], float), np.asarray(leg["axes"], float)[2]
+    tr = leg.get("trouser")
+    r_max = float(np.max(leg["radii"])) * float(leg["flare"]) * (float(tr["scale"]) if tr else 1.0)
+    h = float(np.clip((eye - centre) @ n, float(leg["start"]), float(leg["length"])))
+    foot_of = centre + h * n
+    off = eye - foot_of
+    d = float(np.linalg.norm(off))
+    if d >= r_max + clearance:
+        return eye
+    radial = off - (off @ n) * n
+    if np.linalg.norm(radial) < 1e-9:  # on the axis: step out along any direction across it
+        radial = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    radial /= np.linalg.norm(radial)
+    return foot_of + (off @ n) * n + (r_max + clearance) * radial

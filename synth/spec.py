@@ -20,7 +20,7 @@ from foot.scans import pose_scan
 from synth.assets import ScanAsset
 from foot.config import to_dict
 from synth.config import SynthConfig
-from synth.leg import sample_leg
+from synth.leg import outside_leg, sample_leg
 from synth.shaders.floor import FLOOR_KINDS
 
 SPEC_VERSION = 2
@@ -141,29 +141,76 @@ def sample_skin(rng, cfg: SynthConfig, scan: ScanAsset) -> dict:
             "subsurface": _u(rng, a.skin_subsurface)}
 
 
+def sample_roll(rng, c) -> float:
+    """A camera roll (radians): with ``c.roll_quarter_prob`` a quarter turn inside
+    ``c.roll_deg`` plus a jitter of +-``c.roll_jitter_deg`` (clipped to the range), else
+    uniform in ``c.roll_deg``."""
+    lo, hi = c.roll_deg
+    quarters = [q for q in (-180.0, -90.0, 0.0, 90.0, 180.0) if lo <= q <= hi]
+    if quarters and rng.random() < c.roll_quarter_prob:
+        q = quarters[int(rng.integers(len(quarters)))]
+        return math.radians(float(np.clip(q + rng.uniform(-c.roll_jitter_deg, c.roll_jitter_deg), lo, hi)))
+    return math.radians(_u(rng, c.roll_deg))
+
+
+def view_direction(rng, c, centre: np.ndarray) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    """(kind, look-at target (3,), unit direction target -> eye (3,), world ``up`` that image-up
+    follows) of one random view: ``standing`` (a person looking down at their own foot,
+    toes up the image), ``away`` (the floor beside the foot) or ``shell`` (elevation and
+    azimuth drawn from their ranges); see :class:`~synth.config.CameraShell`."""
+    target = centre + rng.uniform(-c.lookat_jitter, c.lookat_jitter, 3)
+    draw = rng.random()
+    if draw < c.standing_prob:
+        eye = np.array([centre[0] + _u(rng, c.standing_ahead), centre[1] + rng.uniform(-1, 1) * c.standing_side,
+                        _u(rng, c.standing_height)])
+        d = eye - target
+        return "standing", target, d / np.linalg.norm(d), np.array([1.0, 0.0, 0.0])
+    kind = "shell"
+    if draw < c.standing_prob + c.away_prob:
+        ang, off = rng.uniform(0, 2 * math.pi), _u(rng, c.away_m)
+        target = np.array([centre[0] + off * math.cos(ang), centre[1] + off * math.sin(ang), 0.0])
+        kind = "away"
+    el, az = math.radians(_u(rng, c.elevation_deg)), math.radians(_u(rng, c.azimuth_deg))
+    d = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    return kind, target, d, np.array([0.0, 0.0, 1.0])
+
+
 def shell_camera(rng, cfg: SynthConfig, centre: np.ndarray, width: int, height: int,
-                 name: str = "", radius: float = 0.15) -> tuple[Camera, dict]:
-    """A random phone-like camera on the shell around ``centre`` (3,) and its description.
+                 name: str = "", radius: float = 0.15, leg: dict | None = None) -> tuple[Camera, dict]:
+    """A random phone-like camera around ``centre`` (3,) and its description.
 
     With ``camera.framing`` the distance makes the foot's bounding sphere (``radius`` m)
-    span the drawn fraction of the image's shorter side."""
+    span the drawn fraction of the image's shorter side. The eye is kept above
+    ``camera.min_height`` and outside ``leg`` (a leg spec, :func:`synth.leg.outside_leg`)."""
     c = cfg.camera
     f = _u(rng, c.focal_ratio) * width
     if c.framing is not None:
         dist = 2.0 * radius * f / (_u(rng, c.framing) * min(width, height))
     else:
         dist = _u(rng, c.distance)
-    el = math.radians(_u(rng, c.elevation_deg))
-    az, roll = math.radians(_u(rng, c.azimuth_deg)), math.radians(_u(rng, c.roll_deg))
-    target = centre + rng.uniform(-c.lookat_jitter, c.lookat_jitter, 3)
-    return ring_camera(target, dist, el, az, roll, f, width, height, c.min_height, name)
+    kind, target, d, up = view_direction(rng, c, centre)
+    roll = sample_roll(rng, c)
+    eye = target + dist * d
+    eye[2] = max(eye[2], c.min_height)
+    drawn = eye.copy()
+    if leg is not None:
+        eye = outside_leg(eye, leg)
+    cam = Camera.look_at(eye, target, intrinsics(f, width, height), width, height, up=up, roll=roll, name=name)
+    el = math.degrees(math.asin(float(np.clip((eye - target)[2] / np.linalg.norm(eye - target), -1, 1))))
+    desc = {"view": kind, "distance": float(np.linalg.norm(eye - target)), "elevation_deg": el,
+            "azimuth_deg": math.degrees(math.atan2(*(eye - target)[1::-1])), "roll_deg": math.degrees(roll),
+            "target": target.tolist(), "moved_off_leg": bool(np.any(eye != drawn))}
+    return cam, desc
 
 
-def ring_camera(target, dist, el, az, roll, f, width, height, min_height=0.02, name=""):
-    """Camera at distance ``dist`` (m), elevation/azimuth/roll (radians) around ``target``."""
+def ring_camera(target, dist, el, az, roll, f, width, height, min_height=0.02, name="", leg=None):
+    """Camera at distance ``dist`` (m), elevation/azimuth/roll (radians) around ``target``,
+    kept above ``min_height`` and outside ``leg`` (:func:`synth.leg.outside_leg`)."""
     target = np.asarray(target, dtype=np.float64)
     eye = target + dist * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     eye[2] = max(eye[2], min_height)
+    if leg is not None:
+        eye = outside_leg(eye, leg)
     cam = Camera.look_at(eye, target, intrinsics(f, width, height), width, height, roll=roll, name=name)
     desc = {"distance": float(dist), "elevation_deg": math.degrees(el), "azimuth_deg": math.degrees(az),
             "roll_deg": math.degrees(roll), "target": target.tolist()}
@@ -210,7 +257,8 @@ def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[st
     distractors = sample_distractors(rng, cfg, foot["bbox"])
     cam_rng = rng_for(seed, index, stream=1)
     radius = 0.5 * float(np.linalg.norm(np.subtract(*foot["bbox"][::-1])))
-    cam, desc = shell_camera(cam_rng, cfg, centre, r.width, r.height, name=f"{index:08d}", radius=radius)
+    cam, desc = shell_camera(cam_rng, cfg, centre, r.width, r.height, name=f"{index:08d}", radius=radius,
+                             leg=foot["leg"])
     return {"version": SPEC_VERSION, "key": f"{index:08d}", "seed": int(seed), "index": int(index),
             "scene": scene, "foot": foot, "camera": {**cam.to_dict(), **desc}, "world": world,
             "lights": lights, "floor": floor, "skin": skin, "distractors": distractors,
@@ -266,7 +314,7 @@ def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], t
     for i, (d, el, az) in enumerate(ring_views(views, elevations_deg, distance, rng)):
         target = centre + rng.uniform(-0.01, 0.01, 3)
         cam, desc = ring_camera(target, d, el, az, math.radians(rng.uniform(-3, 3)), focal_px,
-                                r.width, r.height, cfg.camera.min_height, name=f"{i:04d}")
+                                r.width, r.height, cfg.camera.min_height, name=f"{i:04d}", leg=foot["leg"])
         cams.append({**cam.to_dict(), **desc})
     world, lights = sample_world(rng, cfg, hdris)
     return {"version": SPEC_VERSION, "seed": int(seed), "foot": foot, "cameras": cams, "world": world,

@@ -59,8 +59,10 @@ def test_spec_respects_ranges_and_places_the_foot(scans):
         cam, foot = s["camera"], s["foot"]
         lo, hi = np.asarray(foot["bbox"])
         span = np.linalg.norm(hi - lo) * cam["K"][0][0] / cam["distance"] / min(cam["width"], cam["height"])
-        assert cfg.camera.framing[0] - 1e-9 <= span <= cfg.camera.framing[1] + 1e-9  # framed as training crops
-        assert cfg.camera.elevation_deg[0] - 1e-9 <= cam["elevation_deg"] <= cfg.camera.elevation_deg[1] + 1e-9
+        if not cam["moved_off_leg"]:
+            assert cfg.camera.framing[0] - 1e-9 <= span <= cfg.camera.framing[1] + 1e-9  # framed as training crops
+        if cam["view"] == "shell" and not cam["moved_off_leg"]:
+            assert cfg.camera.elevation_deg[0] - 1e-9 <= cam["elevation_deg"] <= cfg.camera.elevation_deg[1] + 1e-9
         lim = scans[0].pose_limits
         assert np.all(np.asarray(foot["z_p"]) >= lim[:, 0] - 1e-12)
         assert np.all(np.asarray(foot["z_p"]) <= lim[:, 1] + 1e-12)
@@ -70,7 +72,8 @@ def test_spec_respects_ranges_and_places_the_foot(scans):
         assert (np.linalg.det(P[:3, :3]) < 0) == (foot["side"] != scans[0].side)  # mirrored side
         camera = Camera.from_dict(cam)
         uv, z = camera.project(wv.mean(0, keepdims=True))
-        assert z[0] > 0 and 0 <= uv[0, 0] <= camera.width and 0 <= uv[0, 1] <= camera.height
+        if cam["view"] != "away":
+            assert z[0] > 0 and 0 <= uv[0, 0] <= camera.width and 0 <= uv[0, 1] <= camera.height
         assert camera.center[2] >= cfg.camera.min_height - 1e-9
         for d in s["distractors"]:  # clutter stands on the floor, clear of the foot
             lo, hi = np.asarray(foot["bbox"])
@@ -293,3 +296,42 @@ def test_sheet_lies_under_the_foot_at_its_true_size():
     assert sheet_spec(None, bbox, np.random.default_rng(0)) is None
     with pytest.raises(ValueError, match="sheet must be one of"):
         sheet_spec("a3", bbox, np.random.default_rng(0))
+
+
+def _image_up_world(camera: Camera) -> np.ndarray:
+    """World direction of the image's up (-y of the OpenCV camera)."""
+    return -np.asarray(camera.R)[1]
+
+
+def test_views_as_people_take_them(scans):
+    """Rolls cover the whole circle with most near a quarter turn; standing views look
+    down with the toes up the image before the roll; away views aim at the floor beside
+    the foot; no camera sits inside the leg."""
+    from synth.leg import outside_leg
+    from synth.spec import shell_camera
+    cfg = SynthConfig(camera=CameraShell(standing_prob=0.3, away_prob=0.2, roll_quarter_prob=0.6))
+    rng = np.random.default_rng(0)
+    rolls, kinds = [], []
+    leg = {"centre": [-0.07, 0.0, 0.08], "axes": np.eye(3).tolist(), "radii": [0.035, 0.03], "start": -0.01,
+           "length": 0.6, "flare": 1.4, "trouser": None}
+    for i in range(600):
+        cam, desc = shell_camera(rng, cfg, np.array([0.0, 0.0, 0.04]), 192, 256, radius=0.14, leg=leg)
+        kinds.append(desc["view"])
+        rolls.append(desc["roll_deg"])
+        assert np.allclose(outside_leg(cam.center, leg), cam.center)  # clear of the leg
+        if desc["view"] == "standing":
+            assert desc["elevation_deg"] > 30
+            # undo the roll: image-up of the unrolled camera points to the toes (+X)
+            c, s = np.cos(-np.radians(desc["roll_deg"])), np.sin(-np.radians(desc["roll_deg"]))
+            unrolled = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.asarray(cam.R)
+            assert -unrolled[1] @ np.array([1.0, 0, 0]) > 0.2
+        if desc["view"] == "away":
+            assert desc["target"][2] == 0.0 and np.hypot(*desc["target"][:2]) >= cfg.camera.away_m[0] - 1e-9
+    rolls = np.asarray(rolls)
+    assert rolls.min() < -150 and rolls.max() > 150  # the whole circle
+    near_quarter = np.abs((rolls + 45) % 90 - 45) <= cfg.camera.roll_jitter_deg + 1e-9
+    assert 0.6 <= near_quarter.mean() <= 0.8  # 0.6 quarter turns + the uniform ones that land near one
+    share = {k: kinds.count(k) / len(kinds) for k in ("standing", "away", "shell")}
+    assert abs(share["standing"] - 0.3) < 0.06 and abs(share["away"] - 0.2) < 0.06
+    with pytest.raises(ValueError, match="standing_prob"):
+        from_dict(CameraShell, {"standing_prob": 1.5})
