@@ -18,7 +18,7 @@ from webdataset.tariterators import tarfile_samples
 from foot.shards import decode_wds_sample, shard_urls
 from train.augment import linear_to_srgb, quantise, warp_labels
 from train.checkpoint import load_checkpoint, model_from_checkpoint
-from train.data import scan_of
+from train.data import scan_of, side_of
 from train.loop import template_box
 from foot.config import from_dict
 from train.config import TrainConfig
@@ -28,10 +28,12 @@ from train.refine import refine
 
 
 def samples(data: str, scans: set[str]):
-    """(image (1, 3, H, W) display sRGB, labels (1, C, H, W) dict) of the scans' samples."""
+    """(image (1, 3, H, W) display sRGB, labels (1, C, H, W) dict, with ``left`` (1,) when
+    the label names the foot's side) of the scans' samples."""
     import json
     for s in tarfile_samples({"url": u} for u in shard_urls(data)):
-        if scan_of(json.loads(s["json"])) not in scans:
+        label = json.loads(s["json"])
+        if scan_of(label) not in scans:
             continue
         _, maps, _ = decode_wds_sample(s)
         rgb = torch.from_numpy(np.ascontiguousarray(maps["rgb"], dtype=np.float32)).permute(2, 0, 1)
@@ -42,6 +44,9 @@ def samples(data: str, scans: set[str]):
         hw = img.shape[-2:]
         m = np.array([[1.0, 0, 0], [0, 1.0, 0]])
         lab = warp_labels(lab, m, tuple(hw))
+        side = side_of(label)
+        if side is not None:
+            lab["left"] = torch.tensor(float(side == "left"))
         yield img[None], {k: v[None] for k, v in lab.items()}
 
 

@@ -12,6 +12,7 @@ channels                    meaning                                     type
 ``normal.x .y .z``          unit normal, OpenCV camera frame            half
 ``normal_unc``              predicted expected angular error, degrees   float
 ``depth``                   planar depth (+Z camera), metres, 0 off     float
+``left``                    predicted probability of a left foot        half
 =========================== ========================================== =======
 
 :func:`write_maps` / :func:`read_maps` work on *maps*: ``{"rgb": (H, W, 3), "toc": (H, W, 3),
@@ -38,6 +39,7 @@ MAPS: dict[str, tuple[tuple[str, ...], type]] = {
     "normal": (("x", "y", "z"), np.float16),
     "normal_unc": ((), np.float32),
     "depth": ((), np.float32),
+    "left": ((), np.float16),
 }
 
 Target = Union[str, os.PathLike, BinaryIO]

@@ -64,3 +64,48 @@ def test_overfits_one_small_batch(tmp_path):
     with torch.no_grad():
         last = errors(net(batch["image"]))
     assert (last <= 0.1 * first).all(), (first, last)  # mask BCE, TOC sq. error, normal angle
+
+
+def test_footedness_head_and_checkpoints_without_it():
+    """The side head adds one channel; a checkpoint written before it existed loads without
+    it, and grows into a network with it (its 11 channels kept, the new one fresh)."""
+    import torch
+    from train.checkpoint import load_weights, model_config_of
+    from train.config import ModelConfig
+    from train.network import FootNet
+    old = FootNet(ModelConfig(widths=(8, 16), side_head=False))
+    new = FootNet(ModelConfig(widths=(8, 16)))
+    assert new.head.out_channels == old.head.out_channels + 1
+    out = new(torch.rand(2, 3, 32, 32))
+    assert out["side_logit"].shape == (2, 1, 32, 32) and "side_logit" not in old(torch.rand(1, 3, 32, 32))
+    cfg = {k: v for k, v in ModelConfig(widths=(8, 16)).__dict__.items() if k != "side_head"}
+    assert model_config_of({"model_config": cfg})["side_head"] is False  # written before the key
+    fresh = new.head.weight[11:].detach().clone()
+    load_weights(new, old.state_dict(), grow_head=True)
+    assert torch.equal(new.head.weight[:11], old.head.weight) and torch.equal(new.head.weight[11:], fresh)
+    with pytest.raises(RuntimeError):
+        load_weights(new, old.state_dict())  # without grow_head the shapes must match
+
+
+def test_footedness_label_follows_mirrored_crops():
+    import numpy as np
+    import torch
+    from train.augment import make_example
+    from train.config import AugConfig
+    from train.losses import side_bce
+    rng = np.random.default_rng(0)
+    maps = {"rgb": rng.random((40, 30, 3)).astype(np.float32), "mask": np.zeros((40, 30), np.float32),
+            "toc": np.zeros((40, 30, 3), np.float32), "normal": np.zeros((40, 30, 3), np.float32)}
+    maps["mask"][10:30, 8:22] = 1
+    maps["normal"][..., 2] = -1
+    seen = set()
+    for i in range(30):
+        for flip_p, side in ((0.0, "left"), (1.0, "left"), (1.0, "right")):
+            ex = make_example(maps, (32, 24), AugConfig(flip_p=flip_p), np.random.default_rng(i), side=side)
+            assert float(ex["left"]) == float((side == "left") != (flip_p == 1.0))
+            seen.add(float(ex["left"]))
+    assert seen == {0.0, 1.0}
+    valid = torch.ones(2, 1, 4, 4, dtype=torch.bool)
+    good = side_bce(torch.full((2, 1, 4, 4), 5.0) * torch.tensor([1, -1]).view(2, 1, 1, 1), torch.tensor([1.0, 0.0]), valid)
+    bad = side_bce(torch.full((2, 1, 4, 4), 5.0) * torch.tensor([1, -1]).view(2, 1, 1, 1), torch.tensor([0.0, 1.0]), valid)
+    assert float(good) < 0.01 < 4.0 < float(bad)

@@ -18,7 +18,7 @@ from train.loop import train_from_dict
 from train.predict import PredictConfig, PredictError, run_predict
 
 CHANNELS = {"mask", "toc.x", "toc.y", "toc.z", "toc_std.x", "toc_std.y", "toc_std.z",
-            "normal.x", "normal.y", "normal.z", "normal_unc"}
+            "normal.x", "normal.y", "normal.z", "normal_unc", "left"}  # left: the footedness head
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +53,8 @@ def test_round_trip_writes_valid_float_exrs(ckpt, tmp_path):
         w, h = Image.open(p).size
         raw = read_exr(out / f"{p.stem}.exr")
         assert set(raw) == CHANNELS
-        assert all(raw[c].dtype == np.float32 for c in CHANNELS - {"mask"})
+        assert all(raw[c].dtype == np.float32 for c in CHANNELS - {"mask", "left"})
+        assert 0.0 <= summary["left_prob"][p.stem] <= 1.0  # pooled footedness per image
         m = read_maps(out / f"{p.stem}.exr")
         assert m["toc"].shape == (h, w, 3) and m["mask"].shape == (h, w)
         assert m["mask"].min() >= 0 and m["mask"].max() <= 1

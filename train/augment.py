@@ -250,14 +250,17 @@ def prefilter(img: torch.Tensor, m: np.ndarray, limit: float = 0.75) -> tuple[to
 
 
 def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugConfig,
-                 rng: np.random.Generator | None, fg_threshold: float = 0.5) -> dict[str, torch.Tensor]:
+                 rng: np.random.Generator | None, fg_threshold: float = 0.5,
+                 side: str | None = None) -> dict[str, torch.Tensor]:
     """One training/validation example from decoded EXR maps.
 
     maps: ``rgb`` (H, W, 3) linear, ``mask`` (H, W), ``toc`` (H, W, 3), ``normal`` (H, W, 3).
     rng None (or cfg.enabled False): the identity crop (the foot crop when cfg.foot_crop_p > 0
     and cfg.enabled), no jitter (validation).
     Returns ``image`` (3, h, w) display sRGB in [0, 1] (8-bit values), ``mask`` (1, h, w),
-    ``toc`` (3, h, w), ``normal`` (3, h, w), ``valid`` (1, h, w) bool, with (h, w) = out_hw.
+    ``toc`` (3, h, w), ``normal`` (3, h, w), ``valid`` (1, h, w) bool, with (h, w) = out_hw,
+    and with ``side`` ("left" | "right", the foot rendered) ``left`` () float: 1 for a left
+    foot in the output image (a mirrored crop shows the other foot).
     """
     jitter = rng is not None and cfg.enabled
     m = example_matrix(maps["mask"], out_hw, cfg, rng, fg_threshold)
@@ -277,4 +280,7 @@ def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugC
         labels[key] = torch.from_numpy(np.ascontiguousarray(maps[key], dtype=np.float32)).permute(2, 0, 1)
     out = warp_labels(labels, m, out_hw, fg_threshold)
     out["image"] = img
+    if side is not None:
+        mirrored = np.linalg.det(m[:, :2]) < 0
+        out["left"] = torch.tensor(float((side == "left") != mirrored))
     return out

@@ -78,12 +78,31 @@ def load_checkpoint(path, map_location: str | torch.device = "cpu") -> dict[str,
     return ckpt
 
 
+def model_config_of(ckpt: dict[str, Any]) -> dict[str, Any]:
+    """The checkpoint's ModelConfig dict; one written before ``side_head`` existed has none."""
+    return {"side_head": False, **ckpt["model_config"]}
+
+
+def load_weights(model: FootNet, state: dict[str, Any], grow_head: bool = False) -> None:
+    """Load ``state`` into ``model`` (fp16 weights cast up). ``grow_head``: the state's 1x1
+    head may have fewer output channels (a checkpoint without the footedness head): its
+    channels fill the first rows and the new ones keep the model's own initialisation."""
+    state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
+    if grow_head:
+        for key in ("head.weight", "head.bias"):
+            own = model.state_dict()[key].clone()
+            if state[key].shape[0] < own.shape[0]:
+                own[: state[key].shape[0]] = state[key]
+                state[key] = own
+    model.load_state_dict(state)
+
+
 def model_from_checkpoint(ckpt: dict[str, Any], path: str = "<checkpoint>") -> FootNet:
     """Rebuild the network of a loaded checkpoint (eval mode, CPU)."""
     try:
-        cfg = from_dict(ModelConfig, ckpt["model_config"])
+        cfg = from_dict(ModelConfig, model_config_of(ckpt))
         model = FootNet(cfg)
-        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ckpt["model"].items()})
+        load_weights(model, ckpt["model"])
     except (ValueError, TypeError, RuntimeError, KeyError) as e:
         raise ValueError(f"checkpoint {path} does not match the network: {e}") from e
     return model.eval()

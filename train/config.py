@@ -23,6 +23,9 @@ class ModelConfig:
     norm: "batch" or "group" normalisation.
     logvar_min, logvar_max: clamp of the TOC log-variance head (TOC units squared).
     kappa_min: floor of the normal concentration (Bae et al. 2021 use 0.01).
+    side_head: a footedness output: a per-pixel logit that the foot is a left one, trained
+        on foot pixels (flips swap the label) and pooled over the mask by predict.
+        Checkpoints written before this key existed have none (train.checkpoint).
     """
     widths: tuple[int, ...] = (16, 24, 48, 96, 160)
     blocks: int = 1
@@ -30,6 +33,7 @@ class ModelConfig:
     logvar_min: float = -16.0
     logvar_max: float = 4.0
     kappa_min: float = 0.01
+    side_head: bool = True
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,7 @@ class AugConfig:
 class LossConfig:
     """Loss weights. mask: BCE on coverage; toc: Gaussian NLL; normal: angular vMF NLL.
 
+    side: weight of the footedness BCE on foot pixels (model.side_head).
     fg_threshold: label coverage from which a pixel counts as foot for the TOC/normal losses.
     toc_beta: 0 = the paper's TOC NLL; > 0 = beta-NLL weighting (see train.losses.toc_nll).
     The default 0.5 is what the learning curve supports (README: at equal steps it beats the
@@ -97,6 +102,7 @@ class LossConfig:
     mask: float = 1.0
     toc: float = 1.0
     normal: float = 0.2
+    side: float = 0.1
     fg_threshold: float = 0.5
     toc_beta: float = 0.5
 

@@ -34,6 +34,13 @@ log = logging.getLogger(__name__)
 REQUIRED_MAPS = ("rgb", "mask", "toc", "normal")
 
 
+def side_of(label: dict) -> str | None:
+    """The footedness of a sample label ("left" | "right"; synth's ``foot.side``), or None."""
+    foot = label.get("foot")
+    side = foot.get("side") if isinstance(foot, dict) else label.get("side")
+    return side if side in ("left", "right") else None
+
+
 def scan_of(label: dict) -> str:
     """The scan id of a sample label: synth's ``foot.scan``, else ``scan_id`` or ``scan``."""
     foot = label.get("foot")
@@ -120,14 +127,15 @@ def _decode(spec: StreamSpec, s: dict, rng: Optional[np.random.Generator]) -> Op
         return None
     key, maps, _ = decode_wds_sample(s)
     check_maps(key, maps)
-    ex = make_example(maps, spec.out_hw, spec.aug, rng, spec.fg_threshold)
+    ex = make_example(maps, spec.out_hw, spec.aug, rng, spec.fg_threshold, side_of(label))
     ex["key"] = key
     return ex
 
 
 def collate(examples: list[dict]) -> dict[str, Any]:
-    """Stack example tensors (B, ...) and keep keys as a list."""
-    out: dict[str, Any] = {k: torch.stack([e[k] for e in examples]) for k in examples[0] if k != "key"}
+    """Stack example tensors (B, ...) that every example has and keep keys as a list."""
+    common = [k for k in examples[0] if k != "key" and all(k in e for e in examples)]
+    out: dict[str, Any] = {k: torch.stack([e[k] for e in examples]) for k in common}
     out["key"] = [e["key"] for e in examples]
     return out
 

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from foot.atomic import write_json_atomic
 from foot.shards import shard_urls
-from train.checkpoint import load_checkpoint, save_checkpoint
+from train.checkpoint import load_checkpoint, load_weights, model_config_of, save_checkpoint
 from foot.config import to_dict
 from train.config import TrainConfig
 from train.data import StreamSpec, TrainStream, list_scans, split_scans
@@ -235,12 +235,13 @@ class Run:
 
     def start_from(self, path: Path) -> None:
         """Load the weights of checkpoint ``path`` (fine-tuning); a different network config
-        is an error."""
+        is an error, except a footedness head that ``path`` lacks (it starts fresh)."""
         ck = load_checkpoint(path, map_location=self.d.device)
-        if ck["model_config"] != to_dict(self.cfg.model):
-            raise ValueError(f"init={path} was trained with model {ck['model_config']}, "
-                             f"the config asks for {to_dict(self.cfg.model)}")
-        self.model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ck["model"].items()})
+        theirs, ours = model_config_of(ck), to_dict(self.cfg.model)
+        grow = not theirs["side_head"] and ours["side_head"]
+        if {**theirs, "side_head": ours["side_head"] if grow else theirs["side_head"]} != ours:
+            raise ValueError(f"init={path} was trained with model {theirs}, the config asks for {ours}")
+        load_weights(self.model, ck["model"], grow_head=grow)
 
     def payload(self, streams: dict, skipped: int) -> dict[str, Any]:
         return {"model": self.model.state_dict(), "model_config": to_dict(self.cfg.model),

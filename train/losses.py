@@ -62,14 +62,26 @@ def mask_bce(logit: torch.Tensor, coverage: torch.Tensor) -> torch.Tensor:
     return F.binary_cross_entropy_with_logits(logit, coverage)
 
 
+def side_bce(logit: torch.Tensor, left: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Footedness BCE of the per-pixel logit (B, 1, H, W) against each image's label
+    ``left`` (B,) (1 = left foot), mean over valid (foot) pixels."""
+    target = left.to(logit.dtype)[:, None, None, None].expand_as(logit)
+    per_pixel = F.binary_cross_entropy_with_logits(logit, target, reduction="none")
+    return _masked_mean(per_pixel, valid)
+
+
 def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
                cfg: LossConfig) -> tuple[torch.Tensor, dict[str, float]]:
-    """Weighted sum of the three losses and their values (floats, for logging)."""
+    """Weighted sum of the losses and their values (floats, for logging); the footedness
+    term joins when the network has the head and the batch a ``left`` label."""
     valid = batch["valid"]
     terms = {
         "mask": mask_bce(out["mask_logit"], batch["mask"]),
         "toc": toc_nll(out["toc"], out["toc_logvar"], batch["toc"], valid, cfg.toc_beta),
         "normal": normal_nll(out["normal"], out["kappa"], batch["normal"], valid),
     }
-    loss = cfg.mask * terms["mask"] + cfg.toc * terms["toc"] + cfg.normal * terms["normal"]
+    weights = {"mask": cfg.mask, "toc": cfg.toc, "normal": cfg.normal}
+    if "side_logit" in out and "left" in batch:
+        terms["side"], weights["side"] = side_bce(out["side_logit"], batch["left"], valid), cfg.side
+    loss = sum(weights[k] * terms[k] for k in terms)
     return loss, {k: float(v.detach()) for k, v in terms.items()}

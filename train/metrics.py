@@ -7,6 +7,8 @@
 - ``toc_within_1sigma/2sigma``: fraction of per-axis TOC errors within 1 and 2 predicted
   sigmas (a calibrated Gaussian gives 0.683 and 0.954).
 - ``normal_unc_mean_deg``: mean predicted expected angular error, beside the true mean.
+- ``side_accuracy``: share of images with foot pixels whose footedness (the side logit
+  pooled over the label's foot pixels) is right (NaN without the head or labels).
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ import numpy as np
 import torch
 
 from train.losses import angle_between, expected_angle
+from train.ops import pooled_side
 
 
 class MetricAccumulator:
@@ -27,6 +30,7 @@ class MetricAccumulator:
         self.z: list[np.ndarray] = []
         self.ang: list[np.ndarray] = []
         self.unc: list[np.ndarray] = []
+        self.side_right: list[np.ndarray] = []
 
     @torch.no_grad()
     def add(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> None:
@@ -44,11 +48,16 @@ class MetricAccumulator:
         ang = angle_between(out["normal"], batch["normal"])[:, 0][v]
         self.ang.append(np.degrees(ang.double().cpu().numpy()))
         self.unc.append(np.degrees(expected_angle(out["kappa"])[:, 0][v].double().cpu().numpy()))
+        if "side_logit" in out and "left" in batch:
+            seen = v.flatten(1).any(1)
+            left = pooled_side(out["side_logit"].float(), batch["valid"]) > 0
+            self.side_right.append((left == (batch["left"] > 0.5))[seen].cpu().numpy())
 
     def result(self) -> dict[str, float]:
         """Metric dict (floats; NaN where there were no valid pixels)."""
         cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)  # noqa: E731
-        te, tm, z, ang, unc = map(cat, (self.toc_err, self.toc_err_mm, self.z, self.ang, self.unc))
+        te, tm, z, ang, unc, side = map(cat, (self.toc_err, self.toc_err_mm, self.z, self.ang, self.unc,
+                                              self.side_right))
         stat = lambda x, f: float(f(x)) if x.size else float("nan")  # noqa: E731
         return {
             "mask_iou": self.inter / self.union if self.union else float("nan"),
@@ -57,5 +66,5 @@ class MetricAccumulator:
             "normal_err_median_deg": stat(ang, np.median), "normal_err_mean_deg": stat(ang, np.mean),
             "normal_unc_mean_deg": stat(unc, np.mean),
             "toc_within_1sigma": stat(z <= 1.0, np.mean), "toc_within_2sigma": stat(z <= 2.0, np.mean),
-            "n_pixels": int(te.size),
+            "side_accuracy": stat(side.astype(float), np.mean), "n_pixels": int(te.size),
         }

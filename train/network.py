@@ -4,7 +4,9 @@ Input: display-sRGB images (B, 3, H, W) in [0, 1], H and W multiples of ``2^len(
 Outputs (all (B, C, H, W), float32 under autocast too):
 ``mask_logit`` (1), ``toc`` (3) mean in [0, 1] (sigmoid), ``toc_logvar`` (3) per-axis log
 sigma^2 in TOC units, ``normal`` (3) unit vectors in the OpenCV camera frame, ``kappa`` (1)
-the angular-vMF concentration (Bae et al. 2021: elu + 1 + kappa_min).
+the angular-vMF concentration (Bae et al. 2021: elu + 1 + kappa_min) and, with
+``ModelConfig.side_head``, ``side_logit`` (1) the per-pixel logit that the foot is a left
+foot (footedness; predict pools it over the mask).
 """
 from __future__ import annotations
 
@@ -16,6 +18,13 @@ from train.config import ModelConfig
 from train.ops import unit
 
 HEAD_CHANNELS = {"mask_logit": 1, "toc": 3, "toc_logvar": 3, "normal": 3, "kappa": 1}
+#: the optional footedness head (ModelConfig.side_head)
+SIDE_CHANNELS = {"side_logit": 1}
+
+
+def head_channels(cfg: ModelConfig) -> dict[str, int]:
+    """Output name -> channels of the 1x1 head, in order."""
+    return {**HEAD_CHANNELS, **(SIDE_CHANNELS if cfg.side_head else {})}
 _MEAN, _STD = 0.45, 0.25  # input normalisation of display-sRGB values
 
 
@@ -74,7 +83,8 @@ class FootNet(nn.Module):
             stages.append(nn.Sequential(*layers))
         self.encoder = nn.ModuleList(stages)
         self.decoder = nn.ModuleList(Up(cfg, w[i + 1], w[i], w[i]) for i in reversed(range(len(w) - 1)))
-        self.head = nn.Conv2d(w[0], sum(HEAD_CHANNELS.values()), 1)
+        self.channels = head_channels(cfg)
+        self.head = nn.Conv2d(w[0], sum(self.channels.values()), 1)
 
     @property
     def multiple(self) -> int:
@@ -101,9 +111,10 @@ class FootNet(nn.Module):
         return self.split_heads(raw.float())
 
     def split_heads(self, raw: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Raw head channels (B, 11, H, W) -> activated outputs."""
-        parts = dict(zip(HEAD_CHANNELS, torch.split(raw, list(HEAD_CHANNELS.values()), 1)))
-        return {
+        """Raw head channels (B, 11 or 12, H, W) -> activated outputs."""
+        parts = dict(zip(self.channels, torch.split(raw, list(self.channels.values()), 1)))
+        side = {"side_logit": parts["side_logit"]} if "side_logit" in parts else {}
+        return {**side,
             "mask_logit": parts["mask_logit"],
             "toc": torch.sigmoid(parts["toc"]),
             "toc_logvar": parts["toc_logvar"].clamp(self.cfg.logvar_min, self.cfg.logvar_max),

@@ -11,7 +11,10 @@ training long side), padded (zeros, bottom/right) to a multiple of the network's
 predicted in batches, cropped and resized back to the image size. EXR channels (see
 foot.exr): ``mask`` probability, ``toc`` (0 where mask < ``threshold``), ``toc_std``,
 ``normal`` (unit, OpenCV camera frame; 0 off the foot), ``normal_unc`` (expected angular
-error, degrees), all floats. PNG previews go to ``OUT/previews/NAME.png``; the settings and
+error, degrees), all floats, and with a footedness head ``left`` (the per-pixel probability
+of a left foot; ``predict.json`` gives each image's ``left_prob``, pooled over the mask).
+``turns=4`` predicts each image at the four quarter turns and fuses them by the predicted
+uncertainty (train.turns); ``turns=2`` at 0 and 180 degrees. PNG previews go to ``OUT/previews/NAME.png``; the settings and
 checkpoint facts to ``OUT/predict.json``. A checkpoint trained on foot crops
 (``aug.foot_crop_p > 0``) gets a second pass on the crop around the first pass's mask, at
 the training size (train.refine; ``refine=false`` turns it off).
@@ -40,8 +43,9 @@ from train.config import AugConfig
 from train.loop import pick_device
 from train.losses import expected_angle
 from train.network import FootNet
-from train.ops import unit
-from train.refine import RAW_KEYS, refine
+from train.ops import pooled_side, unit
+from train.refine import refine
+from train.turns import predict_turned
 from train.validate import autocast
 from train.viz import grid, panels, save_png
 
@@ -61,7 +65,8 @@ class PredictConfig:
     threshold: mask probability below which TOC and normal are written as 0.
     channels_last: NHWC memory layout (faster on CPU). refine: second pass on a crop around
     the first pass's mask, at the training size (train.refine); None = when the checkpoint
-    was trained on foot crops (aug.foot_crop_p > 0)."""
+    was trained on foot crops (aug.foot_crop_p > 0). turns: 1 (off), 2 or 4 test-time quarter
+    turns, fused per pixel (train.turns)."""
     ckpt: Optional[str] = None
     scene: Optional[str] = None
     images: Optional[str] = None
@@ -75,6 +80,7 @@ class PredictConfig:
     previews: bool = True
     channels_last: bool = True
     refine: Optional[bool] = None
+    turns: int = 1
 
 
 def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tuple[int, int], AugConfig]]:
@@ -110,7 +116,8 @@ def input_size(hw: tuple[int, int], long_side: int, multiple: int) -> tuple[tupl
 @torch.no_grad()
 def full_frame(model: FootNet, x: torch.Tensor, long_side: int, device: torch.device,
                amp: bool = True, channels_last: bool = False) -> dict[str, torch.Tensor]:
-    """Images (B, 3, H, W) -> head maps (train.refine.RAW_KEYS) resized back to (H, W)."""
+    """Images (B, 3, H, W) -> head maps (train.refine.RAW_KEYS and ``side_logit`` when the
+    network has it) resized back to (H, W)."""
     hw = tuple(x.shape[-2:])
     (h, w), (ph, pw) = input_size(hw, long_side, model.multiple)
     x = F.interpolate(x, size=(h, w), mode="bilinear", align_corners=False, antialias=True)
@@ -119,34 +126,51 @@ def full_frame(model: FootNet, x: torch.Tensor, long_side: int, device: torch.de
         x = x.contiguous(memory_format=torch.channels_last)
     with autocast(device, amp):
         out = model(x)
-    return {k: F.interpolate(out[k][:, :, :h, :w].float(), size=hw, mode="bilinear",
-                             align_corners=False) for k in RAW_KEYS}
+    return {k: F.interpolate(v[:, :, :h, :w].float(), size=hw, mode="bilinear",
+                             align_corners=False) for k, v in out.items()}
 
 
 @torch.no_grad()
+def predict_raw(model: FootNet, x: torch.Tensor, long_side: int, device: torch.device, amp: bool = True,
+                threshold: float = 0.5, channels_last: bool = False,
+                crop: Optional[tuple[tuple[int, int], AugConfig]] = None, turns: int = 1) -> dict[str, torch.Tensor]:
+    """Images (B, 3, H, W) display sRGB -> raw head maps (B, C, H, W) at the image size:
+    the full frame, refined on foot crops with ``crop`` ((h, w), aug: train.refine), over
+    ``turns`` test-time quarter turns fused per pixel (train.turns)."""
+
+    def one_pass(xk: torch.Tensor) -> dict[str, torch.Tensor]:
+        raw = full_frame(model, xk, long_side, device, amp, channels_last)
+        return raw if crop is None else refine(model, xk, raw, crop[0], crop[1], threshold, amp, channels_last)
+
+    return predict_turned(one_pass, x, turns)
+
+
 def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
                   device: torch.device, amp: bool = True, threshold: float = 0.5,
-                  channels_last: bool = False, crop: Optional[tuple[tuple[int, int], AugConfig]] = None
-                  ) -> list[dict]:
-    """Images (H, W, 3) of one size -> per image maps at that size (see module doc).
-
-    crop: ``((h, w), aug)`` to refine on foot crops of the training size (train.refine)."""
+                  channels_last: bool = False, crop: Optional[tuple[tuple[int, int], AugConfig]] = None,
+                  turns: int = 1) -> list[dict]:
+    """Images (H, W, 3) of one size -> per image maps at that size (see module doc and
+    :func:`predict_raw`)."""
     x = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).to(device)
-    raw = full_frame(model, x, long_side, device, amp, channels_last)
-    if crop is not None:
-        raw = refine(model, x, raw, crop[0], crop[1], threshold, amp, channels_last)
-    prob = torch.sigmoid(raw["mask_logit"])
+    raw = predict_raw(model, x, long_side, device, amp, threshold, channels_last, crop, turns)
+    return [maps_of(raw, i, threshold) for i in range(len(images))]
+
+
+def maps_of(raw: dict[str, torch.Tensor], i: int, threshold: float) -> dict:
+    """Image ``i``'s output maps (numpy, (H, W[, C])) from raw head maps (B, C, H, W), and
+    its pooled ``left_prob`` (float) when the network has a footedness head."""
+    prob = torch.sigmoid(raw["mask_logit"][i:i + 1])
     fg = (prob >= threshold).float()
-    toc = raw["toc"].clamp(0, 1) * fg
-    std = torch.exp(0.5 * raw["toc_logvar"])
-    normal = unit(raw["normal"], dim=1) * fg
-    unc = torch.rad2deg(expected_angle(raw["kappa"]))
-    hwc = lambda t: np.ascontiguousarray(t.permute(0, 2, 3, 1).cpu().numpy())  # noqa: E731
-    res = []
-    for i in range(len(images)):
-        res.append({"mask": hwc(prob)[i, ..., 0], "toc": hwc(toc)[i], "toc_std": hwc(std)[i],
-                    "normal": hwc(normal)[i], "normal_unc": hwc(unc)[i, ..., 0]})
-    return res
+    hwc = lambda t: np.ascontiguousarray(t[0].permute(1, 2, 0).cpu().numpy())  # noqa: E731
+    maps = {"mask": hwc(prob)[..., 0], "toc": hwc(raw["toc"][i:i + 1].clamp(0, 1) * fg),
+            "toc_std": hwc(torch.exp(0.5 * raw["toc_logvar"][i:i + 1])),
+            "normal": hwc(unit(raw["normal"][i:i + 1], dim=1) * fg),
+            "normal_unc": hwc(torch.rad2deg(expected_angle(raw["kappa"][i:i + 1])))[..., 0]}
+    if "side_logit" in raw:
+        side = raw["side_logit"][i:i + 1]
+        maps["left"] = hwc(torch.sigmoid(side))[..., 0]
+        maps["left_prob"] = float(torch.sigmoid(pooled_side(side, prob * fg))[0])
+    return maps
 
 
 def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
@@ -247,6 +271,8 @@ def run_predict(cfg: PredictConfig) -> dict:
     model = model_from_checkpoint(ckpt, str(path)).to(device)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
+    if cfg.turns not in (1, 2, 4):
+        raise PredictError(f"turns must be 1, 2 or 4, got {cfg.turns}")
     long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
     crop = crop_setting(ckpt, cfg.refine)
     t0 = time.perf_counter()
@@ -272,18 +298,21 @@ def run_predict(cfg: PredictConfig) -> dict:
 def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, device, crop, cfg) -> dict:
     """Predict every image of ``by_size`` (size -> [(name, image)]) into ``stage``."""
     bar = tqdm(total=n, desc="predict", dynamic_ncols=True)
+    sides: dict[str, float] = {}
     for items in by_size.values():
         for i in range(0, len(items), cfg.batch_size):
             chunk = items[i:i + cfg.batch_size]
             preds = predict_batch(model, [im for _, im in chunk], long_side, device, cfg.amp,
-                                  cfg.threshold, cfg.channels_last, crop)
+                                  cfg.threshold, cfg.channels_last, crop, cfg.turns)
             for (name, img), maps in zip(chunk, preds):
+                if "left_prob" in maps:
+                    sides[name] = maps.pop("left_prob")
                 write_maps(stage / f"{name}.exr", maps, float_normals=True)
                 if cfg.previews:
                     save_png(stage / "previews" / f"{name}.png", grid([panels(img, maps, maps["mask"])]))
             bar.update(len(chunk))
     bar.close()
-    return {"config": asdict(cfg)}
+    return {"config": asdict(cfg), **({"left_prob": sides} if sides else {})}
 
 
 def main() -> None:

@@ -16,6 +16,7 @@ from train.augment import _warp, foot_box, foot_matrix, prefilter
 from train.config import AugConfig
 from train.validate import autocast
 
+#: head maps every network has; ``side_logit`` joins them when it has the footedness head
 RAW_KEYS = ("mask_logit", "toc", "toc_logvar", "normal", "kappa")
 
 
@@ -69,7 +70,7 @@ def refine(model: torch.nn.Module, images: torch.Tensor, full: dict[str, torch.T
     for j, (i, m) in enumerate(zip(index, mats)):
         inv = invert_affine(m)
         inside = _warp(torch.ones(1, *crop_hw), inv, hw, "bilinear").to(device) > 0.999
-        for k in RAW_KEYS:
+        for k in merged:
             back = _warp(out[k][j].float().cpu(), inv, hw, "bilinear").to(device)
             merged[k][i] = torch.where(inside, back, merged[k][i])
     return merged

@@ -1,0 +1,162 @@
+"""The predictor on photo-like held-out renders, through ``train.predict``'s full path.
+
+    python -m benchmarks.photo_like [ckpts=[A,B]] [turns=[1,4]] [n=48] [out=DIR]
+
+Renders (once, then reused) the held-out scans scan_06 and scan_07 with the held-out floor
+photos (``make textures``: cache/textures/heldout; never trained on), run seeds no training
+set uses, the camera anywhere a person holds a phone (roll over the whole circle, standing
+views, 25-55 cm, no foot framing), a bare or clothed leg up past the frame, HDRI or sky
+light with extra lamps, at 480x640 and at a 3:4 phone frame of 768x1024. Each checkpoint is
+scored with each number of test-time turns on every image at its full size (mask IoU, TOC
+and normal errors, sigma coverage, footedness), plus the quarter-turn spread of mask IoU per
+image of the plain network (turn the photo, predict, turn back), and the seconds per image.
+Prints a table; writes ``OUT/table.md``, ``OUT/results.json`` and a picture grid per checkpoint
+``OUT/grid_NAME.png`` (input, predicted mask, TOC, normals, TOC error on the foot).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from benchmarks.train_quality import samples
+from foot.config import from_cli, from_dict
+from train.checkpoint import load_checkpoint, model_from_checkpoint
+from train.config import TrainConfig
+from train.loop import template_box
+from train.metrics import MetricAccumulator
+from train.predict import crop_setting, predict_raw
+from train.viz import grid, save_png, to_u8
+
+HELD_OUT_SCANS = ("scan_06", "scan_07")
+
+
+@dataclass(frozen=True)
+class PhotoBenchArgs:
+    """ckpts: checkpoints to score; turns: test-time turn settings to score each with;
+    n: samples per image size; sizes: (width, height) pairs; seed: render seed of the first
+    size (the next sizes take seed + 1, ...; training sets use seeds below 1000);
+    data: where the renders are kept; textures: held-out floor photos; out: results;
+    spread: also measure the plain network's quarter-turn spread (4 more passes per image);
+    grid_rows: images in each picture grid."""
+    ckpts: tuple[str, ...] = ("models/foot_predictor.ckpt",)
+    turns: tuple[int, ...] = (1, 4)
+    n: int = 32
+    sizes: tuple[tuple[int, int], ...] = ((480, 640), (768, 1024))
+    seed: int = 9100
+    data: str = "outputs/bench/photo_like/data"
+    textures: str = "cache/textures/heldout"
+    out: str = "outputs/bench/photo_like"
+    spread: bool = True
+    grid_rows: int = 6
+
+
+def render(folder: Path, size: tuple[int, int], n: int, seed: int, textures: str) -> None:
+    """Held-out photo-like shards of ``n`` samples at ``size`` in ``folder`` (kept when done)."""
+    if (folder / "dataset.json").is_file() and list(folder.glob("shard-*.tar")):
+        return
+    w, h = size
+    cmd = [sys.executable, "-m", "synth.dataset", f"out={folder}", f"n={n}", f"shard_size={n}",
+           f"width={w}", f"height={h}", "spp=2", f"seed={seed}", f"scan_ids=[{','.join(HELD_OUT_SCANS)}]",
+           f"texture_dir={textures}", "camera.framing=null", "camera.views_per_scene=2",
+           "appearance.photo_floor_prob=1.0", "appearance.leg_prob=1.0", "appearance.trouser_prob=0.3",
+           "workers=0"]
+    print("rendering:", " ".join(cmd[1:]), flush=True)
+    subprocess.run(cmd, check=True)
+
+
+def iou(prob: torch.Tensor, mask: torch.Tensor) -> float:
+    p, g = prob > 0.5, mask > 0.5
+    union = int((p | g).sum())
+    return int((p & g).sum()) / union if union else float("nan")
+
+
+@torch.no_grad()
+def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: int) -> tuple[dict, np.ndarray]:
+    """Metrics of one checkpoint at one turn setting over ``folders``, and its grid."""
+    ckpt = load_checkpoint(ckpt_path)
+    model = model_from_checkpoint(ckpt, ckpt_path).eval()
+    acc = MetricAccumulator(template_box(from_dict(TrainConfig, ckpt["config"])))
+    crop, long_side, cpu = crop_setting(ckpt, None), max(ckpt["train_size"]), torch.device("cpu")
+    spreads, ious, seconds, pictures = [], [], 0.0, []
+    for folder in folders:
+        for img, lab in samples(str(folder), set(HELD_OUT_SCANS)):
+            t0 = time.perf_counter()
+            out = predict_raw(model, img, long_side, cpu, crop=crop, turns=turns)
+            seconds += time.perf_counter() - t0
+            acc.add(out, lab)
+            ious.append(iou(torch.sigmoid(out["mask_logit"]), lab["mask"]))
+            if spread and turns == 1:
+                spreads.append(turn_spread(model, img, lab["mask"], long_side, crop))
+            if len(pictures) < rows:
+                pictures.append(picture_row(img, out, lab))
+    m = {**acc.result(), "iou_per_image_median": float(np.nanmedian(ious)), "n_images": len(ious),
+         "seconds_per_image": seconds / max(len(ious), 1), "turns": turns, "step": int(ckpt["step"])}
+    if spreads:
+        m.update(turn_spread_median=float(np.median(spreads)), turn_spread_mean=float(np.mean(spreads)))
+    return m, grid(pictures)
+
+
+def turn_spread(model, img, mask, long_side, crop) -> float:
+    """max - min over the four quarter turns of the image's mask IoU (plain network)."""
+    vals = []
+    for k in range(4):
+        out = predict_raw(model, torch.rot90(img, k, dims=(2, 3)), long_side, torch.device("cpu"), crop=crop)
+        vals.append(iou(torch.rot90(torch.sigmoid(out["mask_logit"]), -k, dims=(2, 3)), mask))
+    return float(np.nanmax(vals) - np.nanmin(vals))
+
+
+def picture_row(img, out, lab, width: int = 192) -> list[np.ndarray]:
+    """input, predicted mask, TOC, normals, TOC error (0..0.1 TOC units, grey) at ``width``."""
+    from PIL import Image
+    hwc = lambda t: t[0].permute(1, 2, 0).float().numpy()  # noqa: E731
+    prob = torch.sigmoid(out["mask_logit"])[0, 0].numpy()
+    fg = (prob > 0.5)[..., None]
+    err = np.linalg.norm(hwc(out["toc"]) - hwc(lab["toc"]), axis=-1) * lab["valid"][0, 0].numpy()
+    tiles = [to_u8(hwc(img)), to_u8(prob), to_u8(hwc(out["toc"]) * fg),
+             to_u8((hwc(torch.nn.functional.normalize(out["normal"], dim=1)) + 1) / 2 * fg),
+             to_u8(np.clip(err / 0.1, 0, 1))]
+    h = round(width * tiles[0].shape[0] / tiles[0].shape[1])
+    return [np.asarray(Image.fromarray(t).resize((width, h))) for t in tiles]
+
+
+ROW = "| {name} | {turns} | {mask_iou:.3f} | {iou_per_image_median:.3f} | {toc_err_median:.3f} | " \
+      "{normal_err_median_deg:.1f} | {toc_within_1sigma:.2f} / {toc_within_2sigma:.2f} | {side_accuracy:.2f} | " \
+      "{spread} | {seconds_per_image:.2f} |"
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = from_cli(PhotoBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    folders = []
+    for i, size in enumerate(args.sizes):
+        folder = Path(args.data) / f"{size[0]}x{size[1]}"
+        render(folder, tuple(size), args.n, args.seed + i, args.textures)
+        folders.append(folder)
+    lines = ["| checkpoint | turns | IoU (pooled) | IoU (median image) | TOC median | normal median (deg) | "
+             "in 1 / 2 sigma | side right | quarter-turn IoU spread (median) | s / image |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    results = []
+    for ck in args.ckpts:
+        for turns in args.turns:
+            m, picture = score(ck, folders, turns, args.spread, args.grid_rows)
+            name = Path(ck).stem
+            spread = f"{m['turn_spread_median']:.3f}" if "turn_spread_median" in m else "-"
+            lines.append(ROW.format(name=name, spread=spread, **m))
+            print(lines[-1], flush=True)
+            results.append({"ckpt": ck, **m})
+            save_png(out / f"grid_{name}_t{turns}.png", picture)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
