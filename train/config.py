@@ -42,7 +42,8 @@ class AugConfig:
 
     zoom: log-uniform zoom range of the random resized crop (1 = the largest centred crop with
         the output aspect; > 1 zooms in). shift: crop-centre jitter as a fraction of the crop.
-    rotate_deg: in-plane rotation range (+-). flip_p: horizontal flip probability.
+    rotate_deg: in-plane rotation range (+-; 180 = the whole circle, as photos come). flip_p:
+        horizontal flip probability.
     exposure_stops: +- linear exposure jitter before the sRGB curve.
     brightness, contrast, saturation, hue: colour jitter amounts (hue in radians).
     blur_p, blur_sigma: Gaussian blur probability and sigma range (pixels).
@@ -65,7 +66,7 @@ class AugConfig:
     enabled: bool = True
     zoom: tuple[float, float] = (0.9, 1.6)
     shift: float = 0.15
-    rotate_deg: float = 25.0
+    rotate_deg: float = 180.0
     flip_p: float = 0.5
     exposure_stops: float = 0.7
     brightness: float = 0.15
