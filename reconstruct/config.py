@@ -100,10 +100,14 @@ class SfmConfig:
     """Crop the surface to the points' bounding box grown by this (metres)."""
     height_range: tuple[float, float] = (0.0, 0.15)
     """Keep the surface within this Z interval (metres)."""
-    sole: bool = True
-    """Sole completion: the underside of the visual hull of the masks (reconstruct.sole) joins
-    the points before Poisson where no SfM point is near, and the surface is clamped to the
-    floor (the foot stands on Z = 0)."""
+    sole: str = "find"
+    """Sole completion, the underside no camera sees: 'find' (the fitted FIND surface, deformed
+    to meet the SfM points along the seam and the floor: reconstruct.sole_model; SfM then runs
+    the FOCUS-O fit too, about 2 s, and falls back to 'flat' when no foot model is given),
+    'flat' (the visual hull's underside from the masks, flat at Z = 0 where no view sees under
+    the foot: reconstruct.sole) or 'none'. Either joins the points before Poisson where no SfM
+    point is near, and the surface is clamped to the floor (the foot stands on Z = 0).
+    ``true`` / ``false`` read as 'flat' / 'none'."""
     sole_height: float = 0.02
     """Sole completion: columns are searched up to this height (metres); SfM points below it
     span the grid."""
@@ -116,6 +120,20 @@ class SfmConfig:
     one view where the leg or trouser hides the foot does not carve it away)."""
     sole_keep: float = 0.002
     """Sole completion: underside points within this of an SfM point are left out (metres)."""
+    sole_model_height: float = 0.04
+    """sole='find': unseen faces of the deformed model below this height (metres) are the sole."""
+    sole_contact: float = 0.003
+    """sole='find': unseen model vertices that end within this of the floor (metres), under a
+    column the visual hull keeps at Z = 0, are pinned onto the floor."""
+    sole_trust: float = 0.001
+    """sole='find': where the seam misfit interpolated under the sole (the mean distance of the
+    SfM points from the model around it) exceeds this (metres), the silhouettes decide the
+    underside's height: the model goes to the visual hull's underside where that is above
+    ``sole_contact`` and onto the floor where it is near it; elsewhere the hull only lifts
+    what lies below it."""
+    sole_seam_dist: float = 0.01
+    """sole='find': SfM points farther than this from the model's nearest vertex (metres) do
+    not pin it (the leg above FIND's cut, stray points)."""
     fill_radius: float = 0.003
     """Hybrid sfm+o: model surface points farther than this from every SfM point fill the
     unobserved regions (metres)."""
@@ -125,6 +143,15 @@ class SfmConfig:
     sole completion fills."""
     fill_spacing: float = 0.0015
     """Hybrid sfm+o: spacing of the model surface samples (metres)."""
+
+    def __post_init__(self):
+        mode = ("flat" if self.sole else "none") if isinstance(self.sole, bool) else self.sole
+        if mode not in SOLE_MODES:
+            raise ValueError(f"sfm.sole: expected one of {list(SOLE_MODES)}, got {self.sole!r}")
+        object.__setattr__(self, "sole", mode)
+
+
+SOLE_MODES = ("find", "flat", "none")
 
 
 @dataclass(frozen=True)
@@ -199,6 +226,11 @@ class PoseConfig:
     uncertain than this (one sigma, mm; three sides seen head-on) is left out. Lower keeps
     only sharper cameras, but a reconstruction needs the views more than their last
     millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
+    side_min_prob: float = 0.7
+    """The predictor's footedness (the ``left`` maps, averaged over the foot pixels of all
+    photos) names the foot when the side it favours has at least this probability; below
+    it (or without the head) the side is the one whose mirrored mean FIND foot fits the TOC
+    tracks better."""
 
 
 @dataclass(frozen=True)

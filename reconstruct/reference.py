@@ -16,7 +16,7 @@ from foot.board import REFERENCES, Sheet
 from foot.camera import Camera
 
 from .config import PoseConfig
-from .toc_poses import PoseError, _moved, foot_similarity
+from .toc_poses import PoseError, _moved, foot_similarity, side_report
 from .views import View
 
 
@@ -159,7 +159,8 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
                                          max_reproj_px=cfg.heading_reproj_px)
     Rz, shift = heading_only(s, R, t)
     cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
-    frame = {"side": side, "scale": 1.0, "rms_m": rms, "scale_source": f"board {board_name}",
+    frame = {"side": side, **side_report(views, cfg), "scale": 1.0, "rms_m": rms,
+             "scale_source": f"board {board_name}",
              "pose_source": f"board {board_name}", "mean_foot_scale": s,
              "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}
     return cams, posed.unposed, posed.rms_px, frame

@@ -29,6 +29,8 @@ class View:
     toc: np.ndarray
     normal: np.ndarray
     toc_std: np.ndarray | None = None
+    left: float | None = None
+    """The predicted probability of a left foot, averaged over the mask (None: no ``left`` map)."""
 
     @property
     def name(self) -> str:
@@ -70,7 +72,9 @@ def view_from_maps(camera: Camera, maps: dict, mask_threshold: float = 0.5,
         std = np.asarray(std, dtype=np.float32)
         if mask.any() and float(std[mask].min()) < 0:
             raise InputError(f"{where}: negative toc_std")
-    return View(camera=camera, mask=mask, toc=toc, normal=normal, toc_std=std)
+    left = maps.get("left")
+    p_left = float(np.mean(left[mask])) if left is not None and mask.any() else None
+    return View(camera=camera, mask=mask, toc=toc, normal=normal, toc_std=std, left=p_left)
 
 
 def usable_views(views: list[View], min_views: int = 2) -> list[View]:

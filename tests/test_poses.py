@@ -79,3 +79,30 @@ def test_photo_folder_gets_cameras_in_the_foot_frame(find_photos):
     assert "mean FIND foot" in json.loads((folder / "poses.json").read_text())["warning"]
     with pytest.raises(PoseError, match="exists"):
         run_poses(PosesArgs(scene=str(folder), inputs="oracle"))
+
+
+def test_predicted_side_names_the_foot_when_sure():
+    """The footedness maps name the side when the favoured side's mean probability (weighted
+    by foot pixels) reaches side_min_prob; else (or without maps) the TOC fit decides."""
+    import numpy as np
+    from foot.camera import Camera, intrinsics
+    from reconstruct.toc_poses import predicted_side
+    from reconstruct.views import view_from_maps
+    cam = Camera(K=intrinsics(50.0, 20, 20), R=np.eye(3), t=np.array([0, 0, 1.0]), width=20, height=20, name="a")
+
+    def view(p_left, pixels=100):
+        mask = np.zeros((20, 20), np.float32)
+        mask.flat[:pixels] = 1
+        toc = np.full((20, 20, 3), 0.5, np.float32) * mask[..., None]
+        maps = {"mask": mask, "toc": toc, "normal": np.zeros((20, 20, 3), np.float32)}
+        if p_left is not None:
+            maps["left"] = np.where(mask > 0, p_left, 0.5).astype(np.float32)
+        return view_from_maps(cam, maps)
+
+    assert abs(view(0.9).left - 0.9) < 1e-6 and view(None).left is None
+    assert predicted_side([view(0.9), view(0.8)], 0.7)[0] == "left"
+    assert predicted_side([view(0.1), view(0.2)], 0.7)[0] == "right"
+    assert predicted_side([view(0.9, 10), view(0.2, 300)], 0.7)[0] == "right"  # weighted by foot pixels
+    assert predicted_side([view(0.6), view(0.5)], 0.7)[0] is None  # not sure: the TOC fit decides
+    side, ev = predicted_side([view(None)], 0.7)
+    assert side is None and ev["p_left"] is None
