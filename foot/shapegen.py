@@ -60,20 +60,40 @@ def warp(verts: np.ndarray, f: np.ndarray) -> np.ndarray:
     return p
 
 
+def raise_arch(verts: np.ndarray, lift: float, centre: float = 0.115, length: float = 0.035,
+               height: float = 0.05) -> np.ndarray:
+    """A high medial arch (pes cavus) on template vertices (V, 3), metres, heel near x = 0,
+    big toe at +y: the underside of the midfoot is pushed up by
+    ``lift * exp(-((x - centre) / length)^2) * sigmoid((y - 0.004) / 0.006) * (1 - z / height)^2``
+    (zero above ``height``), so the medial edge lifts by up to about ``0.85 lift`` while the
+    lateral column, heel and ball stay on the floor and the dorsum does not move. Monotonic in
+    z (no folds) for ``lift < height / 2``. Returns (V, 3)."""
+    if not 0.0 <= lift < height / 2:
+        raise ValueError(f"raise_arch: lift must be in [0, {height / 2}) m, got {lift}")
+    p = verts.copy()
+    x, y, z = p.T
+    fall = np.clip(1.0 - z / height, 0.0, 1.0) ** 2
+    p[:, 2] += lift * _bump(x, centre, length) * _sig((y - 0.004) / 0.006) * fall
+    return p
+
+
 def sample_factors(rng: np.random.Generator, n: int) -> np.ndarray:
     """(n, len(FACTORS)) standard normal shape factors, clipped to +-3."""
     return np.clip(rng.standard_normal((n, len(FACTORS))), -3, 3)
 
 
 def out_of_model_foot(factors=None, side: str = "right", voxel: float = 0.002,
-                      faces: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+                      faces: int = 20000, arch_lift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """A procedural (non-FIND) foot: (verts (V, 3) metres, world frame, sole on z = 0;
-    faces (F, 3) outward). ``factors`` (len(FACTORS),) standard normal, None = the template."""
+    faces (F, 3) outward). ``factors`` (len(FACTORS),) standard normal, None = the template;
+    ``arch_lift`` > 0 (metres) raises the medial arch further (:func:`raise_arch`)."""
     from .template import TemplateConfig, build_template
 
     v, f = build_template(TemplateConfig(voxel=voxel, faces=faces))
     if factors is not None:
         v = warp(v, np.asarray(factors, float))
+    if arch_lift > 0:
+        v = raise_arch(v, arch_lift)
     v[:, 2] -= v[:, 2].min()
     if side == "left":
         return v * np.array([1.0, -1.0, 1.0]), f[:, ::-1].copy()

@@ -81,17 +81,18 @@ def load_views(scene: Scene, inputs: str, n_views: int = 0, mask_threshold: floa
     return usable_views(views, min_views)
 
 
-def _sfm(views, cfg: ReconConfig, rng, timer, mesh: bool = True):
-    """The SfM point cloud, its sole completion (shared with the hybrid) and, with ``mesh``,
-    the FOCUS-SfM result: ``(PointCloud, sole (points, normals), Result)``."""
-    pc = oriented_points(views, cfg.sfm, rng, timer)
-    sole = sole_completion(views, pc, cfg.sfm, timer)
+def _sfm(views, pc: PointCloud, cfg: ReconConfig, timer, surface, rng, mesh: bool = True):
+    """The SfM point cloud's sole completion (shared with the hybrid; from the fitted model's
+    ``surface`` (:class:`reconstruct.sole_model.ModelSurface`, or None) when
+    ``sfm.sole='find'``) and, with ``mesh``, the FOCUS-SfM result: ``(sole (points, normals),
+    Result or None)``."""
+    sole = sole_completion(views, pc, cfg.sfm, timer, surface, rng)
+    used = "flat (no model)" if cfg.sfm.sole == "find" and surface is None else cfg.sfm.sole
     if not mesh:
-        return pc, sole, Result(np.zeros((0, 3)), np.zeros((0, 3), np.int64), pc.points,
-                                pc.normals, timer=timer, counts=pc.counts)
+        return sole, None
     v, f = mesh_from_points(pc.points, pc.normals, cfg.sfm, (sole,), timer)
-    return pc, sole, Result(v, f, pc.points, pc.normals, timer=timer,
-                            counts={**pc.counts, "sole_points": len(sole[0])})
+    return sole, Result(v, f, pc.points, pc.normals, timer=timer,
+                        counts={**pc.counts, "sole_points": len(sole[0]), "sole": used})
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
@@ -149,26 +150,37 @@ def roughness(points: np.ndarray, tree: cKDTree | None = None, k: int = 16) -> f
 
 def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=None,
                 rng: np.random.Generator | None = None) -> dict[str, Result]:
-    """Run the requested methods, sharing the SfM point cloud and the model fit."""
+    """Run the requested methods, sharing the SfM point cloud and the model fit (which
+    FOCUS-SfM needs too for ``sfm.sole='find'``; without a ``model`` it completes the sole
+    flat)."""
     rng = rng or np.random.default_rng(cfg.seed)
+    want_sfm = "sfm" in methods or "sfm+o" in methods
+    if ("o" in methods or "sfm+o" in methods) and model is None:
+        raise ValueError("FOCUS-O needs the foot model")
+    want_fit = model is not None and ("o" in methods or "sfm+o" in methods or cfg.sfm.sole == "find")
     out: dict[str, Result] = {}
-    pc, sole, sfm_res = None, None, None
-    if "sfm" in methods or "sfm+o" in methods:
-        pc, sole, sfm_res = _sfm(views, cfg, rng, StageTimer(), mesh="sfm" in methods)
-        if "sfm" in methods:
-            out["sfm"] = sfm_res
-    if "o" in methods or "sfm+o" in methods:
-        if model is None:
-            raise ValueError("FOCUS-O needs the foot model")
-        _, o = _focus_o(views, cfg, model, rng, StageTimer(), pc)
-        if "o" in methods:
-            out["o"] = o
-        if "sfm+o" in methods:
-            timer = StageTimer()  # the shared point cloud and fit count towards the hybrid
-            timer.stages.update({k: dict(v) for k, v in sfm_res.timer.stages.items()
-                                 if k not in ("sfm.poisson", "sfm.crop")})
-            timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
-            out["sfm+o"] = _hybrid(pc, sole, o, cfg, timer, rng)
+    timer = StageTimer()
+    pc = oriented_points(views, cfg.sfm, rng, timer) if want_sfm else None
+    o = _focus_o(views, cfg, model, rng, StageTimer(), pc)[1] if want_fit else None
+    if o is not None and want_sfm and cfg.sfm.sole == "find":  # the fit is part of this SfM run
+        timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
+    if want_sfm:
+        surface = None
+        if o is not None and cfg.sfm.sole == "find":
+            from .sole_model import ModelSurface
+
+            surface = ModelSurface.of_fit(model, o.verts, o.faces)
+        sole, res = _sfm(views, pc, cfg, timer, surface, rng, mesh="sfm" in methods)
+        if res is not None:
+            out["sfm"] = res
+    if "o" in methods:
+        out["o"] = o
+    if "sfm+o" in methods:
+        htimer = StageTimer()  # the shared point cloud and fit count towards the hybrid
+        htimer.stages.update({k: dict(v) for k, v in timer.stages.items()
+                              if k not in ("sfm.poisson", "sfm.crop")})
+        htimer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
+        out["sfm+o"] = _hybrid(pc, sole, o, cfg, htimer, rng)
     return out
 
 
@@ -233,7 +245,8 @@ def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_vie
     load = StageTimer()
     with load("load"):
         views = load_views(scene, inputs, n_views, cfg.sfm.match.mask_threshold, cfg.sfm.min_views)
-    model = model_loader() if (model_loader and any(m != "sfm" for m in methods)) else None
+    needs_model = any(m != "sfm" for m in methods) or cfg.sfm.sole == "find"
+    model = model_loader() if (model_loader and needs_model) else None
     results = run_methods(views, methods, cfg, model)
     gt = scene.gt_mesh()
     info = {"scene": str(scene.folder), "inputs": inputs, "views": [v.name for v in views],

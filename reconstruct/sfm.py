@@ -82,12 +82,22 @@ def inverse_variances(tracks: Tracks, views: list[View]) -> np.ndarray | None:
 
 
 def sole_completion(views: list[View], pc: PointCloud, cfg: SfmConfig,
-                    timer: StageTimer | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Oriented points of the unseen sole (:mod:`reconstruct.sole`), none when ``cfg.sole``
-    is off: ``(points (S, 3), normals (S, 3))``."""
-    if not cfg.sole:
+                    timer: StageTimer | None = None, surface=None,
+                    rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Oriented points of the unseen sole: ``(points (S, 3), normals (S, 3))``, world frame.
+
+    ``cfg.sole``: 'find' deforms the fitted model's :class:`reconstruct.sole_model.ModelSurface`
+    ``surface`` to the seam (:mod:`reconstruct.sole_model`; without one it falls back to
+    'flat'), 'flat' takes the visual hull's underside (:mod:`reconstruct.sole`), 'none' none.
+    """
+    if cfg.sole == "none":
         return np.zeros((0, 3)), np.zeros((0, 3))
     with timer("sfm.sole") if timer else nullcontext():
+        if cfg.sole == "find" and surface is not None:
+            from .sole_model import model_sole_points
+
+            return model_sole_points(views, pc.points, pc.tracks.toc, surface, cfg,
+                                     rng or np.random.default_rng(0))
         return underside_points(views, pc.points, cfg)
 
 

@@ -55,6 +55,23 @@ def underside_heights(views: list[View], lo_xy: np.ndarray, hi_xy: np.ndarray, s
     return xy, h
 
 
+def column_heights(views: list[View], xy: np.ndarray, height: float, step: float, votes: int = 1,
+                   dilate_px: int = 1) -> np.ndarray:
+    """(N,) lowest visual-hull height (metres) above each floor point ``xy`` (N, 2), searched
+    from the floor up in steps of ``step``; NaN where the column stays outside the hull
+    (:func:`hull_inside`) up to ``height``. The per-point form of :func:`underside_heights`."""
+    cams, masks = [v.camera for v in views], _dilated(views, dilate_px)
+    h = np.full(len(xy), np.nan)
+    todo = np.arange(len(xy))
+    for z in np.arange(0.0, height + step / 2, step):
+        if len(todo) == 0:
+            break
+        inside = _inside(np.concatenate([xy[todo], np.full((len(todo), 1), z)], 1), cams, masks, votes)
+        h[todo[inside]] = z
+        todo = todo[~inside]
+    return h
+
+
 def _dilated(views: list[View], px: int) -> list[np.ndarray]:
     if px <= 0:
         return [v.mask for v in views]

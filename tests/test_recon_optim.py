@@ -106,7 +106,8 @@ def test_hybrid_fills_unseen_regions_better_than_sfm(foot_model, similarity_scen
     from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
     from reconstruct.run import run_methods
     _, gt, views = similarity_scene
-    cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7),
+    # the silhouettes' flat sole, so that SfM alone leaves what the hybrid's model fill brings
+    cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7, sole="flat"),
                       optim=OptimConfig(n_samples=200))
     out = run_methods(views, ["sfm", "sfm+o"], cfg, foot_model)
     e_sfm = evaluate((out["sfm"].verts, out["sfm"].faces), gt, n=3000)
@@ -114,3 +115,24 @@ def test_hybrid_fills_unseen_regions_better_than_sfm(foot_model, similarity_scen
     assert out["sfm+o"].counts["fill_points"] > 0
     assert e_hyb["gt_to_pred"]["chamfer_mm"]["mean"] < 0.5 * e_sfm["gt_to_pred"]["chamfer_mm"]["mean"]
     assert e_hyb["chamfer_mm"]["mean"] < 0.3, e_hyb["chamfer_mm"]
+
+
+def test_sfm_completes_the_sole_from_the_model_fit(foot_model, similarity_scene):
+    """sole='find' (the default): FOCUS-SfM runs the fit and takes its underside, far closer
+    to a FIND foot's than the silhouettes' flat sole; without a model it falls back to flat."""
+    from foot.metrics import evaluate
+    from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
+    from reconstruct.run import run_methods
+    _, gt, views = similarity_scene
+    err, res = {}, {}
+    for sole in ("find", "flat"):
+        cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7, sole=sole),
+                          optim=OptimConfig(n_samples=200))
+        res[sole] = run_methods(views, ["sfm"], cfg, foot_model)["sfm"]
+        err[sole] = evaluate((res[sole].verts, res[sole].faces), gt, n=3000)["gt_to_pred"]["chamfer_mm"]["mean"]
+    assert res["find"].counts["sole"] == "find" and "o.fit" in res["find"].timer.stages
+    assert err["find"] < 0.6 * err["flat"], err
+    alone = run_methods(views, ["sfm"], cfg, None)["sfm"]
+    assert alone.counts["sole"] == "flat" and "o.fit" not in alone.timer.stages
+    nomodel = run_methods(views, ["sfm"], ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500))), None)
+    assert nomodel["sfm"].counts["sole"] == "flat (no model)"

@@ -108,3 +108,64 @@ def test_hybrid_fills_from_the_model_only_where_it_agrees_with_the_points(loaf):
     assert wrong.counts["fill_points"] == 0 and wrong.counts["sole_points"] > 1000
     for res in (exact, wrong):
         assert evaluate((res.verts, res.faces), (v, f), n=3000)["chamfer_mm"]["mean"] < 1.0
+
+
+# ---- sole='find': the model's underside deformed to the seam (reconstruct.sole_model) ----
+def _loaf_surface(v, f, shift=(0.0, 0.0, 0.0), scale=1.0):
+    """The loaf as its own 'model' (TOC = its bounding-box coordinates, as the labels'),
+    optionally misfitted: scaled about its centre and shifted (metres)."""
+    from reconstruct.sole_model import ModelSurface
+
+    toc = (v - v.min(0)) / (v.max(0) - v.min(0))
+    c = v.mean(0)
+    return ModelSurface((v - c) * scale + c + np.asarray(shift), f, toc, v.max(0) - v.min(0))
+
+
+def test_harmonic_fill_reproduces_a_linear_field_inside_a_grid():
+    from reconstruct.sole_model import harmonic_fill, uniform_laplacian
+
+    n = 9
+    x, y = np.meshgrid(np.arange(n, dtype=float), np.arange(n, dtype=float))
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    lin = np.stack([2 * x.ravel() - y.ravel(), 0.5 * y.ravel(), np.ones(n * n)], 1)
+    rim = (x.ravel() == 0) | (y.ravel() == 0) | (x.ravel() == n - 1) | (y.ravel() == n - 1)
+    out = harmonic_fill(uniform_laplacian(n * n, faces), rim, np.where(rim[:, None], lin, 0.0))
+    assert np.abs(out - lin).max() < 1e-6
+
+
+def test_seam_offsets_follow_the_tocs_not_the_nearest_vertex(loaf):
+    from reconstruct.sole_model import seam_offsets
+
+    v, f, _ = loaf
+    surf = _loaf_surface(v, f, shift=(0.004, 0.0, 0.002))
+    top = v[:, 2] > 0.02  # the seen part
+    seen, off = seam_offsets(surf, v[top], surf.toc[top])
+    assert seen[top].all() and not seen[~top].any()
+    assert np.allclose(off[top], [-0.004, 0.0, -0.002], atol=1e-9)
+
+
+def test_model_sole_of_a_misfitted_model_meets_the_seam_and_the_floor(loaf):
+    from foot.geometry import closest_point
+    from reconstruct.sole_model import model_sole_points
+
+    v, f, views = loaf
+    cfg = SfmConfig(match=MatchConfig(n_samples=1500), poisson_depth=7, sole="find")
+    pc = oriented_points(views, cfg, np.random.default_rng(0))
+    wrong = _loaf_surface(v, f, shift=(0.0, 0.0, 0.004), scale=1.04)  # 4 mm up, 4 % too big
+    pts, nrm = model_sole_points(views, pc.points, pc.tracks.toc, wrong, cfg, np.random.default_rng(0))
+    moved = closest_point(v, f, pts)[1]
+    assert len(pts) > 500 and np.mean(nrm[:, 2] < 0) > 0.85
+    raw = closest_point(v, f, wrong.verts[wrong.verts[:, 2] < 0.012])[1]
+    assert np.median(moved) < 0.0006 and np.median(raw) > 0.0025, (np.median(moved), np.median(raw))
+    sole = sole_completion(views, pc, cfg, surface=wrong, rng=np.random.default_rng(0))
+    e = evaluate(mesh_from_points(pc.points, pc.normals, cfg, (sole,)), (v, f), n=4000)
+    assert e["chamfer_mm"]["mean"] < 1.0, e["chamfer_mm"]
+
+
+def test_sole_modes_and_the_old_booleans():
+    assert SfmConfig().sole == "find" and SfmConfig(sole=False).sole == "none"
+    assert SfmConfig(sole=True).sole == "flat"
+    with pytest.raises(ValueError, match="sfm.sole"):
+        SfmConfig(sole="plane")
