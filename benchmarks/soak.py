@@ -2,7 +2,7 @@
 random moments and corrupt files injected, then counts of what was lost or duplicated.
 
     python -m benchmarks.soak [--n 200] [--kills 3] [--seed 0] [--out /tmp/soak]
-    python -m benchmarks.soak --photos [--runs 50] [--seed 0] [--out /tmp/soak_photos] [--real IMAGES]
+    python -m benchmarks.soak --photos [--runs 50] [--seed 0] [--out /tmp/soak_photos] [--real IMAGES [--board a4]]
 
 ``--photos``: the photos command's soak (:mod:`benchmarks.soak_photos`): runs into one out=
 with random kills, bad photos and reruns, counting runs that mixed, orphaned a step or were
@@ -77,12 +77,13 @@ def main() -> None:
     ap.add_argument("--photos", action="store_true", help="the photos command's soak")
     ap.add_argument("--runs", type=int, default=50, help="photos soak: runs")
     ap.add_argument("--real", default=None, help="photos soak: a folder of real photos (the real steps run)")
+    ap.add_argument("--board", default=None, help="photos soak with --real: board= of the photos command")
     args = ap.parse_args()
     if args.photos:
         from benchmarks.soak_photos import report, soak  # noqa: PLC0415
 
-        work = Path(args.out or "/tmp/soak_photos")
-        raise SystemExit(1 if report(soak(args.runs, args.seed, work, args.real), work) else 0)
+        work, extra = Path(args.out or "/tmp/soak_photos"), (f"board={args.board}",) if args.board else ()
+        raise SystemExit(1 if report(soak(args.runs, args.seed, work, args.real, extra), work) else 0)
     args.out = args.out or "/tmp/soak"
     rng, out = random.Random(args.seed), Path(args.out)
     import shutil

@@ -78,14 +78,15 @@ def whole(out: Path) -> tuple[bool, list]:
     return ok, sorted(s["photos"])
 
 
-def command(images: Path, out: Path, real: bool) -> list[str]:
+def command(images: Path, out: Path, real: bool, extra: tuple = ()) -> list[str]:
+    """The photos command (real steps, or the stand-ins) with ``extra`` key=value arguments."""
     if real:
-        return [sys.executable, "-m", "pipeline.photos", f"images={images}", f"out={out}"]
+        return [sys.executable, "-m", "pipeline.photos", f"images={images}", f"out={out}", *extra]
     return [sys.executable, "-m", "tests.helpers.fake_photo_steps", "photos", f"images={images}", f"out={out}"]
 
 
 def one_run(i: int, kind: str, pool: list[Path], work: Path, rng: random.Random, real: bool,
-            window: float) -> dict:
+            window: float, extra: tuple = ()) -> dict:
     """One run of the command; the checks of the module doc."""
     out, images = work / "out", work / f"img{i:03d}"
     chosen = sorted(rng.sample(pool, rng.randint(3, len(pool))))
@@ -97,7 +98,7 @@ def one_run(i: int, kind: str, pool: list[Path], work: Path, rng: random.Random,
     before = (out / "photos.json").read_bytes() if (out / "photos.json").is_file() else None
     env = {**os.environ, "FAKE_STEP_S": str(rng.uniform(0.05, 0.6)), "OMP_NUM_THREADS": "1"}
     t0 = time.monotonic()
-    p = subprocess.Popen(command(images, out, real), cwd=ROOT, env=env, stdout=subprocess.PIPE,
+    p = subprocess.Popen(command(images, out, real, extra), cwd=ROOT, env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     stage, in_step = work / f".out.partial-{p.pid}", False
     if kind in ("sigterm", "sigkill"):
@@ -132,7 +133,7 @@ def judge(kind: str, rc: int, stdout: str, stderr: str, out: Path, before, chose
             "bad_line": bad_line, "wall_s": wall, "last": lines[-1][:120] if lines else ""}
 
 
-def soak(runs: int, seed: int, work: Path, real_images: str | None = None) -> list[dict]:
+def soak(runs: int, seed: int, work: Path, real_images: str | None = None, extra: tuple = ()) -> list[dict]:
     """``runs`` runs into one out= (see the module doc); one result dict each."""
     rng = random.Random(seed)
     shutil.rmtree(work, ignore_errors=True)
@@ -140,7 +141,7 @@ def soak(runs: int, seed: int, work: Path, real_images: str | None = None) -> li
     window = 240.0 if real_images else 6.0
     results = []
     for i in range(runs):
-        r = one_run(i, rng.choice(KINDS), pool, work, rng, bool(real_images), window)
+        r = one_run(i, rng.choice(KINDS), pool, work, rng, bool(real_images), window, extra)
         results.append(r)
         flags = [k for k in ("mixed", "orphaned", "refused_wrongly", "bad_line") if r[k]]
         print(f"run {i:3d} {r['kind']:9s} exit {r['rc']:4d} {r['wall_s']:5.1f} s {' '.join(flags) or 'ok'}"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from contextlib import contextmanager
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -150,7 +151,8 @@ def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
     @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base=None)
     def _main(cfg) -> None:
         written.update(_hydra_outputs())
-        task(OmegaConf.to_container(cfg, resolve=True))
+        with internal_errors(_cmd(config_name)):
+            task(OmegaConf.to_container(cfg, resolve=True))
 
     with cli_errors():
         run_dir = precheck(config_name, defaults, sys.argv[1:], check)
@@ -162,6 +164,25 @@ def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
         if e.code not in (None, 0):
             _remove_new(written, before)
         raise
+
+
+@contextmanager
+def internal_errors(command: str):
+    """An exception the command did not expect ends it with one ``error:`` line (its type and
+    message) and exit status 1 instead of a traceback; ``HYDRA_FULL_ERROR=1`` shows the
+    traceback as hydra does."""
+    import os  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    try:
+        yield
+    except Exception as e:  # noqa: BLE001
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        text = str(e).strip().splitlines()
+        print(f"error: internal error: {type(e).__name__}: {text[0] if text else ''} "
+              f"(HYDRA_FULL_ERROR=1 {command} ... shows the traceback)", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 #: hydra's flags that print something instead of running (its own checks apply)

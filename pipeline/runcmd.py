@@ -40,7 +40,8 @@ def error_reason(path: Path, start: int = 0, nbytes: int = 16384) -> str:
             text = f.read().decode("utf-8", "replace")
     except OSError:
         return ""
-    lines = [p.strip() for p in re.split(r"[\r\n]+", text) if p.strip()]
+    lines = [p.strip() for p in re.split(r"[\r\n]+", text)
+             if p.strip() and not p.startswith("Set the environment variable HYDRA_FULL_ERROR")]
     errors = [ln[len("error:"):].strip() for ln in lines if ln.startswith("error:")]
     return errors[-1] if errors else (lines[-1] if lines else "")
 

@@ -90,3 +90,26 @@ def test_ctrl_c_is_one_line_and_exit_130(capsys):
         with cli_errors():
             raise KeyboardInterrupt
     assert e.value.code == 130 and capsys.readouterr().err == "interrupted\n"
+
+
+def test_an_unexpected_exception_is_one_line_and_exit_1(capsys, monkeypatch):
+    from foot.config import internal_errors
+
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    with pytest.raises(SystemExit) as e:
+        with internal_errors("python -m reconstruct"):
+            raise IndexError("index 5 is out of bounds for axis 0 with size 5\nmore")
+    err = capsys.readouterr().err
+    assert e.value.code == 1 and err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("error: internal error: IndexError: index 5 is out") and "python -m reconstruct" in err
+
+
+def test_a_steps_own_error_line_is_found_in_its_log(tmp_path):
+    from pipeline.runcmd import error_reason
+
+    log = tmp_path / "x.log"
+    log.write_text("Traceback (most recent call last):\n  File x\nValueError: bad\n\n"
+                   "Set the environment variable HYDRA_FULL_ERROR=1 for a complete stack trace.\n")
+    assert error_reason(log) == "ValueError: bad"
+    log.write_text("step 1\nerror: poses: no sheet\nwarning: late\n")
+    assert error_reason(log) == "poses: no sheet"
