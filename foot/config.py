@@ -168,20 +168,20 @@ def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
 
 @contextmanager
 def internal_errors(command: str):
-    """An exception the command did not expect ends it with one ``error:`` line (its type and
-    message) and exit status 1 instead of a traceback; ``HYDRA_FULL_ERROR=1`` shows the
-    traceback as hydra does."""
+    """An exception the command did not expect ends it with one ``error:`` line
+    (:func:`foot.errors.internal_line`) and exit status 1 instead of hydra's traceback;
+    ``FOOT_TRACEBACK=1`` or ``HYDRA_FULL_ERROR=1`` shows the traceback."""
     import os  # noqa: PLC0415
     import sys  # noqa: PLC0415
+
+    from foot.errors import internal_line  # noqa: PLC0415
 
     try:
         yield
     except Exception as e:  # noqa: BLE001
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+        if os.environ.get("FOOT_TRACEBACK") == "1" or os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
-        text = str(e).strip().splitlines()
-        print(f"error: internal error: {type(e).__name__}: {text[0] if text else ''} "
-              f"(HYDRA_FULL_ERROR=1 {command} ... shows the traceback)", file=sys.stderr)
+        print(f"error: {internal_line(e)} [{command}]", file=sys.stderr)
         raise SystemExit(1) from None
 
 

@@ -3,11 +3,14 @@
 Every CLI entry point runs its work inside :func:`cli_errors`; an ``OSError`` (missing file,
 disk full, read-only folder, ...) or a ``ValueError`` (bad input) ends the command with
 ``error: ...`` on stderr and exit status 2 instead of a traceback; Ctrl-C
-(``KeyboardInterrupt``) ends it with ``interrupted`` on stderr and exit status 130.
+(``KeyboardInterrupt``) ends it with ``interrupted`` on stderr and exit status 130; any other
+exception (a bug) with ``error: internal error: TYPE: message`` and exit status 1
+(``FOOT_TRACEBACK=1`` or ``HYDRA_FULL_ERROR=1`` shows the traceback instead).
 """
 from __future__ import annotations
 
 import errno
+import os
 import sys
 from contextlib import contextmanager
 from typing import Iterator
@@ -49,3 +52,15 @@ def cli_errors(*extra: type[BaseException], stream=None) -> Iterator[None]:
     except KeyboardInterrupt:
         print("interrupted", file=stream or sys.stderr)
         raise SystemExit(130) from None
+    except Exception as e:  # noqa: BLE001  (what the command did not expect: still one line)
+        if os.environ.get("FOOT_TRACEBACK") == "1" or os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"error: {internal_line(e)}", file=stream or sys.stderr)
+        raise SystemExit(1) from None
+
+
+def internal_line(e: BaseException) -> str:
+    """One line for an exception a command did not expect: its type and message's first line."""
+    text = str(e).strip().splitlines()
+    return (f"internal error: {type(e).__name__}: {text[0] if text else ''} "
+            "(FOOT_TRACEBACK=1 shows the traceback)")

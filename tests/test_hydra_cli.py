@@ -113,3 +113,19 @@ def test_a_steps_own_error_line_is_found_in_its_log(tmp_path):
     assert error_reason(log) == "ValueError: bad"
     log.write_text("step 1\nerror: poses: no sheet\nwarning: late\n")
     assert error_reason(log) == "poses: no sheet"
+
+
+def test_cli_errors_turn_a_bug_into_one_line_and_exit_1(capsys, monkeypatch):
+    from foot.errors import cli_errors
+
+    monkeypatch.delenv("FOOT_TRACEBACK", raising=False)
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    with pytest.raises(SystemExit) as e:
+        with cli_errors():
+            [][5]
+    err = capsys.readouterr().err
+    assert e.value.code == 1 and err.startswith("error: internal error: IndexError: list index out of range")
+    monkeypatch.setenv("FOOT_TRACEBACK", "1")
+    with pytest.raises(IndexError):
+        with cli_errors():
+            [][5]
