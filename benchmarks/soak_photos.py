@@ -137,8 +137,9 @@ def soak(runs: int, seed: int, work: Path, real_images: str | None = None, extra
     """``runs`` runs into one out= (see the module doc); one result dict each."""
     rng = random.Random(seed)
     shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
     pool = sorted(Path(real_images).glob("*")) if real_images else make_pool(work / "pool")
-    window = 240.0 if real_images else 6.0
+    window = 60.0 if real_images else 6.0
     results = []
     for i in range(runs):
         r = one_run(i, rng.choice(KINDS), pool, work, rng, bool(real_images), window, extra)

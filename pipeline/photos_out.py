@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Optional
@@ -78,13 +79,17 @@ def write_marker(folder: Path) -> None:
                                               "start": process_start(os.getpid())})
 
 
-def is_stale(stage: Path) -> bool:
-    """Whether a staging folder belongs to a process that is gone (or has no readable marker)."""
+def is_stale(stage: Path, grace_s: float = 60.0) -> bool:
+    """Whether a staging folder belongs to a process that is gone; one without a readable
+    marker is stale once it is ``grace_s`` old (a run writes its marker right after mkdir)."""
     try:
         mark = json.loads((stage / MARKER).read_text())
         pid, start = int(mark["pid"]), mark.get("start")
     except (OSError, ValueError, KeyError, TypeError):
-        return True
+        try:
+            return time.time() - stage.stat().st_mtime > grace_s
+        except OSError:
+            return False
     now = process_start(pid)
     return now is None or (start is not None and now not in ("?", start))
 

@@ -196,3 +196,16 @@ def test_turned_frames_and_the_foot_axis():
     upright = ((xx - 30) / 8) ** 2 + ((yy - 40) / 30) ** 2 < 1
     assert mask_axis_deg(upright) < 1 and mask_axis_deg(upright.T) > 89
     assert mask_axis_deg(((xx - 30) ** 2 + (yy - 40) ** 2) < 100) is None  # round: no axis
+
+
+def test_a_staging_folder_is_stale_only_when_its_process_is_gone(tmp_path):
+    from pipeline.photos_out import remove_stale, write_marker
+
+    out = tmp_path / "out"
+    mine, dead, fresh = staging_path(out), staging_path(out, 2 ** 22 + 7), staging_path(out, 2 ** 22 + 8)
+    for d in (mine, dead, fresh):
+        d.mkdir()
+    write_marker(mine)
+    (dead / MARKER).write_text('{"pid": 4194311, "start": "1"}')  # no such process
+    assert not is_stale(mine) and is_stale(dead) and not is_stale(fresh)  # fresh: no marker yet
+    assert remove_stale(out) == [dead] and mine.is_dir() and fresh.is_dir()
