@@ -2,7 +2,7 @@
 
 Each step is the command a user would type (``sys.executable -m ...``, logs in ``OUT/logs/``):
 
-1. the photos, upright (EXIF orientation) and resized to ``long_side``, as ``OUT/rgb/NAME.png``
+1. the photos, upright (EXIF orientation), 8-bit RGB, resized to ``long_side``, as ``OUT/rgb/NAME.png``
 2. ``python -m train.predict scene=OUT`` (the shipped checkpoint unless ``ckpt=``)
 3. ``python -m reconstruct.poses scene=OUT``: cameras from the TOC matches (``OUT/cameras.json``,
    ``OUT/sparse/0`` COLMAP text model, ``OUT/poses.json``); the predictions of photos that do
@@ -19,6 +19,13 @@ With ``board=aruco_a3`` (the foot standing on the printed marker frame) or ``boa
 board's markers or the sheet's sides, so even coarse predictions give metric poses;
 without a reference in view the cameras come from TOC matches and the metric scale is the
 mean FIND foot's (``OUT/poses.json`` says so and by how much it may be off).
+
+The command owns ``out=`` (:mod:`pipeline.photos_out`): every step writes into a staging
+folder beside it (``OUT`` above), swapped in whole when the run ends well, so a rerun never
+mixes runs and a failed, stopped or killed run leaves the previous result. Its steps die with
+it (:mod:`foot.children`); a failed step is reported by its own one-line error. Photos are
+read by :func:`foot.photo.read_photo`; photos framed against the others (landscape among
+portrait) are named in a warning (:mod:`pipeline.orientation`).
 """
 from __future__ import annotations
 
