@@ -139,7 +139,7 @@ def soak(runs: int, seed: int, work: Path, real_images: str | None = None, extra
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     pool = sorted(Path(real_images).glob("*")) if real_images else make_pool(work / "pool")
-    window = 60.0 if real_images else 6.0
+    window = 30.0 if real_images else 6.0  # seconds: kills land inside the steps
     results = []
     for i in range(runs):
         r = one_run(i, rng.choice(KINDS), pool, work, rng, bool(real_images), window, extra)
