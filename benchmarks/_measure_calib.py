@@ -15,8 +15,9 @@ SCALES = (0.0, 0.25, 0.5, 1.0)
 COVER = 0.68
 
 
-def runs(rows: list[dict], inputs: str) -> list[dict]:
-    """One item per (scene, cameras) of ``inputs``: scan, {method: {key: value}}, {key: truth}."""
+def runs(rows: list[dict], inputs: str, complete: bool = True) -> list[dict]:
+    """One item per (scene, cameras) of ``inputs``: scan, {method: {key: value}}, {key: truth};
+    ``complete``: only runs where every method's mesh was measured."""
     out: dict = {}
     for r in rows:
         if r["inputs"] != inputs or r["method"] == "fused":
@@ -25,7 +26,7 @@ def runs(rows: list[dict], inputs: str) -> list[dict]:
                                                            "values": {}, "truth": {}})
         item["values"].setdefault(r["method"], {})[r["key"]] = r["value"]
         item["truth"][r["key"]] = r["truth"]
-    return [v for v in out.values() if len(v["values"]) == 3]
+    return [v for v in out.values() if len(v["values"]) == 3 or not complete]
 
 
 def _errors(items, key, cand) -> np.ndarray:
@@ -33,7 +34,14 @@ def _errors(items, key, cand) -> np.ndarray:
 
 
 def _spreads(items, key) -> np.ndarray:
-    return np.array([np.std([v[key] for v in it["values"].values()]) for it in items])
+    """measure_fuse.spread: the std of FOCUS-O's and FOCUS-SfM's values."""
+    return np.array([np.std([it["values"]["o"][key], it["values"]["sfm"][key]]) for it in items])
+
+
+def unchecked(rows: list[dict], keys, inputs: str) -> dict:
+    """{key: RMS error (mm) of FOCUS-SfM over every run}: the spread assumed without FOCUS-O."""
+    items = [it for it in runs(rows, inputs, complete=False) if "sfm" in it["values"]]
+    return {k: float(np.sqrt(np.mean(_errors(items, k, ("sfm",)) ** 2))) for k in keys}
 
 
 def loso(items, key, cand) -> np.ndarray:
@@ -68,6 +76,7 @@ def calibrate(rows: list[dict], keys, inputs: str = "pred") -> dict | None:
     scale = min(SCALES, key=mean_bar)
     floor = {k: floor_for(res[k], spr[k], scale) for k in keys}
     return {"source": source, "bias": bias, "floor": floor, "scale": scale,
+            "unchecked": unchecked(rows, keys, inputs),
             "loso": {k: (float(np.median(np.abs(res[k]))), float(np.max(np.abs(res[k])))) for k in keys},
             "coverage_loso": _coverage_loso(items, keys, res, spr, scale), "runs": len(items)}
 
@@ -86,9 +95,9 @@ def _coverage_loso(items, keys, res, spr, scale) -> float:
 def print_calibration(cal: dict, keys) -> None:
     print(f"\n== calibration on predictions ({cal['runs']} runs), leave-one-scan-out: source, bias "
           f"taken off, |error| median / max, FLOOR (SCALE {cal['scale']})")
-    print("| mm | source | bias | error median / max | FLOOR |\n|---|---|---|---|---|")
+    print("| mm | source | bias | error median / max | FLOOR | UNCHECKED |\n|---|---|---|---|---|---|")
     for k in keys:
         md, mx = cal["loso"][k]
         print(f"| {k[:-3].replace('_', ' ')} | {'+'.join(cal['source'][k])} | {cal['bias'][k]:+.1f} | "
-              f"{md:.1f} / {mx:.1f} | {cal['floor'][k]:.1f} |")
+              f"{md:.1f} / {mx:.1f} | {cal['floor'][k]:.1f} | {cal['unchecked'][k]:.1f} |")
     print(f"leave-one-scan-out: {100 * cal['coverage_loso']:.0f} % of true values within one bar")

@@ -222,9 +222,11 @@ figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
 cameras from {html.escape(str(report.get('pose_source', 'toc')))}),
 {report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
 <h2>Mesh</h2><div class="row">{views}</div>
-<h2>Measurements</h2><p>One-sigma error bars from the spread of the three reconstructions,
+<h2>Measurements</h2><p>One-sigma error bars from the spread of FOCUS-O and FOCUS-SfM,
 calibrated on <code>python -m benchmarks.measurements</code>; definitions: ISO 7250-1 foot length
-and breadth, ball girth over the first and fifth metatarsal heads, sizes from ISO 9407 Mondopoint.</p>
+and breadth, ball girth over the first and fifth metatarsal heads (ISO/TS 19408), sizes from
+the length (ISO 9407 Mondopoint).</p>
+{f'<p class="warning">warning: {html.escape(measurements["warning"])}</p>' if measurements.get("warning") else ""}
 <table>{meas}</table><p>Sizes: {sizes}</p>
 <h2>Photos and predictions</h2>{''.join(rows)}
 </body></html>"""

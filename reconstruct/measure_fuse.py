@@ -20,20 +20,25 @@ from typing import Optional
 import numpy as np
 
 KEYS = ("length_mm", "ball_width_mm", "heel_width_mm", "ball_girth_mm", "instep_height_mm",
-        "arch_height_mm")
+        "arch_height_mm", "arch_length_mm")
 METHODS = ("o", "sfm", "sfm+o")
 
 #: the methods each measurement is taken from (their mean), by the benchmark's accuracy
 SOURCE = {"length_mm": ("o",), "ball_width_mm": ("sfm",), "heel_width_mm": ("sfm",),
-          "ball_girth_mm": ("sfm",), "instep_height_mm": ("sfm",), "arch_height_mm": ("o",)}
+          "ball_girth_mm": ("sfm",), "instep_height_mm": ("sfm",), "arch_height_mm": ("o",),
+          "arch_length_mm": ("o",)}
 #: error bar (mm, one sigma) = sqrt(FLOOR ** 2 + (SCALE * spread) ** 2), spread = the std of
-#: the methods' values; FLOOR is what the benchmark's source keeps when the methods agree
+#: the two independent estimates (FOCUS-O and FOCUS-SfM; the hybrid is SfM's points again);
+#: FLOOR is what the benchmark's source keeps when they agree
 FLOOR = {"length_mm": 2.0, "ball_width_mm": 3.0, "heel_width_mm": 3.0, "ball_girth_mm": 5.0,
-         "instep_height_mm": 3.0, "arch_height_mm": 3.0}
+         "instep_height_mm": 3.0, "arch_height_mm": 3.0, "arch_length_mm": 3.0}
 SCALE = 0.5
 #: what the benchmark's source measures too much (mm, median over its scenes), taken off; by
 #: the reconstruction's inputs (predictions are what photos give; oracle labels need none)
 BIAS = {"pred": {k: 0.0 for k in KEYS}, "oracle": {k: 0.0 for k in KEYS}}
+#: the spread (mm) assumed when only one of the two is measured (a fit that failed): the
+#: benchmark's RMS error of what remains
+UNCHECKED = {k: 4.0 * v for k, v in FLOOR.items()}
 #: the mesh whose landmarks are drawn and whose other values pass through
 PRIMARY = "sfm+o"
 
@@ -48,10 +53,10 @@ def measure_mesh(path: Path, side: str = "auto") -> dict:
             "mesh": str(path)}
 
 
-def measure_meshes(recon: Path, side: str = "auto") -> dict:
+def measure_meshes(recon: Path, side: str = "auto", failed: dict | None = None) -> dict:
     """{method: :func:`measure_mesh`} for each method's ``recon/METHOD/mesh.ply``; the side
     (auto) is FOCUS-O's, whose toes are the model's, else the first method's; a mesh that
-    cannot be measured is left out."""
+    cannot be measured is left out (``failed``, when given, gets method -> why)."""
     order = [m for m in METHODS if (Path(recon) / m / "mesh.ply").is_file()]
     out: dict = {}
     for method in order:
@@ -59,15 +64,27 @@ def measure_meshes(recon: Path, side: str = "auto") -> dict:
             out[method] = measure_mesh(Path(recon) / method / "mesh.ply", side)
         except ValueError as e:
             print(f"measure_fuse: {method} mesh left out: {e}", file=sys.stderr)
+            if failed is not None:
+                failed[method] = str(e)
             continue
         side = out[method]["side"] if side == "auto" else side
     return out
 
 
-def error_bar(key: str, values: list[float]) -> float:
-    """One-sigma error bar (mm) of measurement ``key`` from the methods' ``values`` (mm)."""
-    spread = float(np.std(values)) if len(values) > 1 else 2.0 * FLOOR[key]
-    return float(np.hypot(FLOOR.get(key, 3.0), SCALE * spread))
+def spread(key: str, per: dict) -> float | None:
+    """Std (mm) of FOCUS-O's and FOCUS-SfM's (else the hybrid's) ``key``; None without both."""
+    sfm = per.get("sfm") or per.get("sfm+o")
+    if "o" not in per or sfm is None:
+        return None
+    return float(np.std([per["o"]["values"][key], sfm["values"][key]]))
+
+
+def error_bar(key: str, per: dict) -> float:
+    """One-sigma error bar (mm) of measurement ``key`` from the methods' values in ``per``
+    (:func:`measure_meshes`): ``hypot(FLOOR, SCALE * spread)``, or ``hypot(FLOOR, UNCHECKED)``
+    when the two independent methods are not both there to compare."""
+    s = spread(key, per)
+    return float(np.hypot(FLOOR.get(key, 3.0), UNCHECKED.get(key, 12.0) if s is None else SCALE * s))
 
 
 def inputs_of(recon: Path) -> str:
@@ -94,20 +111,31 @@ def fuse(per: dict, inputs: str = "pred") -> dict:
         src = [m for m in want if m in per] or list(per)
         bias = BIAS.get(inputs, {}).get(k, 0.0) if len(src) == len(want) and set(src) <= set(want) else 0.0
         values[k] = float(np.mean([per[m]["values"][k] for m in src])) - bias
-        sigmas[k] = error_bar(k, [p["values"][k] for p in per.values()])
+        sigmas[k] = error_bar(k, per)
         sources[k] = "+".join(src)
     primary = per.get(PRIMARY) or next(iter(per.values()))
     return {"values": values, "sigmas": sigmas, "sources": sources, "side": primary["side"]}
 
 
-def to_json(per: dict, fused: dict) -> dict:
+def to_json(per: dict, fused: dict, failed: dict | None = None) -> dict:
     """The measurements.json document: fused values at the top level (``KEY_mm``), their
-    error bars (``error_bars_mm``), sources, and every method's values."""
+    error bars (``error_bars_mm``), sources, every method's values and ``warning`` (None, or
+    which mesh could not be measured and what that does to the bars)."""
     primary = per.get(PRIMARY) or next(iter(per.values()))
     m = primary["measurements"].to_dict()
     m.update(fused["values"])
     return {**m, "error_bars_mm": fused["sigmas"], "sources": fused["sources"], "primary": primary["mesh"],
-            "methods": {k: p["values"] for k, p in per.items()}}
+            "methods": {k: p["values"] for k, p in per.items()}, "left_out": dict(failed or {}),
+            "warning": _warning(per, failed or {})}
+
+
+def _warning(per: dict, failed: dict) -> str | None:
+    if not failed:
+        return None
+    names = ", ".join(f"{m} ({why})" for m, why in failed.items())
+    alone = "" if spread(KEYS[0], per) is not None else (
+        "; with nothing to check the rest against, the error bars are the benchmark's unchecked ones")
+    return f"could not measure {names}{alone}"
 
 
 USAGE = """usage: python -m reconstruct.measure_fuse recon=DIR out=DIR [side=right|left|auto]
@@ -139,11 +167,12 @@ def main(argv=None) -> int:
 
     with cli_errors():
         args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)
-        per = measure_meshes(Path(args.recon), args.side)
+        failed: dict = {}
+        per = measure_meshes(Path(args.recon), args.side, failed)
         fused = fuse(per, inputs_of(Path(args.recon)))
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        doc = to_json(per, fused)
+        doc = to_json(per, fused, failed)
         write_json_atomic(out / "measurements.json", doc, indent=2)
         primary = per.get(PRIMARY) or next(iter(per.values()))
         shown = replace(primary["measurements"], **fused["values"])  # the primary's landmarks, fused values

@@ -16,12 +16,19 @@ def _values(offset):
     return {k: 100.0 + offset + i for i, k in enumerate(mf.KEYS)}
 
 
+def _lengths(o, sfm, hybrid):
+    return _per({m: {"length_mm": v} for m, v in (("o", o), ("sfm", sfm), ("sfm+o", hybrid)) if v is not None})
+
+
 def test_error_bar_is_the_floor_when_methods_agree_and_grows_with_their_spread():
     k = "length_mm"
-    assert mf.error_bar(k, [260.0, 260.0, 260.0]) == pytest.approx(mf.FLOOR[k])
-    wide = mf.error_bar(k, [250.0, 260.0, 270.0])
-    assert wide == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE * np.std([250.0, 260.0, 270.0])))
-    assert wide > mf.error_bar(k, [258.0, 260.0, 262.0]) > mf.FLOOR[k]
+    assert mf.error_bar(k, _lengths(260.0, 260.0, 270.0)) == pytest.approx(mf.FLOOR[k])  # hybrid = SfM's points
+    wide = mf.error_bar(k, _lengths(250.0, 270.0, 260.0))
+    assert wide == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE * 10.0))
+    assert wide > mf.error_bar(k, _lengths(258.0, 262.0, 260.0)) > mf.FLOOR[k]
+    # FOCUS-O failed: nothing to compare SfM with, the bar is the benchmark's unchecked one
+    assert mf.error_bar(k, _lengths(None, 260.0, 260.0)) == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
+    assert mf.error_bar(k, _lengths(260.0, None, 261.0)) == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE * 0.5))
 
 
 def test_fuse_takes_each_measurement_from_its_source():
@@ -31,7 +38,7 @@ def test_fuse_takes_each_measurement_from_its_source():
         want = np.mean([per[m]["values"][k] for m in mf.SOURCE[k]])
         assert fused["values"][k] == pytest.approx(want)
         assert fused["sources"][k] == "+".join(mf.SOURCE[k])
-        assert fused["sigmas"][k] == pytest.approx(mf.error_bar(k, [per[m]["values"][k] for m in per]))
+        assert fused["sigmas"][k] == pytest.approx(mf.error_bar(k, per))
 
 
 def test_the_benchmarks_bias_is_taken_off_predictions_only(monkeypatch):
@@ -50,7 +57,7 @@ def test_fuse_falls_back_to_the_methods_present():
     fused = mf.fuse(only)
     assert fused["values"] == only["sfm+o"]["values"]
     assert all(s == "sfm+o" for s in fused["sources"].values())
-    assert all(fused["sigmas"][k] > mf.FLOOR[k] for k in mf.KEYS)  # one method: no spread seen
+    assert all(fused["sigmas"][k] >= np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]) - 1e-9 for k in mf.KEYS)
     with pytest.raises(ValueError, match="no mesh"):
         mf.fuse({})
 
@@ -86,7 +93,43 @@ def test_cli_on_three_meshes(tmp_path, capsys):
     assert mf.main([f"recon={tmp_path / 'recon'}", f"out={tmp_path / 'm'}"]) == 0
     doc = json.loads((tmp_path / "m" / "measurements.json").read_text())
     assert set(doc["methods"]) == {"o", "sfm", "sfm+o"} and doc["side"] == "right"
-    lengths = [doc["methods"][m]["length_mm"] for m in ("o", "sfm", "sfm+o")]
-    assert doc["length_mm"] == pytest.approx(np.mean([doc["methods"][m]["length_mm"] for m in mf.SOURCE["length_mm"]]))
-    assert doc["error_bars_mm"]["length_mm"] == pytest.approx(mf.error_bar("length_mm", lengths))
+    want = np.mean([doc["methods"][m]["length_mm"] for m in mf.SOURCE["length_mm"]]) - mf.BIAS["pred"]["length_mm"]
+    assert doc["length_mm"] == pytest.approx(want)  # no config.json: taken for predictions
+    o, sfm = doc["methods"]["o"]["length_mm"], doc["methods"]["sfm"]["length_mm"]
+    assert doc["error_bars_mm"]["length_mm"] == pytest.approx(np.hypot(mf.FLOOR["length_mm"], mf.SCALE * abs(o - sfm) / 2))
     assert (tmp_path / "m" / "landmarks.png").is_file() and "+-" in capsys.readouterr().out
+
+
+def test_calibration_picks_the_source_its_bias_and_bars_that_cover_68_percent():
+    """Synthetic benchmark records: FOCUS-SfM is 5 mm too large with 1 mm scatter, the others
+    scatter 10 mm; leave-one-scan-out the calibration picks sfm, takes 5 mm off and gives
+    bars that hold about 68 % of the errors."""
+    from benchmarks._measure_calib import calibrate
+
+    rng, rows = np.random.default_rng(0), []
+    for i in range(40):
+        scene = f"scan_0{6 + i % 2}_right_s{i}"
+        for method, (bias, sd) in {"o": (0.0, 10.0), "sfm": (5.0, 1.0), "sfm+o": (-3.0, 10.0)}.items():
+            rows.append({"scene": scene, "cameras": "sheet", "inputs": "pred", "method": method,
+                         "key": "length_mm", "value": 260.0 + bias + rng.normal(0, sd), "truth": 260.0})
+    cal = calibrate(rows, ["length_mm"])
+    assert cal["source"]["length_mm"] == ("sfm",) and abs(cal["bias"]["length_mm"] - 5.0) < 0.5
+    assert cal["loso"]["length_mm"][0] < 1.2 and 0.55 <= cal["coverage_loso"] <= 0.8
+
+
+def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
+    """FOCUS-O's mesh 5 cm under the floor (a failed fit) is left out, named in the warning,
+    and with nothing to check SfM against the bars are the benchmark's unchecked ones."""
+    from foot.mesh_io import save_mesh
+    from foot.model import default_model
+
+    v, f = default_model().posed(side="right")
+    for method, dz in (("o", -0.05), ("sfm", 0.0), ("sfm+o", 0.0)):
+        (tmp_path / "recon" / method).mkdir(parents=True)
+        save_mesh(tmp_path / "recon" / method / "mesh.ply", v + [0.0, 0.0, dz], f)
+    assert mf.main([f"recon={tmp_path / 'recon'}", f"out={tmp_path / 'm'}"]) == 0
+    doc = json.loads((tmp_path / "m" / "measurements.json").read_text())
+    assert set(doc["methods"]) == {"sfm", "sfm+o"} and "o" in doc["left_out"]
+    assert "could not measure o" in doc["warning"] and "unchecked" in doc["warning"]
+    for k in mf.KEYS:
+        assert doc["error_bars_mm"][k] == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
