@@ -191,6 +191,9 @@ class OptimConfig:
     """Huber scale on whitened residuals (in sigmas) against outlying matches."""
     side: str = "auto"
     """'right', 'left' or 'auto' (pick the better initial fit)."""
+    threads: int = 1
+    """torch intra-op threads during the fit (restored after). One: on the shared 2-core
+    machine two threads busy-wait (25 CPU-s against 5 for the same fit, 2026-12-17)."""
 
 
 @dataclass(frozen=True)

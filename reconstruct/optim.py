@@ -17,6 +17,7 @@ theta = [z_s (L), z_p (L), r (3), log s (1), t (3)].
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,10 +88,17 @@ class Problem:
         self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_reg, cfg.pose_reg)
         self.L = None  # (N, 3) whitening (a, b, c) and Huber weights, refreshed by update()
         self.h = torch.ones(self.n, dtype=dt)
+        self._last = None  # (theta, points) of the last call without autograd
 
     def points(self, theta: torch.Tensor) -> torch.Tensor:
-        """(N, 3) deformed world points of the correspondences."""
-        return self.pts.world(*self.layout.unpack(theta), self.sign)
+        """(N, 3) deformed world points of the correspondences. The last result without
+        autograd is kept: an LM iteration asks for the same theta three times (weights,
+        residuals, the accepted step), and FIND's field is the fit's cost."""
+        if theta.requires_grad:
+            return self.pts.world(*self.layout.unpack(theta), self.sign)
+        if self._last is None or not torch.equal(self._last[0], theta):
+            self._last = (theta.clone(), self.pts.world(*self.layout.unpack(theta), self.sign))
+        return self._last[1]
 
     def project(self, X: torch.Tensor):
         """World points (N, 3) -> pixels (N, 2) in each correspondence's view, and Xc (N, 3)."""
@@ -187,7 +195,7 @@ def adam(prob: Problem, theta: torch.Tensor, free: torch.Tensor, steps: int, lr:
 def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_world: np.ndarray,
               cfg: OptimConfig, rng: np.random.Generator,
               decoder: TocDecoder | None = None) -> FitResult:
-    """FOCUS-O (see module doc).
+    """FOCUS-O (see module doc), on ``cfg.threads`` torch threads.
 
     Args:
         model: the foot model.
@@ -195,6 +203,23 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
         init_toc, init_world: (M, 3) TOCs of triangulated matches and their (M, 3) world
             points, for the similarity initialisation.
     """
+    with torch_threads(cfg.threads):
+        return _fit(model, views, init_toc, init_world, cfg, rng, decoder)
+
+
+@contextmanager
+def torch_threads(n: int):
+    """Run the block on ``n`` (>= 1) torch intra-op threads, then restore the count."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(int(n), 1))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _fit(model, views, init_toc, init_world, cfg: OptimConfig, rng, decoder) -> FitResult:
+    """:func:`fit_model`'s work, on the threads it set."""
     decoder = decoder or TocDecoder(model)
     if len(init_toc) < 3:
         raise ValueError(f"FOCUS-O needs >= 3 triangulated matches to initialise, got {len(init_toc)}")

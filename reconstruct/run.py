@@ -96,15 +96,15 @@ def _sfm(views, pc: PointCloud, cfg: ReconConfig, timer, surface, rng, mesh: boo
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
-    from .optim import fit_model, region_faces  # torch: imported only when FOCUS-O runs
+    from .optim import fit_model, region_faces, torch_threads  # torch: only when the fit runs
 
     if pc is None:
         init = replace(cfg.sfm, match=replace(cfg.sfm.match, n_samples=cfg.optim.init_samples))
         with timer("o.init_matches"):
             pc = oriented_points(views, init, rng)
-    with timer("o.fit"):
+    with timer("o.fit"), torch_threads(cfg.optim.threads):
         fit = fit_model(model, views, pc.tracks.toc, pc.points, cfg.optim, rng)
-    v, f = fit.mesh(model)
+        v, f = fit.mesh(model)
     return fit, Result(np.asarray(v), np.asarray(f), params=fit.to_dict(), timer=timer,
                        regions=region_faces(model))
 
