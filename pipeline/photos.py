@@ -192,6 +192,13 @@ def sizes_line(m: dict) -> str:
     return " &middot; ".join(f"{html.escape(k)} {html.escape(str(v))}" for k, v in sizes.items())
 
 
+def side_text(report: dict) -> str:
+    """'left foot (the predictor: p(left) 0.93)' or 'right foot (the TOC fit)' from poses.json."""
+    p = report.get("p_left")
+    how = f"the predictor: p(left) {p:.2f}" if report.get("side_source") == "predictor" else "the TOC fit"
+    return f"{report['side']} foot ({how})"
+
+
 def page(out: Path, names: list[str], report: dict, measurements: dict, method: str,
          warnings: tuple = ()) -> Path:
     """``out/index.html``: the warnings, photos and predictions, the mesh from above and the
@@ -220,7 +227,7 @@ figure{{margin:0}} td{{padding:2px 10px}}</style></head><body>
 {''.join(f'<p class="warning">warning: {html.escape(w)}</p>' for w in warnings)}
 <p>Registered {len(report['registered'])} photos ({report['reprojection_px']:.2f} px reprojection error,
 cameras from {html.escape(str(report.get('pose_source', 'toc')))}),
-{report['side']} foot; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
+{side_text(report)}; left out: {html.escape(str(report['unregistered'] or 'none'))}. Mesh: {method}.</p>
 <h2>Mesh</h2><div class="row">{views}</div>
 <h2>Measurements</h2><p>One-sigma error bars from the spread of FOCUS-O and FOCUS-SfM,
 calibrated on <code>python -m benchmarks.measurements</code>; definitions: ISO 7250-1 foot length
@@ -321,6 +328,7 @@ def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) ->
     report = json.loads((out / "poses.json").read_text())
     page(out, names, report, measurements, cfg.method, warnings)
     return {"config": asdict(cfg), "photos": names, "registered": report["registered"],
+            "side": report["side"], "side_source": report.get("side_source"), "p_left": report.get("p_left"),
             "seconds": time.perf_counter() - t0, "length_mm": measurements["length_mm"],
             "sizes": measurements["sizes"], "warnings": warnings, "foot_axis_deg": axes}
 
