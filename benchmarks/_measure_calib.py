@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-CANDIDATES = (("o",), ("sfm",), ("sfm+o",), ("o", "sfm"), ("o", "sfm+o"))
-SCALES = (0.0, 0.25, 0.5, 1.0)
+CANDIDATES = (("o",), ("sfm",), ("sfm+o",), ("o", "sfm"))
+MIN_FLOOR = 1.0  # mm: no bar is sharper than this (the true meshes' own detail)
+SCALES = (0.25, 0.5, 1.0)  # never 0: a disagreement of the methods always widens the bar
+PAIR_GAIN = 0.8  # a mean of two is taken only when it cuts the single best's error by 20 %
 COVER = 0.68
 
 
@@ -54,10 +56,19 @@ def loso(items, key, cand) -> np.ndarray:
     return out
 
 
+def _best_source(items, key) -> tuple:
+    """The candidate of least leave-one-scan-out RMS error; a pair only when it is
+    ``PAIR_GAIN`` times the best single method's or better (few runs: the simpler source)."""
+    rms = {c: float(np.sqrt(np.mean(loso(items, key, c) ** 2))) for c in CANDIDATES}
+    single = min((c for c in rms if len(c) == 1), key=rms.get)
+    pair = min((c for c in rms if len(c) > 1), key=rms.get)
+    return pair if rms[pair] < PAIR_GAIN * rms[single] else single
+
+
 def floor_for(err: np.ndarray, spread: np.ndarray, scale: float) -> float:
     """The smallest FLOOR (mm) with ``COVER`` of ``|err|`` within ``hypot(FLOOR, scale * spread)``."""
     need = np.sqrt(np.maximum(err ** 2 - (scale * spread) ** 2, 0.0))
-    return float(np.quantile(need, COVER)) if len(need) else 0.0
+    return max(MIN_FLOOR, float(np.quantile(need, COVER))) if len(need) else MIN_FLOOR
 
 
 def calibrate(rows: list[dict], keys, inputs: str = "pred") -> dict | None:
@@ -65,7 +76,7 @@ def calibrate(rows: list[dict], keys, inputs: str = "pred") -> dict | None:
     items = runs(rows, inputs)
     if len({it["scan"] for it in items}) < 2:
         return None
-    source = {k: min(CANDIDATES, key=lambda c: float(np.sqrt(np.mean(loso(items, k, c) ** 2)))) for k in keys}
+    source = {k: _best_source(items, k) for k in keys}
     bias = {k: float(np.median(_errors(items, k, source[k]))) for k in keys}
     res = {k: loso(items, k, source[k]) for k in keys}
     spr = {k: _spreads(items, k) for k in keys}

@@ -34,6 +34,7 @@ import numpy as np
 SCENES = (("scan_07", "right", 1), ("scan_06", "left", 2), ("scan_06", "right", 3),
           ("scan_07", "left", 4), ("scan_07", "right", 5), ("scan_06", "left", 6))
 METHODS = ("o", "sfm", "sfm+o")
+LIMIT = 40.0  # the plot's error axis, +- mm
 NAMES = {"o": "FOCUS-O", "sfm": "FOCUS-SfM", "sfm+o": "hybrid", "fused": "fused"}
 
 
@@ -41,7 +42,8 @@ NAMES = {"o": "FOCUS-O", "sfm": "FOCUS-SfM", "sfm+o": "hybrid", "fused": "fused"
 class BenchConfig:
     """scenes: how many of ``SCENES``; views: photos per scene; spp: Cycles samples; inputs:
     comma list of oracle, pred; cameras: comma list of calibrated, sheet; out: scenes, runs and
-    records; plot: the PNG (empty: none); fresh: redo cached reconstructions."""
+    records; plot: the PNG (empty: none); fresh: redo cached reconstructions; from_records: no
+    measuring, the methods' values from ``out/records.json`` and the fused ones made again."""
     scenes: int = 2
     views: int = 8
     spp: int = 2
@@ -50,6 +52,7 @@ class BenchConfig:
     out: str = "outputs/bench/measurements"
     plot: str = "docs/measurements_benchmark.png"
     fresh: bool = False
+    from_records: bool = False
 
     def validate(self) -> None:
         if not 1 <= self.scenes <= len(SCENES):
@@ -147,6 +150,24 @@ def records(cfg: BenchConfig) -> list[dict]:
     return rows
 
 
+def refuse(rows: list[dict]) -> list[dict]:
+    """``rows`` with the fused rows made again from the methods' rows (the current constants)."""
+    from reconstruct.measure_fuse import KEYS, fuse
+
+    runs: dict = {}
+    for r in rows:
+        if r["method"] != "fused":
+            runs.setdefault((r["scene"], r["cameras"], r["inputs"]), {}).setdefault(
+                r["method"], {"values": {}, "side": "right"})["values"][r["key"]] = r["value"]
+    truth = {(r["scene"], r["key"]): r["truth"] for r in rows}
+    out = [r for r in rows if r["method"] != "fused"]
+    for (scene, cameras, inputs), per in runs.items():
+        f = fuse(per, inputs)
+        out += [{"scene": scene, "cameras": cameras, "inputs": inputs, "method": "fused", "key": k,
+                 "value": f["values"][k], "truth": truth[(scene, k)], "sigma": f["sigmas"][k]} for k in KEYS]
+    return out
+
+
 def summary(rows: list[dict]) -> dict:
     """{(cameras, inputs): {method: {key: (median |err|, max |err|, n)}}} in mm."""
     out: dict = {}
@@ -207,15 +228,18 @@ def plot(rows: list[dict], path: Path) -> Path:
             sel = [r for r in rows if (r["cameras"], r["inputs"]) == g and r["method"] == method]
             x = np.array([KEYS.index(r["key"]) + 0.18 * (j - 1.5) for r in sel])
             err = np.array([r["value"] - r["truth"] for r in sel])
+            shown = np.clip(err, -LIMIT, LIMIT)  # beyond the axes: drawn on its edge as a triangle
             if method == "fused":
-                ax.errorbar(x, err, yerr=[r["sigma"] or 0 for r in sel], fmt="o", color="black", ms=4,
+                ax.errorbar(x, shown, yerr=[r["sigma"] or 0 for r in sel], fmt="o", color="black", ms=4,
                             capsize=2, label="fused +- 1 bar")
             else:
-                ax.plot(x, err, "o", color=colours[method], ms=4, alpha=0.7, label=NAMES[method])
+                ax.plot(x, shown, "o", color=colours[method], ms=4, alpha=0.7, label=NAMES[method])
+            out = np.abs(err) > LIMIT
+            ax.plot(x[out], shown[out], "^", color=colours[method], ms=7, alpha=0.7)
         ax.axhline(0, color="grey", lw=0.8)
         ax.set_xticks(range(len(KEYS)), [k[:-3].replace("_", "\n") for k in KEYS], fontsize=7)
         ax.set_title(f"{g[1]}, cameras {g[0]}", fontsize=9)
-        ax.set_ylim(-25, 40)
+        ax.set_ylim(-LIMIT - 3, LIMIT + 3)
     axes[0][0].set_ylabel("measured - true (mm)")
     axes[0][-1].legend(fontsize=7, loc="upper right")
     fig.tight_layout()
@@ -232,8 +256,8 @@ def main(argv=None) -> int:
     from foot.config import from_cli
 
     cfg = from_cli(BenchConfig, list(sys.argv[1:] if argv is None else argv), USAGE)
-    rows = records(cfg)
     out = Path(cfg.out)
+    rows = refuse(json.loads((out / "records.json").read_text())) if cfg.from_records else records(cfg)
     out.mkdir(parents=True, exist_ok=True)
     (out / "records.json").write_text(json.dumps(rows, indent=1))
     print_tables(rows)

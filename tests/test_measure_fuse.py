@@ -35,7 +35,7 @@ def test_fuse_takes_each_measurement_from_its_source():
     per = _per({"o": _values(0.0), "sfm": _values(10.0), "sfm+o": _values(20.0)})
     fused = mf.fuse(per)
     for k in mf.KEYS:
-        want = np.mean([per[m]["values"][k] for m in mf.SOURCE[k]])
+        want = np.mean([per[m]["values"][k] for m in mf.SOURCE[k]]) - mf.BIAS["pred"][k]
         assert fused["values"][k] == pytest.approx(want)
         assert fused["sources"][k] == "+".join(mf.SOURCE[k])
         assert fused["sigmas"][k] == pytest.approx(mf.error_bar(k, per))
@@ -101,20 +101,20 @@ def test_cli_on_three_meshes(tmp_path, capsys):
 
 
 def test_calibration_picks_the_source_its_bias_and_bars_that_cover_68_percent():
-    """Synthetic benchmark records: FOCUS-SfM is 5 mm too large with 1 mm scatter, the others
-    scatter 10 mm; leave-one-scan-out the calibration picks sfm, takes 5 mm off and gives
+    """Synthetic benchmark records: FOCUS-SfM is 5 mm too large with 3 mm scatter, the others
+    scatter 8 mm; leave-one-scan-out the calibration picks sfm, takes 5 mm off and gives
     bars that hold about 68 % of the errors."""
     from benchmarks._measure_calib import calibrate
 
     rng, rows = np.random.default_rng(0), []
     for i in range(40):
         scene = f"scan_0{6 + i % 2}_right_s{i}"
-        for method, (bias, sd) in {"o": (0.0, 10.0), "sfm": (5.0, 1.0), "sfm+o": (-3.0, 10.0)}.items():
+        for method, (bias, sd) in {"o": (0.0, 8.0), "sfm": (5.0, 3.0), "sfm+o": (-3.0, 8.0)}.items():
             rows.append({"scene": scene, "cameras": "sheet", "inputs": "pred", "method": method,
                          "key": "length_mm", "value": 260.0 + bias + rng.normal(0, sd), "truth": 260.0})
     cal = calibrate(rows, ["length_mm"])
     assert cal["source"]["length_mm"] == ("sfm",) and abs(cal["bias"]["length_mm"] - 5.0) < 0.5
-    assert cal["loso"]["length_mm"][0] < 1.2 and 0.55 <= cal["coverage_loso"] <= 0.8
+    assert cal["loso"]["length_mm"][0] < 3.0 and 0.55 <= cal["coverage_loso"] <= 0.8
 
 
 def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
