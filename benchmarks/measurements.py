@@ -194,7 +194,7 @@ def print_tables(rows: list[dict]) -> None:
 
     cov = coverage(rows)
     for (cameras, inputs), ms in summary(rows).items():
-        n = next(iter(next(iter(ms.values())).values()))[2]
+        n = len({r["scene"] for r in rows if (r["cameras"], r["inputs"]) == (cameras, inputs)})
         print(f"\n== cameras {cameras}, inputs {inputs}: |error| median / max (mm), {n} scenes")
         methods = [m for m in (*METHODS, "fused") if m in ms]
         print("| mm | " + " | ".join(NAMES[m] for m in methods) + " |")
