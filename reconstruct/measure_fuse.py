@@ -6,7 +6,8 @@ then takes each measurement from the method (or the mean of the methods) that
 ``python -m benchmarks.measurements`` shows most accurate for it (``SOURCE``) and gives it a
 one-sigma error bar from the spread of the methods (``error_bar``, calibrated on the same
 benchmark). Writes ``out/measurements.json`` (values, error bars, sources, every method's
-values) and ``out/landmarks.png`` (the primary mesh cut at the measurement height, landmarks).
+values) and ``out/landmarks.png`` (the mesh most measurements come from, cut at the
+measurement height, with its landmarks and the fused values).
 
 All values and error bars are millimetres.
 """
@@ -44,8 +45,18 @@ BIAS = {"pred": {"length_mm": 2.3, "ball_width_mm": 2.9, "heel_width_mm": 4.6, "
 #: benchmark's RMS error of FOCUS-SfM over all its runs from predictions
 UNCHECKED = {"length_mm": 31.1, "ball_width_mm": 19.3, "heel_width_mm": 26.0, "ball_girth_mm": 45.0,
              "instep_height_mm": 23.1, "arch_height_mm": 16.2, "arch_length_mm": 41.2}
-#: the mesh whose landmarks are drawn and whose other values pass through
-PRIMARY = "sfm+o"
+#: the method a measurement without a SOURCE comes from (the photos command's default mesh)
+FALLBACK = "sfm+o"
+
+
+def primary_method(per: dict) -> str:
+    """The measured method that ``SOURCE`` names most often: its landmarks are drawn and its
+    side, axis and other values pass through (``FALLBACK``, else any, when none is there)."""
+    counts = {m: sum(m in src for src in SOURCE.values()) for m in per}
+    best = max(counts, key=lambda m: (counts[m], m == FALLBACK)) if counts else None
+    if best is None:
+        raise ValueError("measure_fuse: no mesh could be measured")
+    return best if counts[best] else (FALLBACK if FALLBACK in per else best)
 
 
 def measure_mesh(path: Path, side: str = "auto") -> dict:
@@ -112,13 +123,13 @@ def fuse(per: dict, inputs: str = "pred") -> dict:
         raise ValueError("measure_fuse: no mesh could be measured")
     values, sigmas, sources = {}, {}, {}
     for k in KEYS:
-        want = SOURCE.get(k, (PRIMARY,))
+        want = SOURCE.get(k, (FALLBACK,))
         src = [m for m in want if m in per] or list(per)
         bias = BIAS.get(inputs, {}).get(k, 0.0) if len(src) == len(want) and set(src) <= set(want) else 0.0
         values[k] = float(np.mean([per[m]["values"][k] for m in src])) - bias
         sigmas[k] = error_bar(k, per)
         sources[k] = "+".join(src)
-    primary = per.get(PRIMARY) or next(iter(per.values()))
+    primary = per[primary_method(per)]
     return {"values": values, "sigmas": sigmas, "sources": sources, "side": primary["side"]}
 
 
@@ -126,7 +137,7 @@ def to_json(per: dict, fused: dict, failed: dict | None = None) -> dict:
     """The measurements.json document: fused values at the top level (``KEY_mm``), their
     error bars (``error_bars_mm``), sources, every method's values and ``warning`` (None, or
     which mesh could not be measured and what that does to the bars)."""
-    primary = per.get(PRIMARY) or next(iter(per.values()))
+    primary = per[primary_method(per)]
     m = primary["measurements"].to_dict()
     m.update(fused["values"])
     return {**m, "error_bars_mm": fused["sigmas"], "sources": fused["sources"], "primary": primary["mesh"],
@@ -179,7 +190,7 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         doc = to_json(per, fused, failed)
         write_json_atomic(out / "measurements.json", doc, indent=2)
-        primary = per.get(PRIMARY) or next(iter(per.values()))
+        primary = per[primary_method(per)]
         shown = replace(primary["measurements"], **fused["values"])  # the primary's landmarks, fused values
         draw_landmarks(*load_foot_mesh(Path(primary["mesh"])), shown, out / "landmarks.png")
     for k in KEYS:

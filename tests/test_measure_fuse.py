@@ -133,3 +133,12 @@ def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
     assert "could not measure o" in doc["warning"] and "unchecked" in doc["warning"]
     for k in mf.KEYS:
         assert doc["error_bars_mm"][k] == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
+
+
+def test_the_landmarks_are_those_of_the_method_most_measurements_come_from():
+    per = _per({"o": _values(0.0), "sfm": _values(1.0), "sfm+o": _values(2.0)})
+    counts = {m: sum(m in s for s in mf.SOURCE.values()) for m in per}
+    assert mf.primary_method(per) == max(counts, key=counts.get)
+    rest = {m: p for m, p in per.items() if m != mf.primary_method(per)}
+    assert mf.primary_method(rest) in rest
+    assert mf.primary_method({"sfm+o": per["sfm+o"]}) == "sfm+o"
