@@ -60,11 +60,14 @@ def primary_method(per: dict) -> str:
 
 
 def measure_mesh(path: Path, side: str = "auto") -> dict:
-    """``{"values": {key: mm}, "side", "measurements": Measurements}`` of one mesh file."""
-    from reconstruct.measure import load_foot_mesh, measure
+    """``{"values": {key: mm}, "side", "measurements": Measurements}`` of one mesh file;
+    ValueError when it is not a foot in metres (``reconstruct.measure``'s checks)."""
+    from reconstruct.measure import check_plausible, check_units, load_foot_mesh, measure
 
     v, f = load_foot_mesh(Path(path))
+    check_units(v, str(path))
     m = measure(v, f, side=side)
+    check_plausible(v, m, str(path))
     return {"values": {k: float(getattr(m, k)) for k in KEYS}, "side": m.side, "measurements": m,
             "mesh": str(path)}
 

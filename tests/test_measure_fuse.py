@@ -142,3 +142,16 @@ def test_the_landmarks_are_those_of_the_method_most_measurements_come_from():
     rest = {m: p for m, p in per.items() if m != mf.primary_method(per)}
     assert mf.primary_method(rest) in rest
     assert mf.primary_method({"sfm+o": per["sfm+o"]}) == "sfm+o"
+
+
+def test_a_mesh_that_is_no_foot_in_metres_is_left_out(tmp_path):
+    from foot.mesh_io import save_mesh
+    from foot.model import default_model
+
+    v, f = default_model().posed(side="right")
+    for method, scale in (("o", 1.0), ("sfm", 1000.0), ("sfm+o", 1.0)):  # SfM in millimetres
+        (tmp_path / method).mkdir(parents=True)
+        save_mesh(tmp_path / method / "mesh.ply", v * scale, f)
+    failed = {}
+    per = mf.measure_meshes(tmp_path, failed=failed)
+    assert set(per) == {"o", "sfm+o"} and "millimetres" in failed["sfm"]
