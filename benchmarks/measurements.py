@@ -1,7 +1,8 @@
 """Foot measurements against the true mesh's: every measurement of every method, with error bars.
 
 ``python -m benchmarks.measurements [scenes=2] [views=8] [inputs=oracle,pred]
-[cameras=calibrated,sheet] [out=outputs/bench/measurements] [plot=docs/measurements_benchmark.png]``
+[cameras=calibrated,sheet] [out=outputs/bench/measurements] [plot=PNG]`` (the README's plot:
+``scenes=6 plot=docs/measurements_benchmark.png``)
 
 Scenes (``SCENES``, the first ``scenes`` of them): Blender renders (``synth.scene``, 480x640,
 ``spp`` samples, an A4 sheet under the foot, the leg in view) of the held-out scans scan_06 and
@@ -15,7 +16,8 @@ measurement from the method the table shows best, with its error bar) is added a
 
 Printed: median and max absolute error (mm) per measurement, method, cameras and inputs, and
 the fraction of true values within one error bar. Written: ``out/records.json`` (one row per
-scene, run, method and measurement: value, truth, error bar) and the plot (PNG, matplotlib).
+scene, run, method and measurement: value, truth, error bar) and the plot (PNG, matplotlib;
+default ``out/measurements.png``).
 Reconstructions are cached in ``out/runs/``; ``fresh=true`` redoes them.
 """
 from __future__ import annotations
@@ -42,7 +44,7 @@ NAMES = {"o": "FOCUS-O", "sfm": "FOCUS-SfM", "sfm+o": "hybrid", "fused": "fused"
 class BenchConfig:
     """scenes: how many of ``SCENES``; views: photos per scene; spp: Cycles samples; inputs:
     comma list of oracle, pred; cameras: comma list of calibrated, sheet; out: scenes, runs and
-    records; plot: the PNG (empty: none); fresh: redo cached reconstructions; from_records: no
+    records; plot: the PNG (empty: ``out/measurements.png``; none: no plot); fresh: redo cached reconstructions; from_records: no
     measuring, the methods' values from ``out/records.json`` and the fused ones made again."""
     scenes: int = 2
     views: int = 8
@@ -50,7 +52,7 @@ class BenchConfig:
     inputs: str = "oracle,pred"
     cameras: str = "calibrated,sheet"
     out: str = "outputs/bench/measurements"
-    plot: str = "docs/measurements_benchmark.png"
+    plot: str = ""
     fresh: bool = False
     from_records: bool = False
 
@@ -268,8 +270,8 @@ def main(argv=None) -> int:
     cal = calibrate(rows, KEYS)
     if cal:
         print_calibration(cal, KEYS)
-    if cfg.plot and rows:
-        print(f"wrote {out / 'records.json'} and {plot(rows, Path(cfg.plot))}")
+    if cfg.plot != "none" and rows:
+        print(f"wrote {out / 'records.json'} and {plot(rows, Path(cfg.plot or out / 'measurements.png'))}")
     return 0
 
 
