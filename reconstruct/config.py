@@ -131,6 +131,11 @@ class SfmConfig:
     underside's height: the model goes to the visual hull's underside where that is above
     ``sole_contact`` and onto the floor where it is near it; elsewhere the hull only lifts
     what lies below it."""
+    sole_fit_samples: int = 100
+    """sole='find' when only FOCUS-SfM runs: the fit takes this many correspondences per view
+    in place of ``optim.n_samples`` (100: half the fit's time; FOCUS-O 0.037 against 0.036 mm
+    on a FIND foot, 3.23 against 3.07 mm on the out-of-model foot). With FOCUS-O or the hybrid
+    the fit is theirs."""
     sole_seam_dist: float = 0.01
     """sole='find': SfM points farther than this from the model's nearest vertex (metres) do
     not pin it (the leg above FIND's cut, stray points)."""

@@ -161,7 +161,9 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     out: dict[str, Result] = {}
     timer = StageTimer()
     pc = oriented_points(views, cfg.sfm, rng, timer) if want_sfm else None
-    o = _focus_o(views, cfg, model, rng, StageTimer(), pc)[1] if want_fit else None
+    only_sole = not ("o" in methods or "sfm+o" in methods)  # the fit serves the sole alone
+    fcfg = replace(cfg, optim=replace(cfg.optim, n_samples=cfg.sfm.sole_fit_samples)) if only_sole else cfg
+    o = _focus_o(views, fcfg, model, rng, StageTimer(), pc)[1] if want_fit else None
     if o is not None and want_sfm and cfg.sfm.sole == "find":  # the fit is part of this SfM run
         timer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
     if want_sfm:

@@ -6,14 +6,18 @@ FIND does not fit exactly its surface lies millimetres off the SfM points. So th
 is deformed by a smooth displacement field that is pinned where the cameras saw the foot and
 interpolated (harmonically, a Laplacian solve on the mesh) across the part they did not:
 
-1. seam offsets: every SfM point is assigned to its nearest model vertex; a vertex with
-   points is *seen* and moves by their mean offset along its normal;
+1. seam offsets: every SfM point names its template point by its TOC; the model vertex
+   nearest to that template point moves by the point's offset from it (the mean over the
+   points that name it): that vertex is *seen*;
 2. the unseen vertices' displacements solve the uniform-Laplacian equation with the seen
    ones as boundary values, so the underside follows the model's shape, shifted and tilted to
-   meet the SfM surface along the seam;
-3. floor contact from the silhouettes: unseen vertices that end within ``sole_contact`` of the
-   floor, under a column the visual hull keeps at Z = 0, are pinned onto the floor and the
-   field is solved again (the foot stands on Z = 0);
+   meet the SfM surface along the seam; the seam misfit's size is interpolated the same way;
+3. the silhouettes (:func:`reconstruct.sole.column_heights`): an unseen down-facing vertex
+   below the visual hull's underside rises to it (the foot lies inside the hull); where the
+   interpolated misfit exceeds ``sole_trust`` (the model does not fit this foot there) the
+   hull's underside sets the height wherever it is above ``sole_contact`` (a view saw under
+   the foot) and the floor where the model ends within ``sole_contact`` of it; the field is
+   solved again with those vertices pinned;
 4. the deformed mesh's unseen underside is sampled (oriented points, normals outward), minus
    samples near an SfM point or outside the visual hull, and joins the points before Poisson.
 
