@@ -1,16 +1,20 @@
 """Accuracy and speed of FOCUS-SfM and FOCUS-O on exact synthetic scenes (the paper's tables).
 
-Usage: python -m benchmarks.reconstruction [--foot find|procedural] [--seed N] [--quick]
+Usage: python -m benchmarks.reconstruction [--foot find|procedural|arched] [--seed N] [--quick]
        [--out DIR] [--skip sfm,o,adam,sole,noise,ablation,cli,views]
 
 Scenes (``--foot``): ``procedural`` (default), an out-of-model foot that FIND did not generate
 (the project's procedural foot, 44k vertices / 88k faces) whose TOC is baked the way a real
-scan's is (FIND fitted to it, TOC transferred); or ``find``, a FIND foot with shape and pose
+scan's is (FIND fitted to it, TOC transferred); ``arched``, the same foot with its medial arch
+raised 20 mm (foot.shapegen.raise_arch: a high arch FIND's shape space does not reach); or
+``find``, a FIND foot with shape and pose
 coefficients drawn within +-2 std, at subdivision level 3 (128k faces). Oracle labels are
 ray-cast at 480x640 by foot.raster from ring cameras at 35 and 55 deg elevation.
-Tables: (1) SfM points and mesh at 15 (and 30) views, chamfer overall, on the seen part only
-and true surface -> mesh, seconds per stage; (2) FOCUS-O (LM default vs the paper's Adam
-schedule) and the hybrid; (3) the sole completion on / off; (4) Gaussian TOC noise of std
+Tables: (1) SfM points and mesh at 15 (and 30) views, chamfer overall, on the seen part, on
+the unseen sole (the true surface no camera sees) and true surface -> mesh, the measured arch
+height against the true mesh's, seconds per stage; (2) FOCUS-O (LM default vs the paper's Adam
+schedule) and the hybrid, split the same way; (3) the sole completions (none, flat, from the
+FIND fit) for SfM and the hybrid; (4) Gaussian TOC noise of std
 0.005 declared as the prediction's uncertainty, with the ablations of its handling; (5)
 heteroscedastic TOC and normal noise; (6) the whole ``python -m reconstruct`` command on a
 scene folder (imports, reading, eval included); (7) the number-of-views study, also drawn as
@@ -32,14 +36,19 @@ import numpy as np
 from foot.metrics import evaluate
 from foot.model import default_model
 from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
+from reconstruct.measure import measure
 from reconstruct.optim import fit_model
 from reconstruct.run import point_metrics, run_methods
-from reconstruct.sfm import mesh_from_points, oriented_points, sole_completion
+from reconstruct.sfm import oriented_points
 from reconstruct.timing import StageTimer
 from reconstruct.views import View, spread_views
 from tests.helpers.synthetic import add_noise, ring_cameras, write_scene
 
 from ._views_plot import plot
+
+
+#: --foot arched: how far foot.shapegen.raise_arch lifts the procedural foot's medial arch (m)
+ARCH_LIFT = 0.02
 
 
 def make_foot(model, foot: str, rng: np.random.Generator):
@@ -54,9 +63,11 @@ def make_foot(model, foot: str, rng: np.random.Generator):
     from foot.scans import transfer
     from foot.shapegen import out_of_model_foot, sample_factors
 
-    v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.001, faces=88000)
+    lift = ARCH_LIFT if foot == "arched" else 0.0
+    v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.001, faces=88000, arch_lift=lift)
     fit = fit_to_surface(model, v, f, "right")
-    return v, f, transfer(model, fit, v, 2)["toc"], "procedural (out-of-model) foot, TOC baked by a FIND fit"
+    what = "procedural (out-of-model) foot" + (f", medial arch raised {1000 * lift:.0f} mm" if lift else "")
+    return v, f, transfer(model, fit, v, 2)["toc"], what + ", TOC baked by a FIND fit"
 
 
 def label_scene(foot, n_views: int):
@@ -86,17 +97,35 @@ def noisy_views(views, std: float, rng: np.random.Generator):
     return out
 
 
-def run_sfm(views, gt, cfg: SfmConfig, seed: int, unseen=None, mesh: bool = True):
-    t = StageTimer()
-    pc = oriented_points(views, cfg, np.random.default_rng(seed), t)
-    row = {"points": point_metrics(pc.points, pc.normals, gt), "timer": t, "pc": pc}
-    if mesh:
-        sole = sole_completion(views, pc, cfg, t)
-        mesh_ = mesh_from_points(pc.points, pc.normals, cfg, (sole,), timer=t)
-        row["mesh"] = evaluate(mesh_, gt)
-        if unseen is not None:
-            row["seen"] = evaluate(mesh_, gt, exclude=unseen)
+def run_sfm(views, gt, cfg: SfmConfig, seed: int, unseen=None, mesh: bool = True, model=None):
+    """FOCUS-SfM as ``run_methods`` runs it (with ``model``, sole='find' runs the fit too;
+    without, the sole is flat); ``mesh=False``: the point cloud only."""
+    if not mesh:
+        t = StageTimer()
+        pc = oriented_points(views, cfg, np.random.default_rng(seed), t)
+        return {"points": point_metrics(pc.points, pc.normals, gt), "timer": t, "pc": pc}
+    w0, c0 = time.perf_counter(), time.process_time()
+    res = run_methods(views, ["sfm"], ReconConfig(sfm=cfg, seed=seed), model)["sfm"]
+    row = {"points": point_metrics(res.points, res.normals, gt), "timer": res.timer,
+           "mesh": evaluate((res.verts, res.faces), gt), "res": res,
+           "wall": time.perf_counter() - w0, "cpu": time.process_time() - c0}
+    if unseen is not None:
+        row["seen"] = evaluate((res.verts, res.faces), gt, exclude=unseen)
     return row
+
+
+def sole_cols(mesh, gt, unseen, true_arch: float):
+    """Chamfer mean on the seen part and on the unseen sole (mm), measured arch height and
+    its error against the true mesh's (mm)."""
+    from reconstruct.measure import measure
+
+    seen = evaluate(mesh, gt, exclude=unseen)["chamfer_mm"]["mean"]
+    sole = evaluate(mesh, gt, exclude=~unseen)["chamfer_mm"]["mean"]
+    try:
+        arch = measure(*mesh).arch_height_mm
+    except ValueError:
+        arch = float("nan")
+    return [f3(seen), f3(sole), f2(arch), f2(arch - true_arch)]
 
 
 def run_o(model, views, gt, pc, cfg: OptimConfig, seed: int):
@@ -109,7 +138,7 @@ def run_o(model, views, gt, pc, cfg: OptimConfig, seed: int):
 def run_hybrid(model, views, gt, seed: int, cfg: ReconConfig = ReconConfig()):
     w0 = time.perf_counter()
     hyb = run_methods(views, ["sfm+o"], replace(cfg, seed=seed), model)["sfm+o"]
-    return evaluate((hyb.verts, hyb.faces), gt), time.perf_counter() - w0
+    return evaluate((hyb.verts, hyb.faces), gt), time.perf_counter() - w0, (hyb.verts, hyb.faces)
 
 
 def table(title, head, rows):
@@ -134,46 +163,55 @@ def mesh_cols(m):
             f3(m["gt_to_pred"]["chamfer_mm"]["mean"]), f2(m["normal_deg"]["mean"])]
 
 
-def sfm_table(scenes, seed):
+def sfm_table(model, scenes, seed, true_arch):
     rows = []
     for n, (gt, views, unseen) in scenes.items():
-        r = run_sfm(views, gt, SfmConfig(), seed, unseen)
+        r = run_sfm(views, gt, SfmConfig(), seed, unseen, model=model)
         st = r["timer"].stages
-        wall = lambda *k: f2(sum(st[s]["wall_s"] for s in k))
+        wall = lambda *k: f2(sum(st[s]["wall_s"] for s in k if s in st))
+        mesh = (r["res"].verts, r["res"].faces)
         rows.append([n, r["points"]["n"], f3(r["points"]["distance_mm"]["mean"]),
                      f2(r["points"]["normal_deg"]["mean"]), *mesh_cols(r["mesh"]),
-                     f3(r["seen"]["chamfer_mm"]["mean"]), wall("sfm.match"), wall("sfm.triangulate"),
-                     wall("sfm.sole"), wall("sfm.poisson"), wall(*st)])
-    table("FOCUS-SfM on oracle labels, 480x640 (targets: mesh chamfer <= 1.5 mm, normal <= 10 deg; "
-          "wall seconds per stage)",
+                     *sole_cols(mesh, gt, unseen, true_arch), wall("sfm.match"), wall("o.fit"),
+                     wall("sfm.sole"), wall("sfm.poisson"), f2(r["wall"]), f2(r["cpu"])])
+    table(f"FOCUS-SfM on oracle labels, 480x640, sole from the FIND fit (targets: mesh chamfer <= 1.5 mm, "
+          f"normal <= 10 deg; arched foot <= 1.0 mm, unseen sole <= 2.0 mm, arch height within 2 mm of "
+          f"the true {true_arch:.1f} mm; wall seconds per stage, CPU seconds in all)",
           ["views", "points", "pts mm", "pts deg", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg",
-           "seen-part mm", "match s", "triang s", "sole s", "poisson s", "total s"], rows)
+           "seen-part mm", "unseen-sole mm", "arch mm", "arch err mm", "match s", "fit s", "sole s",
+           "poisson s", "wall s", "cpu s"], rows)
 
 
-def o_table(model, gt, views, seed, adam: bool):
+def o_table(model, gt, views, unseen, seed, adam: bool, true_arch: float):
     pc = oriented_points(views, SfmConfig(match=MatchConfig(n_samples=OptimConfig().init_samples)),
                          np.random.default_rng(seed))
     rows = []
     for name, cfg in [("lm (default)", OptimConfig())] + ([("adam 500+500", OptimConfig(solver="adam"))] if adam else []):
         r = run_o(model, views, gt, pc, cfg, seed)
-        rows.append([name, f"{r['fit'].losses['all']:.3e}", *mesh_cols(r["mesh"]), f2(r["wall"]), f2(r["cpu"])])
-    e, wall = run_hybrid(model, views, gt, seed)
-    rows.append(["sfm+o (hybrid)", "-", *mesh_cols(e), f2(wall), "-"])
+        rows.append([name, f"{r['fit'].losses['all']:.3e}", *mesh_cols(r["mesh"]),
+                     *sole_cols(r["fit"].mesh(model), gt, unseen, true_arch), f2(r["wall"]), f2(r["cpu"])])
+    e, wall, mesh = run_hybrid(model, views, gt, seed)
+    rows.append(["sfm+o (hybrid)", "-", *mesh_cols(e), *sole_cols(mesh, gt, unseen, true_arch), f2(wall), "-"])
     table("FOCUS-O and the hybrid on oracle labels, 15 views (targets: FOCUS-O <= 5 s; "
           "sfm+o <= 1.0 mm on feet FIND did not generate)",
-          ["method", "final loss", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg", "wall s", "cpu s"], rows)
+          ["method", "final loss", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg", "seen-part mm",
+           "unseen-sole mm", "arch mm", "arch err mm", "wall s", "cpu s"], rows)
 
 
-def sole_table(model, gt, views, unseen, seed):
+def sole_table(model, gt, views, unseen, seed, true_arch: float):
     rows = []
-    for name, sole in (("sfm, no sole completion", False), ("sfm + sole from the silhouettes", True)):
-        r = run_sfm(views, gt, SfmConfig(sole=sole), seed, unseen)
-        rows.append([name, *mesh_cols(r["mesh"]), f3(r["seen"]["chamfer_mm"]["mean"])])
-    for name, sole in (("sfm+o, no sole completion", False), ("sfm+o (default)", True)):
-        e, _ = run_hybrid(model, views, gt, seed, ReconConfig(sfm=SfmConfig(sole=sole)))
-        rows.append([name, *mesh_cols(e), "-"])
-    table("The unseen sole, 15 views, oracle labels", ["variant", "chamfer mm", "mesh->gt mm",
-                                                       "gt->mesh mm", "normal deg", "seen-part mm"], rows)
+    for name, sole in (("sfm, no sole completion", "none"), ("sfm + flat sole from the silhouettes", "flat"),
+                       ("sfm + sole from the FIND fit (default)", "find")):
+        r = run_sfm(views, gt, SfmConfig(sole=sole), seed, unseen, model=model)
+        mesh = (r["res"].verts, r["res"].faces)
+        rows.append([name, *mesh_cols(r["mesh"]), *sole_cols(mesh, gt, unseen, true_arch), f2(r["cpu"])])
+    for name, sole in (("sfm+o, no sole completion", "none"), ("sfm+o, flat sole", "flat"),
+                       ("sfm+o, sole from the FIND fit (default)", "find")):
+        e, _, mesh = run_hybrid(model, views, gt, seed, ReconConfig(sfm=SfmConfig(sole=sole)))
+        rows.append([name, *mesh_cols(e), *sole_cols(mesh, gt, unseen, true_arch), "-"])
+    table(f"The unseen sole, 15 views, oracle labels (true arch height {true_arch:.1f} mm)",
+          ["variant", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg", "seen-part mm",
+           "unseen-sole mm", "arch mm", "arch err mm", "cpu s"], rows)
 
 
 def noise_table(model, gt, views, seed, std: float = 0.005):
@@ -193,10 +231,10 @@ def noise_table(model, gt, views, seed, std: float = 0.005):
         r = run_sfm(noisy, gt, cfg, seed)
         rows.append([name, r["points"]["n"], f3(r["points"]["distance_mm"]["mean"]),
                      f3(r["points"]["distance_mm"]["median"]), *mesh_cols(r["mesh"])])
-    e, _ = run_hybrid(model, noisy, gt, seed)
+    e, _, _ = run_hybrid(model, noisy, gt, seed)
     rows.append(["sfm+o (hybrid)", "-", "-", "-", *mesh_cols(e)])
-    table(f"TOC noise std {std} declared as toc_std, 15 views (targets: points <= 0.25 mm, "
-          f"SfM mesh <= 2.0 mm)", ["variant", "points", "pts mean mm", "pts median mm",
+    table(f"TOC noise std {std} declared as toc_std, 15 views, SfM variants with the flat sole (no fit) "
+          f"(targets: points <= 0.25 mm, SfM mesh <= 2.0 mm)", ["variant", "points", "pts mean mm", "pts median mm",
                                    "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg"], rows)
 
 
@@ -216,7 +254,7 @@ def ablation_table(model, gt, views, seed):
     pc = run_sfm(noisy, gt, SfmConfig(), seed, mesh=False)["pc"]
     for name, cfg in [("focus-o uncertainty", OptimConfig()), ("focus-o unweighted", OptimConfig(uncertainty=False))]:
         rows.append([name, "-", "-", *mesh_cols(run_o(model, noisy, gt, pc, cfg, seed)["mesh"])])
-    table("Ablations with heteroscedastic noise, 15 views (TOC std 0.0005-0.004, normals ~4 deg)",
+    table("Ablations with heteroscedastic noise, 15 views (TOC std 0.0005-0.004, normals ~4 deg), flat sole",
           ["variant", "pts mm", "pts deg", "chamfer mm", "mesh->gt mm", "gt->mesh mm", "normal deg"], rows)
 
 
@@ -229,18 +267,29 @@ def cli_table(foot, n_views: int = 15):
         scene = write_scene(Path(tmp) / "scene", v, f, toc,
                             ring_cameras(n_views, target=target, radius=0.45, elevations=(35.0, 55.0)))
         for method in ("sfm", "o", "sfm+o"):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _child_cpu()
             subprocess.run([sys.executable, "-m", "reconstruct", f"scene={scene}", f"method={method}",
                             "inputs=oracle"], check=True, capture_output=True)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, _child_cpu() - c0
             timing = json.loads((scene / "recon" / method / "timing.json").read_text())
             metrics = json.loads((scene / "recon" / method / "metrics.json").read_text())
             st = timing["stages"]
-            rows.append([method, f2(wall), f2(st["eval"]["wall_s"]), f2(st["load"]["wall_s"]),
-                         f2(timing["total"]["wall_s"]), f3(metrics["mesh"]["chamfer_mm"]["mean"])])
+            fit = st.get("o.fit", {}).get("cpu_s")
+            rows.append([method, f2(wall), f2(cpu), "-" if fit is None else f2(fit), f2(st["eval"]["wall_s"]),
+                         f2(st["load"]["wall_s"]), f2(timing["total"]["wall_s"]),
+                         f3(metrics["mesh"]["chamfer_mm"]["mean"])])
     table(f"python -m reconstruct method=M inputs=oracle, {n_views} views, {len(f)}-face ground truth "
           f"(targets: sfm <= 4 s wall including imports and eval, eval <= 1.5 s)",
-          ["method", "process wall s", "eval s", "load s", "stages s", "chamfer mm"], rows)
+          ["method", "process wall s", "process cpu s", "fit cpu s", "eval s", "load s", "stages s",
+           "chamfer mm"], rows)
+
+
+def _child_cpu() -> float:
+    """CPU seconds (user + system) of this process's finished children so far."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def views_study(model, foot, seed, out: Path, counts=(3, 5, 10, 15, 20, 30)):
@@ -249,8 +298,9 @@ def views_study(model, foot, seed, out: Path, counts=(3, 5, 10, 15, 20, 30)):
     rows, curves = [], {"sfm": [], "o": []}
     for n in counts:
         vs = [views30[i] for i in spread_views(cams, n)]
-        r = run_sfm(vs, gt, SfmConfig(), seed)
-        o = run_o(model, vs, gt, r["pc"], OptimConfig(), seed)
+        r = run_sfm(vs, gt, SfmConfig(), seed, model=model)
+        pc = oriented_points(vs, SfmConfig(), np.random.default_rng(seed))
+        o = run_o(model, vs, gt, pc, OptimConfig(), seed)
         curves["sfm"].append(r["mesh"]["chamfer_mm"]["mean"])
         curves["o"].append(o["mesh"]["chamfer_mm"]["mean"])
         rows.append([n, r["points"]["n"], f3(curves["sfm"][-1]), f3(curves["o"][-1]), f2(o["wall"])])
@@ -265,8 +315,8 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="15-view tables only (no 30 views, no views study)")
     ap.add_argument("--skip", default="", help="comma list of parts to skip: sfm,o,adam,sole,noise,ablation,cli,views")
     ap.add_argument("--out", type=Path, default=Path("outputs/bench"), help="folder for the PNG plot")
-    ap.add_argument("--foot", choices=["procedural", "find"], default="procedural",
-                    help="an out-of-model procedural foot, or a FIND foot no scan uses")
+    ap.add_argument("--foot", choices=["procedural", "arched", "find"], default="procedural",
+                    help="an out-of-model procedural foot, the same with a raised arch, or a FIND foot no scan uses")
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     model = default_model()
@@ -279,9 +329,10 @@ def main(argv=None) -> None:
     if not args.quick:
         views30, _, unseen30 = label_scene(foot, 30)
         scenes[30] = (gt, views30, unseen30)
-    parts = [("sfm", lambda: sfm_table(scenes, args.seed)),
-             ("o", lambda: o_table(model, gt, views15, args.seed, adam="adam" not in skip)),
-             ("sole", lambda: sole_table(model, gt, views15, unseen, args.seed)),
+    true_arch = measure(v, f).arch_height_mm
+    parts = [("sfm", lambda: sfm_table(model, scenes, args.seed, true_arch)),
+             ("o", lambda: o_table(model, gt, views15, unseen, args.seed, "adam" not in skip, true_arch)),
+             ("sole", lambda: sole_table(model, gt, views15, unseen, args.seed, true_arch)),
              ("noise", lambda: noise_table(model, gt, views15, args.seed)),
              ("ablation", lambda: ablation_table(model, gt, views15, args.seed)),
              ("cli", lambda: cli_table(foot)),
