@@ -44,9 +44,11 @@ class PhotoBenchArgs:
     size (the next sizes take seed + 1, ...; training sets use seeds below 1000);
     data: where the renders are kept; textures: held-out floor photos; out: results;
     spread: also measure the plain network's quarter-turn spread (4 more passes per image);
-    grid_rows: images in each picture grid."""
+    grid_rows: images in each picture grid; upright: shard folders scored apart, as a second
+    set (e.g. the upright held-out renders of the README's full-frame numbers; missing ones
+    are skipped)."""
     ckpts: tuple[str, ...] = ("models/foot_predictor.ckpt",)
-    turns: tuple[int, ...] = (1, 4)
+    turns: tuple[str, ...] = ("1", "4", "4 best")
     n: int = 32
     sizes: tuple[tuple[int, int], ...] = ((480, 640), (768, 1024))
     seed: int = 9100
@@ -55,6 +57,7 @@ class PhotoBenchArgs:
     out: str = "outputs/bench/photo_like"
     spread: bool = True
     grid_rows: int = 6
+    upright: tuple[str, ...] = ("data/heldout640_old",)
 
 
 def render(folder: Path, size: tuple[int, int], n: int, seed: int, textures: str) -> None:
@@ -78,7 +81,8 @@ def iou(prob: torch.Tensor, mask: torch.Tensor) -> float:
 
 
 @torch.no_grad()
-def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: int) -> tuple[dict, np.ndarray]:
+def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: int,
+          mode: str = "fuse") -> tuple[dict, np.ndarray]:
     """Metrics of one checkpoint at one turn setting over ``folders``, and its grid."""
     ckpt = load_checkpoint(ckpt_path)
     model = model_from_checkpoint(ckpt, ckpt_path).eval()
@@ -88,7 +92,7 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
     for folder in folders:
         for img, lab in samples(str(folder), set(HELD_OUT_SCANS)):
             t0 = time.perf_counter()
-            out = predict_raw(model, img, long_side, cpu, crop=crop, turns=turns)
+            out = predict_raw(model, img, long_side, cpu, crop=crop, turns=turns, turn_mode=mode)
             seconds += time.perf_counter() - t0
             acc.add(out, lab)
             ious.append(iou(torch.sigmoid(out["mask_logit"]), lab["mask"]))
@@ -97,7 +101,8 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
             if len(pictures) < rows:
                 pictures.append(picture_row(img, out, lab))
     m = {**acc.result(), "iou_per_image_median": float(np.nanmedian(ious)), "n_images": len(ious),
-         "seconds_per_image": seconds / max(len(ious), 1), "turns": turns, "step": int(ckpt["step"])}
+         "seconds_per_image": seconds / max(len(ious), 1), "turns": turns if turns == 1 else f"{turns} {mode}",
+         "step": int(ckpt["step"])}
     if spreads:
         m.update(turn_spread_median=float(np.median(spreads)), turn_spread_mean=float(np.mean(spreads)))
     return m, grid(pictures)
@@ -140,19 +145,22 @@ def main(argv: list[str] | None = None) -> None:
         folder = Path(args.data) / f"{size[0]}x{size[1]}"
         render(folder, tuple(size), args.n, args.seed + i, args.textures)
         folders.append(folder)
-    lines = ["| checkpoint | turns | IoU (pooled) | IoU (median image) | TOC median | normal median (deg) | "
+    lines = ["| set | checkpoint | turns | IoU (pooled) | IoU (median image) | TOC median | normal median (deg) | "
              "in 1 / 2 sigma | side right | quarter-turn IoU spread (median) | s / image |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    sets = {"photo-like": folders, **{Path(f).name: [Path(f)] for f in args.upright if Path(f).is_dir()}}
     results = []
-    for ck in args.ckpts:
-        for turns in args.turns:
-            m, picture = score(ck, folders, turns, args.spread, args.grid_rows)
-            name = Path(ck).stem
-            spread = f"{m['turn_spread_median']:.3f}" if "turn_spread_median" in m else "-"
-            lines.append(ROW.format(name=name, spread=spread, **m))
-            print(lines[-1], flush=True)
-            results.append({"ckpt": ck, **m})
-            save_png(out / f"grid_{name}_t{turns}.png", picture)
+    for set_name, set_folders in sets.items():
+        for ck in args.ckpts:
+            for setting in args.turns:
+                turns, mode = (str(setting).split() + ["fuse"])[:2]
+                m, picture = score(ck, set_folders, int(turns), args.spread, args.grid_rows, mode)
+                name = Path(ck).stem if Path(ck).stem != "last" else Path(ck).parent.name
+                spread = f"{m['turn_spread_median']:.3f}" if "turn_spread_median" in m else "-"
+                lines.append(f"| {set_name} " + ROW.format(name=name, spread=spread, **m))
+                print(lines[-1], flush=True)
+                results.append({"set": set_name, "ckpt": ck, **m})
+                save_png(out / f"grid_{set_name}_{name}_t{turns}{mode}.png", picture)
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "results.json").write_text(json.dumps(results, indent=1))
     print("\n".join(lines))

@@ -41,6 +41,17 @@ def _maps(toc, logvar, logit=3.0):
             "toc_logvar": torch.full((1, 3, 2, 2), logvar), "normal": n, "kappa": torch.full(shape, 5.0)}
 
 
+def test_best_keeps_the_surest_turn_per_image():
+    from train.turns import surest
+    sure, unsure = _maps(0.2, np.log(1e-4)), _maps(0.8, np.log(1e-2))
+    both = {k: torch.cat([sure[k], unsure[k]]) for k in sure}  # image 0 sure, image 1 not
+    swapped = {k: torch.cat([unsure[k], sure[k]]) for k in sure}
+    best = surest([both, swapped])
+    assert torch.allclose(best["toc"], torch.full_like(best["toc"], 0.2))  # each image's sure pass
+    with pytest.raises(ValueError, match="fuse or best"):
+        predict_turned(lambda x: sure, torch.zeros(1, 3, 2, 2), 4, mode="vote")
+
+
 def test_fusion_weights_by_uncertainty_and_widens_on_disagreement():
     sure, unsure = _maps(0.2, np.log(1e-4)), _maps(0.8, np.log(1e-2))
     f = fuse([sure, unsure])
@@ -61,9 +72,9 @@ def test_four_turns_make_the_prediction_turn_with_the_image():
     model = FootNet(ModelConfig(widths=(8, 12, 16), norm="group")).eval()
     img = np.random.default_rng(0).random((64, 64, 3)).astype(np.float32)
     turned = np.ascontiguousarray(np.rot90(img, 1, axes=(0, 1)))
-    for turns, equal in ((4, True), (1, False)):
-        a = predict_batch(model, [img], 64, torch.device("cpu"), turns=turns)[0]
-        b = predict_batch(model, [turned], 64, torch.device("cpu"), turns=turns)[0]
+    for turns, mode, equal in ((4, "fuse", True), (4, "best", True), (1, "fuse", False)):
+        a = predict_batch(model, [img], 64, torch.device("cpu"), turns=turns, turn_mode=mode)[0]
+        b = predict_batch(model, [turned], 64, torch.device("cpu"), turns=turns, turn_mode=mode)[0]
         mask_close = np.allclose(np.rot90(a["mask"], 1), b["mask"], atol=1e-4)
         assert mask_close == equal
         if equal:

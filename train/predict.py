@@ -13,8 +13,9 @@ foot.exr): ``mask`` probability, ``toc`` (0 where mask < ``threshold``), ``toc_s
 ``normal`` (unit, OpenCV camera frame; 0 off the foot), ``normal_unc`` (expected angular
 error, degrees), all floats, and with a footedness head ``left`` (the per-pixel probability
 of a left foot; ``predict.json`` gives each image's ``left_prob``, pooled over the mask).
-``turns=4`` predicts each image at the four quarter turns and fuses them by the predicted
-uncertainty (train.turns); ``turns=2`` at 0 and 180 degrees. PNG previews go to ``OUT/previews/NAME.png``; the settings and
+By default each image is predicted at the four quarter turns and the surest turn is kept
+(``turns=4 turn_mode=best``; ``turn_mode=fuse`` fuses them per pixel by the predicted
+uncertainty, ``turns=1`` predicts the image as it is; train.turns). PNG previews go to ``OUT/previews/NAME.png``; the settings and
 checkpoint facts to ``OUT/predict.json``. A checkpoint trained on foot crops
 (``aug.foot_crop_p > 0``) gets a second pass on the crop around the first pass's mask, at
 the training size (train.refine; ``refine=false`` turns it off).
@@ -66,7 +67,10 @@ class PredictConfig:
     channels_last: NHWC memory layout (faster on CPU). refine: second pass on a crop around
     the first pass's mask, at the training size (train.refine); None = when the checkpoint
     was trained on foot crops (aug.foot_crop_p > 0). turns: 1 (off), 2 or 4 test-time quarter
-    turns, fused per pixel (train.turns)."""
+    turns, fused per pixel (turn_mode=fuse) or the surest per image kept (best) (train.turns).
+    The default, the surest of 4, is what benchmarks.photo_like supports for the shipped
+    checkpoint (README): on photo-like renders IoU 0.54 -> 0.59, TOC median 0.25 -> 0.12,
+    normal 29 -> 21 deg; on upright ones no loss (IoU 0.80 -> 0.81); about 4x the time."""
     ckpt: Optional[str] = None
     scene: Optional[str] = None
     images: Optional[str] = None
@@ -80,7 +84,8 @@ class PredictConfig:
     previews: bool = True
     channels_last: bool = True
     refine: Optional[bool] = None
-    turns: int = 1
+    turns: int = 4
+    turn_mode: str = "best"
 
 
 def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tuple[int, int], AugConfig]]:
@@ -133,26 +138,28 @@ def full_frame(model: FootNet, x: torch.Tensor, long_side: int, device: torch.de
 @torch.no_grad()
 def predict_raw(model: FootNet, x: torch.Tensor, long_side: int, device: torch.device, amp: bool = True,
                 threshold: float = 0.5, channels_last: bool = False,
-                crop: Optional[tuple[tuple[int, int], AugConfig]] = None, turns: int = 1) -> dict[str, torch.Tensor]:
+                crop: Optional[tuple[tuple[int, int], AugConfig]] = None, turns: int = 1,
+                turn_mode: str = "fuse") -> dict[str, torch.Tensor]:
     """Images (B, 3, H, W) display sRGB -> raw head maps (B, C, H, W) at the image size:
     the full frame, refined on foot crops with ``crop`` ((h, w), aug: train.refine), over
-    ``turns`` test-time quarter turns fused per pixel (train.turns)."""
+    ``turns`` test-time quarter turns fused per pixel or the surest one kept (``turn_mode``,
+    train.turns)."""
 
     def one_pass(xk: torch.Tensor) -> dict[str, torch.Tensor]:
         raw = full_frame(model, xk, long_side, device, amp, channels_last)
         return raw if crop is None else refine(model, xk, raw, crop[0], crop[1], threshold, amp, channels_last)
 
-    return predict_turned(one_pass, x, turns)
+    return predict_turned(one_pass, x, turns, turn_mode)
 
 
 def predict_batch(model: FootNet, images: list[np.ndarray], long_side: int,
                   device: torch.device, amp: bool = True, threshold: float = 0.5,
                   channels_last: bool = False, crop: Optional[tuple[tuple[int, int], AugConfig]] = None,
-                  turns: int = 1) -> list[dict]:
+                  turns: int = 1, turn_mode: str = "fuse") -> list[dict]:
     """Images (H, W, 3) of one size -> per image maps at that size (see module doc and
     :func:`predict_raw`)."""
     x = torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).to(device)
-    raw = predict_raw(model, x, long_side, device, amp, threshold, channels_last, crop, turns)
+    raw = predict_raw(model, x, long_side, device, amp, threshold, channels_last, crop, turns, turn_mode)
     return [maps_of(raw, i, threshold) for i in range(len(images))]
 
 
@@ -273,6 +280,8 @@ def run_predict(cfg: PredictConfig) -> dict:
         model = model.to(memory_format=torch.channels_last)
     if cfg.turns not in (1, 2, 4):
         raise PredictError(f"turns must be 1, 2 or 4, got {cfg.turns}")
+    if cfg.turn_mode not in ("fuse", "best"):
+        raise PredictError(f"turn_mode must be fuse or best, got {cfg.turn_mode!r}")
     long_side = cfg.long_side or max(ckpt.get("train_size", [256, 192]))
     crop = crop_setting(ckpt, cfg.refine)
     t0 = time.perf_counter()
@@ -303,7 +312,7 @@ def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, dev
         for i in range(0, len(items), cfg.batch_size):
             chunk = items[i:i + cfg.batch_size]
             preds = predict_batch(model, [im for _, im in chunk], long_side, device, cfg.amp,
-                                  cfg.threshold, cfg.channels_last, crop, cfg.turns)
+                                  cfg.threshold, cfg.channels_last, crop, cfg.turns, cfg.turn_mode)
             for (name, img), maps in zip(chunk, preds):
                 if "left_prob" in maps:
                     sides[name] = maps.pop("left_prob")

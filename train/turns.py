@@ -15,6 +15,10 @@ Fusion, per pixel, over the turns k with mask probabilities p_k:
 - normal: weights ``b_k ~ p_k kappa_k``, the unit mean direction; kappa is the weighted
   mean kappa times the mean resultant length (disagreement lowers it);
 - side_logit: the mean.
+
+``mode="best"`` keeps instead, per image, the one turn whose prediction is surest: the
+lowest median TOC sigma over its foot pixels (mask probability >= 0.5); for a network that
+knows only upright feet this turns the photo the way training showed it.
 """
 from __future__ import annotations
 
@@ -68,11 +72,26 @@ def fuse(passes: list[Maps], eps: float = 1e-6) -> Maps:
     return out
 
 
-def predict_turned(predict: Callable[[torch.Tensor], Maps], images: torch.Tensor, turns: int) -> Maps:
-    """Fused maps of ``images`` (B, 3, H, W) over the first ``turns`` (1, 2 or 4) quarter
-    turns (1: the plain prediction; 2: 0 and 180 deg). ``predict`` maps images to maps at
-    their own size."""
+def surest(passes: list[Maps]) -> Maps:
+    """Per image, the pass with the lowest median TOC sigma over its foot pixels."""
+    def spread(m: Maps) -> torch.Tensor:  # (B,) median sigma on the foot, inf without one
+        fg = torch.sigmoid(m["mask_logit"][:, 0]) >= 0.5
+        sig = torch.exp(0.5 * m["toc_logvar"]).mean(1)
+        return torch.stack([sig[i][fg[i]].median() if fg[i].any() else sig.new_tensor(float("inf"))
+                            for i in range(sig.shape[0])])
+    best = torch.stack([spread(m) for m in passes]).argmin(0)  # (B,)
+    return {k: torch.stack([passes[int(j)][k][i] for i, j in enumerate(best)]) for k in passes[0]}
+
+
+def predict_turned(predict: Callable[[torch.Tensor], Maps], images: torch.Tensor, turns: int,
+                   mode: str = "fuse") -> Maps:
+    """Maps of ``images`` (B, 3, H, W) over the first ``turns`` (1, 2 or 4) quarter turns
+    (1: the plain prediction; 2: 0 and 180 deg), fused per pixel (``mode="fuse"``) or the
+    surest turn per image (``"best"``). ``predict`` maps images to maps at their own size."""
     if turns not in (1, 2, 4):
         raise ValueError(f"turns must be 1, 2 or 4, got {turns}")
+    if mode not in ("fuse", "best"):
+        raise ValueError(f"turn mode must be fuse or best, got {mode!r}")
     ks = {1: (0,), 2: (0, 2), 4: (0, 1, 2, 3)}[turns]
-    return fuse([turn_back(predict(torch.rot90(images, k, dims=(2, 3))), k) for k in ks])
+    passes = [turn_back(predict(torch.rot90(images, k, dims=(2, 3))), k) for k in ks]
+    return fuse(passes) if mode == "fuse" or len(passes) == 1 else surest(passes)
