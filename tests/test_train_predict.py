@@ -44,9 +44,9 @@ def _images(folder, rng):
 def test_round_trip_writes_valid_float_exrs(ckpt, tmp_path):
     _images(tmp_path / "img", np.random.default_rng(0))
     out = tmp_path / "out"
-    # refine=False: the first pass alone, so the training-size image must equal the network
+    # refine=False, turns=1: the first pass alone, so the training-size image must equal the network
     summary = run_predict(PredictConfig(ckpt=ckpt, images=str(tmp_path / "img"), out=str(out),
-                                        batch_size=2, device="cpu", refine=False))
+                                        batch_size=2, device="cpu", refine=False, turns=1))
     assert summary["n_images"] == 5 and (out / "predict.json").is_file()
     assert summary["refine"] is False
     for p in sorted((tmp_path / "img").iterdir()):
