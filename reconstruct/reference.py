@@ -156,7 +156,7 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
     side, s, R, t, rms = foot_similarity(posed.cameras, views, model, cfg, rng,
-                                         max_reproj_px=cfg.heading_reproj_px)
+                                         max_reproj_px=cfg.heading_reproj_px, on_floor=True)
     Rz, shift = heading_only(s, R, t)
     cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
     frame = {"side": side, **side_report(views, cfg), "scale": 1.0, "rms_m": rms,

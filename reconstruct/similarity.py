@@ -17,11 +17,27 @@ def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.nda
     return s, R, mu_d - s * R @ mu_s
 
 
-def robust_similarity(src: np.ndarray, dst: np.ndarray, rounds: int = 3):
-    """:func:`umeyama` with trimming of pairs beyond 3 median residuals -> (s, R, t, rms)."""
+def umeyama_yaw(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity dst ~ s Rz src + t whose rotation turns about Z only (both
+    point sets (N, 3) stand on the same floor, Z up) -> (s, Rz (3, 3), t (3,)). Unlike
+    :func:`umeyama` it cannot turn a shape upside down, so a foot and its mirror image stay apart."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    c = (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]).sum()
+    d = (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum()
+    yaw = np.arctan2(d, c)
+    R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    s = float((b * (a @ R.T)).sum() / (a ** 2).sum())
+    return s, R, mu_d - s * R @ mu_s
+
+
+def robust_similarity(src: np.ndarray, dst: np.ndarray, rounds: int = 3, yaw_only: bool = False):
+    """:func:`umeyama` (or :func:`umeyama_yaw` with ``yaw_only``) with trimming of pairs
+    beyond 3 median residuals -> (s, R, t, rms)."""
+    fit = umeyama_yaw if yaw_only else umeyama
     keep = np.ones(len(src), bool)
     for _ in range(rounds):
-        s, R, t = umeyama(src[keep], dst[keep])
+        s, R, t = fit(src[keep], dst[keep])
         res = np.linalg.norm(src @ R.T * s + t - dst, axis=1)
         keep = res <= 3 * np.median(res) + 1e-9
     return s, R, t, float(np.sqrt(np.mean(res[keep] ** 2)))

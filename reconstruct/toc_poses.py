@@ -220,11 +220,14 @@ def predicted_side(views: list[View], min_prob: float) -> tuple[str | None, dict
 
 def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseConfig,
                     rng: np.random.Generator, tracks: Tracks | None = None,
-                    max_reproj_px: float | None = None):
+                    max_reproj_px: float | None = None, on_floor: bool = False):
     """(side, s, R, t, rms_m): the trimmed similarity ``x' = s R x + t`` that maps the TOC
     tracks triangulated with ``cameras`` (those reprojecting within ``max_reproj_px``,
     default ``cfg.max_reproj_px``) onto the mean FIND foot at their TOCs, of the side the
-    predictor names (:func:`predicted_side`), else of the side that fits better."""
+    predictor names (:func:`predicted_side`), else of the side that fits better.
+    ``on_floor``: the cameras' frame already has the floor at Z = 0 (a board or sheet), so R
+    turns about Z only: a coarse TOC then cannot fit a foot's mirror image by turning it
+    upside down."""
     from .similarity import robust_similarity  # noqa: PLC0415
 
     if tracks is None:
@@ -243,7 +246,7 @@ def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseCo
     named, _ = predicted_side(views, cfg.side_min_prob)
     for side in (named,) if named else ("right", "left"):
         target = dst * np.array([1.0, model.mirror_sign(side), 1.0])
-        s, R, t, rms = robust_similarity(X[ok], target)
+        s, R, t, rms = robust_similarity(X[ok], target, yaw_only=on_floor)
         if best is None or rms / s < best[4] / best[1]:
             best = (side, s, R, t, rms)
     return best

@@ -106,3 +106,23 @@ def test_predicted_side_names_the_foot_when_sure():
     assert predicted_side([view(0.6), view(0.5)], 0.7)[0] is None  # not sure: the TOC fit decides
     side, ev = predicted_side([view(None)], 0.7)
     assert side is None and ev["p_left"] is None
+
+
+def test_yaw_only_similarity_recovers_a_turn_and_keeps_mirror_images_apart():
+    """umeyama_yaw finds scale, heading and shift exactly; a foot-like shape (a wedge:
+    tall at the heel, one side taller) is not fitted by its mirror image once the rotation
+    must keep the floor."""
+    import numpy as np
+    from reconstruct.similarity import robust_similarity, umeyama_yaw
+    rng = np.random.default_rng(0)
+    x = rng.uniform([0, -0.05, 0], [0.26, 0.05, 1], (2000, 3))
+    x[:, 2] *= 0.09 * (1 - x[:, 0] / 0.3) * (1 + 0.5 * (x[:, 1] > 0.02))  # height falls to the toes, one side taller
+    yaw = 0.7
+    Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    y = 1.05 * x @ Rz.T + [0.1, -0.2, 0.0]
+    s, R, t = umeyama_yaw(x, y)
+    assert abs(s - 1.05) < 1e-9 and np.allclose(R, Rz) and np.allclose(t, [0.1, -0.2, 0.0])
+    mirror = y * [1.0, -1.0, 1.0]
+    _, _, _, rms_floor = robust_similarity(x, mirror, yaw_only=True)
+    _, _, _, rms_same = robust_similarity(x, y, yaw_only=True)
+    assert rms_same < 1e-9 and rms_floor > 0.004
