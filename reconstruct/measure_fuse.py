@@ -25,26 +25,27 @@ KEYS = ("length_mm", "ball_width_mm", "heel_width_mm", "ball_girth_mm", "instep_
 METHODS = ("o", "sfm", "sfm+o")
 
 #: Calibrated by ``python -m benchmarks.measurements`` (its calibration table, leave-one-scan-out
-#: on the held-out scans scan_06 / scan_07 with the shipped predictor; redo it for another one).
+#: on the held-out scans scan_06 / scan_07 with the shipped predictor, reconstructions of commit
+#: 3d1e860; redo it when the predictor or a reconstruction changes).
 #: The methods each measurement is taken from (their mean):
-SOURCE = {"length_mm": ("o",), "ball_width_mm": ("o", "sfm"), "heel_width_mm": ("o",),
+SOURCE = {"length_mm": ("sfm+o",), "ball_width_mm": ("sfm",), "heel_width_mm": ("sfm",),
           "ball_girth_mm": ("o",), "instep_height_mm": ("o",), "arch_height_mm": ("o",),
-          "arch_length_mm": ("o", "sfm")}
+          "arch_length_mm": ("sfm+o",)}
 #: error bar (mm, one sigma) = sqrt(FLOOR ** 2 + (SCALE * spread) ** 2), spread = the std of
 #: the two independent estimates (FOCUS-O and FOCUS-SfM; the hybrid is SfM's points again);
 #: FLOOR is what the benchmark's source keeps when they agree
-FLOOR = {"length_mm": 2.3, "ball_width_mm": 7.3, "heel_width_mm": 4.9, "ball_girth_mm": 8.8,
-         "instep_height_mm": 1.0, "arch_height_mm": 3.8, "arch_length_mm": 1.4}
+FLOOR = {"length_mm": 5.8, "ball_width_mm": 3.5, "heel_width_mm": 2.7, "ball_girth_mm": 8.7,
+         "instep_height_mm": 1.0, "arch_height_mm": 3.5, "arch_length_mm": 5.2}
 SCALE = 0.25
 #: what the source measures too much (mm, median over the benchmark's runs), taken off; by
 #: the reconstruction's inputs (predictions are what photos give; oracle labels need none)
-BIAS = {"pred": {"length_mm": 2.3, "ball_width_mm": 2.9, "heel_width_mm": 4.6, "ball_girth_mm": 20.7,
-                 "instep_height_mm": 8.5, "arch_height_mm": -0.5, "arch_length_mm": -15.5},
+BIAS = {"pred": {"length_mm": -3.6, "ball_width_mm": 0.7, "heel_width_mm": -7.1, "ball_girth_mm": 20.7,
+                 "instep_height_mm": 8.5, "arch_height_mm": -0.5, "arch_length_mm": -3.4},
         "oracle": {k: 0.0 for k in KEYS}}
 #: the spread (mm) assumed when only one of the two is measured (a fit that failed): the
 #: benchmark's RMS error of FOCUS-SfM over all its runs from predictions
-UNCHECKED = {"length_mm": 31.1, "ball_width_mm": 19.3, "heel_width_mm": 26.0, "ball_girth_mm": 45.0,
-             "instep_height_mm": 23.1, "arch_height_mm": 16.2, "arch_length_mm": 41.2}
+UNCHECKED = {"length_mm": 4.9, "ball_width_mm": 4.2, "heel_width_mm": 7.0, "ball_girth_mm": 18.0,
+             "instep_height_mm": 10.4, "arch_height_mm": 14.2, "arch_length_mm": 13.3}
 #: the method a measurement without a SOURCE comes from (the photos command's default mesh)
 FALLBACK = "sfm+o"
 

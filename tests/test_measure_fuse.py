@@ -55,7 +55,9 @@ def test_the_benchmarks_bias_is_taken_off_predictions_only(monkeypatch):
 def test_fuse_falls_back_to_the_methods_present():
     only = _per({"sfm+o": _values(5.0)})
     fused = mf.fuse(only)
-    assert fused["values"] == only["sfm+o"]["values"]
+    for k in mf.KEYS:  # the source's bias only where the hybrid is the source
+        bias = mf.BIAS["pred"][k] if mf.SOURCE[k] == ("sfm+o",) else 0.0
+        assert fused["values"][k] == pytest.approx(only["sfm+o"]["values"][k] - bias)
     assert all(s == "sfm+o" for s in fused["sources"].values())
     assert all(fused["sigmas"][k] >= np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]) - 1e-9 for k in mf.KEYS)
     with pytest.raises(ValueError, match="no mesh"):
