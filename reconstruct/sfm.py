@@ -88,7 +88,8 @@ def sole_completion(views: list[View], pc: PointCloud, cfg: SfmConfig,
 
     ``cfg.sole``: 'find' deforms the fitted model's :class:`reconstruct.sole_model.ModelSurface`
     ``surface`` to the seam (:mod:`reconstruct.sole_model`; without one it falls back to
-    'flat'), 'flat' takes the visual hull's underside (:mod:`reconstruct.sole`), 'none' none.
+    'flat', as it does when no SfM point names a model vertex), 'flat' takes the visual
+    hull's underside (:mod:`reconstruct.sole`), 'none' none.
     """
     if cfg.sole == "none":
         return np.zeros((0, 3)), np.zeros((0, 3))
@@ -96,8 +97,10 @@ def sole_completion(views: list[View], pc: PointCloud, cfg: SfmConfig,
         if cfg.sole == "find" and surface is not None:
             from .sole_model import model_sole_points
 
-            return model_sole_points(views, pc.points, pc.tracks.toc, surface, cfg,
+            sole = model_sole_points(views, pc.points, pc.tracks.toc, surface, cfg,
                                      rng or np.random.default_rng(0))
+            if sole is not None:
+                return sole
         return underside_points(views, pc.points, cfg)
 
 

@@ -73,7 +73,7 @@ def seam_offsets(surf: ModelSurface, points: np.ndarray, toc: np.ndarray,
     idx, delta = idx[ok], delta[ok]
     n = len(surf.verts)
     count = np.bincount(idx, minlength=n)
-    offset = np.stack([np.bincount(idx, weights=delta[:, k], minlength=n) for k in range(3)], 1)
+    offset = np.stack([np.bincount(idx, weights=delta[:, k], minlength=n) for k in range(3)], 1).astype(float)
     seen = count > 0
     offset[seen] /= count[seen][:, None]
     return seen, offset
@@ -105,9 +105,12 @@ def harmonic_fill(lap: sparse.csr_matrix, fixed: np.ndarray, values: np.ndarray)
 def deform_to_seam(surf: ModelSurface, points: np.ndarray, toc: np.ndarray, views: list[View],
                    cfg: SfmConfig) -> tuple[np.ndarray, np.ndarray]:
     """Steps 1-3 of the module doc: the model mesh deformed to meet the SfM ``points``
-    (N, 3, with TOCs ``toc`` (N, 3)) and the floor. Returns ``(verts (V, 3), seen (V,) bool)``."""
+    (N, 3, with TOCs ``toc`` (N, 3)) and the floor. Returns ``(verts (V, 3), seen (V,) bool)``,
+    or None when no point names a model vertex (nothing to pin the model to)."""
     verts = surf.verts
     seen, offset = seam_offsets(surf, points, toc, max_offset=cfg.sole_seam_dist)
+    if not seen.any():
+        return None
     lap = uniform_laplacian(len(verts), surf.faces)
     field = harmonic_fill(lap, seen, np.concatenate([offset, np.linalg.norm(offset, axis=1)[:, None]], 1))
     d, misfit = field[:, :3], field[:, 3]
@@ -140,7 +143,7 @@ def _hull_pins(v: np.ndarray, f: np.ndarray, unseen: np.ndarray, untrusted: np.n
 
 
 def model_sole_points(views: list[View], points: np.ndarray, toc: np.ndarray, surf: ModelSurface,
-                      cfg: SfmConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+                      cfg: SfmConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray] | None:
     """Oriented points of the unseen underside from the fitted model surface (module doc).
 
     Args:
@@ -152,11 +155,15 @@ def model_sole_points(views: list[View], points: np.ndarray, toc: np.ndarray, su
         points (S, 3) and unit outward normals (S, 3): samples every ``sole_spacing`` of
         the deformed model's faces whose corners are all unseen and whose centroid lies below
         ``sole_model_height``, without those within ``sole_keep`` of an SfM point or outside
-        the visual hull.
+        the visual hull; None when no SfM point names a model vertex (the caller then takes
+        the silhouettes' sole).
     """
     if len(points) < 3:
         return np.zeros((0, 3)), np.zeros((0, 3))
-    dv, seen = deform_to_seam(surf, points, toc, views, cfg)
+    deformed = deform_to_seam(surf, points, toc, views, cfg)
+    if deformed is None:
+        return None
+    dv, seen = deformed
     f = surf.faces
     pick = ~seen[f].any(1) & (dv[f][:, :, 2].mean(1) < cfg.sole_model_height)
     if not pick.any():

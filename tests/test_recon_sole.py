@@ -169,3 +169,14 @@ def test_sole_modes_and_the_old_booleans():
     assert SfmConfig(sole=True).sole == "flat"
     with pytest.raises(ValueError, match="sfm.sole"):
         SfmConfig(sole="plane")
+
+
+def test_seam_offsets_without_a_matching_point_are_float_and_unseen():
+    """No SfM point names a model vertex (all TOCs far from the template): nothing is seen,
+    the offsets are floats (no integer division), and the model sole declines (None)."""
+    import numpy as np
+    from reconstruct.sole_model import ModelSurface, seam_offsets
+    verts = np.random.default_rng(0).random((20, 3))
+    surf = ModelSurface(verts, np.array([[0, 1, 2]]), verts.copy(), np.ones(3))
+    seen, offset = seam_offsets(surf, np.zeros((4, 3)), np.full((4, 3), 50.0))
+    assert not seen.any() and offset.dtype == np.float64 and not offset.any()
