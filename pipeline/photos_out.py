@@ -127,7 +127,7 @@ def keep_logs(stage: Path, failed: Path) -> None:
     if (stage / "logs").is_dir():
         shutil.rmtree(failed, ignore_errors=True)
         failed.mkdir(parents=True, exist_ok=True)
-        os.replace(stage / "logs", failed / "logs")
+        replace_folder(stage / "logs", failed / "logs")
 
 
 def swap_in(stage: Path, out: Path) -> Path:
