@@ -117,7 +117,7 @@ def _predict(r: Runner):
 
     def run(log):
         r.module("predict", "train.predict", *ckpt, f"scene={r.layout.scene}", f"device={r.cfg.train.device}",
-                 log=log)
+                 f"turns={r.cfg.train.turns}", log=log)
     return run
 
 
@@ -194,6 +194,7 @@ def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sy
         Stage("train", _settings(cfg.train), _train(r), ("dataset",), (layout.train,), (layout.train / "last.ckpt",)),
     ] if scratch else []
     predictor = {"trained": True} if scratch else {"shipped": shipped_digest()}
+    predictor["turns"] = cfg.train.turns
     return [
         Stage("assets", {"cache": str(cache.resolve())}, _assets(r, cache), outputs=(layout.assets,),
               required=(layout.assets,), always=True),

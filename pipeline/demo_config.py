@@ -47,6 +47,11 @@ class TrainSettings:
     device: str = "auto"
     val_scans: tuple = ()
     """Scan ids validated on during training; () = none (the held-out eval scene is the test)."""
+    turns: int = 1
+    """Test-time quarter turns of predict (``train.predict turns=``). The demo's ring views
+    stand upright, where keeping the surest of 4 turns (predict's default, for photos in
+    any orientation) measured worse: FOCUS-SfM 3.48 against 3.24 mm, hybrid 3.35 against
+    3.22, FOCUS-O 3.58 against 3.57 (shipped checkpoint, 2026-12-17)."""
 
 
 @dataclass(frozen=True)
