@@ -41,8 +41,11 @@ def renderer():
 
 
 def _cfg(w, h, spp, **appearance):
-    """Tiny renders; no clutter or leg (the reference rasteriser sees the foot only)."""
-    return SynthConfig(render=RenderSettings(width=w, height=h, spp=spp, threads=2, denoise=False),
+    """Tiny renders; no clutter or leg (the reference rasteriser sees the foot only); cameras
+    on the shell around the foot (no view of the floor beside it, none from standing height
+    over a trouser that may hide it: these tests compare labels of a foot in view)."""
+    return SynthConfig(camera=CameraShell(away_prob=0.0, standing_prob=0.0),
+                       render=RenderSettings(width=w, height=h, spp=spp, threads=2, denoise=False),
                        appearance=Appearance(**{"n_distractors": (0, 0), "leg_prob": 0.0, **appearance}))
 
 
