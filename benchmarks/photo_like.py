@@ -104,12 +104,13 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
          "seconds_per_image": seconds / max(len(ious), 1), "turns": turns if turns == 1 else f"{turns} {mode}",
          "step": int(ckpt["step"])}
     if spreads:
-        m.update(turn_spread_median=float(np.median(spreads)), turn_spread_mean=float(np.mean(spreads)))
+        m.update(turn_spread_median=float(np.nanmedian(spreads)), turn_spread_mean=float(np.nanmean(spreads)))
     return m, grid(pictures)
 
 
 def turn_spread(model, img, mask, long_side, crop) -> float:
-    """max - min over the four quarter turns of the image's mask IoU (plain network)."""
+    """max - min over the four quarter turns of the image's mask IoU (plain network); NaN for
+    an image without foot pixels in label or predictions."""
     vals = []
     for k in range(4):
         out = predict_raw(model, torch.rot90(img, k, dims=(2, 3)), long_side, torch.device("cpu"), crop=crop)
