@@ -30,18 +30,24 @@ class CommandError(RuntimeError):
         self.reason = reason or last
 
 
-def error_reason(path: Path, start: int = 0, nbytes: int = 16384) -> str:
-    """The last ``error: ...`` line a command wrote to its log after byte ``start`` (less the
-    prefix), else its last non-empty line; "" for an empty log."""
+def _tail_lines(path: Path, nbytes: int, start: int = 0) -> list[str]:
+    """The non-empty lines (stripped) of the last ``nbytes`` of a text file after byte
+    ``start``, split at newlines and tqdm's carriage returns; [] when unreadable."""
     try:
         with open(path, "rb") as f:
             f.seek(0, os.SEEK_END)
             f.seek(max(start, f.tell() - nbytes))
             text = f.read().decode("utf-8", "replace")
     except OSError:
-        return ""
-    lines = [p.strip() for p in re.split(r"[\r\n]+", text)
-             if p.strip() and not p.startswith("Set the environment variable HYDRA_FULL_ERROR")]
+        return []
+    return [p.strip() for p in re.split(r"[\r\n]+", text) if p.strip()]
+
+
+def error_reason(path: Path, start: int = 0, nbytes: int = 16384) -> str:
+    """The last ``error: ...`` line a command wrote to its log after byte ``start`` (less the
+    prefix), else its last non-empty line; "" for an empty log."""
+    lines = [ln for ln in _tail_lines(path, nbytes, start)
+             if not ln.startswith("Set the environment variable HYDRA_FULL_ERROR")]
     errors = [ln[len("error:"):].strip() for ln in lines if ln.startswith("error:")]
     return errors[-1] if errors else (lines[-1] if lines else "")
 
@@ -49,15 +55,8 @@ def error_reason(path: Path, start: int = 0, nbytes: int = 16384) -> str:
 def last_line(path: Path, nbytes: int = 4096, start: int = 0) -> str:
     """The last non-empty line of a text file after byte ``start``, splitting at newlines
     and tqdm's carriage returns."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(0, os.SEEK_END)
-            f.seek(max(start, f.tell() - nbytes))
-            text = f.read().decode("utf-8", "replace")
-    except OSError:
-        return ""
-    parts = [p.strip() for p in re.split(r"[\r\n]+", text) if p.strip()]
-    return parts[-1] if parts else ""
+    lines = _tail_lines(path, nbytes, start)
+    return lines[-1] if lines else ""
 
 
 def tail(path: Path, lines: int = 25) -> str:
