@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.procs import live
+
 #: a driver that starts a sleeping child (which starts a sleeping grandchild) and waits
 DRIVER = """
 import sys, time
@@ -25,20 +27,6 @@ with stop_on_signals():
         end_group(p, grace_s=2)
         raise
 """
-
-
-def live(text: str) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-                state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
-            except (OSError, IndexError):
-                continue
-            if text in cmd and state != "Z" and int(d.name) != os.getpid():
-                out.append(int(d.name))
-    return out
 
 
 def gone(text: str, timeout: float = 10.0) -> bool:

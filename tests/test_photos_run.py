@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from tests.helpers.procs import alive, live
 from pipeline.photos_out import MARKER, check_out, is_stale, staging_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,28 +42,6 @@ def run(images: Path, out: Path, **env) -> subprocess.CompletedProcess:
     p = start(images, out, **env)
     stdout, stderr = p.communicate(timeout=240)
     return subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
-
-
-def mentioning(text: str) -> list[int]:
-    """Live processes whose command line mentions ``text`` (a /proc scan)."""
-    pids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if text in cmd and str(os.getpid()) != d.name:
-                pids.append(int(d.name))
-    return pids
-
-
-def alive(pid: int) -> bool:
-    """Whether process ``pid`` runs (a zombie waiting to be reaped does not)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
 
 
 def wait_for(cond, timeout: float = 60.0) -> bool:
@@ -152,11 +131,11 @@ def test_stopping_or_killing_it_leaves_no_child_and_the_old_result(tmp_path, sig
     before = (out / "photos.json").read_bytes()
     p = start(photos_dir(tmp_path / "img5", 5), out, FAKE_STEP_S="30")
     stage = staging_path(out, p.pid)
-    assert wait_for(lambda: mentioning(f"predict scene={stage}")), "the predict step never started"
-    child = mentioning(f"predict scene={stage}")
+    assert wait_for(lambda: live(f"predict scene={stage}")), "the predict step never started"
+    child = live(f"predict scene={stage}")
     p.send_signal(sig)
     p.communicate(timeout=30)
-    assert wait_for(lambda: not mentioning(str(stage)), 10), f"children left running: {mentioning(str(stage))}"
+    assert wait_for(lambda: not live(str(stage)), 10), f"children left running: {live(str(stage))}"
     assert not [c for c in child if alive(c)]
     assert (out / "photos.json").read_bytes() == before and consistent(out)
     if sig == signal.SIGKILL:  # nothing could clean up: the staging folder is stale, the rerun removes it
@@ -170,7 +149,7 @@ def test_stopping_or_killing_it_leaves_no_child_and_the_old_result(tmp_path, sig
 
 def test_ctrl_c_ends_it_with_one_line(tmp_path):
     p = start(photos_dir(tmp_path / "img", 3), tmp_path / "out", FAKE_STEP_S="30")
-    assert wait_for(lambda: mentioning(f"predict scene={staging_path(tmp_path / 'out', p.pid)}"))
+    assert wait_for(lambda: live(f"predict scene={staging_path(tmp_path / 'out', p.pid)}"))
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=30)
     assert p.returncode == 130 and err.strip().splitlines() == ["interrupted"], err
