@@ -238,8 +238,8 @@ class Run:
         is an error, except a footedness head that ``path`` lacks (it starts fresh)."""
         ck = load_checkpoint(path, map_location=self.d.device)
         theirs, ours = model_config_of(ck), to_dict(self.cfg.model)
-        grow = not theirs["side_head"] and ours["side_head"]
-        if {**theirs, "side_head": ours["side_head"] if grow else theirs["side_head"]} != ours:
+        grow = ours["side_head"] and not theirs["side_head"]
+        if (theirs if not grow else {**theirs, "side_head": True}) != ours:
             raise ValueError(f"init={path} was trained with model {theirs}, the config asks for {ours}")
         load_weights(self.model, ck["model"], grow_head=grow)
 

@@ -121,7 +121,7 @@ def input_size(hw: tuple[int, int], long_side: int, multiple: int) -> tuple[tupl
 @torch.no_grad()
 def full_frame(model: FootNet, x: torch.Tensor, long_side: int, device: torch.device,
                amp: bool = True, channels_last: bool = False) -> dict[str, torch.Tensor]:
-    """Images (B, 3, H, W) -> head maps (train.refine.RAW_KEYS and ``side_logit`` when the
+    """Images (B, 3, H, W) -> head maps (train.network.HEAD_CHANNELS and ``side_logit`` when the
     network has it) resized back to (H, W)."""
     hw = tuple(x.shape[-2:])
     (h, w), (ph, pw) = input_size(hw, long_side, model.multiple)

@@ -16,9 +16,6 @@ from train.augment import _warp, foot_box, foot_matrix, prefilter
 from train.config import AugConfig
 from train.validate import autocast
 
-#: head maps every network has; ``side_logit`` joins them when it has the footedness head
-RAW_KEYS = ("mask_logit", "toc", "toc_logvar", "normal", "kappa")
-
 
 def invert_affine(m: np.ndarray) -> np.ndarray:
     """Inverse of a 2x3 affine ``q = A p + b`` -> ``p = A^-1 q - A^-1 b`` (2x3)."""
@@ -52,9 +49,9 @@ def crop_images(images: torch.Tensor, prob: torch.Tensor, crop_hw: tuple[int, in
 def refine(model: torch.nn.Module, images: torch.Tensor, full: dict[str, torch.Tensor],
            crop_hw: tuple[int, int], aug: AugConfig, threshold: float, amp: bool = True,
            channels_last: bool = False) -> dict[str, torch.Tensor]:
-    """Refine the first pass ``full`` (raw head maps of :data:`RAW_KEYS`, (B, C, H, W) at
-    the image size; ``toc``/``normal``/``kappa`` activated, ``mask_logit``/``toc_logvar``
-    raw) on foot crops of ``images`` (B, 3, H, W); returns the merged maps (same shapes)."""
+    """Refine the first pass ``full`` (the network's head maps, :func:`train.network.head_channels`,
+    (B, C, H, W) at the image size; ``toc``/``normal``/``kappa`` activated, ``mask_logit``/
+    ``toc_logvar``/``side_logit`` raw) on foot crops of ``images`` (B, 3, H, W); returns the merged maps (same shapes)."""
     prob = torch.sigmoid(full["mask_logit"])
     crops, index, mats = crop_images(images, prob, crop_hw, aug, threshold)
     if not index:

@@ -1,7 +1,7 @@
 """Test-time quarter turns: predict an image turned by 0, 90, 180 and 270 degrees, turn each
 result back and fuse them per pixel by the predicted uncertainty.
 
-Maps are the network's head maps (:data:`train.refine.RAW_KEYS`, plus ``side_logit``):
+Maps are the network's head maps (:data:`train.network.HEAD_CHANNELS`, plus ``side_logit``):
 ``mask_logit`` and ``toc_logvar`` raw, ``toc``, ``normal``, ``kappa`` activated, each
 (B, C, H, W). A quarter turn ``k`` is ``torch.rot90(x, k, dims=(2, 3))``; it moves pixel
 (u, v) = (column, row) of a W-wide image to (v, W - 1 - u), so an image-plane vector
