@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from synth import texture_debs as packages
 from synth import textures as tx
 
 ARGS = tx.TexturesArgs(debs="unused")
@@ -30,7 +31,7 @@ def _photo(seed: int, w: int = 160, h: int = 160) -> np.ndarray:
 
 
 def _cand(name, data, kind="wood", licence="GPL-2+"):
-    return tx.Candidate(name, data, "pkg", f"a.zip!{name}.png", licence, "someone", "1.0", kind)
+    return packages.Candidate(name, data, "pkg", f"a.zip!{name}.png", licence, "someone", "1.0", kind)
 
 
 def test_tiny_flat_synthetic_undecodable_and_cut_outs_are_rejected_with_reasons():
@@ -157,23 +158,23 @@ License: CC-BY-3.0
 
 
 def test_the_licence_of_a_file_comes_from_the_last_matching_copyright_paragraph():
-    paras = tx.parse_copyright(COPYRIGHT)
-    assert tx.licence_of("base/textures/tex_a/wood001.png", paras) == ("CC-BY-3.0", "Alice; Bob")
-    assert tx.licence_of("base/textures/tex_b/deep/x.jpg", paras) == ("CC-BY-3.0", "Alice; Bob")
-    assert tx.licence_of("base/textures/tex_a/wood002.png", paras) == ("GPL-2+", "2002-2014, The Team")
+    paras = packages.parse_copyright(COPYRIGHT)
+    assert packages.licence_of("base/textures/tex_a/wood001.png", paras) == ("CC-BY-3.0", "Alice; Bob")
+    assert packages.licence_of("base/textures/tex_b/deep/x.jpg", paras) == ("CC-BY-3.0", "Alice; Bob")
+    assert packages.licence_of("base/textures/tex_a/wood002.png", paras) == ("GPL-2+", "2002-2014, The Team")
     with pytest.raises(ValueError, match="no licence"):
-        tx.licence_of("x", tx.parse_copyright("Files: debian/*\nCopyright: me\nLicense: MIT\n"))
+        packages.licence_of("x", packages.parse_copyright("Files: debian/*\nCopyright: me\nLicense: MIT\n"))
 
 
 def test_sweet_home_3d_catalog_floors_and_kinds():
     props = ("# comment\nid=x\nname#1=Wooden floor\ncategory#1=Floor\nimage#1=/t/woodenFloor.jpg\n"
              "name#2=Blue sky\ncategory#2=Sky\nimage#2=/t/blueSky.jpg\n"
              "name#10=Red tiles\ncategory#10=Floor\nimage#10=/t/redTiles.jpg\n")
-    assert tx.catalog_floors(props) == [("t/woodenFloor.jpg", "Wooden floor"), ("t/redTiles.jpg", "Red tiles")]
-    assert tx.kind_of("textures/tex_mattn/wood001.jpg") == "wood"     # not 'mat' of the folder
-    assert tx.kind_of("scopia/silla_teca/teca_tileable.jpg") == "wood"
-    assert tx.kind_of("katorlegaz/bathmat/bathmat.jpg") == "carpet"
-    assert tx.kind_of("tex_buildings/floor012.jpg") == "floor"
+    assert packages.catalog_floors(props) == [("t/woodenFloor.jpg", "Wooden floor"), ("t/redTiles.jpg", "Red tiles")]
+    assert packages.kind_of("textures/tex_mattn/wood001.jpg") == "wood"     # not 'mat' of the folder
+    assert packages.kind_of("scopia/silla_teca/teca_tileable.jpg") == "wood"
+    assert packages.kind_of("katorlegaz/bathmat/bathmat.jpg") == "carpet"
+    assert packages.kind_of("tex_buildings/floor012.jpg") == "floor"
 
 
 def _deb(tmp, package, files: dict) -> None:
@@ -204,13 +205,13 @@ def test_the_command_on_fake_packages(tmp_path):
     debs.mkdir()
     props = "name#1=Wooden floor\ncategory#1=Floor\nimage#1=/t/wood.jpg\nname#2=Sky\ncategory#2=Sky\nimage#2=/t/sky.jpg\n"
     _deb(debs, "sweethome3d", {
-        tx.SH3D_JAR: _zip({tx.SH3D_CATALOG: props, "t/wood.jpg": _png(_photo(next(seed))),
+        packages.SH3D_JAR: _zip({packages.SH3D_CATALOG: props, "t/wood.jpg": _png(_photo(next(seed))),
                            "t/sky.jpg": _png(_photo(next(seed)))}),
         "usr/share/doc/sweethome3d/copyright": b"Files: *\nCopyright: eTeks\nLicense: GPL-2+\n"})
-    libs = {f"{tx.SH3F_DIR}/{lib}.sh3f": _zip({m: _png(_photo(next(seed))) for m in members})
-            for lib, members in tx.SH3F_PICKS.items()}
+    libs = {f"{packages.SH3F_DIR}/{lib}.sh3f": _zip({m: _png(_photo(next(seed))) for m in members})
+            for lib, members in packages.SH3F_PICKS.items()}
     furniture_copyright = "\n\n".join(f"Files: {lib}/*\nCopyright: {lib} authors\nLicense: CC0"
-                                      for lib in tx.SH3F_PICKS)
+                                      for lib in packages.SH3F_PICKS)
     _deb(debs, "sweethome3d-furniture",
          {**libs, "usr/share/doc/sweethome3d-furniture/copyright": furniture_copyright.encode()})
     pk3 = {"textures/tex_mattn/wood001.jpg": _png(_photo(next(seed))),
@@ -219,14 +220,14 @@ def test_the_command_on_fake_packages(tmp_path):
            "textures/tex_buildings/carpet001.png": _png(_photo(next(seed))),
            "textures/tex_buildings/floor001.png": _png(np.full((256, 256, 3), 90, np.uint8)),
            "textures/tex_nature/tree001.png": _png(_photo(next(seed)))}      # not a floor
-    _deb(debs, "ufoai-textures", {tx.UFOAI_PK3: _zip(pk3), "usr/share/doc/ufoai-textures/copyright": (
+    _deb(debs, "ufoai-textures", {packages.UFOAI_PK3: _zip(pk3), "usr/share/doc/ufoai-textures/copyright": (
         b"Files: *\nCopyright: UFO team\nLicense: GPL-2+\n\n"
         b"Files:\n base/textures/tex_buildings/carpet001.png\nCopyright:\n Carol\nLicense: CC-BY-SA-3.0\n")})
     out = tmp_path / "textures"
     tx.main([f"debs={debs}", f"out={out}"])
     doc = json.loads((out / "SOURCES.json").read_text())
     originals = {r["original"].split("!")[1]: r for r in doc["files"]}
-    n_picks = sum(len(m) for m in tx.SH3F_PICKS.values())
+    n_picks = sum(len(m) for m in packages.SH3F_PICKS.values())
     assert len(doc["files"]) == 1 + n_picks + 2
     assert "t/sky.jpg" not in originals and "textures/tex_mattn/wood001_nm.jpg" not in originals
     assert "textures/tex_mattn/wood003.jpg" not in originals and "textures/tex_nature/tree001.png" not in originals
