@@ -12,7 +12,6 @@ import logging
 import math
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
@@ -27,46 +26,13 @@ from train.checkpoint import load_checkpoint, load_weights, model_config_of, sav
 from foot.config import to_dict
 from train.config import TrainConfig
 from train.data import StreamSpec, TrainStream, list_scans, split_scans
+from train.dist import Dist, gather_streams, init_dist, total_over_ranks, true_on_any_rank
 from train.losses import total_loss
 from train.network import FootNet, count_parameters
 from train.validate import autocast, to_device, validate
 from train.viz import save_png
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Dist:
-    """Process group facts: rank, world size, device."""
-    rank: int
-    world: int
-    device: torch.device
-
-
-def pick_device(name: str, local_rank: int = 0) -> torch.device:
-    """``auto`` -> CUDA when available else CPU; ``cuda`` without CUDA is an error."""
-    if name == "auto":
-        name = "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda":
-        if not torch.cuda.is_available():
-            raise ValueError("device=cuda but no CUDA device is available")
-        return torch.device("cuda", local_rank)
-    if name != "cpu":
-        raise ValueError(f"device must be auto, cpu or cuda, got {name!r}")
-    return torch.device("cpu")
-
-
-def init_dist(device_name: str) -> Dist:
-    """Join the torchrun process group when ``WORLD_SIZE`` > 1, else single process."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    local = int(os.environ.get("LOCAL_RANK", "0"))
-    device = pick_device(device_name, local)
-    if world > 1 and not dist.is_initialized():
-        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
-        if device.type == "cuda":
-            torch.cuda.set_device(device)
-    rank = dist.get_rank() if dist.is_initialized() else 0
-    return Dist(rank, world, device)
 
 
 def lr_factor(step: int, total: int, warmup: int, final: float) -> float:
@@ -154,27 +120,6 @@ def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], list[str], frozenset
     return urls, val_urls, val, steps
 
 
-def _gather_streams(states: dict[int, tuple[int, int]], d: Dist) -> dict[int, tuple[int, int]]:
-    if d.world == 1:
-        return dict(states)
-    parts: list[Any] = [None] * d.world
-    dist.all_gather_object(parts, states)
-    return {k: v for p in parts for k, v in p.items()}
-
-
-def _agree(flag: bool, d: Dist) -> bool:
-    """True on every rank when it is true on any (so all ranks stop at the same step)."""
-    return bool(_sum(int(flag), d)) if d.world > 1 else flag
-
-
-def _sum(x: int, d: Dist) -> int:
-    if d.world == 1:
-        return x
-    t = torch.tensor([x], dtype=torch.float64, device=d.device)
-    dist.all_reduce(t)
-    return int(t.item())
-
-
 class Run:
     """Mutable state of one run (model, optimiser, data positions) and its writers."""
 
@@ -255,8 +200,8 @@ class Run:
                 "versions": {"torch": str(torch.__version__)}}
 
     def checkpoint(self) -> None:
-        streams = _gather_streams(self.streams, self.d)
-        skipped = _sum(self.skipped, self.d)
+        streams = gather_streams(self.streams, self.d)
+        skipped = total_over_ranks(self.skipped, self.d)
         if self.d.rank == 0:
             save_checkpoint(self.out / "last.ckpt", self.payload(streams, skipped))
 
@@ -375,7 +320,7 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
         run.train_s, tick = run.train_s + (now - tick), now
         bar.update(1)
         if run.step % cfg.log_every == 0 or run.step == run.steps:
-            skipped = _sum(run.skipped, d)
+            skipped = total_over_ranks(run.skipped, d)
             bar.set_postfix(loss=f"{float(loss.detach()):.3f}", skipped=skipped)
             if run.tb is not None:
                 run.tb.add_scalar("train/loss", float(loss.detach()), run.step)
@@ -383,7 +328,7 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
                 run.tb.add_scalar("train/skipped", skipped, run.step)
                 for k, v in terms.items():
                     run.tb.add_scalar(f"train/{k}", v, run.step)
-        over = cfg.budget_s is not None and _agree(time.monotonic() - t0 > cfg.budget_s, d)
+        over = cfg.budget_s is not None and true_on_any_rank(time.monotonic() - t0 > cfg.budget_s, d)
         interrupted = cfg.stop_at is not None and run.step >= cfg.stop_at
         if _due(run.step, cfg.val_every, run.steps) or (over and not interrupted):
             run.validation(run.model)

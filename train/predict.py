@@ -41,7 +41,7 @@ from foot.exr import write_maps
 from train.checkpoint import checkpoint_path, load_checkpoint, model_from_checkpoint
 from foot.config import from_dict
 from train.config import AugConfig
-from train.loop import pick_device
+from train.dist import pick_device
 from train.losses import expected_angle
 from train.network import FootNet
 from train.ops import pooled_side, unit
