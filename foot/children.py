@@ -90,7 +90,8 @@ def _exited(pid: int) -> bool:
 def stop_on_signals() -> Iterator[None]:
     """SIGTERM and SIGHUP raise ``SystemExit(128 + signal)`` in the main thread inside the
     block, so drivers end their children (as Ctrl-C does) instead of vanishing and leaving
-    them running. Elsewhere than the main thread this does nothing."""
+    them running. A signal the process was started ignoring stays ignored (``nohup`` keeps
+    a hang-up from ending the run). Elsewhere than the main thread this does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -98,7 +99,8 @@ def stop_on_signals() -> Iterator[None]:
     def handler(signum, frame):
         raise SystemExit(128 + signum)
 
-    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)
+           if signal.getsignal(s) is not signal.SIG_IGN}
     try:
         yield
     finally:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers.procs import live
+from tests.helpers.procs import default_signals, live
 
 #: a driver that starts a sleeping child (which starts a sleeping grandchild) and waits
 DRIVER = """
@@ -42,7 +42,7 @@ def gone(text: str, timeout: float = 10.0) -> bool:
 def test_no_child_outlives_its_driver(tmp_path, sig):
     tag = f"children-test-{os.getpid()}-{int(sig)}"
     d = subprocess.Popen([sys.executable, "-c", DRIVER, tag], cwd=Path(__file__).resolve().parents[1],
-                         stdout=subprocess.PIPE, text=True, start_new_session=True)
+                         stdout=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=default_signals)
     child = int(d.stdout.readline())
     assert os.getpgid(child) == child != os.getpgid(d.pid)  # its own process group
     t0 = time.monotonic()
@@ -59,4 +59,24 @@ def test_no_child_outlives_its_driver(tmp_path, sig):
             assert d.returncode == {signal.SIGINT: -2, signal.SIGTERM: 143, signal.SIGHUP: 129}[sig]  # -2: KeyboardInterrupt
     finally:
         for pid in live(f"{tag}-child"):  # tidy up what was left
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_a_hangup_the_driver_was_started_ignoring_stays_ignored():
+    """Under nohup (SIGHUP ignored) a hang-up does not end the run; SIGTERM still does."""
+    def nohup():
+        default_signals()
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    tag = f"children-nohup-{os.getpid()}"
+    d = subprocess.Popen([sys.executable, "-c", DRIVER, tag], cwd=Path(__file__).resolve().parents[1],
+                         stdout=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=nohup)
+    try:
+        int(d.stdout.readline())
+        d.send_signal(signal.SIGHUP)
+        with pytest.raises(subprocess.TimeoutExpired):
+            d.wait(timeout=1.5)
+        d.send_signal(signal.SIGTERM)
+        assert d.wait(timeout=20) == 143 and gone(f"{tag}-child"), live(tag)
+    finally:
+        for pid in live(f"{tag}-child") + ([d.pid] if d.poll() is None else []):
             os.kill(pid, signal.SIGKILL)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tests.helpers.procs import alive, live
+from tests.helpers.procs import alive, default_signals, live
 from pipeline.photos_out import MARKER, check_out, is_stale, staging_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +35,8 @@ def photos_dir(folder: Path, n: int, landscape: tuple = ()) -> Path:
 def start(images: Path, out: Path, **env) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "tests.helpers.fake_photo_steps", "photos", f"images={images}",
                              f"out={out}"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "FAKE_STEP_S": "0.1", **env}, start_new_session=True)
+                            env={**os.environ, "FAKE_STEP_S": "0.1", **env}, start_new_session=True,
+                            preexec_fn=default_signals)
 
 
 def run(images: Path, out: Path, **env) -> subprocess.CompletedProcess:

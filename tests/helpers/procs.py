@@ -27,3 +27,13 @@ def live(text: str) -> list[int]:
         if text in cmd and alive(int(d.name)):
             out.append(int(d.name))
     return out
+
+
+def default_signals() -> None:
+    """``preexec_fn`` of a driver a test signals: SIGINT, SIGTERM and SIGHUP back to their
+    default dispositions, so a suite run in the background (SIGINT ignored) or under nohup
+    (SIGHUP ignored) tests what a person's terminal gives the command."""
+    import signal  # noqa: PLC0415
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
