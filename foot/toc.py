@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import face_normals
+
 
 def encode(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(N, 3) template points (metres) -> (N, 3) TOC."""
@@ -96,6 +98,8 @@ class TocDecoder:
     def __init__(self, model):
         self.lo, self.hi = np.asarray(model.toc_lo), np.asarray(model.toc_hi)
         self.query = SurfaceQuery(model.verts, model.faces)
+        #: (F, 3) outward unit normals of the template's faces
+        self.face_normals = face_normals(np.asarray(model.verts, float), np.asarray(model.faces))
 
     def decode(self, toc: np.ndarray):
         """(N, 3) TOC -> (face (N,), bary (N, 3), template point (N, 3) metres)."""
@@ -104,3 +108,41 @@ class TocDecoder:
             raise ValueError(f"toc must be (N, 3), got {toc.shape}")
         face, bary, pts, _ = self.query.closest(unnormalise(toc, self.lo, self.hi))
         return face, bary, pts
+
+
+def handedness(toc: np.ndarray, mask: np.ndarray, decoder: TocDecoder, max_pixels: int = 4000,
+               rng: np.random.Generator | None = None) -> tuple[float | None, int]:
+    """Which foot a TOC map shows, from the orientation of the image -> template map alone.
+
+    FIND's template is a left foot and a right foot's points carry the TOC of their mirror
+    images, so the map from a view of a left foot onto the template keeps orientation and a
+    right foot's reverses it. At a foot pixel whose 4 neighbours are foot too, with T the
+    template point of the TOC and n the template's outward normal there, the sign of
+    ``(dT/du x dT/dv) . n`` (u along columns, v down rows) is negative for a left foot and
+    positive for a right one, whatever the camera, roll or mirror of the image frame does not
+    change (a mirrored photo shows the other foot and flips it too).
+
+    toc (H, W, 3) in [0, 1]^3; mask (H, W) bool foot pixels; decoder: the template's
+    :class:`TocDecoder`. At most ``max_pixels`` pixels are decoded (a random subset, from
+    ``rng``, default a fixed generator). Returns (p_left, pixels): the share of counted pixels
+    voting left (None when no pixel counts) and how many were counted.
+    """
+    toc, mask = np.asarray(toc, float), np.asarray(mask, bool)
+    if toc.ndim != 3 or toc.shape[2] != 3 or mask.shape != toc.shape[:2]:
+        raise ValueError(f"toc must be (H, W, 3) and mask (H, W), got {toc.shape} and {mask.shape}")
+    inner = mask.copy()
+    inner[[0, -1], :] = inner[:, [0, -1]] = False
+    inner[1:-1, 1:-1] &= mask[:-2, 1:-1] & mask[2:, 1:-1] & mask[1:-1, :-2] & mask[1:-1, 2:]
+    rows, cols = np.nonzero(inner)
+    if len(rows) > max_pixels:
+        pick = (rng or np.random.default_rng(0)).choice(len(rows), max_pixels, replace=False)
+        rows, cols = rows[pick], cols[pick]
+    if len(rows) == 0:
+        return None, 0
+    span = np.asarray(decoder.hi) - np.asarray(decoder.lo)
+    du = (toc[rows, cols + 1] - toc[rows, cols - 1]) * span
+    dv = (toc[rows + 1, cols] - toc[rows - 1, cols]) * span
+    face, _, _ = decoder.decode(toc[rows, cols])
+    vote = np.einsum("ij,ij->i", np.cross(du, dv), decoder.face_normals[face])
+    vote = vote[vote != 0]
+    return (float(np.mean(vote < 0)) if len(vote) else None), int(len(vote))

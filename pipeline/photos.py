@@ -193,10 +193,17 @@ def sizes_line(m: dict) -> str:
 
 
 def side_text(report: dict) -> str:
-    """'left foot (the predictor: p(left) 0.93)' or 'right foot (the TOC fit)' from poses.json."""
-    p = report.get("p_left")
-    how = f"the predictor: p(left) {p:.2f}" if report.get("side_source") == "predictor" else "the TOC fit"
-    return f"{report['side']} foot ({how})"
+    """'left foot (the TOC orientation: 97 % of foot pixels vote left)', 'left foot (the
+    predictor: p(left) 0.93)' or 'right foot (the TOC fit)' from poses.json."""
+    source, side = report.get("side_source"), report["side"]
+    if source == "TOC orientation":
+        p = report["p_left_orientation"]
+        how = f"the TOC orientation: {100 * (p if side == 'left' else 1 - p):.0f} % of foot pixels vote {side}"
+    elif source == "predictor":
+        how = f"the predictor: p(left) {report['p_left']:.2f}"
+    else:
+        how = "the TOC fit"
+    return f"{side} foot ({how})"
 
 
 def page(out: Path, names: list[str], report: dict, measurements: dict, method: str,
@@ -329,6 +336,7 @@ def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) ->
     page(out, names, report, measurements, cfg.method, warnings)
     return {"config": asdict(cfg), "photos": names, "registered": report["registered"],
             "side": report["side"], "side_source": report.get("side_source"), "p_left": report.get("p_left"),
+            "p_left_orientation": report.get("p_left_orientation"),
             "seconds": time.perf_counter() - t0, "length_mm": measurements["length_mm"],
             "sizes": measurements["sizes"], "warnings": warnings, "foot_axis_deg": axes}
 

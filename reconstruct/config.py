@@ -235,10 +235,11 @@ class PoseConfig:
     only sharper cameras, but a reconstruction needs the views more than their last
     millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
     side_min_prob: float = 0.7
-    """The predictor's footedness (the ``left`` maps, averaged over the foot pixels of all
-    photos) names the foot when the side it favours has at least this probability; below
-    it (or without the head) the side is the one whose mirrored mean FIND foot fits the TOC
-    tracks better."""
+    """A source of the side (reconstruct.side: first the TOC maps' orientation, the share of
+    foot pixels of all photos voting left, then the predictor's footedness head, the
+    ``left`` maps averaged over the foot pixels) names the foot when the side it favours has
+    at least this share or probability; below it for both, the side is the one whose
+    mirrored mean FIND foot fits the TOC tracks better."""
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from foot.board import REFERENCES, Sheet
 from foot.camera import Camera
 
 from .config import PoseConfig
-from .toc_poses import PoseError, _moved, foot_similarity, side_report
+from .toc_poses import PoseError, _moved, foot_similarity
 from .views import View
 
 
@@ -155,11 +155,11 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    side, s, R, t, rms = foot_similarity(posed.cameras, views, model, cfg, rng,
-                                         max_reproj_px=cfg.heading_reproj_px, on_floor=True)
+    side, s, R, t, rms, evidence = foot_similarity(posed.cameras, views, model, cfg, rng,
+                                                   max_reproj_px=cfg.heading_reproj_px, on_floor=True)
     Rz, shift = heading_only(s, R, t)
     cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
-    frame = {"side": side, **side_report(views, cfg), "scale": 1.0, "rms_m": rms,
+    frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
              "scale_source": f"board {board_name}",
              "pose_source": f"board {board_name}", "mean_foot_scale": s,
              "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}

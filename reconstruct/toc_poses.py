@@ -20,9 +20,11 @@ import numpy as np
 
 from foot.camera import Camera, intrinsics
 from foot.console import silenced
+from foot.toc import TocDecoder
 
 from .config import PoseConfig
 from .matching import Tracks, match_views
+from .side import decide_side
 from .triangulate import reprojection_errors, triangulate
 from .views import View
 
@@ -192,39 +194,20 @@ def to_foot_frame(cameras: list[Camera], views: list[View], model, cfg: PoseConf
     ``{"side", "scale", "rms_m", "scale_source"}``; the cameras then have the mean foot's
     scale, not a metric one.
     """
-    side, s, R, t, rms = foot_similarity(cameras, views, model, cfg, rng, tracks)
+    side, s, R, t, rms, evidence = foot_similarity(cameras, views, model, cfg, rng, tracks)
     moved = [_moved(c, s, R, t) for c in cameras]
-    return moved, {"side": side, **side_report(views, cfg), "scale": s, "rms_m": rms,
+    return moved, {"side": side, **evidence, "scale": s, "rms_m": rms,
                    "scale_source": "mean FIND foot"}
-
-
-def side_report(views: list[View], cfg: PoseConfig) -> dict:
-    """How the side was decided, for poses.json: ``side_source`` ("predictor" or "TOC fit")
-    and ``p_left`` (the predictor's mean probability of a left foot, None without the head)."""
-    named, ev = predicted_side(views, cfg.side_min_prob)
-    return {"side_source": "predictor" if named else "TOC fit", "p_left": ev["p_left"]}
-
-
-def predicted_side(views: list[View], min_prob: float) -> tuple[str | None, dict]:
-    """The side the predictor's footedness names (``"left"`` | ``"right"``, None when its
-    favoured side's probability, the mean of the views' ``left`` weighted by their foot
-    pixels, is below ``min_prob`` or no view has a ``left`` map) and the evidence
-    ``{"p_left", "views"}`` (p_left None without the head)."""
-    seen = [(v.left, int(v.mask.sum())) for v in views if v.left is not None and v.mask.any()]
-    if not seen:
-        return None, {"p_left": None, "views": 0}
-    p = float(np.average([a for a, _ in seen], weights=[w for _, w in seen]))
-    side = "left" if p >= min_prob else "right" if 1.0 - p >= min_prob else None
-    return side, {"p_left": p, "views": len(seen)}
 
 
 def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseConfig,
                     rng: np.random.Generator, tracks: Tracks | None = None,
                     max_reproj_px: float | None = None, on_floor: bool = False):
-    """(side, s, R, t, rms_m): the trimmed similarity ``x' = s R x + t`` that maps the TOC
-    tracks triangulated with ``cameras`` (those reprojecting within ``max_reproj_px``,
-    default ``cfg.max_reproj_px``) onto the mean FIND foot at their TOCs, of the side the
-    predictor names (:func:`predicted_side`), else of the side that fits better.
+    """(side, s, R, t, rms_m, side evidence): the trimmed similarity ``x' = s R x + t`` that
+    maps the TOC tracks triangulated with ``cameras`` (those reprojecting within
+    ``max_reproj_px``, default ``cfg.max_reproj_px``) onto the mean FIND foot at their TOCs,
+    of the side the TOC orientation or the predictor names (:func:`reconstruct.side.decide_side`),
+    else of the side that fits better.
     ``on_floor``: the cameras' frame already has the floor at Z = 0 (a board or sheet), so R
     turns about Z only: a coarse TOC then cannot fit a foot's mirror image by turning it
     upside down."""
@@ -243,13 +226,13 @@ def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseCo
         raise PoseError(f"only {ok.sum()} TOC tracks triangulate consistently: the poses are not usable")
     dst = mean_foot_points(model, tracks.toc[ok])
     best = None
-    named, _ = predicted_side(views, cfg.side_min_prob)
+    named, evidence = decide_side(views, TocDecoder(model), cfg.side_min_prob)
     for side in (named,) if named else ("right", "left"):
         target = dst * np.array([1.0, model.mirror_sign(side), 1.0])
         s, R, t, rms = robust_similarity(X[ok], target, yaw_only=on_floor)
         if best is None or rms / s < best[4] / best[1]:
             best = (side, s, R, t, rms)
-    return best
+    return (*best, evidence)
 
 
 def _moved(cam: Camera, s: float, R: np.ndarray, t: np.ndarray) -> Camera:

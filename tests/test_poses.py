@@ -81,31 +81,43 @@ def test_photo_folder_gets_cameras_in_the_foot_frame(find_photos):
         run_poses(PosesArgs(scene=str(folder), inputs="oracle"))
 
 
-def test_predicted_side_names_the_foot_when_sure():
-    """The footedness maps name the side when the favoured side's mean probability (weighted
-    by foot pixels) reaches side_min_prob; else (or without maps) the TOC fit decides."""
+def test_side_named_by_the_first_sure_source(foot_model):
+    """The TOC orientation names the side when the share of foot pixels voting for it reaches
+    side_min_prob; else the footedness maps do when their favoured side's mean probability
+    (weighted by foot pixels) reaches it; else (or without maps) the TOC fit decides."""
     import numpy as np
     from foot.camera import Camera, intrinsics
-    from reconstruct.toc_poses import predicted_side
+    from foot.raster import render_labels
+    from foot.toc import TocDecoder
+    from reconstruct.side import decide_side
     from reconstruct.views import view_from_maps
     cam = Camera(K=intrinsics(50.0, 20, 20), R=np.eye(3), t=np.array([0, 0, 1.0]), width=20, height=20, name="a")
 
-    def view(p_left, pixels=100):
+    def view(p_left, pixels=100, maps=None):
         mask = np.zeros((20, 20), np.float32)
         mask.flat[:pixels] = 1
-        toc = np.full((20, 20, 3), 0.5, np.float32) * mask[..., None]
-        maps = {"mask": mask, "toc": toc, "normal": np.zeros((20, 20, 3), np.float32)}
+        toc = np.full((20, 20, 3), 0.5, np.float32) * mask[..., None]  # flat: no orientation
+        maps = maps or {"mask": mask, "toc": toc, "normal": np.zeros((20, 20, 3), np.float32)}
         if p_left is not None:
-            maps["left"] = np.where(mask > 0, p_left, 0.5).astype(np.float32)
-        return view_from_maps(cam, maps)
+            maps["left"] = np.where(maps["mask"] > 0, p_left, 0.5).astype(np.float32)
+        return view_from_maps(maps.pop("camera", cam), maps)
 
+    dec = TocDecoder(foot_model)
     assert abs(view(0.9).left - 0.9) < 1e-6 and view(None).left is None
-    assert predicted_side([view(0.9), view(0.8)], 0.7)[0] == "left"
-    assert predicted_side([view(0.1), view(0.2)], 0.7)[0] == "right"
-    assert predicted_side([view(0.9, 10), view(0.2, 300)], 0.7)[0] == "right"  # weighted by foot pixels
-    assert predicted_side([view(0.6), view(0.5)], 0.7)[0] is None  # not sure: the TOC fit decides
-    side, ev = predicted_side([view(None)], 0.7)
-    assert side is None and ev["p_left"] is None
+    assert decide_side([view(0.9), view(0.8)], dec, 0.7)[0] == "left"
+    assert decide_side([view(0.1), view(0.2)], dec, 0.7)[0] == "right"
+    assert decide_side([view(0.9, 10), view(0.2, 300)], dec, 0.7)[0] == "right"  # weighted by foot pixels
+    side, ev = decide_side([view(0.6), view(0.5)], dec, 0.7)
+    assert side is None and ev["side_source"] == "TOC fit"  # not sure: the TOC fit decides
+    side, ev = decide_side([view(None)], None, 0.7)
+    assert side is None and ev["p_left"] is None and ev["p_left_orientation"] is None
+    verts, faces = foot_model.posed(side="right", level=1)
+    c = verts.mean(0)
+    top = Camera.look_at(c + np.array([0.0, 0.0, 0.6]), c, intrinsics(120.0, 64, 80), 64, 80, name="top")
+    lab = render_labels(verts, faces, foot_model.surface_toc(level=1), top)
+    real = {"mask": lab["mask"], "toc": lab["toc"], "normal": lab["normal"], "camera": top}
+    side, ev = decide_side([view(0.9, maps=real)], dec, 0.7)  # the orientation outranks the head
+    assert side == "right" and ev["side_source"] == "TOC orientation" and ev["p_left_orientation"] < 0.05
 
 
 def test_yaw_only_similarity_recovers_a_turn_and_keeps_mirror_images_apart():

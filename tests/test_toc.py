@@ -70,3 +70,34 @@ def test_surface_query_is_exact_against_brute_force(foot_model):
         pp = np.repeat(p[None], len(tri), 0)
         brute = np.linalg.norm(closest_on_triangles(pp, tri[:, 0], tri[:, 1], tri[:, 2])[0] - pp, axis=1).min()
         assert d[i] == pytest.approx(brute, abs=1e-12)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_handedness_names_the_foot_from_exact_labels(foot_model, side):
+    """Exact TOC labels of the posed FIND foot (the FIND boundary: the template is a left foot,
+    a right foot carries its mirror image's TOC) vote for the side shown from any camera and
+    roll; a mirrored image votes for the other foot and a quarter turn changes nothing."""
+    from foot.camera import Camera, intrinsics
+    from foot.raster import render_labels
+    from foot.toc import handedness
+    verts, faces = foot_model.posed(side=side, level=1)
+    toc = foot_model.surface_toc(level=1)
+    dec = TocDecoder(foot_model)
+    centre = verts.mean(0)
+    for eye, roll in (((0.0, 0.0, 0.6), 0.0), ((0.35, -0.4, 0.25), 1.2), ((-0.45, 0.2, 0.3), -2.5)):
+        cam = Camera.look_at(centre + np.array(eye), centre, intrinsics(120.0, 64, 80), 64, 80, roll=roll)
+        lab = render_labels(verts, faces, toc, cam)
+        mask = lab["mask"] > 0.5
+        p, n = handedness(lab["toc"], mask, dec)
+        assert n > 100 and (p > 0.95 if side == "left" else p < 0.05), (eye, p, n)
+        p_flip, _ = handedness(lab["toc"][:, ::-1], mask[:, ::-1], dec)
+        p_turn, _ = handedness(np.rot90(lab["toc"]), np.rot90(mask), dec)
+        assert abs(p_flip - (1 - p)) < 0.05 and abs(p_turn - p) < 0.05
+
+
+def test_handedness_bad_input(foot_model):
+    from foot.toc import handedness
+    dec = TocDecoder(foot_model)
+    with pytest.raises(ValueError, match="toc must be"):
+        handedness(np.zeros((4, 4, 2)), np.ones((4, 4), bool), dec)
+    assert handedness(np.zeros((4, 4, 3)), np.zeros((4, 4), bool), dec) == (None, 0)

@@ -87,6 +87,26 @@ def test_footedness_head_and_checkpoints_without_it():
         load_weights(new, old.state_dict())  # without grow_head the shapes must match
 
 
+def test_global_footedness_term_grows_from_zero():
+    """A checkpoint with the per-pixel side head only (``side_global`` False) grows into the
+    network with the image-wide term, which starts at zero (the same outputs) and learns."""
+    import torch
+    from train.checkpoint import load_weights, model_config_of
+    from train.config import ModelConfig
+    from train.network import FootNet
+    torch.manual_seed(0)
+    old, new = FootNet(ModelConfig(widths=(8, 16), side_global=False)).eval(), FootNet(ModelConfig(widths=(8, 16)))
+    assert not hasattr(old, "side_global") and new.side_global.in_features == 32
+    cfg = {k: v for k, v in ModelConfig(widths=(8, 16)).__dict__.items() if k != "side_global"}
+    assert model_config_of({"model_config": cfg})["side_global"] is False
+    load_weights(new, old.state_dict(), grow_head=True)
+    x = torch.rand(2, 3, 32, 32)
+    with torch.no_grad():
+        assert torch.allclose(new.eval()(x)["side_logit"], old(x)["side_logit"])
+    new.train()(x)["side_logit"].sum().backward()
+    assert new.side_global.bias.grad is not None and float(new.side_global.bias.grad) != 0.0
+
+
 def test_footedness_label_follows_mirrored_crops():
     import numpy as np
     import torch

@@ -26,6 +26,11 @@ class ModelConfig:
     side_head: a footedness output: a per-pixel logit that the foot is a left one, trained
         on foot pixels (flips swap the label) and pooled over the mask by predict.
         Checkpoints written before this key existed have none (train.checkpoint).
+    side_global: the footedness logit adds an image-wide term, a linear map of the
+        bottleneck's mean- and max-pooled features, broadcast over the pixels: which foot an
+        image shows is a property of the whole foot (toes, arch and view together) that one
+        decoder pixel's 16 channels barely see. Starts at zero; checkpoints written before
+        this key existed have none.
     """
     widths: tuple[int, ...] = (16, 24, 48, 96, 160)
     blocks: int = 1
@@ -34,6 +39,7 @@ class ModelConfig:
     logvar_max: float = 4.0
     kappa_min: float = 0.01
     side_head: bool = True
+    side_global: bool = True
 
 
 @dataclass(frozen=True)

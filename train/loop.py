@@ -180,11 +180,12 @@ class Run:
 
     def start_from(self, path: Path) -> None:
         """Load the weights of checkpoint ``path`` (fine-tuning); a different network config
-        is an error, except a footedness head that ``path`` lacks (it starts fresh)."""
+        is an error, except footedness parts that ``path`` lacks (they start fresh)."""
         ck = load_checkpoint(path, map_location=self.d.device)
         theirs, ours = model_config_of(ck), to_dict(self.cfg.model)
-        grow = ours["side_head"] and not theirs["side_head"]
-        if (theirs if not grow else {**theirs, "side_head": True}) != ours:
+        grown = {k: theirs[k] or ours[k] for k in ("side_head", "side_global")}
+        grow = grown != {k: theirs[k] for k in grown}
+        if {**theirs, **grown} != ours:
             raise ValueError(f"init={path} was trained with model {theirs}, the config asks for {ours}")
         load_weights(self.model, ck["model"], grow_head=grow)
 

@@ -6,7 +6,8 @@ Outputs (all (B, C, H, W), float32 under autocast too):
 sigma^2 in TOC units, ``normal`` (3) unit vectors in the OpenCV camera frame, ``kappa`` (1)
 the angular-vMF concentration (Bae et al. 2021: elu + 1 + kappa_min) and, with
 ``ModelConfig.side_head``, ``side_logit`` (1) the per-pixel logit that the foot is a left
-foot (footedness; predict pools it over the mask).
+foot (footedness; predict pools it over the mask), with ``side_global`` plus an image-wide
+term from the bottleneck.
 """
 from __future__ import annotations
 
@@ -85,6 +86,10 @@ class FootNet(nn.Module):
         self.decoder = nn.ModuleList(Up(cfg, w[i + 1], w[i], w[i]) for i in reversed(range(len(w) - 1)))
         self.channels = head_channels(cfg)
         self.head = nn.Conv2d(w[0], sum(self.channels.values()), 1)
+        if cfg.side_head and cfg.side_global:
+            self.side_global = nn.Linear(2 * w[-1], 1)
+            nn.init.zeros_(self.side_global.weight)
+            nn.init.zeros_(self.side_global.bias)
 
     @property
     def multiple(self) -> int:
@@ -108,7 +113,15 @@ class FootNet(nn.Module):
         for up, skip in zip(self.decoder, reversed(skips[:-1])):
             h = up(h, skip)
         raw = F.interpolate(self.head(h), size=x.shape[-2:], mode="bilinear", align_corners=False)
-        return self.split_heads(raw.float())
+        out = self.split_heads(raw.float())
+        if hasattr(self, "side_global"):
+            out["side_logit"] = out["side_logit"] + self.global_side(skips[-1])[:, :, None, None]
+        return out
+
+    def global_side(self, bottleneck: torch.Tensor) -> torch.Tensor:
+        """(B, C, h, w) bottleneck features -> (B, 1) image-wide footedness logit."""
+        pooled = torch.cat([bottleneck.mean((2, 3)), bottleneck.amax((2, 3))], 1)
+        return self.side_global(pooled.float())
 
     def split_heads(self, raw: torch.Tensor) -> dict[str, torch.Tensor]:
         """Raw head channels (B, 11 or 12, H, W) -> activated outputs."""
