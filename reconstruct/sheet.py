@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .sheet_outline import meet, bright, fit_line, paper_sides, pixel_centres, sheet_regions
+from .sheet_outline import bright, brighter, fit_line, meet, paper_sides, pixel_centres, sheet_regions
 
 
 @dataclass(frozen=True)
@@ -177,17 +177,20 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
                foot: np.ndarray | None = None) -> SheetSighting | None:
     """The sheet in an (H, W, 3) uint8 photo (``foot``: (H, W) bool mask of the foot, which
     picks the paper it stands on and hides parts of it): the first candidate region
-    (:func:`sheet_regions`) with three or more sides seen, or None."""
+    (:func:`sheet_regions`) with three or more sides seen, among the :func:`bright` pixels
+    and then, where a bright floor joins the paper there, among the :func:`brighter` ones;
+    or None."""
     white = whiteness(rgb)
     colour = np.asarray(rgb, np.float32) / 255.0
     score = paper_score(rgb, cfg)
     lit = bright(score)
-    if foot is not None:  # a predicted mask that spills onto the paper: paper-plain pixels are no foot
-        foot = foot & ~lit
-    for region in sheet_regions(score, lit, cfg, foot):
-        sighting = _sighting(white, colour, region, cfg, foot)
-        if sighting is not None and sighting.seen >= 3:
-            return sighting
+    for level in (lit, brighter(score, lit)):
+        # a predicted mask that spills onto the paper: paper-plain pixels are no foot
+        on_foot = None if foot is None else foot & ~level
+        for region in sheet_regions(score, level, cfg, on_foot):
+            sighting = _sighting(white, colour, region, cfg, on_foot)
+            if sighting is not None and sighting.seen >= 3:
+                return sighting
     return None
 
 

@@ -22,6 +22,20 @@ def bright(score: np.ndarray) -> np.ndarray:
     return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
 
 
+def brighter(score: np.ndarray, lit: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the brighter part of ``lit`` (Otsu's threshold of ``score`` over the lit
+    pixels alone), opened (5x5). On a bright floor (pale tiles, light bricks) the paper and
+    the floor's bright patches are lit alike and touch; the paper is the brighter of the two."""
+    import cv2  # noqa: PLC0415
+
+    values = np.clip(score[lit] * 255, 0, 255).astype(np.uint8)
+    if values.size == 0:
+        return lit
+    level, _ = cv2.threshold(values.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    binary = (lit & (score * 255 > level)).astype(np.uint8)
+    return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+
+
 def sheet_regions(score: np.ndarray, lit: np.ndarray, cfg: SheetConfig,
                   foot: np.ndarray | None = None) -> list[np.ndarray]:
     """(H, W) bool candidates for the paper, likeliest first: of the regions of ``lit``

@@ -20,11 +20,23 @@ def sheet_corners(size=A4) -> np.ndarray:
     return np.array([[-L / 2, -W / 2, 0], [L / 2, -W / 2, 0], [L / 2, W / 2, 0], [-L / 2, W / 2, 0]])
 
 
+def floor_colour(xy: np.ndarray, floor: str) -> np.ndarray:
+    """(N, 3) floor RGB at world points (N, 2): "brown" (plain dark) or "bricks" (pale blue
+    6 x 3 cm bricks, staggered, in 6 mm pink mortar: as bright and plain as paper inside)."""
+    if floor == "brown":
+        return np.broadcast_to([120.0, 85.0, 60.0], (len(xy), 3))
+    row = np.floor(xy[:, 1] / 0.036)
+    u, v = np.mod(xy[:, 0] / 0.066 + 0.5 * row, 1.0), np.mod(xy[:, 1] / 0.036, 1.0)
+    mortar = (u < 0.09) | (v < 0.16)
+    return np.where(mortar[:, None], [225.0, 140.0, 200.0], [196.0, 210.0, 236.0])
+
+
 def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3, foot_y: float | None = -0.02,
-                foot_mask: np.ndarray | None = None) -> np.ndarray:
-    """RGB photo: white paper on a brown floor, a skin-coloured foot standing on it (an
-    ellipse, heel at -X, centred at ``foot_y`` across the sheet, 12 cm wide; None = none),
-    or painted where ``foot_mask`` (H, W) is set; box-filtered over sub-pixel rays."""
+                foot_mask: np.ndarray | None = None, floor: str = "brown") -> np.ndarray:
+    """RGB photo: white paper on a ``floor`` (:func:`floor_colour`), a skin-coloured foot
+    standing on it (an ellipse, heel at -X, centred at ``foot_y`` across the sheet, 12 cm
+    wide; None = none), or painted where ``foot_mask`` (H, W) is set; box-filtered over
+    sub-pixel rays."""
     L, W = size
     acc = np.zeros((cam.height, cam.width, 3))
     for i in range(supersample):
@@ -38,7 +50,7 @@ def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3, foot_y: float |
             paper = (np.abs(xy[:, 0]) < L / 2) & (np.abs(xy[:, 1]) < W / 2)
             foot = (np.zeros(len(xy), bool) if foot_y is None else
                     ((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] - foot_y) / 0.06) ** 2 < 1)
-            rgb = np.where(paper[:, None], [235.0, 232.0, 228.0], [120.0, 85.0, 60.0])
+            rgb = np.where(paper[:, None], [235.0, 232.0, 228.0], floor_colour(xy, floor))
             rgb = np.where(foot[:, None], [210.0, 160.0, 130.0], rgb)
             acc += rgb.reshape(cam.height, cam.width, 3)
     img = acc / supersample ** 2
@@ -89,6 +101,23 @@ def test_a_side_the_foot_hides_is_reported_hidden():
                            for k in range(4)])) for j in (1, 3)]
     assert sorted(near) == [1, 3]
     assert detect_sheet(sheet_photo(cam, rng)) is not None  # the same view, the foot in the middle
+
+
+@pytest.mark.parametrize("k", [1, 4, 6])
+def test_sheet_on_a_bright_brick_floor(k):
+    """Pale bricks as bright and plain as the paper touch it all round (the held-out pastel
+    floor that hid the sheet in 7 of 12 photos): the corners are still sub-pixel, found among
+    the brighter of the lit pixels."""
+    rng = np.random.default_rng(k)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
+                       width=360, height=480)[k]
+    photo = sheet_photo(cam, rng, floor="bricks")
+    heel, toe = cam.project(np.array([[-0.12, 0.0, 0.03], [0.12, 0.0, 0.01]]))[0]
+    foot = (np.linalg.norm(cam.pixel_centers() - (heel + toe) / 2, axis=-1) < 10).reshape(cam.height, cam.width)
+    got = detect_sheet(photo, foot=foot)
+    assert got is not None
+    err = np.linalg.norm(order_by_foot(got, A4, heel, toe) - cam.project(sheet_corners())[0], axis=1)
+    assert err.max() < 0.5, err
 
 
 def _line_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
