@@ -60,11 +60,14 @@ def _value(f: dataclasses.Field, value: Any) -> Any:
 
 def _scalar(key: str, value: Any, annotation: str) -> Any:
     """``value`` as the ``int`` / ``float`` / ``bool`` field ``key`` wants (also inside
-    ``Optional``); ValueError naming the key otherwise. Other annotations pass through."""
+    ``Optional``; a number given to a ``str`` field becomes its text); ValueError naming the
+    key otherwise. Other annotations pass through."""
     ann = annotation.replace("typing.", "").strip()
     if ann.startswith("Optional[") and ann.endswith("]"):
         ann = ann[len("Optional["):-1]
     ann = ann.replace(" | None", "").replace("None | ", "")
+    if ann == "str" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return str(value)  # ``name=7`` on a command line: YAML reads a number
     want = _SCALARS.get(ann)
     if want is None or value is None or type(value) is want:
         return value
@@ -81,27 +84,98 @@ def _scalar(key: str, value: Any, annotation: str) -> Any:
     raise ValueError(f"{key}: expected {what}, got {value!r}")
 
 
-def from_cli(cls: type, argv: list[str], usage: str) -> Any:
+def from_cli(cls: type, argv: list[str], usage: str, base: Mapping | None = None) -> Any:
     """``key=value`` arguments (nested as ``a.b=v``, lists as ``[x,y]``; hydra's style) over
-    ``cls``'s defaults -> a ``cls``. ``-h`` / ``--help`` prints ``usage`` and every key with
-    its default and exits 0; a bad argument raises ValueError naming it."""
+    ``base`` (e.g. a YAML file's values, default none) over ``cls``'s defaults -> a ``cls``:
+    the one parser of every command that is not a hydra stage command. ``-h`` / ``--help``
+    prints ``usage`` and every key with its default and documentation, and exits 0; a bad
+    argument (not ``key=value``, an unknown key, a value of the wrong type, one the class's
+    ``validate()`` refuses) raises ValueError with one line naming it."""
     import sys  # noqa: PLC0415
 
+    import yaml  # noqa: PLC0415
     from omegaconf import OmegaConf  # noqa: PLC0415
+    from omegaconf.errors import OmegaConfBaseException  # noqa: PLC0415
 
+    argv = list(argv)
     if any(a in ("-h", "--help") for a in argv):
         print(help_text(cls, usage))
         sys.exit(0)
     bad = [a for a in argv if "=" not in a or a.startswith("=")]
     if bad:
         raise ValueError(f"arguments must be key=value, got {bad}")
-    return from_dict(cls, OmegaConf.to_container(OmegaConf.from_dotlist(list(argv)), resolve=True))
+    known = to_dict(cls()) if _has_defaults(cls) else {f.name: None for f in fields(cls)}
+    for a in argv:
+        if not _has_key(known, a.split("=", 1)[0]):
+            raise ValueError(f"unknown key {a.split('=', 1)[0]!r} in {a!r} (--help lists the keys)")
+    try:
+        args = OmegaConf.from_dotlist(argv)
+        merged = OmegaConf.merge(OmegaConf.create(dict(base or {})), args) if base else args
+        values = OmegaConf.to_container(merged, resolve=True)
+    except (yaml.YAMLError, OmegaConfBaseException) as e:
+        why = " ".join(str(e).split())[:200]
+        raise ValueError(f"malformed argument in {argv}: {why}") from None
+    return from_dict(cls, values)
 
 
 def help_text(cls: type, usage: str) -> str:
-    """``usage`` and every key of ``cls`` with its default (``a.b=value`` lines)."""
-    keys = _flat(to_dict(cls())).items() if _has_defaults(cls) else []
-    return usage.rstrip() + "\n\nkeys (defaults):\n" + "\n".join(f"  {k}={v}" for k, v in keys)
+    """``usage``, then every key of ``cls`` as ``a.b=default`` (written as it would be typed)
+    with its documentation (:func:`field_docs`) under it."""
+    import textwrap  # noqa: PLC0415
+
+    keys = _flat(to_dict(cls())).items() if _has_defaults(cls) else [(f.name, None) for f in fields(cls)]
+    docs = field_docs(cls)
+    lines = []
+    for k, v in keys:
+        lines.append(f"  {k}={_typed(v)}")
+        if docs.get(k):
+            lines += textwrap.wrap(" ".join(docs[k].split()), 96, initial_indent=" " * 6, subsequent_indent=" " * 6)
+    return usage.rstrip() + "\n\nkeys (defaults):\n" + "\n".join(lines)
+
+
+def _typed(value: Any) -> str:
+    """A default as it is typed on the command line (``true``, ``null``, ``[a,b]``; quoted
+    where YAML would read it as something else)."""
+    import json  # noqa: PLC0415
+
+    import yaml  # noqa: PLC0415
+
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_typed(v) for v in value) + "]"
+    if isinstance(value, str):
+        try:
+            plain = yaml.safe_load(f"[{value}]") == [value] and " " not in value
+        except yaml.YAMLError:
+            plain = False
+        return value if plain else json.dumps(value)
+    return str(value)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Each field's documentation, keyed ``name`` (``a.b`` for nested dataclass fields): the
+    string literal right after the field in the class body, as reconstruct/config.py writes
+    them; fields without one are left out."""
+    import ast  # noqa: PLC0415
+    import inspect  # noqa: PLC0415
+    import textwrap  # noqa: PLC0415
+
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError, SyntaxError):
+        return {}
+    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    docs = {}
+    for node, after in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(after, ast.Expr)
+                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+            docs[node.target.id] = inspect.cleandoc(after.value.value)
+    for f in fields(cls):
+        default = _default(f)
+        if is_dataclass(default):
+            docs.update({f"{f.name}.{k}": v for k, v in field_docs(type(default)).items()})
+    return docs
 
 
 def _has_defaults(cls: type) -> bool:

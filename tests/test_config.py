@@ -103,6 +103,59 @@ def test_demo_yaml_repeats_no_default_and_the_help_lists_every_key(capsys):
     doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "demo.yaml")) or {}
     flat = dict(_leaves(to_dict(DemoConfig())))
     assert not [k for k, v in _leaves(doc) if k in flat and flat[k] == v]
-    assert main(["--help"]) == 0
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
     out = capsys.readouterr().out
     assert all(f"{k}=" in out for k in flat)
+
+
+@dataclass(frozen=True)
+class Cli:
+    """A command's settings."""
+
+    n: int = 4
+    """Samples to draw."""
+    out: str = "outputs/x"
+    """Where the results go (a folder)."""
+    names: tuple = ("a", "4 best")
+    inner: Inner = field(default_factory=Inner)
+
+
+def test_from_cli_reads_key_value_over_the_defaults():
+    from foot.config import from_cli
+
+    assert from_cli(Cli, [], "usage") == Cli()
+    c = from_cli(Cli, ["n=7", "out=123", "names=[x,y]", "inner.flag=true"], "usage")
+    assert c == Cli(7, "123", ("x", "y"), Inner(flag=True))     # a number given to a str field is text
+    assert from_cli(Cli, ["n=9"], "usage", base={"n": 5, "out": "o"}) == Cli(9, "o")
+
+
+@pytest.mark.parametrize("argv, match", [(["nn=3"], r"^unknown key 'nn' in 'nn=3' \(--help lists the keys\)$"),
+                                         (["inner.sizee=3"], r"^unknown key 'inner.sizee' in 'inner.sizee=3'"),
+                                         (["n"], r"must be key=value, got \['n'\]"),
+                                         (["n=abc"], "n: expected an integer, got 'abc'"),
+                                         (["names=[a,"], "malformed argument"),
+                                         (["inner.size=0"], "size must be >= 1")])
+def test_from_cli_refuses_a_bad_argument_in_one_line_naming_it(argv, match):
+    from foot.config import from_cli
+
+    with pytest.raises(ValueError, match=match) as e:
+        from_cli(Cli, argv, "usage")
+    assert "\n" not in str(e.value)
+
+
+def test_from_cli_help_lists_every_key_with_its_default_and_documentation(capsys):
+    from foot.config import field_docs, from_cli
+
+    with pytest.raises(SystemExit) as e:
+        from_cli(Cli, ["--help"], "usage: python -m x [key=value ...]")
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: python -m x")
+    for line in ("  n=4", "      Samples to draw.", "  out=outputs/x", '  names=[a,"4 best"]',
+                 "  inner.size=8", "  inner.flag=false"):
+        assert line + "\n" in out + "\n", line
+    from reconstruct.config import SfmConfig
+    docs = field_docs(SfmConfig)
+    assert docs["match.n_samples"].startswith("P: pixels sampled per view")
