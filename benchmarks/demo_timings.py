@@ -1,14 +1,15 @@
 """Print the demo's measured timings and accuracy as markdown tables (for the README).
 
-    python -m benchmarks.demo_timings [DEMO_DIR]      (default: demo)
+    python -m benchmarks.demo_timings [demo=DIR]      (default: demo)
 
-Reads ``DEMO_DIR/stamps/*.json`` (wall time of each stage as last run), ``config.json``
+Reads ``DIR/stamps/*.json`` (wall time of each stage as last run), ``config.json``
 (the sizes) and ``recon/*/metrics.json``; runs nothing.
 """
 from __future__ import annotations
 
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.demo_config import DemoLayout
@@ -22,6 +23,14 @@ SIZES = {"dataset": lambda c: f"{c['data']['n']} samples {c['data']['width']}x{c
          "scene": lambda c: f"{c['scene']['views']} views {c['scene']['width']}x{c['scene']['height']}, "
                             f"{c['scene']['spp']} spp",
          "reconstruct": lambda c: f"method={c['recon']['method']}, inputs {', '.join(c['recon']['inputs'])}"}
+
+
+@dataclass(frozen=True)
+class TimingsArgs:
+    """The benchmark's arguments."""
+
+    demo: str = "demo"
+    """The demo folder (``python -m pipeline.demo``'s out=) to read."""
 
 
 def timing_table(layout: DemoLayout) -> str:
@@ -53,11 +62,12 @@ def metrics_table(layout: DemoLayout) -> str:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] in ("-h", "--help"):
-        print(__doc__)
-        return 0
-    layout = DemoLayout(Path(argv[0] if argv else "demo"))
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(TimingsArgs, sys.argv[1:] if argv is None else argv, __doc__)
+    layout = DemoLayout(Path(args.demo))
     if not layout.stamps.is_dir():
         print(f"no demo run in {layout.root} (run `make demo` first)")
         return 1

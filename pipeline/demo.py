@@ -27,7 +27,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from pipeline.demo_config import DemoConfig, DemoLayout, config_dict, load_config
+from pipeline.demo_config import DemoConfig, DemoLayout, config_dict, demo_yaml
 from pipeline.runcmd import CommandError, run_command, stage_env
 from pipeline.stages import Stage, StageResult, run_pipeline
 from foot.atomic import replace_folder, write_json_atomic
@@ -237,19 +237,17 @@ OUT/stamps; the report embeds everything and opens offline.
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in argv):
-        from foot.config import help_text  # noqa: PLC0415
-
-        print(help_text(DemoConfig, USAGE))
-        return 0
-    path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
-    overrides = [a for a in argv if not a.startswith("config=")]
+    """The demo command: ``config=PATH`` picks the YAML file, every other argument is a
+    ``key=value`` of DemoConfig read over it by :func:`foot.config.from_cli` (see USAGE)."""
+    from foot.config import from_cli  # noqa: PLC0415
     from foot.errors import cli_errors  # noqa: PLC0415
 
+    argv = list(sys.argv[1:] if argv is None else argv)
+    path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
+    overrides = [a for a in argv if not a.startswith("config=")]
     with cli_errors(RuntimeError):
         yaml_path = Path(path) if path else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
-        run_demo(load_config(yaml_path, overrides))
+        run_demo(from_cli(DemoConfig, overrides, USAGE, base=demo_yaml(yaml_path)))
     return 0
 
 

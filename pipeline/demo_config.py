@@ -136,23 +136,26 @@ class DemoConfig:
 
 
 def load_config(yaml_path: Optional[Path], overrides: list[str]) -> DemoConfig:
-    """``conf/demo.yaml`` (or defaults when None) merged with ``key=value`` overrides.
+    """``conf/demo.yaml`` (or defaults when None) merged with ``key=value`` overrides, as the
+    demo command reads them (:func:`foot.config.from_cli` over :func:`demo_yaml`).
 
     Overrides use dotted keys (``train.steps=50``, ``recon.inputs=[oracle]``); unknown keys
     and malformed overrides raise ValueError naming them.
     """
+    from foot.config import from_cli  # noqa: PLC0415
+
+    return from_cli(DemoConfig, overrides, "python -m pipeline.demo", base=demo_yaml(yaml_path))
+
+
+def demo_yaml(yaml_path: Optional[Path]) -> Optional[dict]:
+    """The values of a demo YAML file (None for no file); FileNotFoundError naming a missing one."""
     from omegaconf import OmegaConf  # noqa: PLC0415
 
-    base = OmegaConf.create(to_dict(DemoConfig()))
-    if yaml_path is not None:
-        if not Path(yaml_path).is_file():
-            raise FileNotFoundError(f"demo config not found: {yaml_path}")
-        base = OmegaConf.merge(base, OmegaConf.load(yaml_path))
-    bad = [o for o in overrides if "=" not in o or o.startswith("=")]
-    if bad:
-        raise ValueError(f"overrides must be key=value, got {bad}")
-    merged = OmegaConf.merge(base, OmegaConf.from_dotlist(list(overrides)))
-    return from_dict(DemoConfig, OmegaConf.to_container(merged, resolve=True)).validate()
+    if yaml_path is None:
+        return None
+    if not Path(yaml_path).is_file():
+        raise FileNotFoundError(f"demo config not found: {yaml_path}")
+    return OmegaConf.to_container(OmegaConf.load(yaml_path), resolve=True) or None
 
 
 def config_dict(cfg: DemoConfig) -> dict:

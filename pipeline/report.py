@@ -16,12 +16,13 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 from foot.resources import SHIPPED_PREDICTOR_FACTS
 from pipeline import report_sections as sec
-from foot.config import from_dict
+from foot.config import from_cli, from_dict
 from pipeline.demo_config import DemoLayout, ReportSettings
 from foot.atomic import atomic_path, write_text_atomic
 
@@ -176,27 +177,30 @@ installed and screenshot=true (the default).
 """
 
 
+@dataclass(frozen=True)
+class ReportArgs:
+    """The report command's arguments."""
+
+    demo: str = "demo"
+    """The demo folder (``python -m pipeline.demo``'s out=) to rebuild DIR/report.html of."""
+    screenshot: bool = True
+    """Also save DIR/screenshot.png with headless Chromium (when it is installed)."""
+
+
 def main(argv=None) -> int:
-    args = {"demo": "demo", "screenshot": "true"}
-    for a in sys.argv[1:] if argv is None else argv:
-        if a in ("-h", "--help"):
-            print(USAGE)
-            return 0
-        key, eq, value = a.partition("=")
-        if not eq or key not in args:
-            raise SystemExit(f"unknown argument {a!r}\n{USAGE}")
-        args[key] = value
-    layout = DemoLayout(Path(args["demo"]))
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(ReportArgs, sys.argv[1:] if argv is None else argv, USAGE)
+    layout = DemoLayout(Path(args.demo))
     if not layout.root.is_dir():
         raise SystemExit(f"error: demo folder not found: {layout.root}")
-    from foot.errors import cli_errors
-
     with cli_errors():
         cfg = sec.read_json(layout.config) or {}
         settings = from_dict(ReportSettings, cfg.get("report", {}))
         path = build_report(layout, settings)
         print(f"wrote {path}")
-        if args["screenshot"].lower() in ("1", "true", "yes") and chromium():
+        if args.screenshot and chromium():
             print(f"wrote {screenshot(path, layout.screenshot, settings.window)}")
     return 0
 
