@@ -2,8 +2,6 @@
 :class:`train.config.TrainConfig`'s (``conf/train.yaml`` holds hydra's settings)."""
 from __future__ import annotations
 
-import sys
-
 from foot.atomic import check_writable
 from foot.config import from_dict, hydra_main, to_dict
 from foot.errors import cli_errors
@@ -17,18 +15,16 @@ def run(config: dict) -> None:
         train(from_dict(TrainConfig, config))
 
 
+def check(config: dict) -> None:
+    """What hydra_main checks before hydra writes anything: hydra makes its run folder
+    (``out=``, see conf/train.yaml) before the program starts, so an unwritable ``out`` is
+    refused first (OSError naming it), then the config must build a TrainConfig."""
+    check_writable(config["out"])
+    from_dict(TrainConfig, config)
+
+
 def main() -> None:
-    check_out_argument(sys.argv[1:])
-    hydra_main("train", to_dict(TrainConfig()), run, check=lambda c: from_dict(TrainConfig, c))
-
-
-def check_out_argument(argv: list[str]) -> None:
-    """hydra makes its run folder ``out=`` before the program starts: check it first, so an
-    unwritable place ends in one line too."""
-    out = next((a.split("=", 1)[1] for a in argv if a.startswith("out=")), None)
-    if out:
-        with cli_errors():
-            check_writable(out)
+    hydra_main("train", to_dict(TrainConfig()), run, check=check)
 
 
 if __name__ == "__main__":
