@@ -88,8 +88,9 @@ def from_cli(cls: type, argv: list[str], usage: str, base: Mapping | None = None
     """``key=value`` arguments (nested as ``a.b=v``, lists as ``[x,y]``; hydra's style) over
     ``base`` (e.g. a YAML file's values, default none) over ``cls``'s defaults -> a ``cls``:
     the one parser of every command that is not a hydra stage command. ``-h`` / ``--help``
-    prints ``usage`` and every key with its default and documentation, and exits 0; a bad
-    argument (not ``key=value``, an unknown key, a value of the wrong type, one the class's
+    prints ``usage`` and every key with its default and documentation, and exits 0. One value
+    given to a key whose default is a list is a list of one (``ckpts=a.ckpt``). A bad argument
+    (not ``key=value``, an unknown key, a value of the wrong type, one the class's
     ``validate()`` refuses) raises ValueError with one line naming it."""
     import sys  # noqa: PLC0415
 
@@ -109,13 +110,25 @@ def from_cli(cls: type, argv: list[str], usage: str, base: Mapping | None = None
         if not _has_key(known, a.split("=", 1)[0]):
             raise ValueError(f"unknown key {a.split('=', 1)[0]!r} in {a!r} (--help lists the keys)")
     try:
-        args = OmegaConf.from_dotlist(argv)
-        merged = OmegaConf.merge(OmegaConf.create(dict(base or {})), args) if base else args
-        values = OmegaConf.to_container(merged, resolve=True)
+        args = OmegaConf.to_container(OmegaConf.from_dotlist(argv), resolve=True)
+        _listify(known, args)
+        merged = OmegaConf.merge(OmegaConf.create(dict(base)), OmegaConf.create(args)) if base else args
+        values = OmegaConf.to_container(merged, resolve=True) if base else merged
     except (yaml.YAMLError, OmegaConfBaseException) as e:
         why = " ".join(str(e).split())[:200]
         raise ValueError(f"malformed argument in {argv}: {why}") from None
     return from_dict(cls, values)
+
+
+def _listify(defaults: Mapping, values: dict) -> None:
+    """In place: a single value in ``values`` whose default in ``defaults`` is a list becomes
+    a list of one."""
+    for key, value in values.items():
+        default = defaults.get(key)
+        if isinstance(default, list) and value is not None and not isinstance(value, (list, Mapping)):
+            values[key] = [value]
+        elif isinstance(default, Mapping) and isinstance(value, dict):
+            _listify(default, value)
 
 
 def help_text(cls: type, usage: str) -> str:
@@ -133,9 +146,9 @@ def help_text(cls: type, usage: str) -> str:
     return usage.rstrip() + "\n\nkeys (defaults):\n" + "\n".join(lines)
 
 
-def _typed(value: Any) -> str:
+def _typed(value: Any, in_list: bool = False) -> str:
     """A default as it is typed on the command line (``true``, ``null``, ``[a,b]``; quoted
-    where YAML would read it as something else)."""
+    where YAML would read it as something else, or it holds a space)."""
     import json  # noqa: PLC0415
 
     import yaml  # noqa: PLC0415
@@ -143,13 +156,13 @@ def _typed(value: Any) -> str:
     if isinstance(value, bool) or value is None:
         return json.dumps(value)
     if isinstance(value, (list, tuple)):
-        return "[" + ",".join(_typed(v) for v in value) + "]"
+        return "[" + ",".join(_typed(v, True) for v in value) + "]"
     if isinstance(value, str):
         try:
-            plain = yaml.safe_load(f"[{value}]") == [value] and " " not in value
+            plain = yaml.safe_load(f"[{value}]" if in_list else value) == ([value] if in_list else value)
         except yaml.YAMLError:
             plain = False
-        return value if plain else json.dumps(value)
+        return value if plain and " " not in value else json.dumps(value)
     return str(value)
 
 

@@ -129,6 +129,7 @@ def test_from_cli_reads_key_value_over_the_defaults():
     c = from_cli(Cli, ["n=7", "out=123", "names=[x,y]", "inner.flag=true"], "usage")
     assert c == Cli(7, "123", ("x", "y"), Inner(flag=True))     # a number given to a str field is text
     assert from_cli(Cli, ["n=9"], "usage", base={"n": 5, "out": "o"}) == Cli(9, "o")
+    assert from_cli(Cli, ["names=only"], "usage").names == ("only",)    # one value for a list key
 
 
 @pytest.mark.parametrize("argv, match", [(["nn=3"], r"^unknown key 'nn' in 'nn=3' \(--help lists the keys\)$"),
