@@ -4,12 +4,13 @@ For the 8 stand-in scans (FIND feet remeshed to their own topology; their corres
 known) and for out-of-model feet (the project's procedural feet, which FIND did not generate:
 no correspondence, so only the fit's surface distance), on this machine:
 
-    python -m benchmarks.bake [--out-of-model N]
+    python -m benchmarks.bake [out_of_model=4]
 """
 from __future__ import annotations
 
-import argparse
+import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,10 +26,20 @@ def _row(name, side, toc_mm, dist_mm, secs) -> str:
             f"{secs:.1f} |")
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out-of-model", type=int, default=4, help="procedural feet to fit (default 4)")
-    args = p.parse_args()
+@dataclass(frozen=True)
+class BakeArgs:
+    """The benchmark's arguments."""
+
+    out_of_model: int = 4
+    """Procedural (out-of-model) feet to fit after the 8 stand-in scans."""
+
+
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(BakeArgs, sys.argv[1:] if argv is None else argv, __doc__)
     model = default_model()
     box = (model.toc_hi - model.toc_lo) * 1000
     print("| scan | side | TOC error median / p95 (mm) | surface distance median / p95 (mm) | fit s |")

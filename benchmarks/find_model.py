@@ -4,11 +4,12 @@ Prints a table of foot length / width / height along each direction and writes t
 ``docs/find_directions.png`` (FIND at -2, 0, +2 std along each published shape direction,
 top and medial views) and ``docs/standins.png`` (the 8 textured stand-in scans side by side).
 
-    python -m benchmarks.find_model [--out docs]
+    python -m benchmarks.find_model [out=docs]
 """
 from __future__ import annotations
 
-import argparse
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -66,10 +67,20 @@ def standins(model, out: Path) -> None:
     _grid(tiles, 4).save(out / "standins.png")
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out", default="docs", help="folder for the PNGs (default docs)")
-    out = Path(p.parse_args().out)
+@dataclass(frozen=True)
+class FindModelArgs:
+    """The benchmark's arguments."""
+
+    out: str = "docs"
+    """Folder the two PNGs (find_directions.png, standins.png) are written to."""
+
+
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        out = Path(from_cli(FindModelArgs, sys.argv[1:] if argv is None else argv, __doc__).out)
     out.mkdir(parents=True, exist_ok=True)
     model = default_model()
     directions(model, out)

@@ -1,7 +1,7 @@
 """Accuracy of Blender's labels against the CPU reference rasteriser (foot.raster).
 
     python -m benchmarks.labels                       # 4 samples, 160x120, both label modes
-    python -m benchmarks.labels --n 8 --width 480 --height 640 --spp 4 --toy
+    python -m benchmarks.labels n=8 width=480 height=640 spp=4 toy=true
 
 For each sample the posed foot (Blender's own deformed vertices) is ray cast at pixel
 centres by :func:`foot.raster.render_labels` with the same camera; the table gives the
@@ -10,8 +10,9 @@ mask IoU, the fraction of interior pixels (mask eroded by 1 px) whose TOC error 
 """
 from __future__ import annotations
 
-import argparse
+import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,15 +30,30 @@ def metrics(maps, ref) -> dict:
             "depth_max_mm": 1000 * np.abs(maps["depth"] - ref["depth"])[both].max()}
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--n", type=int, default=4)
-    p.add_argument("--width", type=int, default=160)
-    p.add_argument("--height", type=int, default=120)
-    p.add_argument("--spp", type=int, default=4)
-    p.add_argument("--toy", action="store_true", help="a toy scan instead of the built-in stand-ins")
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args()
+@dataclass(frozen=True)
+class LabelsArgs:
+    """The benchmark's arguments."""
+
+    n: int = 4
+    """Samples rendered per label mode."""
+    width: int = 160
+    """Image width, pixels."""
+    height: int = 120
+    """Image height, pixels."""
+    spp: int = 4
+    """Cycles samples per pixel."""
+    toy: bool = False
+    """Render a toy scan instead of the built-in stand-in scans."""
+    seed: int = 0
+    """Seed of the sampled scene specs."""
+
+
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(LabelsArgs, sys.argv[1:] if argv is None else argv, __doc__)
 
     from synth.blender import require_bpy
 

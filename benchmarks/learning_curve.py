@@ -1,25 +1,26 @@
 """Learning curves of the predictor: held-out error against samples seen and core-hours.
 
     # the curves of finished (or running) training runs, e.g. the shipped checkpoint's
-    python -m benchmarks.learning_curve --runs runs/ship
+    python -m benchmarks.learning_curve runs=[runs/ship]
     # a grid: training-set sizes x variants, each trained for the same budget
-    python -m benchmarks.learning_curve --data data/ship --val-data data/ship_val \\
-        --sizes 320,1280,5120 --budget-s 600 --variant default: --variant 'wide:model.widths=[24,32,64,128,224] model.blocks=1'
+    python -m benchmarks.learning_curve data=data/ship val_data=data/ship_val \\
+        sizes=320,1280,5120 budget_s=600 'variants=["default:","wide:model.widths=[24,32,64,128,224] model.blocks=1"]'
 
-Every run validates on held-out scans (``val_data``) every ``--val-every`` steps; this script
+Every run validates on held-out scans (``val_data``) every ``val_every`` steps; this script
 reads their ``metrics.jsonl`` and prints one table row per validation (variant, training
 samples, step, samples seen, core-hours = training wall time x CPU cores, TOC error median in
 box units and mm, mask IoU, normal error median, TOC 1-sigma coverage) and plots them to
-``--plot`` (TOC error and normal error against core-hours, log-log, one line per run). A
+``plot`` (TOC error and normal error against core-hours, log-log, one line per run). A
 subset of a shard folder is a folder of links to its first shards (``OUT/data-N``).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -131,30 +132,53 @@ def plot(curves: dict[str, list[dict]], path: str) -> None:
     print(f"wrote {path}")
 
 
-def parse_args():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--runs", nargs="*", default=[], help="existing run folders to read (no training)")
-    p.add_argument("--data", help="shard folder to draw training subsets from (runs the grid)")
-    p.add_argument("--val-data", help="held-out shard folder (validation only)")
-    p.add_argument("--sizes", default="320,1280", help="training-set sizes (samples), comma separated")
-    p.add_argument("--variant", action="append", default=[],
-                   help="'NAME:key=value key=value' (train overrides, space separated); default: 'default:'")
-    p.add_argument("--budget-s", type=float, default=600.0, help="wall seconds of training per run")
-    p.add_argument("--steps", type=int, default=100000, help="schedule length (the budget stops earlier)")
-    p.add_argument("--val-every", type=int, default=250)
-    p.add_argument("--val-samples", type=int, default=128)
-    p.add_argument("--out", default="runs/learning_curve", help="run folders and data subsets go here")
-    p.add_argument("--plot", default="docs/learning_curve.png")
-    return p.parse_args()
+@dataclass(frozen=True)
+class CurveArgs:
+    """The benchmark's arguments."""
+
+    runs: tuple[str, ...] = ()
+    """Existing run folders to read (no training), a list: runs=[A,B]."""
+    data: Optional[str] = None
+    """Shard folder to draw the training subsets from (given: the grid is trained)."""
+    val_data: Optional[str] = None
+    """Held-out shard folder (validation only); needed with data."""
+    sizes: str = "320,1280"
+    """Training-set sizes of the grid (samples), comma separated."""
+    variants: tuple[str, ...] = ()
+    """The grid's variants, a list of 'NAME:key=value key=value' (train overrides, space
+    separated); none given: one variant 'default:' (train's defaults)."""
+    budget_s: float = 600.0
+    """Wall seconds of training per run."""
+    steps: int = 100000
+    """Schedule length of each run, steps (the budget stops it earlier)."""
+    val_every: int = 250
+    """Steps between validations (and checkpoints) of each run."""
+    val_samples: int = 128
+    """Held-out samples scored at each validation (train's val_max_samples)."""
+    out: str = "runs/learning_curve"
+    """Folder of the run folders and the data subsets."""
+    plot: str = "docs/learning_curve.png"
+    """The PNG the curves are drawn to."""
+
+    def validate(self) -> None:
+        for key in ("runs", "variants"):
+            value = getattr(self, key)
+            if not isinstance(value, tuple) or not all(isinstance(v, str) for v in value):
+                raise ValueError(f"{key} must be a list of text (quote NAME: in it), e.g. {key}=[\"A\",\"B\"]; "
+                                 f"got {value!r}")
 
 
-def main() -> None:
-    args = parse_args()
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
     curves = {Path(r).name: read_curve(Path(r)) for r in args.runs}
     if args.data:
         if not args.val_data:
-            raise SystemExit("error: --data needs --val-data (held-out scans)")
-        for spec in args.variant or ["default:"]:
+            raise SystemExit("error: data= needs val_data= (held-out scans)")
+        for spec in args.variants or ["default:"]:
             name, _, over = spec.partition(":")
             for n in (int(s) for s in args.sizes.split(",")):
                 data, total = subset(Path(args.data), n, Path(args.out))
@@ -162,7 +186,7 @@ def main() -> None:
                 if run is not None:
                     curves[f"{name}-{total}"] = read_curve(run)
     if not curves:
-        raise SystemExit("error: nothing to show: give --runs and/or --data")
+        raise SystemExit("error: nothing to show: give runs= and/or data=")
     print_table(curves)
     print_extrapolation(curves)
     plot(curves, args.plot)

@@ -256,8 +256,10 @@ USAGE = __doc__.split("\n\n")[1]
 
 def main(argv=None) -> int:
     from foot.config import from_cli
+    from foot.errors import cli_errors
 
-    cfg = from_cli(BenchConfig, list(sys.argv[1:] if argv is None else argv), USAGE)
+    with cli_errors():
+        cfg = from_cli(BenchConfig, sys.argv[1:] if argv is None else argv, USAGE)
     out = Path(cfg.out)
     rows = refuse(json.loads((out / "records.json").read_text())) if cfg.from_records else records(cfg)
     out.mkdir(parents=True, exist_ok=True)

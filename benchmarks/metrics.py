@@ -1,6 +1,6 @@
 """Time and sanity-check foot.metrics.evaluate and the exact closest-point query behind it.
 
-Usage: python -m benchmarks.metrics [--faces-subdiv S] [--seed N]
+Usage: python -m benchmarks.metrics [faces_subdiv=6] [seed=0]
 Table 1: evaluate() per case, samples per mesh, seconds, chamfer mean / median / RMSE (mm),
 normal mean (deg). Expected: 'identical' 0; 'offset 1 mm' (every vertex moved 1 mm along its
 normal) about 1 mm; 'flipped' about 180 deg.
@@ -11,8 +11,9 @@ every triangle (metres, first 200 queries).
 """
 from __future__ import annotations
 
-import argparse
+import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
@@ -22,11 +23,22 @@ from foot.metrics import evaluate
 from foot.toc import SurfaceQuery, closest_on_triangles
 
 
+@dataclass(frozen=True)
+class MetricsArgs:
+    """The benchmark's arguments."""
+
+    faces_subdiv: int = 6
+    """Icosphere subdivisions of table 1's ellipsoid (6: 81,920 faces)."""
+    seed: int = 0
+    """Sampling seed of evaluate() and of table 2's queries."""
+
+
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--faces-subdiv", type=int, default=6, help="icosphere subdivisions")
-    parser.add_argument("--seed", type=int, default=0, help="sampling seed")
-    args = parser.parse_args(argv)
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(MetricsArgs, sys.argv[1:] if argv is None else argv, __doc__)
     s = trimesh.creation.icosphere(subdivisions=args.faces_subdiv, radius=1.0)
     v = s.vertices * [0.13, 0.05, 0.035] + [0.13, 0.0, 0.035]
     f = s.faces

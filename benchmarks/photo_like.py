@@ -138,7 +138,10 @@ ROW = "| {name} | {turns} | {mask_iou:.3f} | {iou_per_image_median:.3f} | {toc_e
 
 
 def main(argv: list[str] | None = None) -> None:
-    args = from_cli(PhotoBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(PhotoBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     folders = []

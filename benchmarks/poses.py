@@ -1,13 +1,13 @@
 """Photos without calibration: pose, scale and floor errors, and seconds per stage.
 
-Usage: python -m benchmarks.poses [--scene DIR] [--sheet aruco_a3|a4|letter] [--inputs oracle|pred]
-                                  [--poses-from auto|toc|board] [--views N] [--seed S]
+Usage: python -m benchmarks.poses [scene=DIR] [sheet=aruco_a3|a4|letter] [inputs=oracle|pred]
+                                  [poses_from=auto|toc|board] [views=12] [seed=0]
 
-A rendered eval scene with the printed ArUco frame (or a plain sheet of paper, ``--sheet``)
-under the foot (``synth.scene ... sheet=aruco_a3``; rendered into ``--scene`` with Blender
+A rendered eval scene with the printed ArUco frame (or a plain sheet of paper, ``sheet=``)
+under the foot (``synth.scene ... sheet=aruco_a3``; rendered into ``scene=`` with Blender
 when that folder is missing) is copied without its cameras; ``python -m reconstruct.poses
 board=SHEET`` recovers them:
-from the board's markers (``--poses-from auto`` or ``board``), or from the TOC maps with the
+from the board's markers (``poses_from=auto`` or ``board``), or from the TOC maps with the
 board fixing only scale and floor (``toc``). Printed: rotation and camera-centre errors after the best
 similarity, scale error (camera-to-camera distances), height and floor-tilt errors (no
 alignment: the board fixes them), the seconds of each command, and the chamfer of
@@ -17,13 +17,14 @@ position are the foot's, not the scene's).
 """
 from __future__ import annotations
 
-import argparse
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -78,26 +79,46 @@ def render(scene: Path, views: int, seed: int, sheet: str) -> None:
                     "height=640", "spp=16", "scan=scan_07", f"seed={seed}", f"sheet={sheet}"], check=True)
 
 
+@dataclass(frozen=True)
+class PosesBenchArgs:
+    """The benchmark's arguments."""
+
+    scene: Optional[str] = None
+    """Calibrated scene folder with the sheet in view, rendered there when missing (None:
+    outputs/bench/board_scene for aruco_a3, else outputs/bench/SHEET_scene)."""
+    sheet: str = "aruco_a3"
+    """The sheet under the foot: aruco_a3 (the printed ArUco frame), a4 or letter (plain paper)."""
+    inputs: str = "oracle"
+    """TOC maps the poses and meshes come from: oracle (exact labels) or pred (the shipped predictor)."""
+    poses_from: str = "auto"
+    """reconstruct.poses' poses_from: auto, toc or board."""
+    views: int = 12
+    """Views of a newly rendered scene."""
+    seed: int = 0
+    """Render seed of a newly rendered scene."""
+
+    def validate(self) -> None:
+        for key, allowed in (("sheet", ("aruco_a3", "a4", "letter")), ("inputs", ("oracle", "pred")),
+                             ("poses_from", ("auto", "toc", "board"))):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"{key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
+
+
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", type=Path, default=None,
-                    help="calibrated scene with the sheet in view (rendered when missing; default "
-                         "outputs/bench/SHEET_scene)")
-    ap.add_argument("--sheet", choices=["aruco_a3", "a4", "letter"], default="aruco_a3")
-    ap.add_argument("--inputs", choices=["oracle", "pred"], default="oracle")
-    ap.add_argument("--poses-from", choices=["auto", "toc", "board"], default="auto")
-    ap.add_argument("--views", type=int, default=12)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
-    if args.scene is None:
-        args.scene = Path("outputs/bench") / ("board_scene" if args.sheet == "aruco_a3" else f"{args.sheet}_scene")
-    if not (args.scene / "cameras.json").is_file():
-        render(args.scene, args.views, args.seed, args.sheet)
-    if args.inputs == "pred" and stale_predictions(args.scene):
-        timed("train.predict", f"scene={args.scene}")
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(PosesBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
+    scene = Path(args.scene) if args.scene else Path("outputs/bench") / (
+        "board_scene" if args.sheet == "aruco_a3" else f"{args.sheet}_scene")
+    if not (scene / "cameras.json").is_file():
+        render(scene, args.views, args.seed, args.sheet)
+    if args.inputs == "pred" and stale_predictions(scene):
+        timed("train.predict", f"scene={scene}")
     with tempfile.TemporaryDirectory() as tmp:
         blind = Path(tmp) / "scene"
-        shutil.copytree(args.scene, blind, ignore=shutil.ignore_patterns("recon", "cameras.json", "sparse"))
+        shutil.copytree(scene, blind, ignore=shutil.ignore_patterns("recon", "cameras.json", "sparse"))
         secs = {"poses": timed("reconstruct.poses", f"scene={blind}", f"inputs={args.inputs}", f"board={args.sheet}",
                                  f"poses_from={args.poses_from}")}
         got = {c.name: c for c in Scene(blind).cameras()}
@@ -106,19 +127,19 @@ def main(argv=None) -> None:
                 if f.stem not in got:
                     (blind / "unregistered" / kind).mkdir(parents=True, exist_ok=True)
                     f.rename(blind / "unregistered" / kind / f.name)
-        truth = {c.name: c for c in Scene(args.scene).cameras()}
+        truth = {c.name: c for c in Scene(scene).cameras()}
         row, (R, t) = pose_table(got, truth)
         print(f"\n== poses (poses_from={args.poses_from}, inputs={args.inputs}), no cameras given")
         row["heading error deg"] = float(np.degrees(np.arctan2(R[1, 0], R[0, 0])))
         for k, v in row.items():
             print(f"{k:>24}: {v:.4g}" if isinstance(v, float) else f"{k:>24}: {v}")
-        gt = mesh_io.load_mesh(args.scene / "mesh.obj")
+        gt = mesh_io.load_mesh(scene / "mesh.obj")
         print(f"\n== reconstruction, inputs={args.inputs}: chamfer mean (mm) and seconds")
         print(f"{'method':>8} {'calibrated':>11} {'recovered':>10} {'ratio':>6}")
-        secs["reconstruct (calibrated)"] = timed("reconstruct", f"scene={args.scene}", "method=all", f"inputs={args.inputs}")
+        secs["reconstruct (calibrated)"] = timed("reconstruct", f"scene={scene}", "method=all", f"inputs={args.inputs}")
         secs["reconstruct (recovered)"] = timed("reconstruct", f"scene={blind}", "method=all", f"inputs={args.inputs}")
         for m in ("sfm", "o", "sfm+o"):
-            cal = evaluate(mesh_io.load_mesh(args.scene / "recon" / m / "mesh.ply"), gt)["chamfer_mm"]["mean"]
+            cal = evaluate(mesh_io.load_mesh(scene / "recon" / m / "mesh.ply"), gt)["chamfer_mm"]["mean"]
             v, f = mesh_io.load_mesh(blind / "recon" / m / "mesh.ply")
             rec = evaluate((v @ R.T + t, f), gt)["chamfer_mm"]["mean"]
             print(f"{m:>8} {cal:>11.3f} {rec:>10.3f} {rec / cal:>6.3f}")

@@ -1,7 +1,7 @@
 """Where poses from TOC matches alone stop working: pose error against TOC error.
 
-Usage: python -m benchmarks.poses_curve [--scene DIR] [--alphas 0,0.02,0.05,0.1,0.2,0.35,0.5,1]
-                                        [--plot PNG]
+Usage: python -m benchmarks.poses_curve [scene=DIR] [alphas=0,0.02,0.05,0.1,0.2,0.35,0.5,1]
+                                        [plot=PNG]
 
 A rendered eval scene with both the exact labels (``oracle/``) and the shipped predictor's
 maps (``pred/``) (default the A4 scene of ``benchmarks.poses``; run that first) gives TOC
@@ -10,16 +10,16 @@ alpha = 1 is the predictor's own error with its spatial structure and alpha = 0 
 For each alpha the cameras are withheld and ``python -m reconstruct.poses poses_from=toc``
 (no reference) recovers them. Printed per alpha: the TOC error (median over the foot, box
 units), the views registered, rotation and camera-centre errors after the best similarity
-(or why it failed), and seconds; plotted to ``--plot``.
+(or why it failed), and seconds; plotted to ``plot``.
 """
 from __future__ import annotations
 
-import argparse
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -87,25 +87,50 @@ def plot(rows: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+@dataclass(frozen=True)
+class CurveArgs:
+    """The benchmark's arguments."""
+
+    scene: str = "outputs/bench/a4_scene"
+    """Rendered eval scene folder with cameras.json, oracle/ and pred/ (benchmarks.poses'
+    sheet=a4 inputs=pred scene)."""
+    alphas: str = "0,0.02,0.05,0.1,0.2,0.35,0.5,1"
+    """Comma list of alpha: the TOC maps are oracle + alpha * (pred - oracle)."""
+    plot: str = "outputs/bench/poses_curve.png"
+    """The PNG the curve is drawn to."""
+
+    def values(self) -> list[float]:
+        """``alphas`` as numbers; ValueError naming it otherwise."""
+        try:
+            return [float(a) for a in self.alphas.split(",")]
+        except ValueError:
+            raise ValueError(f"alphas must be a comma list of numbers, got {self.alphas!r}") from None
+
+    def validate(self) -> None:
+        self.values()
+
+
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", type=Path, default=Path("outputs/bench/a4_scene"))
-    ap.add_argument("--alphas", default="0,0.02,0.05,0.1,0.2,0.35,0.5,1")
-    ap.add_argument("--plot", type=Path, default=Path("outputs/bench/poses_curve.png"))
-    args = ap.parse_args(argv)
-    if not (args.scene / "pred").is_dir() or not (args.scene / "cameras.json").is_file():
-        raise SystemExit(f"{args.scene}: needs cameras.json, oracle/ and pred/ (run python -m benchmarks.poses "
-                         f"--sheet a4 --inputs pred first)")
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
+        alphas = args.values()
+    scene = Path(args.scene)
+    if not (scene / "pred").is_dir() or not (scene / "cameras.json").is_file():
+        raise SystemExit(f"{scene}: needs cameras.json, oracle/ and pred/ (run python -m benchmarks.poses "
+                         f"sheet=a4 inputs=pred first)")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for alpha in (float(a) for a in args.alphas.split(",")):
-            rows.append(one(args.scene, alpha, Path(tmp)))
+        for alpha in alphas:
+            rows.append(one(scene, alpha, Path(tmp)))
             r = rows[-1]
             print(f"alpha {alpha:5.2f}  toc {r['toc error (median)']:.4f}  "
                   + (f"FAILED: {r['failed']}" if "failed" in r else
                      f"views {r['views']:2d}  rot {r['rotation deg (max)']:.3f} deg  centre {r['centre mm (max)']:.2f} mm")
                   + f"  {r['seconds']:.0f} s", flush=True)
-    plot(rows, args.plot)
+    plot(rows, Path(args.plot))
     print(f"plot: {args.plot}")
 
 

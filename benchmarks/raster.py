@@ -1,12 +1,13 @@
 """Time foot.raster.render_labels at 480x640 on foot-sized ellipsoids of growing face count.
 
-Usage: python -m benchmarks.raster [--repeats N]
+Usage: python -m benchmarks.raster [repeats=3]
 Prints a table: faces, hit pixels, median seconds per image, million rays per second.
 """
 from __future__ import annotations
 
-import argparse
+import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
@@ -32,10 +33,20 @@ def time_render(mesh: trimesh.Trimesh, cam: Camera, repeats: int) -> tuple[float
     return float(np.median(times)), hits
 
 
+@dataclass(frozen=True)
+class RasterArgs:
+    """The benchmark's arguments."""
+
+    repeats: int = 3
+    """Timed calls per mesh (the table shows their median)."""
+
+
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3, help="timed calls per mesh (median)")
-    args = parser.parse_args(argv)
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(RasterArgs, sys.argv[1:] if argv is None else argv, __doc__)
     w, h = 480, 640
     cam = Camera.look_at((0.30, -0.25, 0.30), (0.13, 0.0, 0.03), intrinsics(600.0, w, h), w, h)
     print(f"render_labels {w}x{h}, median of {args.repeats}")

@@ -1,9 +1,9 @@
 """Accuracy and speed of FOCUS-SfM and FOCUS-O on exact synthetic scenes (the paper's tables).
 
-Usage: python -m benchmarks.reconstruction [--foot find|procedural|arched] [--seed N] [--quick]
-       [--out DIR] [--skip sfm,o,adam,sole,noise,ablation,cli,views]
+Usage: python -m benchmarks.reconstruction [foot=find|procedural|arched] [seed=0] [quick=true]
+       [out=DIR] [skip=sfm,o,adam,sole,noise,ablation,cli,views]
 
-Scenes (``--foot``): ``procedural`` (default), an out-of-model foot that FIND did not generate
+Scenes (``foot=``): ``procedural`` (default), an out-of-model foot that FIND did not generate
 (the project's procedural foot, 44k vertices / 88k faces) whose TOC is baked the way a real
 scan's is (FIND fitted to it, TOC transferred); ``arched``, the same foot with its medial arch
 raised 20 mm (foot.shapegen.raise_arch: a high arch FIND's shape space does not reach); or
@@ -22,13 +22,12 @@ OUT/reconstruct_views.png (Pillow).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +46,7 @@ from tests.helpers.synthetic import add_noise, ring_cameras, write_scene
 from ._views_plot import plot
 
 
-#: --foot arched: how far foot.shapegen.raise_arch lifts the procedural foot's medial arch (m)
+#: foot=arched: how far foot.shapegen.raise_arch lifts the procedural foot's medial arch (m)
 ARCH_LIFT = 0.02
 
 
@@ -309,15 +308,39 @@ def views_study(model, foot, seed, out: Path, counts=(3, 5, 10, 15, 20, 30)):
     print(f"plot: {plot(counts, curves, out / 'reconstruct_views.png')}")
 
 
+PARTS = ("sfm", "o", "adam", "sole", "noise", "ablation", "cli", "views")
+
+
+@dataclass(frozen=True)
+class ReconBenchArgs:
+    """The benchmark's arguments."""
+
+    seed: int = 0
+    """Scene and sampling seed."""
+    quick: bool = False
+    """15-view tables only (no 30 views, no views study)."""
+    skip: str = ""
+    """Comma list of parts to skip: sfm, o, adam, sole, noise, ablation, cli, views."""
+    out: str = "outputs/bench"
+    """Folder of the views study's PNG plot (reconstruct_views.png)."""
+    foot: str = "procedural"
+    """The scene's foot: procedural (out-of-model), arched (the same with a raised arch) or
+    find (a FIND foot no scan uses)."""
+
+    def validate(self) -> None:
+        if self.foot not in ("procedural", "arched", "find"):
+            raise ValueError(f"foot must be procedural, arched or find, got {self.foot!r}")
+        unknown = set(filter(None, self.skip.split(","))) - set(PARTS)
+        if unknown:
+            raise ValueError(f"skip: unknown parts {sorted(unknown)} (parts: {','.join(PARTS)})")
+
+
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seed", type=int, default=0, help="scene and sampling seed")
-    ap.add_argument("--quick", action="store_true", help="15-view tables only (no 30 views, no views study)")
-    ap.add_argument("--skip", default="", help="comma list of parts to skip: sfm,o,adam,sole,noise,ablation,cli,views")
-    ap.add_argument("--out", type=Path, default=Path("outputs/bench"), help="folder for the PNG plot")
-    ap.add_argument("--foot", choices=["procedural", "arched", "find"], default="procedural",
-                    help="an out-of-model procedural foot, the same with a raised arch, or a FIND foot no scan uses")
-    args = ap.parse_args(argv)
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(ReconBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     skip = set(filter(None, args.skip.split(",")))
     model = default_model()
     v, f, toc, what = make_foot(model, args.foot, np.random.default_rng(args.seed))
@@ -336,7 +359,7 @@ def main(argv=None) -> None:
              ("noise", lambda: noise_table(model, gt, views15, args.seed)),
              ("ablation", lambda: ablation_table(model, gt, views15, args.seed)),
              ("cli", lambda: cli_table(foot)),
-             ("views", lambda: None if args.quick else views_study(model, foot, args.seed, args.out))]
+             ("views", lambda: None if args.quick else views_study(model, foot, args.seed, Path(args.out)))]
     for name, run in parts:
         if name not in skip:
             run()

@@ -1,8 +1,9 @@
 """Rendering cost of synth: s/image, CPU-s/image, overhead outside Cycles, RSS over many samples.
 
     python -m benchmarks.render                  # 200 samples as synth.dataset renders them by default
-    python -m benchmarks.render --n 20 --spp 4 --labels single
-    python -m benchmarks.render --toy --n 50     # a 1.5k-vertex toy scan instead of the stand-ins
+    python -m benchmarks.render n=20 spp=4 labels=single
+    python -m benchmarks.render toy=true n=50    # a 1.5k-vertex toy scan instead of the stand-ins
+    python -m benchmarks.render grid_from=DIR grid=docs/synth_samples.png   # a grid of shards, no render
 
 "Cycles" time is the time spent inside Blender's render operator (scene sync, path tracing,
 denoising, EXR write) for the beauty and the label pass; "overhead" is everything else per
@@ -11,15 +12,19 @@ RSS is the resident memory of this process (Blender runs in it) after each sampl
 """
 from __future__ import annotations
 
-import argparse
+import functools
 import resource
 import statistics
+import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 
 
+@functools.lru_cache(maxsize=1)
 def dataset_defaults() -> dict:
     """What ``python -m synth.dataset`` renders with no arguments (dataclasses + YAML)."""
     from foot.config import compose  # noqa: PLC0415
@@ -41,26 +46,54 @@ def cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def parse_args():
-    d = dataset_defaults()
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--n", type=int, default=200, help="samples to render (RSS is tracked over them)")
-    p.add_argument("--width", type=int, default=d["width"])
-    p.add_argument("--height", type=int, default=d["height"])
-    p.add_argument("--spp", type=int, default=d["spp"])
-    p.add_argument("--labels", choices=("raster", "pass", "single"), default=d["labels"])
-    p.add_argument("--threads", type=int, default=0, help="Cycles threads (0 = all cores)")
-    p.add_argument("--device", choices=("cpu", "gpu", "auto"), default="cpu", help="Cycles device")
-    p.add_argument("--reset-every", type=int, default=d["reset_every"])
-    p.add_argument("--scans", default=None, help="folder of scan folders (default: built-in stand-ins)")
-    p.add_argument("--toy", action="store_true", help="render a toy scan (fast, no stand-in build)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--views-per-scene", type=int, default=None, help="cameras per scene setup (default: config)")
-    p.add_argument("--sky", action="store_true", help="procedural sky instead of the built-in HDRIs")
-    p.add_argument("--grid", default=None, help="write a PNG grid of the first 16 samples here")
-    p.add_argument("--grid-from", default=None,
-                   help="shard folder: write --grid from 16 of its samples (one per shard) and stop")
-    return p.parse_args()
+def _dataset(key: str):
+    """A default that is ``python -m synth.dataset``'s own."""
+    return field(default_factory=lambda: dataset_defaults()[key])
+
+
+@dataclass(frozen=True)
+class RenderBenchArgs:
+    """The benchmark's arguments (width, height, spp, labels, reset_every default to what
+    ``python -m synth.dataset`` renders with)."""
+
+    n: int = 200
+    """Samples to render (RSS is tracked over them)."""
+    width: int = _dataset("width")
+    """Image width, pixels."""
+    height: int = _dataset("height")
+    """Image height, pixels."""
+    spp: int = _dataset("spp")
+    """Cycles samples per pixel."""
+    labels: str = _dataset("labels")
+    """How the label maps are made: raster (ray-cast from the posed geometry), pass (a
+    Blender label pass) or single (from the beauty render)."""
+    threads: int = 0
+    """Cycles threads (0 = all cores)."""
+    device: str = "cpu"
+    """Cycles device: cpu, gpu or auto."""
+    reset_every: int = _dataset("reset_every")
+    """Reset Blender every this many samples (flat memory)."""
+    scans: Optional[str] = None
+    """Folder of scan folders (None: the built-in stand-in scans)."""
+    toy: bool = False
+    """Render a toy scan (fast, no stand-in build)."""
+    seed: int = 0
+    """Seed of the sampled scene specs."""
+    views_per_scene: Optional[int] = None
+    """Cameras per scene setup (None: synth.dataset's camera config)."""
+    sky: bool = False
+    """Procedural sky instead of the built-in HDRIs."""
+    grid: Optional[str] = None
+    """Write a PNG grid of the first 16 samples here."""
+    grid_from: Optional[str] = None
+    """Shard folder: write the grid (grid=, default docs/synth_samples.png) from 16 of its
+    samples (one per shard) and stop, rendering nothing."""
+
+    def validate(self) -> None:
+        if self.labels not in ("raster", "pass", "single"):
+            raise ValueError(f"labels must be raster, pass or single, got {self.labels!r}")
+        if self.device not in ("cpu", "gpu", "auto"):
+            raise ValueError(f"device must be cpu, gpu or auto, got {self.device!r}")
 
 
 def write_grid(maps: list[dict], path: str) -> None:
@@ -90,8 +123,12 @@ def grid_from_shards(folder: str, path: str, n: int = 16) -> None:
     write_grid(maps, path)
 
 
-def main() -> None:
-    args = parse_args()
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(RenderBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     if args.grid_from:
         return grid_from_shards(args.grid_from, args.grid or "docs/synth_samples.png")
     from synth.blender import require_bpy

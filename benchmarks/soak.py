@@ -1,10 +1,10 @@
 """Soak: 200 tiny samples through render -> train -> predict -> reconstruct, with kills at
 random moments and corrupt files injected, then counts of what was lost or duplicated.
 
-    python -m benchmarks.soak [--n 200] [--kills 3] [--seed 0] [--out /tmp/soak]
-    python -m benchmarks.soak --photos [--runs 50] [--seed 0] [--out /tmp/soak_photos] [--real IMAGES [--board a4]]
+    python -m benchmarks.soak [n=200] [kills=3] [seed=0] [out=/tmp/soak]
+    python -m benchmarks.soak photos=true [runs=50] [seed=0] [out=/tmp/soak_photos] [real=IMAGES [board=a4]]
 
-``--photos``: the photos command's soak (:mod:`benchmarks.soak_photos`): runs into one out=
+``photos=true``: the photos command's soak (:mod:`benchmarks.soak_photos`): runs into one out=
 with random kills, bad photos and reruns, counting runs that mixed, orphaned a step or were
 refused wrongly (all must be 0).
 
@@ -14,14 +14,15 @@ duplicated (both must be 0).
 """
 from __future__ import annotations
 
-import argparse
 import os
 import random
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 TINY = ["width=64", "height=64", "spp=1", "workers=0", "threads=2"]
 ENV = {**os.environ, "OMP_NUM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}
@@ -68,24 +69,40 @@ def corrupt(path: Path, how: str) -> None:
     path.write_bytes(b"" if how == "empty" else data[: len(data) // 3])
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--kills", type=int, default=3)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default=None)
-    ap.add_argument("--photos", action="store_true", help="the photos command's soak")
-    ap.add_argument("--runs", type=int, default=50, help="photos soak: runs")
-    ap.add_argument("--real", default=None, help="photos soak: a folder of real photos (the real steps run)")
-    ap.add_argument("--board", default=None, help="photos soak with --real: board= of the photos command")
-    args = ap.parse_args()
+@dataclass(frozen=True)
+class SoakArgs:
+    """The benchmark's arguments."""
+
+    n: int = 200
+    """Samples rendered (the pipeline soak)."""
+    kills: int = 3
+    """SIGKILLs at random moments per killed stage (render, train)."""
+    seed: int = 0
+    """Seed of the kill moments (and of the photos soak's choices)."""
+    out: Optional[str] = None
+    """Work folder, emptied first (None: /tmp/soak, or /tmp/soak_photos with photos=true)."""
+    photos: bool = False
+    """Run the photos command's soak (benchmarks.soak_photos) instead."""
+    runs: int = 50
+    """Photos soak: runs of the photos command."""
+    real: Optional[str] = None
+    """Photos soak: a folder of real photos (the real steps run)."""
+    board: Optional[str] = None
+    """Photos soak with real=: board= of the photos command."""
+
+
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(SoakArgs, sys.argv[1:] if argv is None else argv, __doc__)
     if args.photos:
         from benchmarks.soak_photos import report, soak  # noqa: PLC0415
 
         work, extra = Path(args.out or "/tmp/soak_photos"), (f"board={args.board}",) if args.board else ()
         raise SystemExit(1 if report(soak(args.runs, args.seed, work, args.real, extra), work) else 0)
-    args.out = args.out or "/tmp/soak"
-    rng, out = random.Random(args.seed), Path(args.out)
+    rng, out = random.Random(args.seed), Path(args.out or "/tmp/soak")
     import shutil
     shutil.rmtree(out, ignore_errors=True)
     from tests.helpers.toy import write_toy_scan

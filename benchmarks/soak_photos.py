@@ -1,13 +1,13 @@
 """Photos soak: many runs of ``pipeline.photos`` into one out=, killed at random moments, with
 bad photos and reruns of fewer photos, then counts of what went wrong (all must be 0).
 
-    python -m benchmarks.soak --photos [--runs 50] [--seed 0] [--out /tmp/soak_photos] [--real IMAGES]
+    python -m benchmarks.soak photos=true [runs=50] [seed=0] [out=/tmp/soak_photos] [real=IMAGES]
 
 Each run picks a random subset (3-8) of a pool of photos (portrait, with one landscape among
 them now and then) and one of: a clean run, a run killed by SIGTERM or SIGKILL at a random
 moment, a run with one unreadable photo added. The process is the real ``pipeline.photos``
 (its staging, swap, marker, signals and children); its steps are the quick stand-ins of
-``tests/helpers/fake_photo_steps.py`` unless ``--real IMAGES`` gives a folder of real photos,
+``tests/helpers/fake_photo_steps.py`` unless ``real=IMAGES`` gives a folder of real photos,
 when the real steps run (minutes a run). After every run it checks:
 
 * mixed: ``out=`` is not one whole run (its photos.json, rgb/, predictions and page disagree,

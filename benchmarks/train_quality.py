@@ -5,11 +5,13 @@ Full-frame samples of the given scans (display sRGB, 8 bits, no augmentation) go
 the crop around the predicted mask; the metrics of train.metrics are computed at the
 shards' full resolution. Prints one table row per checkpoint.
 
-    python -m benchmarks.train_quality --data DIR --scans scan_07 CKPT [CKPT ...]
+    python -m benchmarks.train_quality data=DIR scans=[scan_07] ckpts=[CKPT,...] [refine=false]
 """
 from __future__ import annotations
 
-import argparse
+import sys
+from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 import torch
@@ -68,16 +70,35 @@ def evaluate(ckpt_path: str, data: str, scans: set[str], refine_flag=None) -> di
     return {**acc.result(), "refine": crop is not None, "step": int(ckpt["step"])}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("ckpts", nargs="+")
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--scans", nargs="+", required=True)
-    ap.add_argument("--no-refine", action="store_true", help="first pass only")
-    a = ap.parse_args()
+@dataclass(frozen=True)
+class QualityArgs:
+    """The benchmark's arguments (ckpts, data and scans are required)."""
+
+    ckpts: tuple[str, ...] = ()
+    """Checkpoints to score, a list (one row each)."""
+    data: Optional[str] = None
+    """Shard folder of the samples."""
+    scans: tuple[str, ...] = ()
+    """Scan ids whose samples are scored, a list (e.g. the held-out scan_07)."""
+    refine: bool = True
+    """Refine on the crop around the predicted mask for checkpoints trained on foot crops
+    (as train.predict does); false: the first pass only."""
+
+    def validate(self) -> None:
+        for key in ("ckpts", "data", "scans"):
+            if not getattr(self, key):
+                raise ValueError(f"{key}= is required (python -m benchmarks.train_quality --help)")
+
+
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        a = from_cli(QualityArgs, sys.argv[1:] if argv is None else argv, __doc__)
     print(f"{'checkpoint':40s} step refine  IoU  TOC med (mm)  TOC mean  normal med  in 1/2 sigma")
     for p in a.ckpts:
-        m = evaluate(p, a.data, set(a.scans), False if a.no_refine else None)
+        m = evaluate(p, a.data, set(a.scans), None if a.refine else False)
         print(f"{p[-40:]:40s} {m['step']:4d} {str(m['refine']):6s} {m['mask_iou']:.3f} "
               f"{m['toc_err_median']:.3f} ({m['toc_err_mm_median']:4.1f})  {m['toc_err_mean']:.3f}"
               f"   {m['normal_err_median_deg']:5.1f} deg   {m['toc_within_1sigma']:.2f}/"

@@ -1,17 +1,18 @@
 """Benchmark of the predictor: loader images/s vs training-step images/s, inference s/image.
 
-    python -m benchmarks.train_speed [--data DIR] [--workers 2] [--batches 6] [--threads 2]
+    python -m benchmarks.train_speed [data=DIR] [workers=2] [batches=6] [threads=2]
 
-Uses the shards in ``--data`` (default ``data/shards`` when it holds complete shards), else
+Uses the shards in ``data`` (default ``data/shards`` when it holds complete shards), else
 writes temporary shards of random 480x640 label maps (decoding cost does not depend on the
 content). The network and image sizes are train.config.TrainConfig's defaults, in the channels-last layout training and predict use. Prints
 one table; wall seconds on a loaded machine are noisy, so CPU seconds are printed beside them.
 """
 from __future__ import annotations
 
-import argparse
+import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -92,14 +93,26 @@ def inference_time(cfg: TrainConfig, hw: tuple[int, int], repeats: int) -> tuple
     return float(np.median(times)), float(np.median(cpu))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default="data/shards", help="shard folder (default data/shards; "
-                    "random 480x640 shards when it has none)")
-    ap.add_argument("--workers", type=int, default=2, help="loader worker processes")
-    ap.add_argument("--batches", type=int, default=6, help="timed loader batches / train steps")
-    ap.add_argument("--threads", type=int, default=2, help="torch threads of this process")
-    args = ap.parse_args()
+@dataclass(frozen=True)
+class SpeedArgs:
+    """The benchmark's arguments."""
+
+    data: str = "data/shards"
+    """Shard folder the loader reads (random 480x640 shards when it has none)."""
+    workers: int = 2
+    """Loader worker processes."""
+    batches: int = 6
+    """Timed loader batches, and timed training steps."""
+    threads: int = 2
+    """Torch threads of this process."""
+
+
+def main(argv=None) -> None:
+    from foot.config import from_cli  # noqa: PLC0415
+    from foot.errors import cli_errors  # noqa: PLC0415
+
+    with cli_errors():
+        args = from_cli(SpeedArgs, sys.argv[1:] if argv is None else argv, __doc__)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     cfg = TrainConfig()
