@@ -72,11 +72,10 @@ class Runner:
 
 
 def _assets(r: Runner, cache: Path):
-    code = "import sys; from pipeline.demo import prepare_assets; prepare_assets(sys.argv[1], sys.argv[2])"
+    code = f"from pipeline.demo import prepare_assets; prepare_assets({str(cache)!r}, {str(r.layout.assets)!r})"
 
     def run(log):
-        run_command([r.python, "-c", code, str(cache), str(r.layout.assets)], r.layout.logs / "assets.log", log,
-                    r.cfg.progress_s, r.env)
+        run_command([r.python, "-c", code], r.layout.logs / "assets.log", log, r.cfg.progress_s, r.env)
     return run
 
 
