@@ -1,6 +1,6 @@
 """The predictor on photo-like held-out renders, through ``train.predict``'s full path.
 
-    python -m benchmarks.photo_like [ckpts=[A,B]] [turns=[1,4]] [n=48] [out=DIR]
+    python -m benchmarks.photo_like [ckpts=[A,B]] [turns=[1,4]] [n=32] [out=DIR]
 
 Renders (once, then reused) the held-out scans scan_06 and scan_07 with the held-out floor
 photos (``make textures``: cache/textures/heldout; never trained on), run seeds no training
