@@ -1,6 +1,7 @@
-# Meshes from calibrated views of TOC/normal maps (reconstruct/run.py). The sfm and optim
-# groups and their defaults come from reconstruct/config.py (SfmConfig, OptimConfig,
-# documented there; `--help` lists every key).
+# Meshes from calibrated views of TOC/normal maps (reconstruct/run.py). Every key and its
+# default is reconstruct/config.py's (ReconCommandConfig: scene, method, inputs, views, seed,
+# model and the groups sfm and optim, documented there; `--help` lists every key). This file
+# holds only hydra's settings.
 #   python -m reconstruct scene=DIR method=sfm|o|sfm+o|all inputs=pred|oracle views=N
 # writes DIR/recon/METHOD/: mesh.ply, points.ply (SfM), params.json (FOCUS-O), timing.json,
 # config.json and, when DIR/mesh.obj exists, metrics.json.
@@ -10,12 +11,6 @@ defaults:
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
 
-scene: data/scene       # scene folder (cameras.json or Foot3D colmap.json layout)
-method: all             # sfm | o | sfm+o | all (comma-separated lists work too)
-inputs: oracle          # oracle (ground-truth labels) | pred (network predictions)
-views: 0                # >0: use that many views spread evenly around the foot
-seed: 0                 # pixel sampling seed
-model: null             # a FIND export folder (template.obj, model.onnx, latents.json); null = the vendored FIND
 hydra:
   output_subdir: null
   run:

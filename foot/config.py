@@ -1,14 +1,16 @@
 """Frozen dataclass configs from and to plain dicts (YAML / hydra / JSON): the one builder of
 every package's configs.
 
-:func:`from_dict` builds nested dataclasses, turns lists into tuples, converts numbers to the
-field's ``int`` / ``float`` / ``bool`` type (an error names the key and what it got), rejects
-unknown keys by name, and runs the dataclass's ``validate()`` when it has one.
+:func:`from_dict` builds nested dataclasses (a nested group's missing keys are those of the
+field's default, e.g. ``DemoConfig.scene``'s 15 views, not of its class), turns lists into
+tuples, converts numbers to the field's ``int`` / ``float`` / ``bool`` type (an error names
+the key and what it got), rejects unknown keys by name, and runs the dataclass's
+``validate()`` when it has one.
 """
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import fields, is_dataclass
 from pathlib import Path
@@ -51,11 +53,19 @@ def _default(f: dataclasses.Field) -> Any:
 def _value(f: dataclasses.Field, value: Any) -> Any:
     default = _default(f)
     if is_dataclass(default) and (isinstance(value, Mapping) or hasattr(value, "items")):
-        return from_dict(type(default), value)
+        return from_dict(type(default), _over(to_dict(default), value))  # the field's defaults, not the class's
     if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig":
         return tuple(value)
     ann = f.type if isinstance(f.type, str) else f.type.__name__ if isinstance(f.type, type) else str(f.type)
     return _scalar(f.name, value, ann)
+
+
+def _over(base: dict, values: Mapping) -> dict:
+    """``values`` over ``base``, nested mappings merged key by key."""
+    out = dict(base)
+    for k, v in values.items():
+        out[k] = _over(out[k], v) if isinstance(out.get(k), dict) and hasattr(v, "items") else v
+    return out
 
 
 def _scalar(key: str, value: Any, annotation: str) -> Any:
@@ -134,16 +144,30 @@ def _listify(defaults: Mapping, values: dict) -> None:
 def help_text(cls: type, usage: str) -> str:
     """``usage``, then every key of ``cls`` as ``a.b=default`` (written as it would be typed)
     with its documentation (:func:`field_docs`) under it."""
+    keys = _flat(to_dict(cls())).items() if _has_defaults(cls) else [(f.name, None) for f in fields(cls)]
+    return usage.rstrip() + "\n\nkeys (defaults):\n" + _key_lines(keys, field_docs(cls))
+
+
+def _key_lines(keys, docs: Mapping[str, str]) -> str:
+    """``  a.b=value`` lines, each key's documentation wrapped under it; a documented group
+    gets an ``  a.*`` line with its documentation before its first key."""
     import textwrap  # noqa: PLC0415
 
-    keys = _flat(to_dict(cls())).items() if _has_defaults(cls) else [(f.name, None) for f in fields(cls)]
-    docs = field_docs(cls)
-    lines = []
+    def doc(key: str) -> list[str]:
+        text = " ".join(docs.get(key, "").split())
+        return textwrap.wrap(text, 96, initial_indent=" " * 6, subsequent_indent=" " * 6) if text else []
+
+    lines, groups = [], set()
     for k, v in keys:
-        lines.append(f"  {k}={_typed(v)}")
-        if docs.get(k):
-            lines += textwrap.wrap(" ".join(docs[k].split()), 96, initial_indent=" " * 6, subsequent_indent=" " * 6)
-    return usage.rstrip() + "\n\nkeys (defaults):\n" + "\n".join(lines)
+        parts = k.split(".")
+        for i in range(1, len(parts)):
+            group = ".".join(parts[:i])
+            if group not in groups:
+                groups.add(group)
+                if docs.get(group):
+                    lines += [f"  {group}.*", *doc(group)]
+        lines += [f"  {k}={_typed(v)}", *doc(k)]
+    return "\n".join(lines)
 
 
 def _typed(value: Any, in_list: bool = False) -> str:
@@ -169,26 +193,42 @@ def _typed(value: Any, in_list: bool = False) -> str:
 def field_docs(cls: type) -> dict[str, str]:
     """Each field's documentation, keyed ``name`` (``a.b`` for nested dataclass fields): the
     string literal right after the field in the class body, as reconstruct/config.py writes
-    them; fields without one are left out."""
+    them (a subclass's own literal over its base classes'); fields without one are left out."""
     import ast  # noqa: PLC0415
     import inspect  # noqa: PLC0415
     import textwrap  # noqa: PLC0415
 
-    try:
-        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    except (OSError, TypeError, SyntaxError):
-        return {}
-    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
     docs = {}
-    for node, after in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(after, ast.Expr)
-                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
-            docs[node.target.id] = inspect.cleandoc(after.value.value)
+    for klass in reversed([k for k in cls.__mro__ if is_dataclass(k)]):
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for node, after in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(after, ast.Expr)
+                    and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+                docs[node.target.id] = inspect.cleandoc(after.value.value)
     for f in fields(cls):
         default = _default(f)
         if is_dataclass(default):
             docs.update({f"{f.name}.{k}": v for k, v in field_docs(type(default)).items()})
     return docs
+
+
+def cli_args(cfg: Any, keys: Sequence[str] = ()) -> list[str]:
+    """The config dataclass ``cfg`` as its command's ``key=value`` arguments (hydra's and
+    :func:`from_cli`'s syntax; nested keys dotted, values as ``--help`` writes them): the
+    (dotted) ``keys`` named, in that order, then every other key whose value differs from
+    the class's default, in field order. ``cli_args(c)`` is the shortest command line that
+    gives ``c``; the command reads the arguments back into ``cfg``. ValueError names a key
+    of ``keys`` that ``cfg`` does not have."""
+    values, defaults = _flat(to_dict(cfg)), _flat(to_dict(type(cfg)()))
+    unknown = [k for k in keys if k not in values]
+    if unknown:
+        raise ValueError(f"{type(cfg).__name__} has no keys {unknown}")
+    rest = [k for k, v in values.items() if k not in keys and (k not in defaults or v != defaults[k])]
+    return [f"{k}={_typed(values[k])}" for k in (*keys, *rest)]
 
 
 def _has_defaults(cls: type) -> bool:
@@ -210,13 +250,17 @@ def _flat(d: Mapping, prefix: str = "") -> dict[str, Any]:
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
-def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
+def hydra_main(config_name: str, defaults: Mapping | type, task, check=None) -> None:
     """Run ``task(config_dict)`` as a hydra command of ``conf/CONFIG_NAME.yaml``.
 
-    ``defaults`` (plain dicts of dataclass defaults, e.g. ``to_dict(TrainConfig())``) is
-    registered as the config ``CONFIG_NAME_defaults``, which the YAML lists first under
-    ``defaults:``: the dataclasses are the one source of every default and the YAML holds
-    only what the command sets differently (plus hydra's own settings).
+    ``defaults`` is the command's config dataclass (or a plain dict of its defaults, e.g.
+    ``to_dict(TrainConfig())``); its defaults are registered as the config
+    ``CONFIG_NAME_defaults``, which the YAML lists first under ``defaults:``: the dataclasses
+    are the one source of every default and the YAML holds only hydra's own settings and
+    what a preset sets differently (``tests/test_config.py`` enforces it). ``-h`` /
+    ``--help`` prints the YAML's ``hydra.help.template`` with ``$CONFIG`` as every key
+    (``a.b=value``, the arguments applied) and, given the dataclass, its documentation
+    (:func:`hydra_help`).
 
     Before hydra writes anything (its run folder, ``.hydra/``, the job log): a malformed or
     unknown key, or a config that ``check(config_dict)`` refuses (it raises ValueError, e.g.
@@ -232,7 +276,9 @@ def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
 
     from foot.errors import cli_errors  # noqa: PLC0415
 
-    ConfigStore.instance().store(name=f"{config_name}_defaults", node=dict(defaults))
+    docs = field_docs(defaults) if isinstance(defaults, type) else {}
+    defaults = to_dict(defaults()) if isinstance(defaults, type) else dict(defaults)
+    ConfigStore.instance().store(name=f"{config_name}_defaults", node=defaults)
     written: dict = {}
 
     @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base=None)
@@ -241,8 +287,14 @@ def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
         with internal_errors(_cmd(config_name)):
             task(OmegaConf.to_container(cfg, resolve=True))
 
+    argv = sys.argv[1:]
+    if any(a in ("-h", "--help") for a in argv):
+        with cli_errors():
+            text = hydra_help(config_name, [a for a in argv if not a.startswith("-")], docs)
+        print(text)
+        sys.exit(0)
     with cli_errors():
-        run_dir = precheck(config_name, defaults, sys.argv[1:], check)
+        run_dir = precheck(config_name, defaults, argv, check)
     before = _existing(run_dir)
     try:
         with cli_errors():
@@ -251,6 +303,18 @@ def hydra_main(config_name: str, defaults: Mapping, task, check=None) -> None:
         if e.code not in (None, 0):
             _remove_new(written, before)
         raise
+
+
+def hydra_help(config_name: str, overrides: Sequence[str] = (), docs: Mapping[str, str] | None = None) -> str:
+    """A hydra command's ``--help``: ``hydra.help.template`` of ``conf/CONFIG_NAME.yaml``
+    with ``$CONFIG`` replaced by every key of the config hydra composes (with ``overrides``)
+    as ``a.b=value`` lines, each with its documentation from ``docs`` (:func:`field_docs`)
+    under it. The command's defaults must be registered (:func:`hydra_main` does)."""
+    import string  # noqa: PLC0415
+
+    config, template = _compose_with_hydra(config_name, list(overrides), "hydra.help.template")
+    listing = _key_lines(_flat(config).items(), docs or {})
+    return string.Template(template or f"{_cmd(config_name)}\n\n$CONFIG").safe_substitute(CONFIG=listing)
 
 
 @contextmanager
@@ -344,9 +408,10 @@ def _cmd(config_name: str) -> str:
                 config_name, f"python -m {config_name}")
 
 
-def _compose_with_hydra(config_name: str, overrides: list[str]):
-    """``(config dict, run folder or None)`` composed by hydra itself, with nothing written;
-    hydra's own refusals become ValueError with their first line."""
+def _compose_with_hydra(config_name: str, overrides: list[str], select: str = "hydra.run.dir"):
+    """``(config dict, the hydra setting SELECT)`` composed by hydra itself, with nothing
+    written; the run folder (a Path or None) for the default ``select``. hydra's own
+    refusals become ValueError with their first line."""
     from hydra import compose as hydra_compose, initialize_config_dir  # noqa: PLC0415
     from hydra.errors import HydraException  # noqa: PLC0415
     from omegaconf import OmegaConf  # noqa: PLC0415
@@ -356,14 +421,16 @@ def _compose_with_hydra(config_name: str, overrides: list[str]):
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
             cfg = hydra_compose(config_name, overrides=overrides, return_hydra_config=True)
         try:
-            run_dir = OmegaConf.select(cfg, "hydra.run.dir")
+            value = OmegaConf.select(cfg, select)
         except OmegaConfBaseException:
-            run_dir = None
+            value = None
         keys = [k for k in cfg if k != "hydra"]
         config = OmegaConf.to_container(OmegaConf.masked_copy(cfg, keys), resolve=True)
     except (HydraException, OmegaConfBaseException) as e:
         raise ValueError(str(e).strip().splitlines()[0]) from None
-    return config, (Path(run_dir) if run_dir else None)
+    if select == "hydra.run.dir":
+        value = Path(value) if value else None
+    return config, value
 
 
 def _hydra_outputs() -> dict:

@@ -21,20 +21,17 @@ from foot.geometry import check_mesh, closest_point, cut_below, face_normals, sa
 
 @dataclass(frozen=True)
 class EvalSettings:
-    """Settings of :func:`evaluate`, saved with every result.
-
-    Attributes:
-        cut: keep the part of both meshes with Z <= cut (metres above the floor).
-        n: area-uniform samples per mesh.
-        seed: seed of the sampling generator (pred and gt draw from independent streams).
-    """
+    """Settings of :func:`evaluate` (the paper's protocol), saved with every result."""
 
     cut: float = 0.10
+    """Keep the part of both meshes with Z <= cut (metres above the floor)."""
     n: int = 10000
+    """Area-uniform samples per mesh."""
     seed: int = 0
+    """Seed of the sampling generator (pred and gt draw from independent streams)."""
 
 
-def evaluate(pred, gt, cut: float = 0.10, n: int = 10000, seed: int = 0,
+def evaluate(pred, gt, cut: float = EvalSettings.cut, n: int = EvalSettings.n, seed: int = EvalSettings.seed,
              exclude=None) -> dict:
     """Paper metrics of ``pred`` against ``gt``, each a ``(verts (V, 3), faces (F, 3))`` pair.
 

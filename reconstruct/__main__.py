@@ -1,6 +1,9 @@
 """``python -m reconstruct scene=DIR method=sfm|o|sfm+o|all inputs=pred|oracle views=N``.
 
-See ``conf/reconstruct.yaml`` (groups ``sfm``, ``optim``: :mod:`reconstruct.config`); bad input ends with one error line naming the view or file.
+Every key and its default: :class:`reconstruct.config.ReconCommandConfig` (the run's
+``ReconConfig``, groups ``sfm`` and ``optim``, and what to reconstruct; ``--help`` lists
+them); ``conf/reconstruct.yaml`` holds hydra's settings. Bad input ends with one error line
+naming the view or file.
 """
 from __future__ import annotations
 
@@ -8,7 +11,7 @@ import sys
 
 from foot.errors import cli_errors
 
-from .config import OptimConfig, ReconConfig, SfmConfig, from_dict
+from .config import ReconCommandConfig, ReconConfig, from_dict
 from .views import InputError
 
 
@@ -36,11 +39,16 @@ def _model_loader(path, scene):
     return load
 
 
+def command_config(c: dict) -> ReconCommandConfig:
+    """The :class:`ReconCommandConfig` of a resolved config (ValueError naming a bad key)."""
+    whole_number("views", c.get("views"))
+    whole_number("seed", c.get("seed"))
+    return from_dict(ReconCommandConfig, c)
+
+
 def recon_config(c: dict) -> ReconConfig:
     """The :class:`ReconConfig` of a resolved config (ValueError naming a bad key)."""
-    whole_number("views", c["views"])
-    return ReconConfig(sfm=from_dict(SfmConfig, c.get("sfm")), optim=from_dict(OptimConfig, c.get("optim")),
-                       seed=whole_number("seed", c["seed"]))
+    return command_config(c).recon_config()
 
 
 def task(c: dict) -> None:
@@ -48,20 +56,18 @@ def task(c: dict) -> None:
     from .run import reconstruct_scene
 
     with cli_errors(InputError, KeyError):
-        rc = recon_config(c)
-        written = reconstruct_scene(c["scene"], str(c["method"]), str(c["inputs"]),
-                                    whole_number("views", c["views"]), rc,
-                                    _model_loader(c.get("model"), c["scene"]))
+        cc = command_config(c)
+        written = reconstruct_scene(cc.scene, str(cc.method), str(cc.inputs), whole_number("views", cc.views),
+                                    cc.recon_config(), _model_loader(cc.model, cc.scene))
     for name, path in written.items():
         print(f"{name}: {path}")
 
 
 def main() -> None:
-    """``conf/reconstruct.yaml`` over the dataclass defaults of its sfm and optim groups."""
-    from foot.config import hydra_main, to_dict
+    """``conf/reconstruct.yaml`` (hydra's settings) over :class:`ReconCommandConfig`."""
+    from foot.config import hydra_main
 
-    hydra_main("reconstruct", {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())}, task,
-               check=recon_config)
+    hydra_main("reconstruct", ReconCommandConfig, task, check=command_config)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ pixels and TOC units (the template bounding box normalised to [0, 1]^3) as named
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 from foot.config import from_dict, to_dict
 
@@ -244,12 +245,37 @@ class PoseConfig:
 
 @dataclass(frozen=True)
 class ReconConfig:
-    """The whole reconstruction run."""
+    """The whole reconstruction run (what every result folder's ``config.json`` records)."""
 
     sfm: SfmConfig = field(default_factory=SfmConfig)
+    """FOCUS-SfM settings."""
     optim: OptimConfig = field(default_factory=OptimConfig)
+    """FOCUS-O settings."""
     seed: int = 0
     """Seed of the pixel sampling (matching and FOCUS-O samples)."""
 
 
-__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "PoseConfig", "ReconConfig", "to_dict", "from_dict"]
+@dataclass(frozen=True)
+class ReconCommandConfig(ReconConfig):
+    """``python -m reconstruct``: the run's :class:`ReconConfig` and what to reconstruct."""
+
+    scene: str = "data/scene"
+    """Scene folder (cameras.json or the Foot3D colmap.json layout)."""
+    method: str = "all"
+    """'sfm' (FOCUS-SfM), 'o' (FOCUS-O), 'sfm+o' (the hybrid) or 'all' (comma-separated
+    lists work too)."""
+    inputs: str = "oracle"
+    """'oracle' (the ground-truth labels, SCENE/oracle/) or 'pred' (network predictions,
+    SCENE/pred/)."""
+    views: int = 0
+    """> 0: use that many views spread evenly around the foot; 0 = all."""
+    model: Optional[str] = None
+    """A FIND export folder (template.obj, model.onnx, latents.json); None = the vendored FIND."""
+
+    def recon_config(self) -> ReconConfig:
+        """The run's :class:`ReconConfig` (its fields of this config)."""
+        return ReconConfig(sfm=self.sfm, optim=self.optim, seed=self.seed)
+
+
+__all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "PoseConfig", "ReconConfig", "ReconCommandConfig",
+           "to_dict", "from_dict"]

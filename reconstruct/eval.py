@@ -10,22 +10,21 @@ from typing import Optional
 
 from foot.atomic import write_json_atomic
 from foot import mesh_io
-from foot.metrics import evaluate
+from foot.metrics import EvalSettings, evaluate
 from foot.scene import Scene
 
 from .run import point_metrics
 
 
 @dataclass(frozen=True)
-class EvalConfig:
-    """scene: the scene folder; methods: the recon/METHOD folders to score (None: every one;
-    a list or a comma-separated string); cut: metres above the floor kept; n: samples per
-    mesh; seed: of the sampling."""
+class EvalConfig(EvalSettings):
+    """``python -m reconstruct.eval``: what to score, and how (:class:`foot.metrics.EvalSettings`:
+    ``cut``, ``n``, ``seed``, the paper's protocol)."""
+
     scene: str = "data/scene"
+    """Scene folder (its recon/METHOD/mesh.ply are scored against its mesh.obj)."""
     methods: Optional[tuple] = None
-    cut: float = 0.10
-    n: int = 10000
-    seed: int = 0
+    """The recon/METHOD folders to score (a list or a comma-separated string); None = every one."""
 
     def method_list(self) -> Optional[list]:
         """``methods`` as a list of names (None: every method)."""
@@ -34,22 +33,22 @@ class EvalConfig:
         return list(self.methods) if self.methods else None
 
 
-def score_scene(folder, methods=None, cut: float = 0.10, n: int = 10000, seed: int = 0) -> dict:
-    """{method: metrics} for the reconstructions of scene ``folder`` (see module doc)."""
-    scene = Scene(folder)
+def score_scene(cfg: EvalConfig) -> dict:
+    """{method: metrics} for the reconstructions of the scene ``cfg.scene`` (see module doc)."""
+    scene = Scene(cfg.scene)
     gt = scene.gt_mesh()
     if gt is None:
         raise FileNotFoundError(f"{scene.folder}: no ground truth mesh.obj / mesh.ply")
     recon = scene.folder / "recon"
     found = sorted(p.name for p in recon.glob("*") if (p / "mesh.ply").is_file()) if recon.is_dir() else []
-    methods = list(methods) if methods else found
+    methods = cfg.method_list() or found
     missing = [m for m in methods if m not in found]
     if missing or not methods:
         raise FileNotFoundError(f"{recon}: no mesh.ply for {missing or 'any method'} (found {found})")
     out = {}
     for m in methods:
         d = recon / m
-        metrics = {"mesh": evaluate(mesh_io.load_mesh(d / "mesh.ply"), gt, cut=cut, n=n, seed=seed)}
+        metrics = {"mesh": evaluate(mesh_io.load_mesh(d / "mesh.ply"), gt, cut=cfg.cut, n=cfg.n, seed=cfg.seed)}
         if (d / "points.ply").is_file():
             pts, nrm = mesh_io.load_points_ply(d / "points.ply")
             if nrm is not None:
@@ -57,8 +56,6 @@ def score_scene(folder, methods=None, cut: float = 0.10, n: int = 10000, seed: i
         write_json_atomic(d / "metrics.json", metrics)
         out[m] = metrics
     return out
-
-
 
 
 def format_table(scores: dict) -> str:
@@ -78,16 +75,15 @@ def task(config: dict) -> None:
     from foot.errors import cli_errors
 
     with cli_errors(KeyError):
-        c = from_dict(EvalConfig, config)
-        scores = score_scene(c.scene, c.method_list(), c.cut, c.n, c.seed)
+        scores = score_scene(from_dict(EvalConfig, config))
     print(format_table(scores))
 
 
 def main() -> None:
-    """``conf/reconstruct_eval.yaml`` (hydra's settings) over :class:`EvalConfig`'s defaults."""
-    from foot.config import from_dict, hydra_main, to_dict
+    """``conf/reconstruct_eval.yaml`` (hydra's settings) over :class:`EvalConfig`."""
+    from foot.config import from_dict, hydra_main
 
-    hydra_main("reconstruct_eval", to_dict(EvalConfig()), task, check=lambda c: from_dict(EvalConfig, c))
+    hydra_main("reconstruct_eval", EvalConfig, task, check=lambda c: from_dict(EvalConfig, c))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,7 @@
-"""Frozen hyperparameters of the synthetic renderer (saved with every sample's label).
+"""Frozen hyperparameters of the synthetic renderer (saved with every sample's label) and
+the settings of its two commands, ``python -m synth.dataset`` (:class:`DatasetConfig`) and
+``python -m synth.scene`` (:class:`SceneConfig`): every key and default of both commands is
+here (their ``conf/*.yaml`` hold hydra's settings only).
 
 Angles are in degrees in these configs (they are user-facing); the spec stores radians
 where it feeds the foot model (pose) and degrees for camera/world descriptions, with the
@@ -27,56 +30,51 @@ def _check_range(name: str, lo_hi, lo_bound=None, hi_bound=None) -> None:
 
 @dataclass(frozen=True)
 class CameraShell:
-    """Phone-like cameras on a shell around the foot.
-
-    Attributes:
-        distance: (min, max) camera-to-target distance, metres.
-        elevation_deg: (min, max) elevation above the floor plane; ~5 = low side view, 90 = top.
-        azimuth_deg: (min, max) azimuth about world Z (0 = looking from +X, toes side).
-        roll_deg: (min, max) roll about the optical axis: the whole circle, as people hold
-            a phone (portrait, landscape, upside down and tilted between).
-        roll_quarter_prob: probability that the roll is a quarter turn (0, 90, 180 or 270
-            deg, a phone held square) plus a jitter uniform in +-``roll_jitter_deg``, instead
-            of uniform in ``roll_deg``.
-        roll_jitter_deg: that jitter, degrees.
-        standing_prob: probability of a view from a standing person looking down at their
-            own foot: the camera's direction from the foot is that of an eye
-            ``standing_height`` above the floor, ``standing_ahead`` ahead of the foot's
-            centre along the toes (+X) and within +-``standing_side`` across, image-up
-            towards the toes (then rolled as above).
-        standing_height: (min, max) height of that eye above the floor, metres.
-        standing_ahead: (min, max) offset of that eye along +X from the foot's centre, metres.
-        standing_side: max offset of that eye across the foot (Y), metres.
-        away_prob: probability that the camera looks at the floor ``away_m`` beside the
-            foot instead (samples with little or no foot: a floor is no foot).
-        away_m: (min, max) horizontal offset of that look-at point from the foot, metres.
-        lookat_jitter: max offset of the look-at point from the foot's centre, metres (per axis).
-        focal_ratio: (min, max) of fx / image width (a phone's main camera is ~0.8-1.3).
-        min_height: the camera centre is kept at least this high above the floor, metres.
-        framing: (min, max) fraction of the image's shorter side that the foot's bounding
-            sphere spans; the distance follows from it and the focal length (the foot framed
-            as training crops it). None: use ``distance`` instead.
-        views_per_scene: consecutive samples that share one scene (foot, pose, world, floor,
-            skin, leg) and differ in the camera only: Blender's per-scene cost is paid once.
-    """
+    """Phone-like cameras on a shell around the foot (training samples)."""
 
     distance: tuple[float, float] = (0.25, 0.55)
+    """(min, max) camera-to-target distance, metres (used when ``framing`` is None)."""
     elevation_deg: tuple[float, float] = (5.0, 89.0)
+    """(min, max) elevation above the floor plane, degrees; ~5 = low side view, 90 = top."""
     azimuth_deg: tuple[float, float] = (0.0, 360.0)
+    """(min, max) azimuth about world Z, degrees (0 = looking from +X, toes side)."""
     roll_deg: tuple[float, float] = (-180.0, 180.0)
+    """(min, max) roll about the optical axis, degrees: the whole circle, as people hold a
+    phone (portrait, landscape, upside down and tilted between)."""
     roll_quarter_prob: float = 0.6
+    """Probability that the roll is a quarter turn (0, 90, 180 or 270 deg, a phone held
+    square) plus a jitter uniform in +-``roll_jitter_deg``, instead of uniform in ``roll_deg``."""
     roll_jitter_deg: float = 12.0
+    """That jitter, degrees."""
     standing_prob: float = 0.2
+    """Probability of a view from a standing person looking down at their own foot: the
+    camera's direction from the foot is that of an eye ``standing_height`` above the floor,
+    ``standing_ahead`` ahead of the foot's centre along the toes (+X) and within
+    +-``standing_side`` across, image-up towards the toes (then rolled as above)."""
     standing_height: tuple[float, float] = (0.9, 1.5)
+    """(min, max) height of that eye above the floor, metres."""
     standing_ahead: tuple[float, float] = (-0.05, 0.25)
+    """(min, max) offset of that eye along +X from the foot's centre, metres."""
     standing_side: float = 0.2
+    """Max offset of that eye across the foot (Y), metres."""
     away_prob: float = 0.05
+    """Probability that the camera looks at the floor ``away_m`` beside the foot instead
+    (samples with little or no foot: a floor is no foot)."""
     away_m: tuple[float, float] = (0.35, 1.0)
+    """(min, max) horizontal offset of that look-at point from the foot, metres."""
     lookat_jitter: float = 0.03
+    """Max offset of the look-at point from the foot's centre, metres (per axis)."""
     focal_ratio: tuple[float, float] = (0.8, 1.3)
+    """(min, max) of fx / image width (a phone's main camera is ~0.8-1.3)."""
     min_height: float = 0.02
+    """The camera centre is kept at least this high above the floor, metres."""
     framing: Optional[tuple[float, float]] = (0.45, 1.0)
+    """(min, max) fraction of the image's shorter side that the foot's bounding sphere
+    spans; the distance follows from it and the focal length (the foot framed as training
+    crops it). None: use ``distance`` instead."""
     views_per_scene: int = 4
+    """Consecutive samples that share one scene (foot, pose, world, floor, skin, leg) and
+    differ in the camera only: Blender's per-scene cost is paid once."""
 
     def validate(self) -> None:
         _check_range("camera.distance", self.distance, 0.05)
@@ -102,55 +100,51 @@ class CameraShell:
 
 @dataclass(frozen=True)
 class Appearance:
-    """Ranges of the random look of a sample.
-
-    Attributes:
-        left_prob: probability of rendering a left foot (the mirrored scan).
-        pose_scale: fraction of the model's pose_limits sampled (0 = rest pose, 1 = full range).
-        hdri_strength: (min, max) environment strength of an HDRI world.
-        white_balance: max shift of the HDRI's colour temperature (the world colour is
-            multiplied by (1 + w, 1, 1 - w), w uniform in +-this).
-        sky_strength: (min, max) strength of the procedural sky.
-        sun_elevation_deg: (min, max) sun elevation of the procedural sky.
-        sky_types: Blender 5.0 sky models to draw from (PREETHAM, HOSEK_WILKIE are cheap;
-            SINGLE_SCATTERING, MULTIPLE_SCATTERING cost ~1 CPU-s more per render).
-        n_lights: (min, max) number of extra random area/point lights (hard shadows).
-        light_energy: (min, max) watts of an extra light.
-        skin_tint: max per-channel deviation of the multiplicative skin tint (hue shift).
-        skin_brightness: (min, max) overall multiplier of the skin texture (skin tone).
-        skin_roughness: (min, max) skin roughness.
-        skin_subsurface: (min, max) subsurface weight.
-        floor_scale: (min, max) texture scale (repeats per metre) of a procedural floor.
-        photo_floor_prob: probability of a photo floor texture (when any are available)
-            instead of a procedural kind.
-        photo_floor_scale: (min, max) repeats per metre of a photo floor.
-        leg_prob: probability of a lower leg above the template's cut (synth.leg).
-        leg_length: (min, max) length of the leg, metres (it goes on out of the frame).
-        trouser_prob: probability that the leg wears a trouser hem.
-        n_distractors: (min, max) number of clutter objects (boxes, balls, cylinders) on the
-            floor around the foot; they may occlude it (labels stay exact: mask 0 there).
-    """
+    """Ranges of the random look of a sample."""
 
     left_prob: float = 0.5
+    """Probability of rendering a left foot (the mirrored scan)."""
     pose_scale: float = 1.0
+    """Fraction of the model's pose_limits sampled (0 = rest pose, 1 = full range)."""
     hdri_strength: tuple[float, float] = (0.4, 1.3)
+    """(min, max) environment strength of an HDRI world."""
     white_balance: float = 0.15
+    """Max shift of the HDRI's colour temperature (the world colour is multiplied by
+    (1 + w, 1, 1 - w), w uniform in +-this)."""
     sky_strength: tuple[float, float] = (0.2, 0.8)
+    """(min, max) strength of the procedural sky."""
     sun_elevation_deg: tuple[float, float] = (10.0, 80.0)
+    """(min, max) sun elevation of the procedural sky, degrees."""
     sky_types: tuple[str, ...] = ("PREETHAM", "HOSEK_WILKIE")
+    """Blender 5.0 sky models to draw from (PREETHAM, HOSEK_WILKIE are cheap;
+    SINGLE_SCATTERING, MULTIPLE_SCATTERING cost ~1 CPU-s more per render)."""
     n_lights: tuple[int, int] = (0, 2)
+    """(min, max) number of extra random area/point lights (hard shadows)."""
     light_energy: tuple[float, float] = (2.0, 25.0)
+    """(min, max) watts of an extra light."""
     skin_tint: float = 0.08
+    """Max per-channel deviation of the multiplicative skin tint (hue shift)."""
     skin_brightness: tuple[float, float] = (0.5, 1.25)
+    """(min, max) overall multiplier of the skin texture (skin tone)."""
     skin_roughness: tuple[float, float] = (0.45, 0.8)
+    """(min, max) skin roughness."""
     skin_subsurface: tuple[float, float] = (0.0, 0.3)
+    """(min, max) subsurface weight."""
     floor_scale: tuple[float, float] = (1.0, 8.0)
+    """(min, max) texture scale (repeats per metre) of a procedural floor."""
     photo_floor_prob: float = 0.5
+    """Probability of a photo floor texture (when any are available) instead of a procedural kind."""
     photo_floor_scale: tuple[float, float] = (1.0, 4.0)
+    """(min, max) repeats per metre of a photo floor."""
     leg_prob: float = 0.9
+    """Probability of a lower leg above the template's cut (synth.leg)."""
     leg_length: tuple[float, float] = (0.2, 0.7)
+    """(min, max) length of the leg, metres (it goes on out of the frame)."""
     trouser_prob: float = 0.4
+    """Probability that the leg wears a trouser hem."""
     n_distractors: tuple[int, int] = (0, 2)
+    """(min, max) number of clutter objects (boxes, balls, cylinders) on the floor around the
+    foot; they may occlude it (labels stay exact: mask 0 there)."""
 
     def validate(self) -> None:
         if not 0.0 <= self.left_prob <= 1.0:
@@ -175,39 +169,48 @@ class Appearance:
 
 
 @dataclass(frozen=True)
-class RenderSettings:
-    """Cycles settings.
+class CyclesSettings:
+    """The Cycles settings the commands take in their ``render`` group (the image size, spp,
+    device and threads they take at their top level: :class:`RenderSettings`)."""
 
-    Attributes:
-        width, height: image size in pixels (portrait 480x640 by default).
-        spp: samples per pixel.
-        adaptive_threshold: Cycles adaptive-sampling noise threshold (0 disables).
-        denoise: OpenImageDenoise on the RGB (labels are never denoised).
-        max_bounces: total light bounces.
-        filter_width: pixel filter width in pixels (Blackman-Harris).
-        device: "cpu", "gpu" or "auto" (GPU when a CUDA/OptiX device is present).
-        threads: Cycles CPU threads (0 = all cores).
-    """
-
-    width: int = 480
-    height: int = 640
-    spp: int = 4
     adaptive_threshold: float = 0.05
+    """Cycles adaptive-sampling noise threshold (0 disables)."""
     denoise: bool = True
+    """OpenImageDenoise on the RGB (labels are never denoised)."""
     max_bounces: int = 4
+    """Total light bounces."""
     filter_width: float = 1.5
-    device: str = "auto"
-    threads: int = 0
+    """Pixel filter width in pixels (Blackman-Harris)."""
 
     def validate(self) -> None:
+        if self.filter_width <= 0:
+            raise ValueError(f"filter_width must be > 0, got {self.filter_width}")
+
+
+@dataclass(frozen=True)
+class RenderSettings(CyclesSettings):
+    """Cycles settings of one render: the ``render`` group's plus the image size, samples,
+    device and threads."""
+
+    width: int = 480
+    """Image width in pixels (portrait 480x640 by default)."""
+    height: int = 640
+    """Image height in pixels."""
+    spp: int = 4
+    """Cycles samples per pixel."""
+    device: str = "auto"
+    """'cpu', 'gpu' or 'auto' (GPU when a CUDA/OptiX device is present)."""
+    threads: int = 0
+    """Cycles CPU threads (0 = all cores)."""
+
+    def validate(self) -> None:
+        super().validate()
         if self.width < 8 or self.height < 8:
             raise ValueError(f"image size {self.width}x{self.height} is too small (>= 8x8)")
         if self.spp < 1:
             raise ValueError(f"spp must be >= 1, got {self.spp}")
         if self.device not in ("cpu", "gpu", "auto"):
             raise ValueError(f"device must be cpu, gpu or auto, got {self.device!r}")
-        if self.filter_width <= 0:
-            raise ValueError(f"filter_width must be > 0, got {self.filter_width}")
 
 
 @dataclass(frozen=True)
@@ -228,15 +231,130 @@ class SynthConfig:
 TOP_LEVEL_RENDER_KEYS = ("width", "height", "spp", "device", "threads")
 
 
+@dataclass(frozen=True)
+class RenderCommand:
+    """The keys ``synth.dataset`` and ``synth.scene`` share: the image, the Cycles settings,
+    the look and the input folders."""
+
+    width: int = RenderSettings.width
+    """Image width, pixels."""
+    height: int = RenderSettings.height
+    """Image height, pixels."""
+    spp: int = RenderSettings.spp
+    """Cycles samples per pixel (OpenImageDenoise on top unless ``render.denoise=false``)."""
+    device: str = RenderSettings.device
+    """'cpu', 'gpu' or 'auto' (GPU when a CUDA/OptiX device is present)."""
+    threads: int = RenderSettings.threads
+    """Cycles CPU threads (0 = all cores)."""
+    seed: int = 0
+    """Run seed: a dataset draws scene k from ``SeedSequence([seed, k])`` and camera i from
+    ``SeedSequence([seed, i, 1])``; an eval scene draws everything from it."""
+    scans: Optional[str] = None
+    """Folder of scan folders (mesh.obj + texture + baked.npz); None = the built-in stand-ins."""
+    cache_dir: Optional[str] = None
+    """Where the built-in foot model and stand-in scans are cached (None: $FOCUS_CACHE or ./cache)."""
+    hdri_dir: Optional[str] = None
+    """Folder of .hdr/.exr environment maps; None = the 8 CC0 HDRIs of the bpy wheel; 'sky'
+    = the procedural sky only."""
+    texture_dir: Optional[str] = None
+    """Folder of floor photos; None = the CC0 photos of scikit-image (brick, grass, gravel)."""
+    appearance: Appearance = field(default_factory=Appearance)
+    """The random look (world, floor, skin, leg, clutter)."""
+    render: CyclesSettings = field(default_factory=CyclesSettings)
+    """The other Cycles settings."""
+
+    def validate(self) -> None:
+        self.render_settings().validate()
+
+    def render_settings(self) -> RenderSettings:
+        """The :class:`RenderSettings` of the ``render`` group and the top-level render keys."""
+        from dataclasses import asdict  # noqa: PLC0415
+
+        return RenderSettings(**asdict(self.render), **{k: getattr(self, k) for k in TOP_LEVEL_RENDER_KEYS})
+
+
+@dataclass(frozen=True)
+class DatasetConfig(RenderCommand):
+    """``python -m synth.dataset``: training shards. What it sets differently from a single
+    render: training samples at 192x256, 2 spp + denoising, four cameras per scene (about
+    0.8 CPU-s per sample: benchmarks/render.py)."""
+
+    out: str = "data/shards"
+    """Output folder: shard-XXXXXX.tar + .json index, dataset.json."""
+    n: int = 48
+    """Number of samples."""
+    shard_size: int = 12
+    """Samples per shard (= per render job; keep shards >= train workers)."""
+    width: int = 192
+    """Training image width, pixels (portrait; the foot framed as training crops it)."""
+    height: int = 256
+    """Training image height, pixels."""
+    spp: int = 2
+    """Cycles samples per pixel (OpenImageDenoise on top)."""
+    scan_ids: Optional[tuple[str, ...]] = None
+    """Keep only these scan ids (None: all)."""
+    exclude: Optional[tuple[str, ...]] = None
+    """Drop these scan ids (e.g. a held-out eval scan)."""
+    workers: int = 1
+    """Spawned render processes (0 = render in this process)."""
+    shards: Optional[tuple[int, ...]] = None
+    """Render only these shard indices (an index or a list; cluster jobs); None = all."""
+    labels: str = "raster"
+    """How label maps are made: 'raster' (exact labels ray-cast from the posed geometry),
+    'pass' (a Blender label pass, 1 spp, point filter) or 'single' (from the beauty render)."""
+    retries: int = 2
+    """Extra attempts before a sample is recorded as failed."""
+    reset_every: int = 50
+    """Reset Blender every this many samples (flat memory)."""
+    camera: CameraShell = field(default_factory=CameraShell)
+    """The cameras of training samples."""
+
+    def validate(self) -> None:
+        super().validate()
+        if self.labels not in LABEL_MODES:
+            raise ValueError(f"labels must be one of {', '.join(LABEL_MODES)}, got {self.labels!r}")
+
+
+def _eval_look() -> Appearance:
+    return Appearance(n_distractors=(0, 0), leg_prob=1.0, leg_length=(0.7, 0.9))
+
+
+@dataclass(frozen=True)
+class SceneConfig(RenderCommand):
+    """``python -m synth.scene``: a calibrated eval scene of one foot. What it sets
+    differently from a training sample: 16 spp, ring cameras, no clutter, always the shin up
+    past every camera, half the pose range."""
+
+    out: str = "data/scene"
+    """Scene folder (replaced atomically; kept as is when already rendered with this config)."""
+    views: int = 30
+    """Number of views (ring cameras)."""
+    spp: int = 16
+    """Cycles samples per pixel (OpenImageDenoise on top)."""
+    scan: Optional[str] = None
+    """Scan id; None = the last scan of the set (held out of the default training set)."""
+    side: str = "right"
+    """'right' or 'left' (a left foot is the mirrored scan)."""
+    sheet: Optional[str] = None
+    """'a4', 'letter' or 'aruco_a3' (printed marker frame): a sheet under the foot (metric
+    scale for photos without calibration); None = none."""
+    pose_scale: float = 0.5
+    """Fraction of the pose limits of the random articulation (0 = the captured pose)."""
+    elevations_deg: tuple[float, ...] = (20.0, 45.0, 70.0)
+    """One camera ring per elevation, degrees above the floor."""
+    distance: tuple[float, float] = (0.35, 0.45)
+    """Camera distance range, metres."""
+    focal_px: Optional[float] = None
+    """fx = fy in pixels; None = 500 * width / 480 (Foot3D-like: 500 px at 480x640)."""
+    appearance: Appearance = field(default_factory=_eval_look)
+    """The random look; an eval scene has no clutter (``n_distractors`` [0, 0]) and always
+    the shin above the cut, as in a photo (``leg_prob`` 1), long enough to pass every camera
+    (``leg_length`` 0.7-0.9 m: no view looks down into the top of the tube)."""
+
+
 def cli_defaults(camera: bool = True) -> dict:
-    """The dataclass defaults of ``synth.dataset`` / ``synth.scene`` (``camera`` only for the
-    dataset): ``camera``, ``appearance``, ``render`` (the Cycles settings) and the render keys
-    the commands take at their top level (:data:`TOP_LEVEL_RENDER_KEYS`)."""
+    """Every default of ``synth.dataset`` (``camera=True``: :class:`DatasetConfig`) or
+    ``synth.scene`` (:class:`SceneConfig`) as a plain dict."""
     from foot.config import to_dict  # noqa: PLC0415
 
-    render = to_dict(RenderSettings())
-    out = {k: render.pop(k) for k in TOP_LEVEL_RENDER_KEYS}
-    out.update(appearance=to_dict(Appearance()), render=render)
-    if camera:
-        out["camera"] = to_dict(CameraShell())
-    return out
+    return to_dict(DatasetConfig() if camera else SceneConfig())

@@ -1,6 +1,7 @@
 """Render SynFoot2-style training shards: ``python -m synth.dataset out=DIR n=N ...``.
 
-Hydra config: ``conf/dataset.yaml`` (every key documented there). Examples::
+Every key and its default: :class:`synth.config.DatasetConfig` (documented there; ``--help``
+lists them); ``conf/dataset.yaml`` holds hydra's settings. Examples::
 
     python -m synth.dataset out=data/shards n=48 shard_size=12 width=480 height=640 spp=4 seed=0
     python -m synth.dataset out=/tmp/x n=8 shard_size=4 width=64 height=48 spp=2 workers=0
@@ -8,8 +9,9 @@ Hydra config: ``conf/dataset.yaml`` (every key documented there). Examples::
     python -m synth.dataset -m hydra/launcher=render_slurm n=100000 shard_size=500 'shards=range(0,200)'
 
 Resumable: rerun the same command and only missing samples are rendered. The resolved
-configuration is kept in ``OUT/dataset.json``; a different configuration in the same
-folder is refused (it would mix two datasets).
+configuration (the DatasetConfig tree, less the keys that change only speed or which shards
+run) is kept in ``OUT/dataset.json``; a different configuration in the same folder is
+refused (it would mix two datasets).
 """
 from __future__ import annotations
 
@@ -25,15 +27,24 @@ from foot.atomic import check_writable, write_json_atomic
 CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
 
 
+def dataset_config(cfg):
+    """The :class:`synth.config.DatasetConfig` of a config mapping (an omegaconf node or a
+    dict; ValueError naming a bad key)."""
+    from foot.config import from_dict  # noqa: PLC0415
+    from synth.config import DatasetConfig  # noqa: PLC0415
+
+    if OmegaConf.is_config(cfg):
+        cfg = OmegaConf.to_container(cfg, resolve=True)
+    return from_dict(DatasetConfig, cfg)
+
+
 def synth_config(cfg) -> dict:
     """The ``SynthConfig`` dict of a hydra config (validated; raises on impossible ranges)."""
-    from foot.config import from_dict, to_dict  # noqa: PLC0415
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
+    from foot.config import to_dict  # noqa: PLC0415
+    from synth.config import SynthConfig  # noqa: PLC0415
 
-    render = from_dict(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
-                                           "spp": cfg.spp, "device": cfg.device, "threads": cfg.threads})
-    sc = SynthConfig(camera=from_dict(CameraShell, cfg.camera),
-                     appearance=from_dict(Appearance, cfg.appearance), render=render)
+    dc = dataset_config(cfg)
+    sc = SynthConfig(camera=dc.camera, appearance=dc.appearance, render=dc.render_settings())
     sc.validate()
     return {"camera": to_dict(sc.camera), "appearance": to_dict(sc.appearance), "render": to_dict(sc.render)}
 
@@ -89,11 +100,7 @@ def build_jobs(cfg) -> tuple[list, int, dict]:
 
     from synth.jobs import ShardJob, plan_shards  # noqa: PLC0415
 
-    from synth.config import LABEL_MODES  # noqa: PLC0415
-
-    if cfg.labels not in LABEL_MODES:
-        raise ValueError(f"labels must be one of {', '.join(LABEL_MODES)}, got {cfg.labels!r}")
-    sconf = synth_config(cfg)
+    sconf = synth_config(cfg)  # validates the whole config first
     if int(cfg.workers) > 1 and int(cfg.threads) == 0:  # share the cores, do not oversubscribe
         sconf["render"]["threads"] = max(1, (os.cpu_count() or 1) // int(cfg.workers))
     scans, hdris, textures = gather_inputs(cfg)
@@ -141,18 +148,21 @@ def task(config: dict) -> None:
 
     from foot.errors import cli_errors  # noqa: PLC0415
 
+    from foot.config import to_dict  # noqa: PLC0415
+
     with cli_errors(RuntimeError):
-        summary = run(OmegaConf.create(config), in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
+        cfg = OmegaConf.create(to_dict(dataset_config(config)))  # the resolved DatasetConfig tree
+        summary = run(cfg, in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
     print(f"done: {summary['rendered']} rendered, {summary['skipped']} already there, "
           f"{summary['failed']} failed, {summary['shards']} shards in {summary['out']}")
 
 
 def main() -> None:
-    """``conf/dataset.yaml`` over the dataclass defaults of :func:`synth.config.cli_defaults`."""
+    """``conf/dataset.yaml`` (hydra's settings) over :class:`synth.config.DatasetConfig`."""
     from foot.config import hydra_main  # noqa: PLC0415
-    from synth.config import cli_defaults  # noqa: PLC0415
+    from synth.config import DatasetConfig  # noqa: PLC0415
 
-    hydra_main("dataset", cli_defaults(), task)
+    hydra_main("dataset", DatasetConfig, task, check=dataset_config)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from pathlib import Path
 from foot.exr import encode_maps
 from foot.shards import complete_shards, dumps_label, write_shard
 from foot.atomic import write_bytes_atomic
+from synth.config import DatasetConfig
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
 
@@ -42,9 +43,8 @@ class ShardJob:
         seed: run seed.
         config: ``synth.config.SynthConfig`` as a dict (``camera``, ``appearance``, ``render``).
         scans: scan folders; hdris / textures: files (empty = procedural sky / floors).
-        labels: "raster", "pass" or "single" (see :mod:`synth.render`).
-        retries: extra attempts for a failing sample.
-        reset_every: Blender reset period, samples.
+        labels, retries, reset_every: the dataset's keys (:class:`synth.config.DatasetConfig`,
+            whose defaults these are).
         versions: version strings recorded in every label.
     """
 
@@ -56,9 +56,9 @@ class ShardJob:
     scans: tuple[str, ...]
     hdris: tuple[str, ...] = ()
     textures: tuple[str, ...] = ()
-    labels: str = "raster"
-    retries: int = 2
-    reset_every: int = 50
+    labels: str = DatasetConfig.labels
+    retries: int = DatasetConfig.retries
+    reset_every: int = DatasetConfig.reset_every
     versions: dict = field(default_factory=dict)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from foot.exr import read_exr
 from synth import blender as B
 from synth.assets import ScanAsset, load_scan
-from synth.config import LABEL_MODES
+from synth.config import LABEL_MODES, DatasetConfig
 from synth.labels import labels_from_channels, rgb_from_channels
 from synth.shaders.world import black_world
 
@@ -70,13 +70,16 @@ class Renderer:
     """Stateful wrapper of this process' Blender scene.
 
     Args:
-        labels: "raster" (exact labels ray-cast from the posed geometry, default), "pass"
-            (exact Blender label pass) or "single" (labels from the beauty render).
-        reset_every: reset Blender after this many samples (memory stays flat).
+        labels: "raster" (exact labels ray-cast from the posed geometry), "pass" (exact
+            Blender label pass) or "single" (labels from the beauty render); by default the
+            dataset's (:attr:`synth.config.DatasetConfig.labels`).
+        reset_every: reset Blender after this many samples (memory stays flat); by default
+            the dataset's (:attr:`synth.config.DatasetConfig.reset_every`).
         quiet: silence Cycles' C-level output.
     """
 
-    def __init__(self, labels: str = "raster", reset_every: int = 50, quiet: bool = True):
+    def __init__(self, labels: str = DatasetConfig.labels, reset_every: int = DatasetConfig.reset_every,
+                 quiet: bool = True):
         if labels not in LABEL_MODES:
             raise ValueError(f"labels must be one of {LABEL_MODES}, got {labels!r}")
         self.labels, self.reset_every, self.quiet = labels, int(reset_every), quiet

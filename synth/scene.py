@@ -1,6 +1,7 @@
 """Render a calibrated eval scene: ``python -m synth.scene out=DIR views=N ... scan=ID seed=I``.
 
-Hydra config ``conf/scene.yaml``. The scene folder (DESIGN.md layout)::
+Every key and its default: :class:`synth.config.SceneConfig` (documented there; ``--help``
+lists them); ``conf/scene.yaml`` holds hydra's settings. The scene folder (DESIGN.md layout)::
 
     OUT/rgb/NAME.png        display sRGB, 8 bit
     OUT/cameras.json        OpenCV K, R, t, width, height per view (foot.scene writer)
@@ -25,17 +26,14 @@ LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
 
 def scene_spec(cfg) -> dict:
-    """The eval scene's job spec from a hydra config (validates inputs first)."""
+    """The eval scene's job spec from a :class:`synth.config.SceneConfig` (validates inputs first)."""
     from foot.scans import load_baked  # noqa: PLC0415
     from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
-    from foot.config import from_dict  # noqa: PLC0415
+    from synth.config import CameraShell, SynthConfig  # noqa: PLC0415
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.spec import sample_scene_spec  # noqa: PLC0415
 
-    render = from_dict(RenderSettings, {**dict(cfg.render), "width": cfg.width, "height": cfg.height,
-                                           "spp": cfg.spp, "device": cfg.device, "threads": cfg.threads})
-    sc = SynthConfig(camera=CameraShell(), appearance=from_dict(Appearance, cfg.appearance), render=render)
+    sc = SynthConfig(camera=CameraShell(), appearance=cfg.appearance, render=cfg.render_settings())
     folders = scan_folders(_path(cfg.scans), _path(cfg.cache_dir))
     by_id = {Path(f).name: f for f in folders}
     scan_id = cfg.scan if cfg.scan is not None else sorted(by_id)[-1]
@@ -53,7 +51,7 @@ def scene_spec(cfg) -> dict:
         raise ValueError(f"focal_px must be > 0, got {cfg.focal_px}")
     spec = sample_scene_spec(sc, scan, hdris, textures, int(cfg.seed), int(cfg.views),
                              list(cfg.elevations_deg), (float(lo), float(hi)), focal,
-                             side=str(cfg.side), pose_scale=float(cfg.pose_scale), sheet=cfg.get("sheet"))
+                             side=str(cfg.side), pose_scale=float(cfg.pose_scale), sheet=cfg.sheet)
     # the TOC space the labels live in: reconstruction checks it against its own model
     spec["foot"]["model_digest"] = str(load_baked(by_id[str(scan_id)]).get("model_digest", ""))
     return spec
@@ -122,26 +120,39 @@ def is_complete(out: Path, spec: dict) -> bool:
 
 
 def main() -> None:
-    """``conf/scene.yaml`` over the dataclass defaults of :func:`synth.config.cli_defaults`."""
+    """``conf/scene.yaml`` (hydra's settings) over :class:`synth.config.SceneConfig`."""
     from foot.config import hydra_main  # noqa: PLC0415
-    from synth.config import cli_defaults  # noqa: PLC0415
+    from synth.config import SceneConfig  # noqa: PLC0415
 
-    hydra_main("scene", cli_defaults(camera=False), lambda config: task(OmegaConf.create(config)))
+    hydra_main("scene", SceneConfig, task, check=scene_config)
 
 
-def task(cfg) -> None:
-    """Render (or keep) the eval scene of a resolved config."""
+def scene_config(config):
+    """The :class:`synth.config.SceneConfig` of a config mapping (ValueError naming a bad key)."""
+    from foot.config import from_dict  # noqa: PLC0415
+    from synth.config import SceneConfig  # noqa: PLC0415
+
+    if OmegaConf.is_config(config):
+        config = OmegaConf.to_container(config, resolve=True)
+    return from_dict(SceneConfig, config)
+
+
+def task(config) -> None:
+    """Render (or keep) the eval scene of a resolved config (a mapping or a SceneConfig)."""
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.blender import require_bpy  # noqa: PLC0415
+    from synth.config import SceneConfig  # noqa: PLC0415
 
     from foot.atomic import check_writable  # noqa: PLC0415
+    from foot.config import to_dict  # noqa: PLC0415
     from foot.errors import cli_errors  # noqa: PLC0415
 
     with cli_errors(RuntimeError):
+        cfg = config if isinstance(config, SceneConfig) else scene_config(config)
         require_bpy()  # before the stand-ins' mesh processing (bpy/pymeshlab Embree clash)
         check_writable(Path(_path(cfg.out)).parent)  # before any work
         spec = scene_spec(cfg)
-        spec["config"] = OmegaConf.to_container(cfg, resolve=True)
+        spec["config"] = to_dict(cfg)  # the resolved SceneConfig tree
         out = Path(_path(cfg.out))
         if is_complete(out, spec):
             print(f"scene {out} is up to date ({len(spec['cameras'])} views)")

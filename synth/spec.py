@@ -301,10 +301,10 @@ def sheet_spec(sheet: str | None, bbox, rng) -> dict | None:
 
 def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], textures: Sequence[str],
                       seed: int, views: int, elevations_deg: Sequence[float], distance: tuple[float, float],
-                      focal_px: float, side: str = "right", pose_scale: float = 0.5,
-                      sheet: str | None = None) -> dict:
+                      focal_px: float, *, side: str, pose_scale: float, sheet: str | None) -> dict:
     """An eval scene: one posed foot, one world/floor/skin, ``views`` calibrated ring cameras
-    and, with ``sheet`` (a4 | letter), a paper sheet under the foot."""
+    and, with ``sheet`` (a4 | letter), a paper sheet under the foot. The arguments are
+    :class:`synth.config.SceneConfig`'s keys (its defaults: the command's)."""
     if side not in ("left", "right"):
         raise ValueError(f"side must be left or right, got {side!r}")
     rng = rng_for(seed, 0)

@@ -65,32 +65,97 @@ def _leaves(d, prefix=""):
             yield f"{prefix}{k}", v
 
 
-@pytest.mark.parametrize("name", ["train", "predict", "dataset", "scene", "reconstruct"])
-def test_yaml_repeats_no_dataclass_default_and_composes(name):
-    """The dataclasses are the one source of defaults: a command's YAML only holds what it
-    sets differently, and YAML + defaults build the command's dataclasses."""
+def yaml_violations(doc: dict, defaults: dict) -> tuple[list, list]:
+    """``(missing, repeated)`` keys of a command's YAML ``doc`` (less hydra's own ``defaults:``
+    and ``hydra:``) against its dataclass ``defaults`` (``to_dict`` of the config):
+
+    * missing: a (dotted) key that is not a key of the dataclass: its default would live in
+      the YAML only;
+    * repeated: a key whose value equals the dataclass default (``1`` and ``1.0`` are equal,
+      lists compare by items): a second copy of the default.
+
+    Whatever else the YAML sets is a preset's override (a value the preset sets differently
+    from the dataclass), which is what a command's YAML may hold besides hydra's settings."""
+    flat = dict(_leaves(defaults))
+    leaves = list(_leaves({k: v for k, v in doc.items() if k not in ("defaults", "hydra")}))
+    return [k for k, _ in leaves if k not in flat], [k for k, v in leaves if k in flat and flat[k] == v]
+
+
+COMMANDS = ["train", "predict", "dataset", "scene", "reconstruct", "reconstruct_eval"]
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_yaml_holds_no_default_and_composes_into_the_dataclass(name):
+    """The dataclasses are the one source of defaults: conf/NAME.yaml holds hydra's settings
+    and preset overrides only (:func:`yaml_violations`: no key the dataclass lacks, none that
+    repeats its default), and the YAML composed over the defaults builds the command's
+    dataclass with exactly the defaults and the YAML's overrides."""
     from omegaconf import OmegaConf
 
     from foot.config import CONF_DIR, compose, from_dict, to_dict
-    from reconstruct.config import OptimConfig, SfmConfig
-    from synth.config import cli_defaults
-    from train.config import TrainConfig
-    from train.predict import PredictConfig
+    from tests.helpers.commands import command_config
 
-    defaults = {"train": to_dict(TrainConfig()), "predict": to_dict(PredictConfig()),
-                "dataset": cli_defaults(), "scene": cli_defaults(camera=False),
-                "reconstruct": {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())}}[name]
+    cls = command_config(name)
+    defaults = to_dict(cls())
     doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / f"{name}.yaml"))
-    assert f"{name}_defaults" in doc.pop("defaults")
-    doc.pop("hydra")
-    flat = dict(_leaves(defaults))
-    repeated = [k for k, v in _leaves(doc) if k in flat and flat[k] == v]
-    assert not repeated, f"conf/{name}.yaml repeats dataclass defaults: {repeated}"
-    composed = compose(name, defaults)
-    if name in ("train", "predict"):
-        cls = {"train": TrainConfig, "predict": PredictConfig}[name]
-        assert from_dict(cls, composed) == cls()
-    assert set(flat) <= set(dict(_leaves(composed)))
+    assert f"{name}_defaults" in doc["defaults"]
+    missing, repeated = yaml_violations(doc, defaults)
+    assert not missing, f"conf/{name}.yaml sets keys {cls.__name__} lacks (their default lives in YAML only): {missing}"
+    assert not repeated, f"conf/{name}.yaml repeats {cls.__name__} defaults: {repeated}"
+    built = from_dict(cls, compose(name, defaults))
+    overrides = dict(_leaves({k: v for k, v in doc.items() if k not in ("defaults", "hydra")}))
+    assert dict(_leaves(to_dict(built))) == {**dict(_leaves(defaults)), **overrides}
+
+
+def test_the_rule_refuses_a_yaml_only_default_and_a_repeat():
+    from foot.config import to_dict
+
+    defaults = to_dict(Outer("x"))
+    doc = {"defaults": ["x_defaults"], "hydra": {"run": {"dir": "."}},
+           "pair": [1, 2], "budget": 3.0, "inner": {"size": 8.0, "flag": True, "extra": 1}, "other": None}
+    assert yaml_violations(doc, defaults) == (["inner.extra", "other"], ["pair", "inner.size"])
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_the_help_of_every_hydra_command_lists_every_key_with_its_default_and_doc(name):
+    """``--help`` (foot.config.hydra_help) lists each key as ``key=default`` with the field's
+    documentation under it; the stage commands' dataclasses document every key."""
+    import textwrap
+
+    from hydra.core.config_store import ConfigStore
+
+    from foot.config import _flat, _typed, field_docs, hydra_help, to_dict
+    from tests.helpers.commands import command_config
+
+    cls = command_config(name)
+    ConfigStore.instance().store(name=f"{name}_defaults", node=to_dict(cls()))
+    docs = field_docs(cls)
+    text = hydra_help(name, [], docs)
+    assert "$CONFIG" not in text
+    for key, value in _flat(to_dict(cls())).items():
+        assert f"\n  {key}={_typed(value)}\n" in text + "\n", key
+        if key in docs:
+            assert textwrap.wrap(" ".join(docs[key].split()), 96, initial_indent=" " * 6)[0] in text, key
+    if name != "train":  # TrainConfig documents its keys in its class docstring
+        assert set(_flat(to_dict(cls()))) <= set(docs), f"undocumented keys of {cls.__name__}"
+    key = "batch_size" if name == "predict" else "seed"  # the arguments given show in the listing
+    assert f"\n  {key}=5\n" in hydra_help(name, [f"{key}=5"], docs)
+
+
+def test_each_config_class_name_is_one_class():
+    """No two config dataclasses of the packages share a name (train's optimiser is
+    OptimizerConfig, FOCUS-O's fit reconstruct's OptimConfig)."""
+    import dataclasses
+    import importlib
+
+    seen: dict = {}
+    for mod in ("foot.metrics", "synth.config", "train.config", "reconstruct.config", "reconstruct.eval",
+                "reconstruct.poses", "pipeline.demo_config", "pipeline.photos"):
+        m = importlib.import_module(mod)
+        for name, obj in vars(m).items():
+            if isinstance(obj, type) and dataclasses.is_dataclass(obj) and obj.__module__ == mod:
+                seen.setdefault(name, set()).add(mod)
+    assert not {n: sorted(m) for n, m in seen.items() if len(m) > 1}
 
 
 def test_demo_yaml_repeats_no_default_and_the_help_lists_every_key(capsys):
@@ -102,12 +167,32 @@ def test_demo_yaml_repeats_no_default_and_the_help_lists_every_key(capsys):
 
     doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "demo.yaml")) or {}
     flat = dict(_leaves(to_dict(DemoConfig())))
-    assert not [k for k, v in _leaves(doc) if k in flat and flat[k] == v]
+    assert yaml_violations(doc, to_dict(DemoConfig())) == ([], [])
     with pytest.raises(SystemExit) as e:
         main(["--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
     assert all(f"{k}=" in out for k in flat)
+
+
+def test_cli_args_are_the_keys_named_then_what_differs_and_read_back():
+    from foot.config import cli_args, from_cli
+
+    c = Cli(n=7, names=("x", "4 best"), inner=Inner(flag=True))
+    assert cli_args(c) == ["n=7", "names=[x,\"4 best\"]", "inner.flag=true"]
+    assert cli_args(c, ("out", "n")) == ["out=outputs/x", "n=7", "names=[x,\"4 best\"]", "inner.flag=true"]
+    assert cli_args(Cli()) == []
+    assert from_cli(Cli, cli_args(c), "usage") == c
+    with pytest.raises(ValueError, match="no keys"):
+        cli_args(c, ("bogus",))
+
+
+def test_a_nested_group_keeps_the_defaults_of_its_field():
+    """A group given in part keeps its field's default values, not its class's."""
+    from reconstruct.config import PoseConfig
+
+    match = from_dict(PoseConfig, {"match": {"erode": 2}}).match
+    assert (match.erode, match.n_samples, match.visibility_cos) == (2, 1500, -1.0)
 
 
 @dataclass(frozen=True)

@@ -8,24 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from foot.config import precheck, to_dict
+from foot.config import precheck
+from tests.helpers.commands import defaults
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def defaults(name: str) -> dict:
-    from reconstruct.config import OptimConfig, SfmConfig
-    from reconstruct.eval import EvalConfig
-    from synth.config import cli_defaults
-    from train.config import TrainConfig
-    from train.predict import PredictConfig
-
-    return {"train": lambda: to_dict(TrainConfig()), "predict": lambda: to_dict(PredictConfig()),
-            "dataset": cli_defaults, "scene": lambda: cli_defaults(camera=False),
-            "reconstruct": lambda: {"sfm": to_dict(SfmConfig()), "optim": to_dict(OptimConfig())},
-            "reconstruct_eval": lambda: to_dict(EvalConfig())}[name]()
-
-
 COMMANDS = ["train", "predict", "dataset", "scene", "reconstruct", "reconstruct_eval"]
 
 

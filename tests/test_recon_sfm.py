@@ -171,14 +171,14 @@ def test_all_background_view_is_skipped_with_a_warning(small_scene):
 
 
 def test_eval_scores_every_method_folder(small_scene):
-    from reconstruct.eval import format_table, score_scene
+    from reconstruct.eval import EvalConfig, format_table, score_scene
     reconstruct_scene(small_scene, "sfm", "oracle", 0, ReconConfig(sfm=_cfg(poisson_depth=6)))
-    scores = score_scene(small_scene, n=2000)
+    scores = score_scene(EvalConfig(scene=str(small_scene), n=2000))
     assert list(scores) == ["sfm"]
     assert 0 < scores["sfm"]["mesh"]["pred_to_gt"]["chamfer_mm"]["mean"] < 1.0
     assert "sfm" in format_table(scores)
     with pytest.raises(FileNotFoundError, match="'o'"):
-        score_scene(small_scene, ["o"])
+        score_scene(EvalConfig(scene=str(small_scene), methods=("o",)))
 
 
 def test_pred_inputs_with_uncertainty_are_read(small_scene):

@@ -115,8 +115,10 @@ class LossConfig:
 
 
 @dataclass(frozen=True)
-class OptimConfig:
-    """AdamW with linear warm-up then cosine decay to lr * final_lr_frac; grad_clip 0 = off."""
+class OptimizerConfig:
+    """The training optimiser (the ``optim`` group; FOCUS-O's fit is reconstruct.config's
+    OptimConfig): AdamW with linear warm-up then cosine decay to lr * final_lr_frac;
+    grad_clip 0 = off."""
     lr: float = 2e-3
     weight_decay: float = 1e-4
     warmup_steps: int = 50
@@ -179,4 +181,44 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     aug: AugConfig = field(default_factory=AugConfig)
     loss: LossConfig = field(default_factory=LossConfig)
-    optim: OptimConfig = field(default_factory=OptimConfig)
+    optim: OptimizerConfig = field(default_factory=OptimizerConfig)
+
+
+@dataclass(frozen=True)
+class PredictConfig:
+    """``python -m train.predict``: per-pixel predictions from a checkpoint (train/predict.py)."""
+
+    ckpt: Optional[str] = None
+    """Checkpoint (None: the shipped ``models/foot_predictor.ckpt``)."""
+    scene: Optional[str] = None
+    """Input: a scene folder (SCENE/rgb/*.png -> SCENE/pred/)."""
+    images: Optional[str] = None
+    """Input: a folder of photos as they come (PNG or JPEG, any size, EXIF orientation applied)."""
+    video: Optional[str] = None
+    """Input: a video file (needs ffmpeg)."""
+    out: Optional[str] = None
+    """Output folder (scene: default SCENE/pred)."""
+    batch_size: int = 4
+    """Images per forward pass."""
+    device: str = "auto"
+    """'auto', 'cpu' or 'cuda'."""
+    amp: bool = True
+    """Mixed precision (CUDA only)."""
+    long_side: Optional[int] = None
+    """Network input long side, pixels (None = the training long side)."""
+    threshold: float = 0.5
+    """Mask probability below which TOC and normal are written as 0."""
+    previews: bool = True
+    """Write PNG previews to OUT/previews/."""
+    channels_last: bool = True
+    """NHWC memory layout (faster on CPU)."""
+    refine: Optional[bool] = None
+    """Second pass on a crop around the first pass's mask, at the training size
+    (train.refine); None = when the checkpoint was trained on foot crops (aug.foot_crop_p > 0)."""
+    turns: int = 4
+    """1 (off), 2 or 4 test-time quarter turns (train.turns). The default, the surest of 4, is
+    what benchmarks.photo_like supports for the shipped checkpoint (README): on photo-like
+    renders IoU 0.54 -> 0.59, TOC median 0.25 -> 0.12, normal 29 -> 21 deg; on upright ones
+    no loss (IoU 0.80 -> 0.81); about 4x the time."""
+    turn_mode: str = "best"
+    """How the turns are combined: 'fuse' (per pixel) or 'best' (the surest per image kept)."""

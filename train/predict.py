@@ -27,7 +27,7 @@ import os
 import shutil
 import subprocess
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Optional
 
@@ -40,7 +40,7 @@ from foot.atomic import check_writable, replace_folder, write_json_atomic
 from foot.exr import write_maps
 from train.checkpoint import checkpoint_path, load_checkpoint, model_from_checkpoint
 from foot.config import from_dict
-from train.config import AugConfig
+from train.config import AugConfig, PredictConfig  # noqa: F401  (PredictConfig: the command's keys)
 from train.dist import pick_device
 from train.losses import expected_angle
 from train.network import FootNet
@@ -55,37 +55,6 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 class PredictError(ValueError):
     """Bad input to predict (the message names the file and the reason)."""
-
-
-@dataclass(frozen=True)
-class PredictConfig:
-    """ckpt: checkpoint (None: the shipped ``models/foot_predictor.ckpt``); scene | images |
-    video: the input (images: photos as they come, PNG or JPEG, any size, EXIF orientation
-    applied); out: output folder (scene: default
-    SCENE/pred). long_side: network input long side (None = training long side).
-    threshold: mask probability below which TOC and normal are written as 0.
-    channels_last: NHWC memory layout (faster on CPU). refine: second pass on a crop around
-    the first pass's mask, at the training size (train.refine); None = when the checkpoint
-    was trained on foot crops (aug.foot_crop_p > 0). turns: 1 (off), 2 or 4 test-time quarter
-    turns, fused per pixel (turn_mode=fuse) or the surest per image kept (best) (train.turns).
-    The default, the surest of 4, is what benchmarks.photo_like supports for the shipped
-    checkpoint (README): on photo-like renders IoU 0.54 -> 0.59, TOC median 0.25 -> 0.12,
-    normal 29 -> 21 deg; on upright ones no loss (IoU 0.80 -> 0.81); about 4x the time."""
-    ckpt: Optional[str] = None
-    scene: Optional[str] = None
-    images: Optional[str] = None
-    video: Optional[str] = None
-    out: Optional[str] = None
-    batch_size: int = 4
-    device: str = "auto"
-    amp: bool = True
-    long_side: Optional[int] = None
-    threshold: float = 0.5
-    previews: bool = True
-    channels_last: bool = True
-    refine: Optional[bool] = None
-    turns: int = 4
-    turn_mode: str = "best"
 
 
 def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tuple[int, int], AugConfig]]:
@@ -325,16 +294,16 @@ def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, dev
 
 
 def main() -> None:
-    """Hydra entry point (defaults: :class:`PredictConfig`; ``conf/predict.yaml``: hydra's
+    """Hydra entry point (defaults: :class:`train.config.PredictConfig`; ``conf/predict.yaml``: hydra's
     settings); errors -> one line on stderr, exit code 2."""
-    from foot.config import hydra_main, to_dict
+    from foot.config import hydra_main
     from foot.errors import cli_errors
 
     def task(config: dict) -> None:
         with cli_errors():
             run_predict(from_dict(PredictConfig, config))
 
-    hydra_main("predict", to_dict(PredictConfig()), task, check=lambda c: from_dict(PredictConfig, c))
+    hydra_main("predict", PredictConfig, task, check=lambda c: from_dict(PredictConfig, c))
 
 
 if __name__ == "__main__":
