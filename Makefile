@@ -76,7 +76,7 @@ demo: setup browser
 	$(BIN)/python -m pipeline.demo
 
 demo-train: setup browser
-	$(BIN)/python -m pipeline.demo train.from_scratch=true out=demo-train
+	$(BIN)/python -m pipeline.demo from_scratch=true out=demo-train
 
 bench: setup
 	@for b in benchmarks/[a-z]*.py; do m=$$(basename $$b .py); echo "== benchmarks.$$m"; $(BIN)/python -m benchmarks.$$m || exit 1; done

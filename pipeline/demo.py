@@ -5,7 +5,7 @@ the command a user would type (``sys.executable -m ...``), its output in ``OUT/l
 
 1. assets       foot model and the 8 stand-in scans (cached in the cache folder)
 2. dataset      ``python -m synth.dataset``: training shards from every scan but the held-out
-                one (only with ``train.from_scratch=true``; else the shipped checkpoint predicts)
+                one (only with ``from_scratch=true``; else the shipped checkpoint predicts)
 3. train        ``python -m train``: the TOC / normal / mask predictor (idem)
 4. scene        ``python -m synth.scene``: an eval scene of the held-out scan
 5. predict      ``python -m train.predict``: predictions on the eval images
@@ -24,20 +24,65 @@ import json
 import shutil
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import replace
 from pathlib import Path
 
-from pipeline.demo_config import DemoConfig, DemoLayout, config_dict, demo_yaml
+from pipeline.demo_config import DemoConfig, DemoLayout, check_moved, config_dict, demo_yaml
 from pipeline.runcmd import CommandError, run_command, stage_env
 from pipeline.stages import Stage, StageResult, run_pipeline
 from foot.atomic import replace_folder, write_json_atomic
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "demo.yaml"
-NOT_HASHED = ("workers", "device")  # change speed, not results
+NOT_HASHED = ("workers", "device", "threads")  # change speed, not results
+#: the keys each stage's command is always given, in this order; every other key of the
+#: stage's config goes on its command line when it differs from the command's default
+STAGE_KEYS = {
+    "dataset": ("out", "n", "shard_size", "width", "height", "spp", "seed", "exclude", "workers", "threads"),
+    "train": ("data", "out", "steps", "width", "height", "batch_size", "seed", "workers", "device", "val_scans"),
+    "scene": ("out", "views", "width", "height", "spp", "scan", "seed", "threads"),
+    "predict": ("scene", "device", "turns"),
+    "reconstruct": ("scene", "method", "inputs"),
+}
+#: each stage's group of DemoConfig
+GROUPS = {"dataset": "data", "train": "train", "scene": "scene", "predict": "predict", "reconstruct": "recon"}
 
 
-def _settings(group) -> dict:
-    return {k: v for k, v in asdict(group).items() if k not in NOT_HASHED}
+def stage_configs(cfg: DemoConfig, layout: DemoLayout) -> dict:
+    """Each stage command's config: the demo's group of it, with the keys the demo sets
+    itself (its layout's paths, the held-out scan, threads, cache folder)."""
+    cache = {"cache_dir": str(cache_dir(cfg))} if cfg.cache_dir else {}
+    ckpt = str(layout.train / "last.ckpt") if cfg.from_scratch else None  # else the shipped one
+    return {
+        "dataset": replace(cfg.data, out=str(layout.shards), exclude=(cfg.held_out,), threads=cfg.threads, **cache),
+        "train": replace(cfg.train, data=str(layout.shards), out=str(layout.train)),
+        "scene": replace(cfg.scene, out=str(layout.scene), scan=cfg.held_out, threads=cfg.threads, **cache),
+        "predict": replace(cfg.predict, ckpt=ckpt, scene=str(layout.scene)),
+        "reconstruct": replace(cfg.recon, scene=str(layout.scene)),
+    }
+
+
+def stage_args(stage: str, config) -> list[str]:
+    """The ``key=value`` arguments of a stage's command (:func:`foot.config.cli_args`)."""
+    from foot.config import cli_args  # noqa: PLC0415
+
+    keys = STAGE_KEYS[stage]
+    if stage == "predict" and config.ckpt is not None:
+        keys = ("ckpt", *keys)
+    return cli_args(config, keys)
+
+
+def _settings(stage: str, args: list[str]) -> dict:
+    """What of a stage's arguments its stamp hashes, each value as the command reads it: every
+    key but those the demo sets itself (paths of its layout, the held-out scan, the cache:
+    :data:`pipeline.demo_config.OWNED`, hashed apart) and those that change only speed
+    (:data:`NOT_HASHED`)."""
+    import yaml  # noqa: PLC0415
+
+    from pipeline.demo_config import OWNED  # noqa: PLC0415
+
+    pairs = (a.split("=", 1) for a in args)
+    return {k: yaml.safe_load(v) for k, v in pairs
+            if k not in OWNED[GROUPS[stage]] and k.split(".")[-1] not in NOT_HASHED}
 
 
 def cache_dir(cfg: DemoConfig) -> Path:
@@ -79,44 +124,9 @@ def _assets(r: Runner, cache: Path):
     return run
 
 
-def _dataset(r: Runner, cache_arg: list):
-    d = r.cfg.data
-
+def _module(r: Runner, stage: str, module: str, args: list[str]):
     def run(log):
-        r.module("dataset", "synth.dataset", f"out={r.layout.shards}", f"n={d.n}", f"shard_size={d.shard_size}",
-                 f"width={d.width}", f"height={d.height}", f"spp={d.spp}", f"seed={d.seed}",
-                 f"exclude=[{r.cfg.held_out}]", f"workers={d.workers}", f"threads={r.cfg.threads}",
-                 *cache_arg, log=log)
-    return run
-
-
-def _train(r: Runner):
-    t = r.cfg.train
-
-    def run(log):
-        val = "[" + ",".join(t.val_scans) + "]"
-        r.module("train", "train", f"data={r.layout.shards}", f"out={r.layout.train}", f"steps={t.steps}",
-                 f"width={t.width}", f"height={t.height}", f"batch_size={t.batch_size}", f"seed={t.seed}",
-                 f"workers={t.workers}", f"device={t.device}", f"val_scans={val}", log=log)
-    return run
-
-
-def _scene(r: Runner, cache_arg: list):
-    s = r.cfg.scene
-
-    def run(log):
-        r.module("scene", "synth.scene", f"out={r.layout.scene}", f"views={s.views}", f"width={s.width}",
-                 f"height={s.height}", f"spp={s.spp}", f"scan={r.cfg.held_out}", f"seed={s.seed}",
-                 f"threads={r.cfg.threads}", *cache_arg, log=log)
-    return run
-
-
-def _predict(r: Runner):
-    ckpt = [f"ckpt={r.layout.train / 'last.ckpt'}"] if r.cfg.train.from_scratch else []  # else the shipped one
-
-    def run(log):
-        r.module("predict", "train.predict", *ckpt, f"scene={r.layout.scene}", f"device={r.cfg.train.device}",
-                 f"turns={r.cfg.train.turns}", log=log)
+        r.module(stage, module, *args, log=log)
     return run
 
 
@@ -129,17 +139,17 @@ def shipped_digest() -> str:
     return hashlib.sha1(path.read_bytes()).hexdigest()[:16] if path.is_file() else "missing"
 
 
-def _reconstruct(r: Runner):
+def _reconstruct(r: Runner, config):
     """Each input in turn; ``scene/recon/METHOD`` moves to ``recon/METHOD-INPUTS``. A failing
     input (e.g. predictions too poor to match) is recorded in ``recon/errors.json``."""
     def run(log):
         scene_recon, errors = r.layout.scene / "recon", {}
         r.layout.recon.mkdir(parents=True, exist_ok=True)
-        for inputs in r.cfg.recon.inputs:
+        for inputs in r.cfg.inputs:
             shutil.rmtree(scene_recon, ignore_errors=True)
             try:
-                r.module("reconstruct", "reconstruct", f"scene={r.layout.scene}", f"method={r.cfg.recon.method}",
-                         f"inputs={inputs}", log=log)
+                r.module("reconstruct", "reconstruct", *stage_args("reconstruct", replace(config, inputs=inputs)),
+                         log=log)
             except CommandError as e:
                 log(f"warning: reconstruction from {inputs} failed ({e.last}); see {r.layout.logs / 'reconstruct.log'}")
                 errors[inputs] = e.last
@@ -150,7 +160,7 @@ def _reconstruct(r: Runner):
         (r.layout.recon / "errors.json").unlink(missing_ok=True)
         if errors:
             (r.layout.recon / "errors.json").write_text(json.dumps(errors, indent=1))
-        if len(errors) == len(r.cfg.recon.inputs):
+        if len(errors) == len(r.cfg.inputs):
             raise RuntimeError(f"every reconstruction failed: {errors}")
     return run
 
@@ -184,29 +194,40 @@ def _report(r: Runner, ran: dict):
 def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sys.executable) -> list[Stage]:
     """The demo's stages in order (see the module doc); ``ran`` is filled in as they run."""
     r, cache = Runner(cfg, layout, python), cache_dir(cfg)
-    cache_arg = [f"cache_dir={cache}"] if cfg.cache_dir else []
+    configs = stage_configs(cfg, layout)
+    args = {name: stage_args(name, c) for name, c in configs.items()}
     held = {"held_out": cfg.held_out}
-    scratch = cfg.train.from_scratch
+    scratch = cfg.from_scratch
     training = [
-        Stage("dataset", _settings(cfg.data) | held, _dataset(r, cache_arg), ("assets",), (layout.shards,),
-              (layout.shards / "dataset.json",)),
-        Stage("train", _settings(cfg.train), _train(r), ("dataset",), (layout.train,), (layout.train / "last.ckpt",)),
+        Stage("dataset", _settings("dataset", args["dataset"]) | held, _module(r, "dataset", "synth.dataset",
+              args["dataset"]), ("assets",), (layout.shards,), (layout.shards / "dataset.json",)),
+        Stage("train", _settings("train", args["train"]), _module(r, "train", "train", args["train"]), ("dataset",),
+              (layout.train,), (layout.train / "last.ckpt",)),
     ] if scratch else []
     predictor = {"trained": True} if scratch else {"shipped": shipped_digest()}
-    predictor["turns"] = cfg.train.turns
+    recon = _settings("reconstruct", stage_args("reconstruct", configs["reconstruct"]))
+    recon["inputs"] = list(cfg.inputs)
     return [
         Stage("assets", {"cache": str(cache.resolve())}, _assets(r, cache), outputs=(layout.assets,),
               required=(layout.assets,), always=True),
         *training,
-        Stage("scene", _settings(cfg.scene) | held, _scene(r, cache_arg), ("assets",), (layout.scene,),
-              (layout.scene / "cameras.json", layout.scene / "mesh.obj")),
-        Stage("predict", predictor, _predict(r), ("train", "scene") if scratch else ("scene",), (layout.scene / "pred",)),
-        Stage("reconstruct", _settings(cfg.recon), _reconstruct(r), ("scene", "predict"), (layout.recon,)),
+        Stage("scene", _settings("scene", args["scene"]) | held, _module(r, "scene", "synth.scene", args["scene"]),
+              ("assets",), (layout.scene,), (layout.scene / "cameras.json", layout.scene / "mesh.obj")),
+        Stage("predict", predictor | _settings("predict", args["predict"]),
+              _module(r, "predict", "train.predict", args["predict"]),
+              ("train", "scene") if scratch else ("scene",), (layout.scene / "pred",)),
+        Stage("reconstruct", recon, _reconstruct(r, configs["reconstruct"]), ("scene", "predict"), (layout.recon,)),
         Stage("measure", {}, _measure(r), ("scene", "reconstruct"), (layout.measure,)),
-        Stage("report", _settings(cfg.report), _report(r, ran),
+        Stage("report", _report_settings(cfg), _report(r, ran),
               (("dataset", "train") if scratch else ()) + ("scene", "predict", "reconstruct", "measure"),
               (layout.report, layout.screenshot), (layout.report,)),
     ]
+
+
+def _report_settings(cfg: DemoConfig) -> dict:
+    from foot.config import to_dict  # noqa: PLC0415
+
+    return {k: v for k, v in to_dict(cfg.report).items() if k not in NOT_HASHED}
 
 
 def write_config(cfg: DemoConfig, layout: DemoLayout) -> None:
@@ -230,6 +251,9 @@ Run the whole pipeline on the built-in data (see `make demo`), skipping every st
 outputs are present and up to date, and write OUT/report.html. Settings come from
 config=PATH (default {DEFAULT_CONFIG}; the keys are DemoConfig's in pipeline/demo_config.py) and key=value overrides,
 e.g.  out=/tmp/demo data.n=16 train.steps=50 scene.views=5 scene.width=240 scene.height=320
+The groups data, train, scene, predict and recon are the stages' own configs (any key of a
+stage's command is GROUP.KEY); each stage's paths, held-out scan, threads and cache folder
+are the demo's (out=, held_out=, threads=, cache_dir=; setting them in a group is refused).
 Stage outputs: OUT/data/shards, OUT/train, OUT/scene, OUT/recon, OUT/measure, OUT/logs,
 OUT/stamps; the report embeds everything and opens offline.
 """
@@ -245,6 +269,7 @@ def main(argv=None) -> int:
     path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
     overrides = [a for a in argv if not a.startswith("config=")]
     with cli_errors(RuntimeError):
+        check_moved(overrides)
         yaml_path = Path(path) if path else (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
         run_demo(from_cli(DemoConfig, overrides, USAGE, base=demo_yaml(yaml_path)))
     return 0

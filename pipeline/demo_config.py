@@ -1,8 +1,12 @@
 """Frozen settings of ``make demo`` (``conf/demo.yaml``, overridable as ``key=value``).
 
-Every stage of the demo reads one group below; the group (plus what its inputs were) is
-hashed into the stage's stamp, so changing a value redoes that stage and what follows it.
-Sizes are pixels, lengths metres unless named ``*_mm``.
+The stages' groups are the stages' own config dataclasses (``data``: synth.dataset's
+DatasetConfig, ``train``: TrainConfig, ``scene``: synth.scene's SceneConfig, ``predict``:
+PredictConfig, ``recon``: reconstruct's ReconCommandConfig), with the demo's sizes as their
+defaults; the demo runs each stage as its command with the group's keys as ``key=value``
+arguments (:func:`foot.config.cli_args`), and the arguments (less paths and the keys that
+change only speed) are hashed into the stage's stamp, so changing a value redoes that stage
+and what follows it. Sizes are pixels, lengths metres unless named ``*_mm``.
 """
 from __future__ import annotations
 
@@ -10,69 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from foot.config import from_dict, to_dict
-
-
-@dataclass(frozen=True)
-class DataSettings:
-    """Training shards (``python -m synth.dataset``), rendered from every scan but the held-out one."""
-
-    n: int = 160
-    """Number of training samples."""
-    shard_size: int = 20
-    """Samples per shard (one render job each; keep shards >= train workers)."""
-    width: int = 240
-    height: int = 320
-    spp: int = 4
-    """Cycles samples per pixel (OpenImageDenoise on top)."""
-    seed: int = 0
-    workers: int = 1
-    """Render processes (two single-thread processes are no faster than one on 2 cores)."""
-
-
-@dataclass(frozen=True)
-class TrainSettings:
-    """The predictor: the shipped checkpoint, or a training run (``python -m train``)."""
-
-    from_scratch: bool = False
-    """False: predict with the shipped ``models/foot_predictor.ckpt`` (no dataset or training
-    stage); True: render ``data.n`` samples and train on them first (``make demo-train``)."""
-    steps: int = 2000
-    width: int = 96
-    height: int = 128
-    batch_size: int = 8
-    seed: int = 0
-    workers: int = 1
-    """DataLoader worker processes."""
-    device: str = "auto"
-    val_scans: tuple = ()
-    """Scan ids validated on during training; () = none (the held-out eval scene is the test)."""
-    turns: int = 1
-    """Test-time quarter turns of predict (``train.predict turns=``). The demo's ring views
-    stand upright, where keeping the surest of 4 turns (predict's default, for photos in
-    any orientation) measured worse: FOCUS-SfM 3.48 against 3.24 mm, hybrid 3.35 against
-    3.22, FOCUS-O 3.58 against 3.57 (shipped checkpoint, 2026-12-17)."""
-
-
-@dataclass(frozen=True)
-class SceneSettings:
-    """The eval scene of the held-out scan (``python -m synth.scene``)."""
-
-    views: int = 15
-    width: int = 480
-    height: int = 640
-    spp: int = 16
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class ReconSettings:
-    """Reconstructions (``python -m reconstruct``), one per method and input."""
-
-    method: str = "all"
-    """``method=``: sfm (FOCUS-SfM), o (FOCUS-O), sfm+o (the hybrid) or all three."""
-    inputs: tuple = ("pred", "oracle")
-    """``inputs=``: the network's predictions and the ground-truth labels (an upper bound)."""
+from foot.config import to_dict
+from reconstruct.config import ReconCommandConfig
+from synth.config import DatasetConfig, SceneConfig
+from train.config import PredictConfig, TrainConfig
 
 
 @dataclass(frozen=True)
@@ -95,6 +40,31 @@ class ReportSettings:
     """Chromium window (width, height) of the screenshot, pixels."""
 
 
+#: keys of the stage groups that the demo sets itself (from ``out``, ``held_out``, ``threads``,
+#: ``cache_dir``, ``from_scratch`` and ``inputs``): setting one is refused
+OWNED = {"data": ("out", "exclude", "threads", "cache_dir"), "train": ("data", "out"),
+         "scene": ("out", "scan", "threads", "cache_dir"), "predict": ("ckpt", "scene", "images", "video", "out"),
+         "recon": ("scene", "inputs")}
+#: demo keys that moved (old spelling -> new)
+MOVED = {"train.from_scratch": "from_scratch", "train.turns": "predict.turns", "recon.inputs": "inputs"}
+
+
+def _demo_data() -> DatasetConfig:
+    return DatasetConfig(n=160, shard_size=20, width=240, height=320, spp=4)
+
+
+def _demo_train() -> TrainConfig:
+    return TrainConfig(workers=1, val_scans=())
+
+
+def _demo_scene() -> SceneConfig:
+    return SceneConfig(views=15)
+
+
+def _demo_predict() -> PredictConfig:
+    return PredictConfig(turns=1)
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     """The whole demo (``python -m pipeline.demo [key=value ...]``)."""
@@ -109,14 +79,44 @@ class DemoConfig:
     """OMP/torch threads of every stage (2 = this machine's cores)."""
     progress_s: float = 30.0
     """Seconds between progress lines of a running stage (0 = none)."""
-    data: DataSettings = field(default_factory=DataSettings)
-    train: TrainSettings = field(default_factory=TrainSettings)
-    scene: SceneSettings = field(default_factory=SceneSettings)
-    recon: ReconSettings = field(default_factory=ReconSettings)
+    from_scratch: bool = False
+    """False: predict with the shipped ``models/foot_predictor.ckpt`` (no dataset or training
+    stage); True: render ``data.n`` samples and train on them first (``make demo-train``)."""
+    data: DatasetConfig = field(default_factory=_demo_data)
+    """The dataset stage (``python -m synth.dataset``, with ``from_scratch``), from every scan
+    but ``held_out``: 160 samples of 240x320 at 4 spp in shards of 20, one render process
+    (two single-thread processes are no faster than one on 2 cores). The demo sets its
+    ``out``, ``exclude``, ``threads`` and ``cache_dir``."""
+    train: TrainConfig = field(default_factory=_demo_train)
+    """The train stage (``python -m train``, with ``from_scratch``): one DataLoader worker,
+    no validation scans (the held-out eval scene is the test). The demo sets its ``data``
+    and ``out``."""
+    scene: SceneConfig = field(default_factory=_demo_scene)
+    """The eval scene of the held-out scan (``python -m synth.scene``), 15 views. The demo
+    sets its ``out``, ``scan``, ``threads`` and ``cache_dir``."""
+    predict: PredictConfig = field(default_factory=_demo_predict)
+    """Predictions on the eval views (``python -m train.predict``) with the shipped
+    checkpoint or the trained one. ``turns`` 1: the demo's ring views stand upright, where
+    keeping the surest of 4 turns (predict's default, for photos in any orientation)
+    measured worse: FOCUS-SfM 3.48 against 3.24 mm, hybrid 3.35 against 3.22, FOCUS-O 3.58
+    against 3.57 (shipped checkpoint, 2026-12-17). The demo sets its ``ckpt`` and ``scene``."""
+    recon: ReconCommandConfig = field(default_factory=ReconCommandConfig)
+    """The reconstructions (``python -m reconstruct``), one run per input of ``inputs``; the
+    demo sets their ``scene`` and ``inputs``."""
+    inputs: tuple[str, ...] = ("pred", "oracle")
+    """The inputs reconstructed: the network's predictions and the ground-truth labels (an
+    upper bound)."""
     report: ReportSettings = field(default_factory=ReportSettings)
+    """What ``demo/report.html`` shows."""
 
     def validate(self) -> "DemoConfig":
         """Raise ValueError naming the first impossible value; returns self."""
+        for group, keys in OWNED.items():
+            cfg = getattr(self, group)
+            for key in keys:
+                if getattr(cfg, key) != getattr(type(cfg)(), key):
+                    raise ValueError(f"{group}.{key} is set by the demo (from out=, held_out=, threads=, "
+                                     f"cache_dir=, from_scratch= or inputs=): leave it out")
         checks = [
             (self.data.n >= 1, f"data.n must be >= 1, got {self.data.n}"),
             (self.data.shard_size >= 1, f"data.shard_size must be >= 1, got {self.data.shard_size}"),
@@ -124,8 +124,8 @@ class DemoConfig:
             (self.scene.views >= 2, f"scene.views must be >= 2, got {self.scene.views}"),
             (self.recon.method in ("sfm", "o", "sfm+o", "all"),
              f"recon.method must be sfm, o, sfm+o or all, got {self.recon.method!r}"),
-            (set(self.recon.inputs) <= {"pred", "oracle"} and self.recon.inputs,
-             f"recon.inputs must be among pred, oracle, got {list(self.recon.inputs)}"),
+            (set(self.inputs) <= {"pred", "oracle"} and self.inputs,
+             f"inputs must be among pred, oracle, got {list(self.inputs)}"),
             (self.report.error_max_mm > 0, "report.error_max_mm must be > 0"),
             (self.threads >= 1, f"threads must be >= 1, got {self.threads}"),
         ]
@@ -135,15 +135,25 @@ class DemoConfig:
         return self
 
 
+def check_moved(args) -> None:
+    """ValueError naming a demo key of an argument that moved (``train.from_scratch=true``:
+    now ``from_scratch=true``)."""
+    for a in args:
+        key = str(a).split("=", 1)[0]
+        if key in MOVED:
+            raise ValueError(f"{key} is now {MOVED[key]} (in {a!r})")
+
+
 def load_config(yaml_path: Optional[Path], overrides: list[str]) -> DemoConfig:
     """``conf/demo.yaml`` (or defaults when None) merged with ``key=value`` overrides, as the
     demo command reads them (:func:`foot.config.from_cli` over :func:`demo_yaml`).
 
-    Overrides use dotted keys (``train.steps=50``, ``recon.inputs=[oracle]``); unknown keys
+    Overrides use dotted keys (``train.steps=50``, ``inputs=[oracle]``); unknown keys
     and malformed overrides raise ValueError naming them.
     """
     from foot.config import from_cli  # noqa: PLC0415
 
+    check_moved(overrides)
     return from_cli(DemoConfig, overrides, "python -m pipeline.demo", base=demo_yaml(yaml_path))
 
 

@@ -9,7 +9,7 @@ from pipeline.demo import run_demo
 from pipeline.demo_config import DemoLayout, load_config
 from pipeline.report import STAGE_ORDER
 
-TOY = ["train.from_scratch=true", "data.n=16", "data.shard_size=8", "data.width=120", "data.height=160", "data.spp=2",
+TOY = ["from_scratch=true", "data.n=16", "data.shard_size=8", "data.width=120", "data.height=160", "data.spp=2",
        "train.steps=20", "train.width=96", "train.height=128", "scene.views=5", "scene.width=240",
        "scene.height=320", "scene.spp=4", "progress_s=0", "report.screenshot=false"]
 
@@ -31,6 +31,6 @@ def test_toy_demo_runs_then_skips(tmp_path, cache_dir):
     assert 'id="metrics"' in text and text.count("<img ") > 10
     again = run_demo(cfg, log=lambda m: None)
     assert [r.status for r in again] == ["ran"] + ["skipped"] * 7  # assets is a cheap check
-    fewer = load_config(None, [f"out={cfg.out}", f"cache_dir={cache_dir}", *TOY, "recon.inputs=[oracle]"])
+    fewer = load_config(None, [f"out={cfg.out}", f"cache_dir={cache_dir}", *TOY, "inputs=[oracle]"])
     changed = run_demo(fewer, log=lambda m: None)
     assert [r.name for r in changed if r.status == "ran"] == ["assets", "reconstruct", "measure", "report"]

@@ -114,8 +114,8 @@ def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
     and each stage reads the previous one's folder; commands are recorded, not run."""
     import pipeline.demo as demo
 
-    cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7", "train.from_scratch=true",
-                             "recon.inputs=[oracle]", "report.screenshot=false"])
+    cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7", "from_scratch=true",
+                             "inputs=[oracle]", "report.screenshot=false"])
     layout = DemoLayout(tmp_path)
     commands = []
     monkeypatch.setattr(demo, "run_command", lambda argv, *a, **k: commands.append(argv) or 0.0)
@@ -132,14 +132,95 @@ def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
     # settings that only change speed do not invalidate a stage
     fast = {s.name: s for s in demo_stages(load_config(None, [f"out={tmp_path}", "held_out=scan_05",
                                                               "train.steps=7", "data.workers=2",
-                                                              "train.from_scratch=true"]),
+                                                              "from_scratch=true"]),
                                            layout, {}, python="PY")}
     assert fast["dataset"].settings == stages["dataset"].settings
     assert json.dumps(fast["train"].settings) == json.dumps(stages["train"].settings)
 
 
+#: the demo's command lines as pipeline/demo.py typed them (f-strings) before they were built
+#: from the stages' configs (foot.config.cli_args): they must stay the same, argument for argument
+OLD_COMMANDS = {
+    "default": [
+        ["PY", "-m", "synth.scene", "out=R/scene", "views=15", "width=480", "height=640", "spp=16", "scan=scan_07",
+         "seed=0", "threads=2"],
+        ["PY", "-m", "train.predict", "scene=R/scene", "device=auto", "turns=1"],
+        ["PY", "-m", "reconstruct", "scene=R/scene", "method=all", "inputs=pred"],
+        ["PY", "-m", "reconstruct", "scene=R/scene", "method=all", "inputs=oracle"]],
+    "scratch": [
+        ["PY", "-m", "synth.dataset", "out=R/data/shards", "n=160", "shard_size=20", "width=240", "height=320",
+         "spp=4", "seed=0", "exclude=[scan_07]", "workers=1", "threads=2"],
+        ["PY", "-m", "train", "data=R/data/shards", "out=R/train", "steps=2000", "width=96", "height=128",
+         "batch_size=8", "seed=0", "workers=1", "device=auto", "val_scans=[]"],
+        ["PY", "-m", "synth.scene", "out=R/scene", "views=15", "width=480", "height=640", "spp=16", "scan=scan_07",
+         "seed=0", "threads=2"],
+        ["PY", "-m", "train.predict", "ckpt=R/train/last.ckpt", "scene=R/scene", "device=auto", "turns=1"],
+        ["PY", "-m", "reconstruct", "scene=R/scene", "method=all", "inputs=pred"],
+        ["PY", "-m", "reconstruct", "scene=R/scene", "method=all", "inputs=oracle"]],
+    "overrides": [
+        ["PY", "-m", "synth.dataset", "out=R/data/shards", "n=16", "shard_size=20", "width=240", "height=320",
+         "spp=4", "seed=0", "exclude=[scan_05]", "workers=2", "threads=1", "cache_dir=C"],
+        ["PY", "-m", "train", "data=R/data/shards", "out=R/train", "steps=7", "width=96", "height=128",
+         "batch_size=8", "seed=0", "workers=1", "device=cpu", "val_scans=[scan_01,scan_02]"],
+        ["PY", "-m", "synth.scene", "out=R/scene", "views=5", "width=480", "height=640", "spp=16", "scan=scan_05",
+         "seed=0", "threads=1", "cache_dir=C"],
+        ["PY", "-m", "train.predict", "ckpt=R/train/last.ckpt", "scene=R/scene", "device=cpu", "turns=4"],
+        ["PY", "-m", "reconstruct", "scene=R/scene", "method=sfm+o", "inputs=oracle"]],
+}
+#: the stamps' settings of the default demo before (unchanged: an existing demo/ is kept)
+OLD_SETTINGS = {"scene": {"views": 15, "width": 480, "height": 640, "spp": 16, "seed": 0, "held_out": "scan_07"},
+                "predict": {"turns": 1}, "reconstruct": {"method": "all", "inputs": ["pred", "oracle"]},
+                "measure": {}, "report": {"train_samples": 4, "eval_views": 3, "tile_px": 160, "mesh_px": 260,
+                                          "error_max_mm": 10.0, "screenshot": True, "window": [1280, 2400]}}
+
+
+@pytest.mark.parametrize("case, args", [
+    ("default", []),
+    ("scratch", ["from_scratch=true"]),
+    ("overrides", ["cache_dir=C", "held_out=scan_05", "from_scratch=true", "train.steps=7", "data.n=16",
+                   "data.workers=2", "scene.views=5", "train.val_scans=[scan_01,scan_02]", "train.device=cpu",
+                   "predict.device=cpu", "predict.turns=4", "threads=1", "inputs=[oracle]", "recon.method=sfm+o"])])
+def test_the_demo_runs_the_same_commands_as_before(tmp_path, monkeypatch, case, args):
+    """The stages' command lines, built from their configs, are those the demo typed before."""
+    import pipeline.demo as demo
+
+    root = tmp_path / "R"
+    cfg = load_config(None, [f"out={root}", *args])
+    layout = DemoLayout(root)
+    commands = []
+
+    def record(argv, *a, **k):
+        commands.append([str(x).replace(str(root), "R").replace(str(tmp_path / "C"), "C") for x in argv])
+        if argv[2] == "reconstruct":
+            (layout.scene / "recon" / "o").mkdir(parents=True, exist_ok=True)
+        return 0.0
+
+    monkeypatch.chdir(tmp_path)  # cache_dir=C is relative
+    monkeypatch.setattr(demo, "run_command", record)
+    stages = demo_stages(cfg, layout, {}, python="PY")
+    for s in stages:
+        if s.name in ("dataset", "train", "scene", "predict", "reconstruct"):
+            s.run(lambda m: None)
+    assert commands == OLD_COMMANDS[case]
+    if case == "default":
+        settings = {s.name: s.settings for s in stages if s.name in OLD_SETTINGS}
+        settings["predict"].pop("shipped")
+        assert json.loads(json.dumps(settings)) == OLD_SETTINGS
+
+
+def test_the_demo_refuses_keys_it_sets_itself_and_names_moved_ones():
+    with pytest.raises(ValueError, match=r"scene.scan is set by the demo"):
+        load_config(None, ["scene.scan=scan_01"])
+    with pytest.raises(ValueError, match=r"recon.inputs is now inputs"):
+        load_config(None, ["recon.inputs=pred"])
+    with pytest.raises(ValueError, match=r"data.out is set by the demo"):
+        load_config(None, ["data.out=/elsewhere"])
+    with pytest.raises(ValueError, match=r"train.from_scratch is now from_scratch"):
+        load_config(None, ["train.from_scratch=true"])
+
+
 def test_default_demo_predicts_with_the_shipped_checkpoint(tmp_path, monkeypatch):
-    """Without train.from_scratch there is no dataset or training stage; predict names no
+    """Without from_scratch there is no dataset or training stage; predict names no
     ckpt= (train.predict then loads models/foot_predictor.ckpt) and depends on the scene only."""
     import pipeline.demo as demo
 

@@ -1,5 +1,7 @@
 """The layout's import rule: ``foot`` imports no stage, each stage imports only ``foot`` (and
-libraries), and the ``pipeline`` drivers run the stages as commands instead of importing them."""
+libraries), and the ``pipeline`` drivers run the stages as commands instead of importing them:
+of a stage they import only its config module (the frozen dataclasses of its commands' keys
+and defaults), from which they build the stages' command lines."""
 import ast
 from pathlib import Path
 
@@ -9,25 +11,40 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("foot", "synth", "train", "reconstruct", "pipeline")
 ALLOWED = {"foot": {"foot"}, "synth": {"foot", "synth"}, "train": {"foot", "train"},
            "reconstruct": {"foot", "reconstruct"}, "pipeline": {"foot", "pipeline"}}
+#: the stages' config modules, which the pipeline drivers may import
+CONFIG_MODULES = ("synth.config", "train.config", "reconstruct.config")
 
 
-def _imported_packages(path: Path) -> set[str]:
-    """Top-level project packages a module imports (absolute imports, anywhere in the file)."""
+def _imported_modules(path: Path) -> set[str]:
+    """Modules a file imports (absolute imports, anywhere in the file)."""
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
-            found |= {a.name.split(".")[0] for a in node.names}
+            found |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.add(node.module.split(".")[0])
-    return found & set(PACKAGES)
+            found.add(node.module)
+    return found
+
+
+def _imported_packages(path: Path, allow: tuple = ()) -> set[str]:
+    """Top-level project packages a module imports, less the modules in ``allow``."""
+    return {m.split(".")[0] for m in _imported_modules(path) if m not in allow} & set(PACKAGES)
 
 
 @pytest.mark.parametrize("package", PACKAGES)
 def test_packages_import_only_what_the_layout_allows(package):
-    bad = {str(p.relative_to(REPO)): sorted(_imported_packages(p) - ALLOWED[package])
+    allow = CONFIG_MODULES if package == "pipeline" else ()
+    bad = {str(p.relative_to(REPO)): sorted(_imported_packages(p, allow) - ALLOWED[package])
            for p in sorted((REPO / package).rglob("*.py"))}
     bad = {k: v for k, v in bad.items() if v}
     assert not bad, f"{package} may import only {sorted(ALLOWED[package])}: {bad}"
+
+
+@pytest.mark.parametrize("module", CONFIG_MODULES)
+def test_the_config_modules_the_drivers_import_are_dataclasses_only(module):
+    """What a driver imports of a stage is its schema: no stage code, no heavy library."""
+    path = REPO / (module.replace(".", "/") + ".py")
+    assert _imported_modules(path) <= {"__future__", "dataclasses", "typing", "foot.config"}, module
 
 
 def test_the_rule_sees_imports_inside_functions(tmp_path):
