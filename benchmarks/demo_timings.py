@@ -22,7 +22,7 @@ SIZES = {"dataset": lambda c: f"{c['data']['n']} samples {c['data']['width']}x{c
                             f"{c['train']['width']}x{c['train']['height']}",
          "scene": lambda c: f"{c['scene']['views']} views {c['scene']['width']}x{c['scene']['height']}, "
                             f"{c['scene']['spp']} spp",
-         "reconstruct": lambda c: f"method={c['recon']['method']}, inputs {', '.join(c['recon']['inputs'])}"}
+         "reconstruct": lambda c: f"method={c['recon']['method']}, inputs {inputs_of(c)}"}
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,13 @@ class TimingsArgs:
 
     demo: str = "demo"
     """The demo folder (``python -m pipeline.demo``'s out=) to read."""
+
+
+def inputs_of(c: dict) -> str:
+    """The demo's reconstruction inputs from its config.json: ``inputs`` (one string, or an old
+    demo's ``recon.inputs`` list)."""
+    given = c.get("inputs", c.get("recon", {}).get("inputs", ""))
+    return given if isinstance(given, str) else ", ".join(given)
 
 
 def timing_table(layout: DemoLayout) -> str:

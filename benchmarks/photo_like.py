@@ -8,7 +8,8 @@ set uses, the camera anywhere a person holds a phone (roll over the whole circle
 views, 25-55 cm, no foot framing), a bare or clothed leg up past the frame, HDRI or sky
 light with extra lamps, at 480x640 and at a 3:4 phone frame of 768x1024. Each checkpoint is
 scored with each number of test-time turns on every image at its full size (mask IoU, TOC
-and normal errors, sigma coverage, footedness), plus the quarter-turn spread of mask IoU per
+and normal errors, sigma coverage, footedness from the network's head and from the
+predicted TOC map's orientation, :func:`foot.toc.handedness`), plus the quarter-turn spread of mask IoU per
 image of the plain network (turn the photo, predict, turn back), and the seconds per image.
 Prints a table; writes ``OUT/table.md``, ``OUT/results.json`` and a picture grid per checkpoint
 ``OUT/grid_NAME.png`` (input, predicted mask, TOC, normals, TOC error on the foot).
@@ -27,6 +28,8 @@ import torch
 
 from benchmarks.train_quality import samples
 from foot.config import from_cli, from_dict
+from foot.model import default_model
+from foot.toc import TocDecoder, handedness
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.config import TrainConfig
 from train.loop import template_box
@@ -88,7 +91,8 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
     model = model_from_checkpoint(ckpt, ckpt_path).eval()
     acc = MetricAccumulator(template_box(from_dict(TrainConfig, ckpt["config"])))
     crop, long_side, cpu = crop_setting(ckpt, None), max(ckpt["train_size"]), torch.device("cpu")
-    spreads, ious, seconds, pictures = [], [], 0.0, []
+    decoder = TocDecoder(default_model())
+    spreads, ious, seconds, pictures, oriented = [], [], 0.0, [], []
     for folder in folders:
         for img, lab in samples(str(folder), set(HELD_OUT_SCANS)):
             t0 = time.perf_counter()
@@ -96,16 +100,26 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
             seconds += time.perf_counter() - t0
             acc.add(out, lab)
             ious.append(iou(torch.sigmoid(out["mask_logit"]), lab["mask"]))
+            if "left" in lab:
+                oriented.append(orientation_right(out, float(lab["left"]), decoder))
             if spread and turns == 1:
                 spreads.append(turn_spread(model, img, lab["mask"], long_side, crop))
             if len(pictures) < rows:
                 pictures.append(picture_row(img, out, lab))
     m = {**acc.result(), "iou_per_image_median": float(np.nanmedian(ious)), "n_images": len(ious),
          "seconds_per_image": seconds / max(len(ious), 1), "turns": turns if turns == 1 else f"{turns} {mode}",
-         "step": int(ckpt["step"])}
+         "step": int(ckpt["step"]), "side_orientation_accuracy": float(np.nanmean(oriented or [np.nan]))}
     if spreads:
         m.update(turn_spread_median=float(np.nanmedian(spreads)), turn_spread_mean=float(np.nanmean(spreads)))
     return m, grid(pictures)
+
+
+def orientation_right(out: dict, left: float, decoder: TocDecoder) -> float:
+    """1.0 when the predicted TOC map's orientation (foot.toc.handedness over the predicted
+    mask) names the true side, 0.0 when it names the other, NaN without foot pixels."""
+    fg = (torch.sigmoid(out["mask_logit"][0, 0]) > 0.5).numpy()
+    p, _ = handedness(out["toc"][0].clamp(0, 1).permute(1, 2, 0).numpy(), fg, decoder)
+    return np.nan if p is None else float((p > 0.5) == (left > 0.5))
 
 
 def turn_spread(model, img, mask, long_side, crop) -> float:
@@ -134,6 +148,7 @@ def picture_row(img, out, lab, width: int = 192) -> list[np.ndarray]:
 
 ROW = "| {name} | {turns} | {mask_iou:.3f} | {iou_per_image_median:.3f} | {toc_err_median:.3f} | " \
       "{normal_err_median_deg:.1f} | {toc_within_1sigma:.2f} / {toc_within_2sigma:.2f} | {side_accuracy:.2f} | " \
+      "{side_orientation_accuracy:.2f} | " \
       "{spread} | {seconds_per_image:.2f} |"
 
 
@@ -150,8 +165,9 @@ def main(argv: list[str] | None = None) -> None:
         render(folder, tuple(size), args.n, args.seed + i, args.textures)
         folders.append(folder)
     lines = ["| set | checkpoint | turns | IoU (pooled) | IoU (median image) | TOC median | normal median (deg) | "
-             "in 1 / 2 sigma | side right | quarter-turn IoU spread (median) | s / image |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "in 1 / 2 sigma | side right (head) | side right (TOC orientation) | quarter-turn IoU spread (median) | "
+             "s / image |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     sets = {"photo-like": folders, **{Path(f).name: [Path(f)] for f in args.upright if Path(f).is_dir()}}
     results = []
     for set_name, set_folders in sets.items():
