@@ -1,0 +1,195 @@
+"""The photos command on scenes nothing was tuned on: does it end with a mesh, pose the
+photos, name the foot and measure its length?
+
+``python -m benchmarks.photos_unseen [scenes=10] [seed=7000] [views=[8,15]] [spp=4]
+[ckpt=...] [out=outputs/bench/photos_unseen] [fresh=false]``
+
+Scene i (seed ``seed + i``, never used by training, validation or another benchmark): the
+held-out scans scan_06 / scan_07, left and right feet in turn, an A4 sheet or a US Letter one,
+a random floor (procedural or a held-out floor photo, ``cache/textures/heldout`` when
+``make textures`` made it), a random HDRI or sky, 8-15 views at 480x640 (Blender,
+``synth.scene``). Its photos are written as JPEGs (quality 90) without cameras and given to
+``python -m pipeline.photos board=SHEET``. Per scene the table shows: whether it ended with a
+mesh (else the command's error line), photos posed, the posed cameras' rotation and centre
+errors (max, after the best similarity onto the true cameras) and the scale error of that
+similarity, the side named against the true one, the foot length against the true mesh's
+(measured the same way), and the chamfer of the mesh against the true mesh beside that of the
+calibrated run (the same predictions with the true cameras, ``python -m reconstruct``).
+
+Targets (issue 24): >= 9 of 10 end with a mesh, the side right in all, length within 2 mm
+median and 4 mm max, rotation <= 1 deg and centre <= 5 mm on every posed view.
+Written: ``out/table.md``, ``out/results.json``; scenes and runs are cached under ``out``
+(``fresh=true`` redoes the runs, not the renders).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.measurements import command, truth_of
+from benchmarks.poses import pose_table
+from foot.config import from_cli
+
+HELD_OUT_SCANS = ("scan_06", "scan_07")
+HELD_OUT_TEXTURES = Path("cache/textures/heldout")
+
+
+@dataclass(frozen=True)
+class UnseenConfig:
+    """scenes: how many; seed: scene i renders with seed + i; views: (min, max) photos per
+    scene; spp: Cycles samples (denoised); ckpt: the predictor (None: the shipped one);
+    method: the photos command's method; out: scenes, runs and tables; fresh: run the photos
+    command again on cached scenes."""
+    scenes: int = 10
+    seed: int = 7000
+    views: tuple[int, int] = (8, 15)
+    spp: int = 4
+    ckpt: str | None = None
+    method: str = "sfm+o"
+    out: str = "outputs/bench/photos_unseen"
+    fresh: bool = False
+
+    def validate(self) -> None:
+        if self.scenes < 1:
+            raise ValueError(f"scenes must be >= 1, got {self.scenes}")
+        if not 3 <= self.views[0] <= self.views[1]:
+            raise ValueError(f"views must be (min, max) with 3 <= min <= max, got {list(self.views)}")
+
+
+def scene_spec(cfg: UnseenConfig, i: int) -> dict:
+    """Scan, side, sheet, seed and views of scene ``i`` (both sides and sheets in turn)."""
+    seed = cfg.seed + i
+    rng = np.random.default_rng(seed)
+    return {"name": f"s{seed}", "seed": seed, "scan": HELD_OUT_SCANS[int(rng.integers(2))],
+            "side": ("left", "right")[i % 2], "sheet": ("a4", "letter")[(i // 2) % 2],
+            "views": int(rng.integers(cfg.views[0], cfg.views[1] + 1))}
+
+
+def render_scene(cfg: UnseenConfig, spec: dict) -> Path:
+    """The rendered scene folder (cached) and its bare JPEG photos in ``photos/``."""
+    scene = Path(cfg.out) / "scenes" / spec["name"]
+    if not (scene / "cameras.json").is_file():
+        print(f"rendering {scene} ({spec['views']} views, {spec['scan']} {spec['side']}, {spec['sheet']}) ...",
+              flush=True)
+        floors = [f"texture_dir={HELD_OUT_TEXTURES}"] if HELD_OUT_TEXTURES.is_dir() else []
+        command("synth.scene", f"out={scene}", f"views={spec['views']}", "width=480", "height=640",
+                f"spp={cfg.spp}", f"scan={spec['scan']}", f"side={spec['side']}", f"seed={spec['seed']}",
+                f"sheet={spec['sheet']}", *floors)
+    photos = scene / "photos"
+    if not photos.is_dir():
+        from PIL import Image
+
+        tmp = scene / "photos.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        for png in sorted((scene / "rgb").glob("*.png")):
+            Image.open(png).convert("RGB").save(tmp / f"{png.stem}.jpg", quality=90)
+        tmp.rename(photos)
+    return scene
+
+
+def run_photos(cfg: UnseenConfig, spec: dict, scene: Path) -> tuple[Path, str | None]:
+    """The photos command's out folder and its error line (None when it ended well)."""
+    run = Path(cfg.out) / "runs" / spec["name"]
+    done = run / "photos.json"
+    if done.is_file() and not cfg.fresh:
+        return run, None
+    ckpt = [f"ckpt={cfg.ckpt}"] if cfg.ckpt else []
+    try:
+        command("pipeline.photos", f"images={scene / 'photos'}", f"out={run}", f"board={spec['sheet']}",
+                f"method={cfg.method}", *ckpt)
+    except RuntimeError as e:
+        return run, str(e).split("failed: ", 1)[-1]
+    return run, None
+
+
+def calibrated_chamfer(cfg: UnseenConfig, scene: Path, run: Path) -> float:
+    """Chamfer (mean, mm) of the calibrated run: the photos run's predictions, true cameras."""
+    from foot import mesh_io
+    from foot.metrics import evaluate
+
+    cal = run.parent / f"{run.name}_calibrated"
+    mesh = cal / "recon" / cfg.method / "mesh.ply"
+    if not mesh.is_file() or cfg.fresh:
+        shutil.rmtree(cal, ignore_errors=True)
+        shutil.copytree(scene, cal, ignore=shutil.ignore_patterns("recon", "pred", "photos", "oracle"))
+        (cal / "pred").mkdir()
+        for exr in list((run / "pred").glob("*.exr")) + list((run / "unregistered").glob("*.exr")):
+            shutil.copy(exr, cal / "pred" / exr.name)
+        command("reconstruct", f"scene={cal}", f"method={cfg.method}", "inputs=pred")
+    return evaluate(mesh_io.load_mesh(mesh), mesh_io.load_mesh(scene / "mesh.obj"))["chamfer_mm"]["mean"]
+
+
+def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
+    """One table row (see module doc)."""
+    from foot import mesh_io
+    from foot.metrics import evaluate
+    from foot.scene import Scene
+
+    scene = render_scene(cfg, spec)
+    world = json.loads((scene / "scene.json").read_text())
+    row = {**spec, "floor": world["floor"]["kind"], "world": Path(str(world["world"].get("path", "sky"))).stem}
+    run, error = run_photos(cfg, spec, scene)
+    true_length = truth_of(scene)["length_mm"]
+    row.update(mesh=error is None, error=error, true_length_mm=true_length)
+    if error is not None:
+        return row
+    got = json.loads((run / "photos.json").read_text())
+    posed = {c.name: c for c in Scene(run).cameras()}
+    truth = {c.name: c for c in Scene(scene).cameras()}
+    poses, (R, t) = pose_table(posed, truth)
+    v, f = mesh_io.load_mesh(run / "recon" / cfg.method / "mesh.ply")
+    chamfer = evaluate((v @ R.T + t, f), mesh_io.load_mesh(scene / "mesh.obj"))["chamfer_mm"]["mean"]
+    row.update(posed=len(posed), rotation_deg=poses["rotation deg (max)"], centre_mm=poses["centre mm (max)"],
+               scale_pct=poses["scale error % (similarity)"], side_got=got["side"],
+               side_source=got.get("side_source"), length_mm=got["length_mm"],
+               length_error_mm=got["length_mm"] - true_length, chamfer_mm=chamfer,
+               chamfer_calibrated_mm=calibrated_chamfer(cfg, scene, run), seconds=got["seconds"])
+    return row
+
+
+def table(rows: list[dict]) -> list[str]:
+    """Markdown lines: one row per scene and a summary against the targets."""
+    lines = ["| scene | scan | side | sheet | floor | light | mesh | posed | rot max (deg) | centre max (mm) | "
+             "scale (%) | side named | length err (mm) | chamfer (mm) | calibrated (mm) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        head = f"| {r['name']} | {r['scan']} | {r['side']} | {r['sheet']} | {r['floor']} | {r['world']} "
+        if not r["mesh"]:
+            lines.append(head + f"| no: {r['error']} | - | - | - | - | - | - | - | - |")
+            continue
+        lines.append(head + f"| yes | {r['posed']}/{r['views']} | {r['rotation_deg']:.2f} | {r['centre_mm']:.1f} | "
+                     f"{r['scale_pct']:.2f} | {r['side_got']} ({r['side_source']}) | {r['length_error_mm']:+.1f} | "
+                     f"{r['chamfer_mm']:.2f} | {r['chamfer_calibrated_mm']:.2f} |")
+    ok = [r for r in rows if r["mesh"]]
+    err = np.abs([r["length_error_mm"] for r in ok]) if ok else np.array([np.nan])
+    lines += ["", f"ended with a mesh: {len(ok)} / {len(rows)} (target >= 90 %); "
+              f"side right: {sum(r['side_got'] == r['side'] for r in ok)} / {len(rows)} (target all); "
+              f"length error median {np.median(err):.1f} mm, max {np.max(err):.1f} mm (targets 2 / 4); "
+              f"rotation max {max([r['rotation_deg'] for r in ok], default=np.nan):.2f} deg (target 1); "
+              f"centre max {max([r['centre_mm'] for r in ok], default=np.nan):.1f} mm (target 5)"]
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    cfg = from_cli(UnseenConfig, sys.argv[1:] if argv is None else argv, __doc__)
+    cfg.validate()
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for i in range(cfg.scenes):
+        rows.append(score_scene(cfg, scene_spec(cfg, i)))
+        print(table(rows[-1:])[2], flush=True)
+    lines = table(rows)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps({"config": asdict(cfg), "rows": rows}, indent=1, default=float))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
