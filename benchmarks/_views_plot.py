@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from foot.atomic import atomic_path
+from foot.io.atomic import atomic_path
 
 
 def plot(xs, curves, path: Path, size=(640, 420)) -> Path:

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from foot.fit import fit_to_surface
-from foot.model import default_model
-from foot.scans import ensure_scans, load_baked, load_scan, transfer
-from foot.shapegen import out_of_model_foot, sample_factors
+from foot.model.fit import fit_to_surface
+from foot.model.numpy_model import default_model
+from foot.standins.scans import ensure_scans, load_baked, load_scan, transfer
+from foot.standins.shapegen import out_of_model_foot, sample_factors
 
 
 def _row(name, side, toc_mm, dist_mm, secs) -> str:

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from foot.model import default_model
-from foot.objfile import read_obj
+from foot.model.numpy_model import default_model
+from foot.io.objfile import read_obj
 from foot.preview import render_views, texture_vertex_colours
-from foot.scans import ensure_scans, load_scan
+from foot.standins.scans import ensure_scans, load_scan
 
 
 def _label(img: Image.Image, text: str) -> Image.Image:

@@ -1,10 +1,10 @@
-"""Accuracy of Blender's labels against the CPU reference rasteriser (foot.raster).
+"""Accuracy of Blender's labels against the CPU reference rasteriser (foot.geometry.raster).
 
     python -m benchmarks.labels                       # 4 samples, 160x120, both label modes
     python -m benchmarks.labels n=8 width=480 height=640 spp=4 toy=true
 
 For each sample the posed foot (Blender's own deformed vertices) is ray cast at pixel
-centres by :func:`foot.raster.render_labels` with the same camera; the table gives the
+centres by :func:`foot.geometry.raster.render_labels` with the same camera; the table gives the
 mask IoU, the fraction of interior pixels (mask eroded by 1 px) whose TOC error is
 <= 0.002, the 99th percentile TOC error, and the median / 99th percentile normal error.
 """
@@ -58,8 +58,8 @@ def main(argv=None) -> None:
     from synth.blender import require_bpy
 
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
-    from foot.camera import Camera
-    from foot.raster import render_labels
+    from foot.geometry.camera import Camera
+    from foot.geometry.raster import render_labels
     from synth.assets import load_scan, scan_folders
     from synth.config import RenderSettings, SynthConfig
     from synth.render import Renderer
@@ -70,7 +70,7 @@ def main(argv=None) -> None:
     folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(None)
     scans = [load_scan(f) for f in folders]
     cfg = SynthConfig(render=RenderSettings(width=args.width, height=args.height, spp=args.spp, device="cpu"))
-    print(f"Blender labels vs foot.raster, {args.width}x{args.height}, {args.spp} spp, n={args.n}")
+    print(f"Blender labels vs foot.geometry.raster, {args.width}x{args.height}, {args.spp} spp, n={args.n}")
     print(f"{'labels':8s} {'IoU':>7s} {'TOC<=.002':>10s} {'TOC p99':>9s} {'n med°':>7s} {'n p99°':>7s} {'depth mm':>9s}")
     for mode in ("pass", "single"):
         rows = []

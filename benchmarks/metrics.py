@@ -1,10 +1,10 @@
-"""Time and sanity-check foot.metrics.evaluate and the exact closest-point query behind it.
+"""Time and sanity-check foot.geometry.metrics.evaluate and the exact closest-point query behind it.
 
 Usage: python -m benchmarks.metrics [faces_subdiv=6] [seed=0]
 Table 1: evaluate() per case, samples per mesh, seconds, chamfer mean / median / RMSE (mm),
 normal mean (deg). Expected: 'identical' 0; 'offset 1 mm' (every vertex moved 1 mm along its
 normal) about 1 mm; 'flipped' about 180 deg.
-Table 2: foot.toc.SurfaceQuery (libigl's AABB tree + exact triangle projection) against
+Table 2: foot.geometry.toc.SurfaceQuery (libigl's AABB tree + exact triangle projection) against
 trimesh.proximity.closest_point, 10,000 queries at 0-10 mm from a foot-sized ellipsoid of
 about 100k faces, build included, and the largest error of each against brute force over
 every triangle (metres, first 200 queries).
@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from foot.geometry import sample_surface, vertex_normals
-from foot.metrics import evaluate
-from foot.toc import SurfaceQuery, closest_on_triangles
+from foot.geometry.mesh import sample_surface, vertex_normals
+from foot.geometry.metrics import evaluate
+from foot.geometry.toc import SurfaceQuery, closest_on_triangles
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ views, 25-55 cm, no foot framing), a bare or clothed leg up past the frame, HDRI
 light with extra lamps, at 480x640 and at a 3:4 phone frame of 768x1024. Each checkpoint is
 scored with each number of test-time turns on every image at its full size (mask IoU, TOC
 and normal errors, sigma coverage, footedness from the network's head and from the
-predicted TOC map's orientation, :func:`foot.toc.handedness`), plus the quarter-turn spread of mask IoU per
+predicted TOC map's orientation, :func:`foot.geometry.toc.handedness`), plus the quarter-turn spread of mask IoU per
 image of the plain network (turn the photo, predict, turn back), and the seconds per image.
 Prints a table; writes ``OUT/table.md``, ``OUT/results.json`` and a picture grid per checkpoint
 ``OUT/grid_NAME.png`` (input, predicted mask, TOC, normals, TOC error on the foot).
@@ -28,8 +28,8 @@ import torch
 
 from benchmarks.train_quality import samples
 from foot.config import from_cli, from_dict
-from foot.model import default_model
-from foot.toc import TocDecoder, handedness
+from foot.model.numpy_model import default_model
+from foot.geometry.toc import TocDecoder, handedness
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.config import TrainConfig
 from train.loop import template_box
@@ -115,7 +115,7 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
 
 
 def orientation_right(out: dict, left: float, decoder: TocDecoder) -> float:
-    """1.0 when the predicted TOC map's orientation (foot.toc.handedness over the predicted
+    """1.0 when the predicted TOC map's orientation (foot.geometry.toc.handedness over the predicted
     mask) names the true side, 0.0 when it names the other, NaN without foot pixels."""
     fg = (torch.sigmoid(out["mask_logit"][0, 0]) > 0.5).numpy()
     p, _ = handedness(out["toc"][0].clamp(0, 1).permute(1, 2, 0).numpy(), fg, decoder)

@@ -110,8 +110,8 @@ def run_photos(cfg: UnseenConfig, spec: dict, scene: Path) -> tuple[Path, str | 
 
 def calibrated_chamfer(cfg: UnseenConfig, scene: Path, run: Path) -> float:
     """Chamfer (mean, mm) of the calibrated run: the photos run's predictions, true cameras."""
-    from foot import mesh_io
-    from foot.metrics import evaluate
+    from foot.io import mesh_io
+    from foot.geometry.metrics import evaluate
 
     cal = run.parent / f"{run.name}_calibrated"
     mesh = cal / "recon" / cfg.method / "mesh.ply"
@@ -127,15 +127,15 @@ def calibrated_chamfer(cfg: UnseenConfig, scene: Path, run: Path) -> float:
 
 def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     """One table row (see module doc)."""
-    from foot import mesh_io
-    from foot.metrics import evaluate
-    from foot.scene import Scene
+    from foot.io import mesh_io
+    from foot.geometry.metrics import evaluate
+    from foot.scene.folder import Scene
 
     scene = render_scene(cfg, spec)
     world = json.loads((scene / "scene.json").read_text())
     row = {**spec, "floor": world["floor"]["kind"], "world": Path(str(world["world"].get("path", "sky"))).stem}
     run, error = run_photos(cfg, spec, scene)
-    true_length = truth_of(scene)["length_mm"]
+    true_length = truth_of(scene)["values"]["length_mm"]
     row.update(mesh=error is None, error=error, true_length_mm=true_length)
     if error is not None:
         return row

@@ -28,10 +28,10 @@ from typing import Optional
 
 import numpy as np
 
-from foot import mesh_io
-from foot.camera import Camera
-from foot.metrics import evaluate
-from foot.scene import Scene
+from foot.io import mesh_io
+from foot.geometry.camera import Camera
+from foot.geometry.metrics import evaluate
+from foot.scene.folder import Scene
 from reconstruct.similarity import umeyama
 
 

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.poses import pose_table
-from foot.exr import read_maps, write_maps
-from foot.scene import Scene
+from foot.io.exr import read_maps, write_maps
+from foot.scene.folder import Scene
 
 
 def blend(scene: Path, out: Path, alpha: float) -> float:

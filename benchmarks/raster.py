@@ -1,4 +1,4 @@
-"""Time foot.raster.render_labels at 480x640 on foot-sized ellipsoids of growing face count.
+"""Time foot.geometry.raster.render_labels at 480x640 on foot-sized ellipsoids of growing face count.
 
 Usage: python -m benchmarks.raster [repeats=3]
 Prints a table: faces, hit pixels, median seconds per image, million rays per second.
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from foot.camera import Camera, intrinsics
-from foot.raster import render_labels
+from foot.geometry.camera import Camera, intrinsics
+from foot.geometry.raster import render_labels
 
 
 def foot_ellipsoid(count: int) -> trimesh.Trimesh:

@@ -6,10 +6,10 @@ Usage: python -m benchmarks.reconstruction [foot=find|procedural|arched] [seed=0
 Scenes (``foot=``): ``procedural`` (default), an out-of-model foot that FIND did not generate
 (the project's procedural foot, 44k vertices / 88k faces) whose TOC is baked the way a real
 scan's is (FIND fitted to it, TOC transferred); ``arched``, the same foot with its medial arch
-raised 20 mm (foot.shapegen.raise_arch: a high arch FIND's shape space does not reach); or
+raised 20 mm (foot.standins.shapegen.raise_arch: a high arch FIND's shape space does not reach); or
 ``find``, a FIND foot with shape and pose
 coefficients drawn within +-2 std, at subdivision level 3 (128k faces). Oracle labels are
-ray-cast at 480x640 by foot.raster from ring cameras at 35 and 55 deg elevation.
+ray-cast at 480x640 by foot.geometry.raster from ring cameras at 35 and 55 deg elevation.
 Tables: (1) SfM points and mesh at 15 (and 30) views, chamfer overall, on the seen part, on
 the unseen sole (the true surface no camera sees) and true surface -> mesh, the measured arch
 height against the true mesh's, seconds per stage; (2) FOCUS-O (LM default vs the paper's Adam
@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from foot.metrics import evaluate
-from foot.model import default_model
+from foot.geometry.metrics import evaluate
+from foot.model.numpy_model import default_model
 from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
 from reconstruct.measure import measure
 from reconstruct.optim import fit_model
@@ -46,7 +46,7 @@ from tests.helpers.synthetic import add_noise, ring_cameras, write_scene
 from ._views_plot import plot
 
 
-#: foot=arched: how far foot.shapegen.raise_arch lifts the procedural foot's medial arch (m)
+#: foot=arched: how far foot.standins.shapegen.raise_arch lifts the procedural foot's medial arch (m)
 ARCH_LIFT = 0.02
 
 
@@ -58,9 +58,9 @@ def make_foot(model, foot: str, rng: np.random.Generator):
                            [0.0, 0.0, rng.uniform(-0.5, 0.5)], level=3)
         v[:, 2] -= v[:, 2].min()
         return v, f, model.surface_toc(3), f"FIND foot (level 3), shape {np.round(c_s, 2).tolist()} std"
-    from foot.fit import fit_to_surface
-    from foot.scans import transfer
-    from foot.shapegen import out_of_model_foot, sample_factors
+    from foot.model.fit import fit_to_surface
+    from foot.standins.scans import transfer
+    from foot.standins.shapegen import out_of_model_foot, sample_factors
 
     lift = ARCH_LIFT if foot == "arched" else 0.0
     v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.001, faces=88000, arch_lift=lift)
@@ -72,7 +72,7 @@ def make_foot(model, foot: str, rng: np.random.Generator):
 def label_scene(foot, n_views: int):
     """The foot seen by ``n_views`` ring cameras, exact labels: (views, cameras, unseen (V,)
     bool over the gt vertices: on no face any camera sees)."""
-    from foot.raster import render_labels
+    from foot.geometry.raster import render_labels
 
     v, f, toc = foot
     target = (float(v[:, 0].mean()), float(v[:, 1].mean()), 0.05)

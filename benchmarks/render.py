@@ -27,7 +27,7 @@ from typing import Optional
 @functools.lru_cache(maxsize=1)
 def dataset_defaults() -> dict:
     """What ``python -m synth.dataset`` renders with no arguments (dataclasses + YAML)."""
-    from foot.config import compose  # noqa: PLC0415
+    from foot.config_hydra import compose  # noqa: PLC0415
     from synth.config import cli_defaults  # noqa: PLC0415
 
     return compose("dataset", cli_defaults())
@@ -114,7 +114,7 @@ def write_grid(maps: list[dict], path: str) -> None:
 
 def grid_from_shards(folder: str, path: str, n: int = 16) -> None:
     """``write_grid`` of the first sample of each of the first ``n`` shards in ``folder``."""
-    from foot.shards import iter_shard, shard_urls  # noqa: PLC0415
+    from foot.io.shards import iter_shard, shard_urls  # noqa: PLC0415
 
     maps = []
     for url in shard_urls(folder)[:n]:
@@ -134,7 +134,7 @@ def main(argv=None) -> None:
     from synth.blender import require_bpy
 
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
-    from foot.exr import encode_maps
+    from foot.io.exr import encode_maps
     from synth.assets import load_scan, scan_folders, world_and_floor_files
     from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
     from foot.config import from_dict  # noqa: PLC0415

@@ -59,7 +59,7 @@ def first_error(stderr: str) -> str:
 
 
 def count_samples(folder: Path) -> tuple[int, int, set]:
-    from foot.shards import complete_shards
+    from foot.io.shards import complete_shards
     keys = [k for ks in complete_shards(folder).values() for k in ks]
     return len(keys), len(keys) - len(set(keys)), set(keys)
 

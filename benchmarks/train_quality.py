@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from webdataset.tariterators import tarfile_samples
 
-from foot.shards import decode_wds_sample, shard_urls
+from foot.io.shards import decode_wds_sample, shard_urls
 from train.augment import linear_to_srgb, quantise, warp_labels
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.data import scan_of, side_of

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from foot.exr import encode_maps
-from foot.shards import shard_urls, write_shard
+from foot.io.exr import encode_maps
+from foot.io.shards import shard_urls, write_shard
 from train.config import TrainConfig
 from train.data import StreamSpec, TrainStream
 from train.losses import total_loss

@@ -3,7 +3,7 @@
 # For every DIR/recon/METHOD/mesh.ply: the paper's chamfer (mm) and normal (deg) errors
 # against DIR/mesh.obj, written to DIR/recon/METHOD/metrics.json, and a table on stdout.
 # Every key and its default comes from reconstruct/eval.py (EvalConfig: scene, methods, and
-# foot/metrics.py's EvalSettings: cut, n, seed; documented there, `--help` lists them); this
+# foot/geometry/metrics.py's EvalSettings: cut, n, seed; documented there, `--help` lists them); this
 # file holds only hydra's settings.
 defaults:
   - reconstruct_eval_defaults

@@ -56,8 +56,8 @@ class PreviewArgs:
 
 
 def _model_cmd(args: ModelArgs) -> None:
-    from .mesh_io import save_mesh
-    from .model import default_model
+    from foot.io.mesh_io import save_mesh
+    from foot.model.numpy_model import default_model
 
     model = default_model()
     print(f"FIND: template {len(model.verts)} vertices, {len(model.faces)} faces; latents "
@@ -69,7 +69,7 @@ def _model_cmd(args: ModelArgs) -> None:
 
 
 def _scans_cmd(args: ScansArgs) -> None:
-    from .scans import ensure_scans
+    from foot.standins.scans import ensure_scans
 
     for folder in ensure_scans(args.cache, ids=list(args.ids) if args.ids is not None else None):
         print(folder)
@@ -78,8 +78,8 @@ def _scans_cmd(args: ScansArgs) -> None:
 def _bake_cmd(args: BakeArgs) -> None:
     import numpy as np
 
-    from .model import default_model
-    from .scans import bake
+    from foot.model.numpy_model import default_model
+    from foot.standins.scans import bake
 
     out = bake(args.folder, default_model(), side=args.side)
     d = out["surface_dist"] * 1000
@@ -88,7 +88,7 @@ def _bake_cmd(args: BakeArgs) -> None:
 
 
 def _preview_cmd(args: PreviewArgs) -> None:
-    from .mesh_io import load_mesh
+    from foot.io.mesh_io import load_mesh
     from .preview import render_views
 
     v, f = load_mesh(args.mesh)
@@ -102,7 +102,7 @@ COMMANDS = {"model": (ModelArgs, _model_cmd), "scans": (ScansArgs, _scans_cmd),
 
 
 def main(argv=None) -> int:
-    from .config import from_cli
+    from foot.config import from_cli
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in COMMANDS:

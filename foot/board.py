@@ -70,7 +70,7 @@ BOARDS = {
 class Sheet:
     """A plain sheet of paper (no markers): its four corners are the reference, in the same
     frame as a board's (origin at the centre, X along the long side, sheet at Z = 0).
-    Which way round it lies comes from the foot on it (``reconstruct.sheet``)."""
+    Which way round it lies comes from the foot on it (``reconstruct.poses.sheet``)."""
 
     name: str
     sheet_m: tuple[float, float]

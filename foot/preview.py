@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .camera import Camera, intrinsics
+from foot.geometry.camera import Camera, intrinsics
 
 #: named views: (eye direction from the target, up)
 VIEWS = {
@@ -77,7 +77,7 @@ def render_views(verts: np.ndarray, faces: np.ndarray, views=("top", "medial", "
 
 
 def texture_vertex_colours(mesh, texture) -> np.ndarray:
-    """(V, 3) uint8 colour of each vertex of an OBJ mesh (:class:`foot.objfile.ObjMesh` with
+    """(V, 3) uint8 colour of each vertex of an OBJ mesh (:class:`foot.io.objfile.ObjMesh` with
     UVs) looked up in its texture image (path), for previews."""
     tex = np.asarray(Image.open(texture).convert("RGB"))
     h, w = tex.shape[:2]

@@ -30,7 +30,7 @@ from pathlib import Path
 from pipeline.demo_config import DemoConfig, DemoLayout, check_moved, config_dict, demo_yaml
 from pipeline.runcmd import CommandError, run_command, stage_env
 from pipeline.stages import Stage, StageResult, run_pipeline
-from foot.atomic import replace_folder, write_json_atomic
+from foot.io.atomic import replace_folder, write_json_atomic
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "demo.yaml"
 NOT_HASHED = ("workers", "device", "threads")  # change speed, not results
@@ -86,7 +86,7 @@ def _settings(stage: str, args: list[str]) -> dict:
 
 
 def cache_dir(cfg: DemoConfig) -> Path:
-    from foot.model import default_cache_dir  # noqa: PLC0415
+    from foot.model.numpy_model import default_cache_dir  # noqa: PLC0415
 
     return Path(cfg.cache_dir) if cfg.cache_dir else default_cache_dir()
 
@@ -94,8 +94,8 @@ def cache_dir(cfg: DemoConfig) -> Path:
 def prepare_assets(cache: str, out: str) -> None:
     """Load the foot model and build (or load) the 8 stand-in scans in ``cache``; write ``out``
     (JSON: the model digest and the scan folders), atomically."""
-    from foot.model import default_model  # noqa: PLC0415
-    from foot.scans import ensure_scans  # noqa: PLC0415
+    from foot.model.numpy_model import default_model  # noqa: PLC0415
+    from foot.standins.scans import ensure_scans  # noqa: PLC0415
 
     model = default_model()
     folders = [str(getattr(f, "folder", f)) for f in ensure_scans(cache, model)]

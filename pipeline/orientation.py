@@ -65,7 +65,7 @@ def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:
 
 def foot_axes(pred: Path, names: list[str]) -> dict[str, Optional[float]]:
     """``{name: mask_axis_deg}`` of the predictions ``pred/NAME.exr`` that exist."""
-    from foot.exr import read_maps  # noqa: PLC0415
+    from foot.io.exr import read_maps  # noqa: PLC0415
 
     out = {}
     for n in names:

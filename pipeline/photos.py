@@ -24,7 +24,7 @@ The command owns ``out=`` (:mod:`pipeline.photos_out`): every step writes into a
 folder beside it (``OUT`` above), swapped in whole when the run ends well, so a rerun never
 mixes runs and a failed, stopped or killed run leaves the previous result. Its steps die with
 it (:mod:`foot.children`); a failed step is reported by its own one-line error. Photos are
-read by :func:`foot.photo.read_photo`; photos framed against the others (landscape among
+read by :func:`foot.io.photo.read_photo`; photos framed against the others (landscape among
 portrait) are named in a warning (:mod:`pipeline.orientation`).
 """
 from __future__ import annotations
@@ -43,7 +43,7 @@ from typing import Optional
 import numpy as np
 from PIL import Image
 
-from foot.atomic import check_writable, write_json_atomic, write_text_atomic
+from foot.io.atomic import check_writable, write_json_atomic, write_text_atomic
 from foot.children import stop_on_signals
 from pipeline.runcmd import CommandError, run_command, stage_env
 
@@ -94,10 +94,10 @@ def list_photos(folder: Path, min_photos: int) -> list[Path]:
 
 
 def upright_copy(src: Path, dst: Path, long_side: int) -> tuple[int, int]:
-    """``src`` read by :func:`foot.photo.read_photo` (upright, 8/16-bit, grey, palette, alpha,
+    """``src`` read by :func:`foot.io.photo.read_photo` (upright, 8/16-bit, grey, palette, alpha,
     CMYK; anything else refused naming the file) and resized to ``long_side`` as an 8-bit RGB
     PNG at ``dst``; (w, h)."""
-    from foot.photo import read_photo, to_uint8  # noqa: PLC0415
+    from foot.io.photo import read_photo, to_uint8  # noqa: PLC0415
 
     im = Image.fromarray(to_uint8(read_photo(src)))
     s = long_side / max(im.size)
@@ -164,8 +164,8 @@ def export_mesh(ply: Path, out: Path) -> None:
 
 def foot_part(ply: Path, measurements: dict) -> tuple[np.ndarray, np.ndarray]:
     """The mesh below the measurement height (``settings.cut``, metres; the leg left out)."""
-    from foot.geometry import cut_below  # noqa: PLC0415
-    from foot.mesh_io import load_mesh  # noqa: PLC0415
+    from foot.geometry.mesh import cut_below  # noqa: PLC0415
+    from foot.io.mesh_io import load_mesh  # noqa: PLC0415
 
     verts, faces = load_mesh(ply)
     cut = float(measurements.get("settings", {}).get("cut", 0.10))

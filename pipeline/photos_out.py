@@ -1,7 +1,7 @@
 """How ``pipeline.photos`` owns its ``out=`` folder: staged, swapped in whole, marked.
 
 * A run builds everything in a staging folder beside ``out=`` (``.NAME.partial-PID``) and,
-  when it ends well, swaps it in whole (:func:`foot.atomic.replace_folder`: one atomic
+  when it ends well, swaps it in whole (:func:`foot.io.atomic.replace_folder`: one atomic
   exchange on Linux); until then ``out=`` holds the previous result, untouched.
 * A failed or interrupted run removes its staging folder; its step logs move to
   ``.NAME.failed/logs/`` beside ``out=`` (the error line names the log). A run killed
@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Optional
 
-from foot.atomic import replace_folder, write_json_atomic
+from foot.io.atomic import replace_folder, write_json_atomic
 
 #: the file that marks a folder as the photos command's own
 MARKER = ".focus-photos"

@@ -24,7 +24,7 @@ from foot.resources import SHIPPED_PREDICTOR_FACTS
 from pipeline import report_sections as sec
 from foot.config import from_cli, from_dict
 from pipeline.demo_config import DemoLayout, ReportSettings
-from foot.atomic import atomic_path, write_text_atomic
+from foot.io.atomic import atomic_path, write_text_atomic
 
 STAGE_ORDER = ("assets", "dataset", "train", "scene", "predict", "reconstruct", "measure")
 
@@ -95,7 +95,7 @@ def build_report(layout: DemoLayout, settings: ReportSettings = ReportSettings()
 
     ``ran`` maps stage names to what this run did with them ('ran', 'skipped (...)').
     """
-    from foot.scene import Scene  # noqa: PLC0415
+    from foot.scene.folder import Scene  # noqa: PLC0415
 
     entries = sec.recon_entries(layout.recon)
     try:

@@ -1,7 +1,7 @@
 """Pictures for the demo report: label maps as images, meshes with error colours, a colour bar.
 
 Every function returns a Pillow image; :func:`png_data_uri` embeds one in HTML. Maps follow
-:mod:`foot.exr` (``toc`` (H, W, 3) in [0, 1], ``normal`` (H, W, 3) unit OpenCV camera frame,
+:mod:`foot.io.exr` (``toc`` (H, W, 3) in [0, 1], ``normal`` (H, W, 3) unit OpenCV camera frame,
 ``mask`` (H, W) 0..1, ``rgb`` (H, W, 3) linear).
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from foot.preview import colormap, view_camera
-from foot.toc import SurfaceQuery
+from foot.geometry.toc import SurfaceQuery
 
 
 def png_data_uri(img: Image.Image) -> str:
@@ -80,12 +80,12 @@ def vertex_errors_mm(verts: np.ndarray, gt_verts: np.ndarray, gt_faces: np.ndarr
 
 def shaded_view(verts: np.ndarray, faces: np.ndarray, camera, colors: np.ndarray | None = None,
                 supersample: int = 2, background=(255, 255, 255)) -> Image.Image:
-    """A mesh (verts (V, 3) metres) seen by ``camera``, exact ray casts (:mod:`foot.raster`),
+    """A mesh (verts (V, 3) metres) seen by ``camera``, exact ray casts (:mod:`foot.geometry.raster`),
     smooth-shaded by a headlight; ``colors`` (V, 3) uint8 per vertex (grey when None).
 
     Rendered at ``supersample`` times the camera's size and averaged down (anti-aliasing).
     """
-    from foot.raster import render_labels  # noqa: PLC0415
+    from foot.geometry.raster import render_labels  # noqa: PLC0415
 
     base = np.full((len(verts), 3), 200.0) if colors is None else np.asarray(colors, float)
     cam = camera.scaled(supersample) if supersample > 1 else camera

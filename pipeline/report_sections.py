@@ -55,7 +55,7 @@ def fmt(x, digits: int = 2) -> str:
 # ---- training samples ---------------------------------------------------------------------
 def first_samples(shards: Path, n: int) -> list:
     """The first ``n`` ``(key, maps, label)`` of the shards in ``shards`` (sorted by name)."""
-    from foot.shards import iter_shard  # noqa: PLC0415
+    from foot.io.shards import iter_shard  # noqa: PLC0415
 
     out = []
     for tar in sorted(Path(shards).glob("shard-*.tar")):
@@ -122,7 +122,7 @@ def spread(names: list, k: int) -> list:
 
 
 def prediction_section(scene_dir: Path, n_views: int, tile_px: int) -> str:
-    from foot.scene import Scene  # noqa: PLC0415
+    from foot.scene.folder import Scene  # noqa: PLC0415
 
     try:
         scene = Scene(scene_dir)
@@ -166,7 +166,7 @@ def label(entry: dict) -> str:
 
 
 def mesh_section(entries: list[dict], gt_mesh, vmax_mm: float, size: int) -> str:
-    from foot.mesh_io import load_mesh  # noqa: PLC0415
+    from foot.io.mesh_io import load_mesh  # noqa: PLC0415
 
     if gt_mesh is None:
         return missing("ground-truth mesh (scene/mesh.obj)")

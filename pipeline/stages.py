@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
-from foot.atomic import write_text_atomic
+from foot.io.atomic import write_text_atomic
 
 STAMP_VERSION = 1
 

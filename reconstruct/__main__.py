@@ -26,8 +26,8 @@ def whole_number(key: str, value) -> int:
 
 def _model_loader(path, scene):
     def load():
-        from foot.model import default_model, load_model
-        from foot.scene import scene_model_digest
+        from foot.model.numpy_model import default_model, load_model
+        from foot.scene.folder import scene_model_digest
 
         model = load_model(path) if path else default_model()
         want = scene_model_digest(scene)
@@ -65,7 +65,7 @@ def task(c: dict) -> None:
 
 def main() -> None:
     """``conf/reconstruct.yaml`` (hydra's settings) over :class:`ReconCommandConfig`."""
-    from foot.config import hydra_main
+    from foot.config_hydra import hydra_main
 
     hydra_main("reconstruct", ReconCommandConfig, task, check=command_config)
 

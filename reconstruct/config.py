@@ -236,7 +236,7 @@ class PoseConfig:
     only sharper cameras, but a reconstruction needs the views more than their last
     millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
     side_min_prob: float = 0.7
-    """A source of the side (reconstruct.side: first the TOC maps' orientation, the share of
+    """A source of the side (reconstruct.poses.side: first the TOC maps' orientation, the share of
     foot pixels of all photos voting left, then the predictor's footedness head, the
     ``left`` maps averaged over the foot pixels) names the foot when the side it favours has
     at least this share or probability; below it for both, the side is the one whose
@@ -279,3 +279,42 @@ class ReconCommandConfig(ReconConfig):
 
 __all__ = ["MatchConfig", "SfmConfig", "OptimConfig", "PoseConfig", "ReconConfig", "ReconCommandConfig",
            "to_dict", "from_dict"]
+
+
+@dataclass(frozen=True)
+class SheetConfig:
+    """Tunables of :func:`reconstruct.poses.sheet.find_sheet` (pixels of the photo unless stated)."""
+
+    min_area: float = 0.02
+    """Smallest sheet, as a fraction of the photo's area."""
+    texture: float = 4.0
+    """Weight of the local colour spread against whiteness (paper is plain, floors are not)."""
+    profile_px: float = 6.0
+    """Length of the whiteness profile sampled across an edge on the paper's side (twice
+    that off the paper)."""
+    samples: int = 80
+    """Profiles per edge (spread over its middle 80 %)."""
+    min_contrast: float = 0.1
+    """Colour distance (RGB in 0..1) from the paper to the floor a profile needs to count."""
+    min_seen: float = 0.15
+    """Fraction of an edge that must show paper against floor (a hidden edge is no edge)."""
+    same_paper: float = 0.85
+    """A bright region bordering the foot is paper when its median :func:`paper_score` is at
+    least this fraction of the best one's (a distant, glossy floor is plain too, but duller)."""
+    foot_gap: float = 0.015
+    """The paper's outline this close to the foot (fraction of the photo's diagonal) is the
+    foot's, not an edge of the sheet."""
+    min_side: float = 0.03
+    """Shortest straight piece of outline that counts as (part of) a side (fraction of the
+    photo's diagonal)."""
+    straight_px: float = 1.5
+    """How far a straight piece of outline may stray from its line."""
+    collinear_deg: float = 4.0
+    """Pieces turned less than this (and on one line) are one side."""
+    beyond: float = 0.01
+    """A side with more than this fraction of the paper beyond it is no side of the sheet."""
+    side_turn_deg: float = 30.0
+    """Sides face at least this far apart (else the weaker one is no side)."""
+    trim_px: float = 0.75
+    """Edge points farther than this (or three robust sigmas, if more) from the fitted line
+    are dropped, and the line refitted."""

@@ -1,6 +1,6 @@
 """``python -m reconstruct.eval scene=DIR``: score every recon/METHOD/mesh.ply against mesh.obj.
 
-Writes ``recon/METHOD/metrics.json`` (mesh metrics of :func:`foot.metrics.evaluate`, plus
+Writes ``recon/METHOD/metrics.json`` (mesh metrics of :func:`foot.geometry.metrics.evaluate`, plus
 the oriented point cloud's accuracy when ``points.ply`` exists) and prints a table.
 """
 from __future__ import annotations
@@ -8,17 +8,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from foot.atomic import write_json_atomic
-from foot import mesh_io
-from foot.metrics import EvalSettings, evaluate
-from foot.scene import Scene
+from foot.io.atomic import write_json_atomic
+from foot.io import mesh_io
+from foot.geometry.metrics import EvalSettings, evaluate
+from foot.scene.folder import Scene
 
 from .run import point_metrics
 
 
 @dataclass(frozen=True)
 class EvalConfig(EvalSettings):
-    """``python -m reconstruct.eval``: what to score, and how (:class:`foot.metrics.EvalSettings`:
+    """``python -m reconstruct.eval``: what to score, and how (:class:`foot.geometry.metrics.EvalSettings`:
     ``cut``, ``n``, ``seed``, the paper's protocol)."""
 
     scene: str = "data/scene"
@@ -81,7 +81,8 @@ def task(config: dict) -> None:
 
 def main() -> None:
     """``conf/reconstruct_eval.yaml`` (hydra's settings) over :class:`EvalConfig`."""
-    from foot.config import from_dict, hydra_main
+    from foot.config import from_dict
+    from foot.config_hydra import hydra_main
 
     hydra_main("reconstruct_eval", EvalConfig, task, check=lambda c: from_dict(EvalConfig, c))
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from foot.geometry import clip_plane, plane_segments
+from foot.geometry.mesh import clip_plane, plane_segments
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from foot.geometry import clip_plane, cut_below, face_areas, face_cross
+from foot.geometry.mesh import clip_plane, cut_below, face_areas, face_cross
 
 
 def footprint(v: np.ndarray, f: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:

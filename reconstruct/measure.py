@@ -44,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from foot.atomic import write_json_atomic
-from foot.geometry import check_mesh, cut_below, face_cross
+from foot.io.atomic import write_json_atomic
+from foot.geometry.mesh import check_mesh, cut_below, face_cross
 
 from .foot_sections import FootFrame, above_skirt, band_extremes, band_width, instep_top, section_girth, underside_at
 from .footprint import arch_index
@@ -250,7 +250,7 @@ def check_plausible(verts: np.ndarray, m: Measurements, where: str) -> None:
 
 def load_foot_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """A mesh file for measuring; ValueError naming the file when it is not a triangle mesh."""
-    from foot.mesh_io import load_mesh
+    from foot.io.mesh_io import load_mesh
 
     if not path.is_file():
         raise FileNotFoundError(f"mesh not found: {path}")

@@ -179,7 +179,7 @@ class FuseArgs:
 
 
 def main(argv=None) -> int:
-    from foot.atomic import write_json_atomic
+    from foot.io.atomic import write_json_atomic
     from foot.config import from_cli
     from foot.errors import cli_errors
     from reconstruct.measure import load_foot_mesh

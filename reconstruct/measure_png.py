@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from foot.geometry import cut_below, face_normals
-from foot.atomic import atomic_path
+from foot.geometry.mesh import cut_below, face_normals
+from foot.io.atomic import atomic_path
 
 
 @dataclass(frozen=True)

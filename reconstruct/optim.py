@@ -1,18 +1,18 @@
 """FOCUS-O: fit the parametric foot model to TOC correspondences (paper section 3.5).
 
 Each sampled foot pixel (view v, pixel centre uv, TOC c with std sigma_c) is decoded to a
-template surface point x1 (:class:`foot.toc.TocDecoder`), deformed by FIND
-x2 = F(x1; z_s, z_p, r, s, t) (:class:`foot.model_torch.TorchFoot`) and projected into its
+template surface point x1 (:class:`foot.geometry.toc.TocDecoder`), deformed by FIND
+x2 = F(x1; z_s, z_p, r, s, t) (:class:`foot.model.torch_model.TorchFoot`) and projected into its
 view. The residual pi_v(x2) - uv is whitened by Sigma_px = J Sigma_c J^T + s0^2 I, with
 J = d pixel / d TOC = D pi_v(x2) . A . diag(hi - lo), A = s Rot(r) mirror place_R the linear
 part of F (the TOC box scale maps a TOC offset to a template offset, the placement and the
 similarity map it to the world; FIND's own displacement gradient is left out). Weights are
 refreshed at every iteration (iteratively reweighted least squares, with a Huber kernel).
-FIND's latent priors (:func:`foot.solver.prior_matrix`) regularise z_s and z_p.
+FIND's latent priors (:func:`foot.model.solver.prior_matrix`) regularise z_s and z_p.
 
 Stage 1 fits (r, s, t) from a similarity (Umeyama) initialisation on triangulated matches;
 stage 2 fits all parameters. The default solver is Levenberg-Marquardt with exact Jacobians
-(:mod:`foot.solver`); ``solver='adam'`` runs the paper's schedule on the same objective.
+(:mod:`foot.model.solver`); ``solver='adam'`` runs the paper's schedule on the same objective.
 theta = [z_s (L), z_p (L), r (3), log s (1), t (3)].
 """
 from __future__ import annotations
@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from foot.model import FootModel
-from foot.model_torch import TorchFoot, axis_angle_to_matrix
-from foot.solver import FitResult, Layout, levenberg_marquardt, prior_matrix, world_jacobian
-from foot.toc import TocDecoder
+from foot.model.numpy_model import FootModel
+from foot.model.torch_model import TorchFoot, axis_angle_to_matrix
+from foot.model.solver import FitResult, Layout, levenberg_marquardt, prior_matrix, world_jacobian
+from foot.geometry.toc import TocDecoder
 
 from .config import OptimConfig
 from .matching import sample_pixels
@@ -247,11 +247,11 @@ def _fit(model, views, init_toc, init_world, cfg: OptimConfig, rng, decoder) -> 
 
 def region_faces(model: FootModel, band: float = 0.004, cos: float = 0.7) -> dict:
     """Face indices of the fitted mesh's unobservable parts, picked on the mean foot
-    (the same faces in every fit of :data:`foot.model.MESH_LEVEL`): ``sole`` (centroid below ``band`` metres, facing down)
+    (the same faces in every fit of :data:`foot.model.numpy_model.MESH_LEVEL`): ``sole`` (centroid below ``band`` metres, facing down)
     and ``ankle_cap`` (within ``band`` of the top, facing up), e.g. to exclude them from an
     evaluation."""
-    from foot.geometry import face_normals
-    from foot.model import MESH_LEVEL
+    from foot.geometry.mesh import face_normals
+    from foot.model.numpy_model import MESH_LEVEL
 
     v, f = model.posed(level=MESH_LEVEL, side=model.native_side)
     c, n = v[f].mean(1), face_normals(v, f)

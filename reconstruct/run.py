@@ -13,10 +13,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
-from foot import mesh_io
-from foot.geometry import closest_point, face_areas, face_normals, sample_surface, vertex_normals
-from foot.atomic import check_writable
-from foot.scene import Scene, recon_writers
+from foot.io import mesh_io
+from foot.geometry.mesh import face_areas, face_normals, sample_surface, vertex_normals
+from foot.geometry.toc import closest_point
+from foot.io.atomic import check_writable
+from foot.scene.folder import Scene, recon_writers
 
 from .config import ReconConfig, to_dict
 from .sfm import PointCloud, mesh_from_points, oriented_points, sole_completion
@@ -202,7 +203,7 @@ def write_result(tmp: Path, method: str, res: Result, run_info: dict, gt=None) -
     """Write one result folder ``tmp`` (a staging ``recon/.METHOD.tmp``): mesh.ply, points.ply
     (SfM), params.json and regions.json (FOCUS-O: sole / ankle-cap face indices), timing.json,
     config.json and, with ``gt`` (verts, faces), metrics.json."""
-    from foot.metrics import evaluate
+    from foot.geometry.metrics import evaluate
 
     mesh_io.save_mesh(tmp / "mesh.ply", res.verts, res.faces,
                       normals=vertex_normals(res.verts, res.faces))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from foot.skeleton import rotation_to_axis_angle
+from foot.model.skeleton import rotation_to_axis_angle
 
 
 def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:

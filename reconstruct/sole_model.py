@@ -32,7 +32,7 @@ from scipy import sparse
 from scipy.sparse.linalg import spsolve
 from scipy.spatial import cKDTree
 
-from foot.geometry import face_areas, face_normals, sample_surface, vertex_normals
+from foot.geometry.mesh import face_areas, face_normals, sample_surface, vertex_normals
 
 from .config import SfmConfig
 from .sole import column_heights, hull_inside
@@ -52,7 +52,7 @@ class ModelSurface:
 
     @staticmethod
     def of_fit(model, fit_verts: np.ndarray, fit_faces: np.ndarray) -> "ModelSurface":
-        """The surface of a fit's mesh at :data:`foot.model.MESH_LEVEL` (``FitResult.mesh``)."""
+        """The surface of a fit's mesh at :data:`foot.model.numpy_model.MESH_LEVEL` (``FitResult.mesh``)."""
         return ModelSurface(np.asarray(fit_verts, float), np.asarray(fit_faces), model.surface_toc(),
                             np.asarray(model.toc_hi - model.toc_lo, float))
 

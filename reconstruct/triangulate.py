@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from foot.camera import Camera
+from foot.geometry.camera import Camera
 
 
 def _per_view(valid: np.ndarray):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from foot.camera import Camera
+from foot.geometry.camera import Camera
 
 
 class InputError(ValueError):
@@ -39,7 +39,7 @@ class View:
 
 def view_from_maps(camera: Camera, maps: dict, mask_threshold: float = 0.5,
                    source: str = "") -> View:
-    """Validate EXR maps (see :mod:`foot.exr`) of one view and build a :class:`View`.
+    """Validate EXR maps (see :mod:`foot.io.exr`) of one view and build a :class:`View`.
 
     Raises :class:`InputError` naming the view for missing maps, sizes that disagree with
     the camera, NaN values or TOCs outside [0, 1] on the foot.

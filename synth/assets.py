@@ -51,15 +51,15 @@ class ScanAsset:
     fit: dict
 
     def baked(self) -> dict:
-        """The baked arrays in :func:`foot.scans.pose_scan`'s format."""
+        """The baked arrays in :func:`foot.standins.scans.pose_scan`'s format."""
         return {"toc": self.toc, "weights": self.weights, "joints": self.joints,
                 "parents": self.parents, "pose_map": self.pose_map}
 
 
 def load_scan(folder) -> ScanAsset:
-    """Read a scan folder (OBJ + texture via :func:`foot.scans.load_scan`, ``baked.npz`` via
-    :func:`foot.scans.load_baked`) and check that they agree; errors name the folder."""
-    from foot import scans as fs  # noqa: PLC0415
+    """Read a scan folder (OBJ + texture via :func:`foot.standins.scans.load_scan`, ``baked.npz`` via
+    :func:`foot.standins.scans.load_baked`) and check that they agree; errors name the folder."""
+    from foot.standins import scans as fs  # noqa: PLC0415
 
     folder = Path(folder)
     try:
@@ -88,7 +88,7 @@ def load_scan(folder) -> ScanAsset:
     names = tuple(str(n) for n in baked.get("bone_names", [f"bone{b}" for b in range(B)]))
     limits = baked.get("pose_limits")
     if limits is None:
-        from foot.skeleton import POSE_LIMITS  # noqa: PLC0415
+        from foot.model.skeleton import POSE_LIMITS  # noqa: PLC0415
 
         limits = POSE_LIMITS
     fit = baked.get("fit", {})
@@ -125,7 +125,7 @@ def check_hdri(path: Path) -> None:
         if not (head.startswith(b"#?RADIANCE") or head.startswith(b"#?RGBE")) or path.stat().st_size < 128:
             raise ValueError(f"HDRI {path} is not a Radiance HDR file (bad header or truncated)")
         return
-    from foot.exr import read_exr  # noqa: PLC0415
+    from foot.io.exr import read_exr  # noqa: PLC0415
 
     try:
         ch = read_exr(path)
@@ -209,9 +209,9 @@ def world_and_floor_files(hdri_dir, texture_dir) -> tuple[list[str], list[str]]:
 
 def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str]:
     """Scan folders to render: a folder of scan folders, or (``scans=None``) the built-in
-    stand-ins from :func:`foot.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id."""
+    stand-ins from :func:`foot.standins.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id."""
     if scans is None:
-        from foot.scans import ensure_scans  # noqa: PLC0415
+        from foot.standins.scans import ensure_scans  # noqa: PLC0415
 
         infos = ensure_scans(cache_dir) if cache_dir is not None else ensure_scans()
         folders = sorted(str(_info_folder(i)) for i in infos)

@@ -3,7 +3,7 @@
 Everything that touches ``bpy`` goes through :func:`require_bpy`; the functions here build
 the render-wide state (engine, passes, camera, meshes) from plain numpy/JSON values.
 Frames: world is metres, Z up; camera poses come in OpenCV (R, t) and are converted only
-with :func:`foot.camera.blender_from_opencv`.
+with :func:`foot.geometry.camera.blender_from_opencv`.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from foot.camera import blender_from_opencv, blender_lens_mm, blender_shift
+from foot.geometry.camera import blender_from_opencv, blender_lens_mm, blender_shift
 from foot.console import silenced
 
 #: name of the view-layer AOV that carries the per-vertex TOC (COLOR: alpha = coverage)
@@ -162,7 +162,7 @@ def set_camera(K: np.ndarray, R: np.ndarray, t: np.ndarray, width: int, height: 
     """Create or update the scene camera from OpenCV intrinsics/extrinsics.
 
     ``sensor_fit='HORIZONTAL'``, ``sensor_width=36`` mm, ``lens = fx*36/width``; the principal
-    point goes to ``shift_x/shift_y`` (see :func:`foot.camera.blender_shift`). fx must equal fy.
+    point goes to ``shift_x/shift_y`` (see :func:`foot.geometry.camera.blender_shift`). fx must equal fy.
     """
     bpy = require_bpy()
     K = np.asarray(K, dtype=np.float64)

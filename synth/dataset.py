@@ -22,7 +22,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from synth.assets import resolve_path as _path
-from foot.atomic import check_writable, write_json_atomic
+from foot.io.atomic import check_writable, write_json_atomic
 
 CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
 
@@ -159,7 +159,7 @@ def task(config: dict) -> None:
 
 def main() -> None:
     """``conf/dataset.yaml`` (hydra's settings) over :class:`synth.config.DatasetConfig`."""
-    from foot.config import hydra_main  # noqa: PLC0415
+    from foot.config_hydra import hydra_main  # noqa: PLC0415
     from synth.config import DatasetConfig  # noqa: PLC0415
 
     hydra_main("dataset", DatasetConfig, task, check=dataset_config)

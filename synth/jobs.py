@@ -3,12 +3,12 @@
 A run of ``n`` samples is cut into shards of ``shard_size`` consecutive sample indices; each
 shard is an independent job (:func:`run_shard`) that any process or cluster node can run:
 
-1. skip it when :func:`foot.shards.complete_shards` lists it;
+1. skip it when :func:`foot.io.shards.complete_shards` lists it;
 2. for each sample not yet staged in ``OUT/.partial/shard-XXXXXX/``: draw its spec from
    ``(seed, index)``, write ``KEY.spec.json``, render (retried ``retries`` times), then write
    ``KEY.exr`` and ``KEY.json`` atomically; a sample that keeps failing is recorded as
    ``KEY.failed.json`` (with the reason) and the shard goes on;
-3. pack the staged samples into ``shard-XXXXXX.tar`` + index (:func:`foot.shards.write_shard`)
+3. pack the staged samples into ``shard-XXXXXX.tar`` + index (:func:`foot.io.shards.write_shard`)
    and remove the staging folder.
 
 A killed run resumes within a shard: staged samples are never rendered twice, and a shard
@@ -24,9 +24,9 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from foot.exr import encode_maps
-from foot.shards import complete_shards, dumps_label, write_shard
-from foot.atomic import write_bytes_atomic
+from foot.io.exr import encode_maps
+from foot.io.shards import complete_shards, dumps_label, write_shard
+from foot.io.atomic import write_bytes_atomic
 from synth.config import DatasetConfig
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")

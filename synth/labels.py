@@ -1,6 +1,6 @@
 """Blender pass channels -> the project's label maps (numpy only, no ``bpy``).
 
-Blender 5.0 writes one multi-part EXR per render, read with :func:`foot.exr.read_exr` into
+Blender 5.0 writes one multi-part EXR per render, read with :func:`foot.io.exr.read_exr` into
 flat channels named ``ViewLayer.<pass>.<channel>``. Conversions:
 
 * ``mask``: Object Index pass == foot index (binary, a pixel-centre test);
@@ -8,7 +8,7 @@ flat channels named ``ViewLayer.<pass>.<channel>``. Conversions:
   footprint), so silhouette pixels hold foot values only; exact pixel-centre values in the
   label pass (1 spp, point filter), a footprint average in a filtered render;
 * ``normal``: world-space Normal pass -> OpenCV camera frame
-  (:func:`foot.camera.normals_cv_from_blender_world`), renormalised;
+  (:func:`foot.geometry.camera.normals_cv_from_blender_world`), renormalised;
 * ``depth``: planar depth (+Z of the camera, metres), 0 off the foot (Blender writes 1e10);
 * ``rgb``: the Combined pass, linear scene RGB.
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from foot.camera import normals_cv_from_blender_world
+from foot.geometry.camera import normals_cv_from_blender_world
 
 LAYER = "ViewLayer"
 
@@ -42,7 +42,7 @@ def labels_from_channels(ch: dict, R: np.ndarray, foot_index: int = 1, aov: str 
     """Label maps from Blender channels.
 
     Args:
-        ch: flat channels of one render (``foot.exr.read_exr`` of Blender's EXR).
+        ch: flat channels of one render (``foot.io.exr.read_exr`` of Blender's EXR).
         R: (3, 3) world-to-camera rotation (OpenCV) of the rendered camera.
         foot_index: Object Index of the foot.
     Returns:

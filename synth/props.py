@@ -122,7 +122,7 @@ def _board_png(board) -> "Path":
 
     from PIL import Image  # noqa: PLC0415
 
-    from foot.atomic import atomic_path  # noqa: PLC0415
+    from foot.io.atomic import atomic_path  # noqa: PLC0415
     from foot.board import board_image  # noqa: PLC0415
 
     digest = hashlib.sha256(repr(board).encode()).hexdigest()[:12]

@@ -5,7 +5,7 @@ rigged scan objects, replaces world, floor, skin and lights, poses the rig, plac
 camera and renders:
 
 1. the beauty pass (Cycles, the spec's spp, pixel filter, denoised) -> ``rgb``;
-2. the labels. ``labels="raster"`` (default) ray-casts them (:class:`foot.raster.LabelScene`)
+2. the labels. ``labels="raster"`` (default) ray-casts them (:class:`foot.geometry.raster.LabelScene`)
    from the foot exactly as Blender's armature deformed it, hidden where the leg, clutter or
    floor is hit first: pixel-centre values, the same as Blender's label pass (tested), at a
    fraction of its cost. ``labels="pass"`` renders a Blender label pass: 1 spp, point filter (0.01 px), no bounces,
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from foot.exr import read_exr
+from foot.io.exr import read_exr
 from synth import blender as B
 from synth.assets import ScanAsset, load_scan
 from synth.config import LABEL_MODES, DatasetConfig
@@ -203,9 +203,9 @@ class Renderer:
         return ob
 
     def _raster(self, spec: dict):
-        """The prepared scene's :class:`foot.raster.LabelScene` (posed foot as Blender
+        """The prepared scene's :class:`foot.geometry.raster.LabelScene` (posed foot as Blender
         deforms it, plus its occluders), made once per scene."""
-        from foot.raster import LabelScene  # noqa: PLC0415
+        from foot.geometry.raster import LabelScene  # noqa: PLC0415
         from synth.props import occluder_meshes  # noqa: PLC0415
 
         if self._label_scene is None:

@@ -27,7 +27,7 @@ LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
 def scene_spec(cfg) -> dict:
     """The eval scene's job spec from a :class:`synth.config.SceneConfig` (validates inputs first)."""
-    from foot.scans import load_baked  # noqa: PLC0415
+    from foot.standins.scans import load_baked  # noqa: PLC0415
     from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
     from synth.config import CameraShell, SynthConfig  # noqa: PLC0415
     from synth.assets import resolve_path as _path  # noqa: PLC0415
@@ -71,11 +71,11 @@ def render_scene(spec: dict, out: Path, quiet: bool = True) -> Path:
     """Render every view of ``spec`` into the scene folder ``out`` (atomic replace)."""
     from tqdm import tqdm  # noqa: PLC0415
 
-    from foot.atomic import replace_folder  # noqa: PLC0415
-    from foot.camera import Camera  # noqa: PLC0415
-    from foot.exr import write_maps  # noqa: PLC0415
-    from foot.mesh_io import save_mesh  # noqa: PLC0415
-    from foot.scene import write_cameras  # noqa: PLC0415
+    from foot.io.atomic import replace_folder  # noqa: PLC0415
+    from foot.geometry.camera import Camera  # noqa: PLC0415
+    from foot.io.exr import write_maps  # noqa: PLC0415
+    from foot.io.mesh_io import save_mesh  # noqa: PLC0415
+    from foot.scene.cameras import write_cameras  # noqa: PLC0415
     from synth.labels import display_srgb  # noqa: PLC0415
     from synth.render import Renderer  # noqa: PLC0415
 
@@ -121,7 +121,7 @@ def is_complete(out: Path, spec: dict) -> bool:
 
 def main() -> None:
     """``conf/scene.yaml`` (hydra's settings) over :class:`synth.config.SceneConfig`."""
-    from foot.config import hydra_main  # noqa: PLC0415
+    from foot.config_hydra import hydra_main  # noqa: PLC0415
     from synth.config import SceneConfig  # noqa: PLC0415
 
     hydra_main("scene", SceneConfig, task, check=scene_config)
@@ -143,7 +143,7 @@ def task(config) -> None:
     from synth.blender import require_bpy  # noqa: PLC0415
     from synth.config import SceneConfig  # noqa: PLC0415
 
-    from foot.atomic import check_writable  # noqa: PLC0415
+    from foot.io.atomic import check_writable  # noqa: PLC0415
     from foot.config import to_dict  # noqa: PLC0415
     from foot.errors import cli_errors  # noqa: PLC0415
 

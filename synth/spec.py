@@ -14,9 +14,9 @@ from typing import Sequence
 
 import numpy as np
 
-from foot.camera import Camera, intrinsics
+from foot.geometry.camera import Camera, intrinsics
 from foot.resources import SHEETS
-from foot.scans import pose_scan
+from foot.standins.scans import pose_scan
 from synth.assets import ScanAsset
 from foot.config import to_dict
 from synth.config import SynthConfig
@@ -35,7 +35,7 @@ def rng_for(seed: int, index: int, stream: int = 0) -> np.random.Generator:
 
 def posed_vertices(scan: ScanAsset, z_p) -> np.ndarray:
     """(V, 3) scan-frame vertices at pose ``z_p`` (5,) radians (relative to the captured
-    pose), by the core's LBS :func:`foot.scans.pose_scan`."""
+    pose), by the core's LBS :func:`foot.standins.scans.pose_scan`."""
     return pose_scan(scan.verts, scan.baked(), z_p)
 
 

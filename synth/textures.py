@@ -246,7 +246,7 @@ def write(result: Result, out, extra: Optional[dict] = None) -> dict:
     into a fresh folder that then replaces ``out`` whole; the SOURCES.json dict."""
     import shutil  # noqa: PLC0415
 
-    from foot.atomic import replace_folder, write_bytes_atomic, write_json_atomic  # noqa: PLC0415
+    from foot.io.atomic import replace_folder, write_bytes_atomic, write_json_atomic  # noqa: PLC0415
 
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not (out / "SOURCES.json").is_file():
@@ -275,7 +275,7 @@ def run_textures(args: TexturesArgs) -> dict:
     """The whole command: read every package of ``args.debs``, select, write; SOURCES.json."""
     import tempfile  # noqa: PLC0415
 
-    from foot.atomic import check_writable  # noqa: PLC0415
+    from foot.io.atomic import check_writable  # noqa: PLC0415
 
     folder = Path(args.debs).expanduser()
     check_writable(Path(args.out).parent)

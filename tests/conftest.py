@@ -34,12 +34,20 @@ def cache_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def foot_model(cache_dir):
-    from foot.model import default_model
+    from foot.model.numpy_model import default_model
     return default_model()
 
 
 @pytest.fixture(scope="session")
 def standin_scan(cache_dir, foot_model) -> Path:
     """Folder of stand-in scan 1 (a left foot), generated and baked."""
-    from foot.scans import ensure_scans
+    from foot.standins.scans import ensure_scans
     return ensure_scans(cache_dir, foot_model, ids=[1], progress=False)[0]
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory) -> str:
+    """A tiny trained predictor checkpoint (2 steps on tiny shards), one per test module."""
+    from tests.helpers.shards import tiny_checkpoint
+
+    return tiny_checkpoint(tmp_path_factory.mktemp("predict"))

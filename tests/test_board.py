@@ -1,13 +1,13 @@
-"""foot.board and reconstruct.scale: metric scale and floor from a printed ArUco frame, on
+"""foot.board and reconstruct.poses.scale: metric scale and floor from a printed ArUco frame, on
 photos synthesised by ray-casting the printed sheet (no Blender), cameras in a random
 similarity frame as pose recovery leaves them."""
 import numpy as np
 import pytest
 
 from foot.board import BOARDS, Board, board_image
-from foot.camera import Camera
-from reconstruct.toc_poses import _moved
-from reconstruct.scale import BoardError, detect_markers, fit_board
+from foot.geometry.camera import Camera
+from reconstruct.poses.toc_poses import _moved
+from reconstruct.poses.scale import BoardError, detect_markers, fit_board
 from tests.helpers.synthetic import floor_frame_errors, ring_cameras, rotation_deg
 
 BOARD = BOARDS["aruco_a3"]
@@ -82,9 +82,9 @@ def test_poses_with_the_board_in_view_are_metric(tmp_path):
     the recovered cameras at the true scale and height above the floor."""
     from PIL import Image
 
-    from foot.model import default_model
-    from foot.scene import Scene
-    from reconstruct.poses import PosesArgs, run_poses
+    from foot.model.numpy_model import default_model
+    from foot.scene.folder import Scene
+    from reconstruct.poses.command import PosesArgs, run_poses
     from tests.helpers.synthetic import write_scene
 
     model = default_model()
@@ -110,7 +110,7 @@ def test_cameras_from_the_board_alone():
     """Planar calibration on the marker corners: the true poses and focal length back from a
     focal prior 15 % off, in the board frame itself (no similarity), and a view showing too
     few markers is named."""
-    from reconstruct.scale import board_cameras
+    from reconstruct.poses.scale import board_cameras
 
     rng = np.random.default_rng(3)
     sheet = board_image(BOARD)
@@ -130,7 +130,7 @@ def test_cameras_from_the_board_alone():
 
 
 def test_cameras_from_the_board_need_two_views():
-    from reconstruct.scale import board_cameras
+    from reconstruct.poses.scale import board_cameras
 
     with pytest.raises(BoardError, match="photos show 4 or more markers"):
         board_cameras([("a", 100, 100), ("b", 100, 100)], [{0: np.zeros((4, 2))}, {}], BOARD, [80.0, 80.0])
@@ -142,9 +142,9 @@ def test_board_poses_do_not_need_a_fine_toc(tmp_path):
     1 deg / 5 mm, and only the foot's heading about Z is taken from the TOC."""
     from PIL import Image
 
-    from foot.model import default_model
-    from foot.scene import Scene
-    from reconstruct.poses import PosesArgs, run_poses
+    from foot.model.numpy_model import default_model
+    from foot.scene.folder import Scene
+    from reconstruct.poses.command import PosesArgs, run_poses
     from tests.helpers.synthetic import write_coarse_predictions, write_scene
 
     model = default_model()

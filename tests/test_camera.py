@@ -1,10 +1,10 @@
-"""foot.camera (OpenCV pinhole, Blender conversion) and foot.conventions (SynFoot normals)."""
+"""foot.geometry.camera (OpenCV pinhole, Blender conversion) and foot.conventions (SynFoot normals)."""
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from foot import camera as fc
-from foot.camera import Camera, intrinsics
+from foot.geometry import camera as fc
+from foot.geometry.camera import Camera, intrinsics
 from foot.conventions import normals_cv_from_synfoot, normals_synfoot_from_cv
 
 

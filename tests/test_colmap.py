@@ -1,4 +1,4 @@
-"""foot.colmap: COLMAP text/binary models and Foot3D colmap.json, round trips and conventions."""
+"""foot.scene.colmap: COLMAP text/binary models and Foot3D colmap.json, round trips and conventions."""
 import json
 import struct
 import warnings
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from foot import colmap
-from foot.camera import Camera, intrinsics
+from foot.scene import colmap
+from foot.geometry.camera import Camera, intrinsics
 
 
 def _cameras(n=4, seed=0):
@@ -143,7 +143,7 @@ def test_bad_models(tmp_path):
 
 
 def _focus_colmap_json(cams: list[Camera]) -> dict:
-    """colmap.json built the way FOCUS's COLMAP -> PyTorch3D converter does (independent of foot.colmap)."""
+    """colmap.json built the way FOCUS's COLMAP -> PyTorch3D converter does (independent of foot.scene.colmap)."""
     flip = np.diag([-1.0, -1.0, 1.0])
     images = []
     for i, c in enumerate(cams, start=1):

@@ -92,7 +92,8 @@ def test_yaml_holds_no_default_and_composes_into_the_dataclass(name):
     dataclass with exactly the defaults and the YAML's overrides."""
     from omegaconf import OmegaConf
 
-    from foot.config import CONF_DIR, compose, from_dict, to_dict
+    from foot.config_hydra import CONF_DIR, compose
+    from foot.config import from_dict, to_dict
     from tests.helpers.commands import command_config
 
     cls = command_config(name)
@@ -118,13 +119,14 @@ def test_the_rule_refuses_a_yaml_only_default_and_a_repeat():
 
 @pytest.mark.parametrize("name", COMMANDS)
 def test_the_help_of_every_hydra_command_lists_every_key_with_its_default_and_doc(name):
-    """``--help`` (foot.config.hydra_help) lists each key as ``key=default`` with the field's
+    """``--help`` (foot.config_hydra.hydra_help) lists each key as ``key=default`` with the field's
     documentation under it; the stage commands' dataclasses document every key."""
     import textwrap
 
     from hydra.core.config_store import ConfigStore
 
-    from foot.config import _flat, _typed, field_docs, hydra_help, to_dict
+    from foot.config import _flat, _typed, field_docs, to_dict
+    from foot.config_hydra import hydra_help
     from tests.helpers.commands import command_config
 
     cls = command_config(name)
@@ -149,7 +151,7 @@ def test_each_config_class_name_is_one_class():
     import importlib
 
     seen: dict = {}
-    for mod in ("foot.metrics", "synth.config", "train.config", "reconstruct.config", "reconstruct.eval",
+    for mod in ("foot.geometry.metrics", "synth.config", "train.config", "reconstruct.config", "reconstruct.eval",
                 "reconstruct.poses", "pipeline.demo_config", "pipeline.photos"):
         m = importlib.import_module(mod)
         for name, obj in vars(m).items():
@@ -161,7 +163,8 @@ def test_each_config_class_name_is_one_class():
 def test_demo_yaml_repeats_no_default_and_the_help_lists_every_key(capsys):
     from omegaconf import OmegaConf
 
-    from foot.config import CONF_DIR, to_dict
+    from foot.config_hydra import CONF_DIR
+    from foot.config import to_dict
     from pipeline.demo import main
     from pipeline.demo_config import DemoConfig
 

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from foot.exr import encode_maps
-from foot.metrics import evaluate
-from foot.mesh_io import save_mesh
-from foot.scene import Scene, write_cameras
-from foot.shards import write_shard
+from foot.io.exr import encode_maps
+from foot.geometry.metrics import evaluate
+from foot.io.mesh_io import save_mesh
+from foot.scene.folder import Scene
+from foot.scene.cameras import write_cameras
+from foot.io.shards import write_shard
 from reconstruct import measure as measure_cli
 from pipeline.demo_config import DemoLayout, ReportSettings
 from pipeline.report import build_report, chromium, dump_dom, screenshot
@@ -119,7 +120,7 @@ def test_report_is_self_contained_and_complete(fake_demo):
 
 def test_vertex_errors_and_run_order(fake_demo):
     """Per-vertex errors are distances to the true surface; runs are listed pred first."""
-    from foot.mesh_io import load_mesh
+    from foot.io.mesh_io import load_mesh
     from pipeline.report_figures import vertex_errors_mm
     from pipeline.report_sections import recon_entries
 

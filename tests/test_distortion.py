@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from foot import colmap
-from foot.camera import Camera, intrinsics
-from foot.distortion import Distortion, distort, distorted_pixels, pinhole_pixels, undistort
-from foot.scene import Scene
+from foot.scene import colmap
+from foot.geometry.camera import Camera, intrinsics
+from foot.geometry.distortion import Distortion, distort, distorted_pixels, pinhole_pixels, undistort
+from foot.scene.folder import Scene
 
 PHONE = Distortion(k1=-0.12, k2=0.05, p1=8e-4, p2=-5e-4)
 

@@ -1,10 +1,10 @@
-"""foot.exr: flat-channel EXR maps, precision per channel type, streams, bad input."""
+"""foot.io.exr: flat-channel EXR maps, precision per channel type, streams, bad input."""
 import io
 
 import numpy as np
 import pytest
 
-from foot import exr
+from foot.io import exr
 
 H, W = 7, 9
 

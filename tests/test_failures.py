@@ -12,7 +12,7 @@ import pytest
 import trimesh
 
 from foot.errors import cli_errors, error_line
-from foot.mesh_io import save_mesh
+from foot.io.mesh_io import save_mesh
 from reconstruct.__main__ import whole_number
 from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
 from reconstruct.run import reconstruct_scene
@@ -99,7 +99,7 @@ def _fake_results(methods):
 
 
 def test_stale_prediction_files_are_refused(scene):
-    from foot.scene import Scene
+    from foot.scene.folder import Scene
     sc = Scene(scene)
     for name in sc.names():
         o = sc.oracle(name)
@@ -116,7 +116,7 @@ def _measure(*args):
 
 
 def _foot_mesh():
-    from foot.model import default_model
+    from foot.model.numpy_model import default_model
     return default_model().posed(level=1)
 
 
@@ -157,10 +157,9 @@ def test_measure_accepts_a_foot(tmp_path):
 
 
 # ---- predict: a fresh folder, swapped in whole ----------------------------------------------
-from test_train_predict import ckpt  # noqa: E402,F401  (the tiny trained checkpoint fixture)
 
 
-def test_predict_replaces_the_whole_pred_folder(ckpt, scene):  # noqa: F811
+def test_predict_replaces_the_whole_pred_folder(ckpt, scene):
     from PIL import Image
 
     from train.predict import PredictConfig, run_predict
@@ -174,7 +173,7 @@ def test_predict_replaces_the_whole_pred_folder(ckpt, scene):  # noqa: F811
     (scene / "pred" / "predict.json").write_text("{}")
     run_predict(PredictConfig(ckpt=ckpt, scene=str(scene), device="cpu", previews=False))
     names = sorted(p.stem for p in (scene / "pred").glob("*.exr"))
-    from foot.scene import Scene
+    from foot.scene.folder import Scene
     assert names == Scene(scene).names() and not stale.exists()
     assert not [p for p in scene.iterdir() if p.name.startswith(".")]   # no staging left
 
@@ -217,7 +216,7 @@ def _train(tmp_path, **over):
 
 
 def test_bad_shards_are_reported_and_recorded(tmp_path, caplog):
-    from test_train_helpers import make_shards
+    from tests.helpers.shards import make_shards
     urls = make_shards(tmp_path / "shards", n_per_scan=4, samples_per_shard=2)   # 6 shards
     bad = _damage(urls, 1)
     with caplog.at_level("WARNING"):
@@ -228,7 +227,7 @@ def test_bad_shards_are_reported_and_recorded(tmp_path, caplog):
 
 
 def test_too_many_bad_shards_stop_before_training(tmp_path):
-    from test_train_helpers import make_shards
+    from tests.helpers.shards import make_shards
     urls = make_shards(tmp_path / "shards", n_per_scan=4, samples_per_shard=2)
     _damage(urls, 3)
     with pytest.raises(ValueError, match="3 of 6 shards .* unreadable .*max_bad_fraction=0.25"):
@@ -264,7 +263,7 @@ def test_synth_sizes_name_the_key():
 
 @pytest.mark.parametrize("over, key", [({"steps": 4}, "steps"), ({"width": 56}, "width"), ("data", "data")])
 def test_resume_refuses_changed_settings(tmp_path, over, key):
-    from test_train_helpers import make_shards
+    from tests.helpers.shards import make_shards
     make_shards(tmp_path / "shards", n_per_scan=2)
     _train(tmp_path)
     if over == "data":
@@ -278,7 +277,7 @@ def test_resume_refuses_changed_settings(tmp_path, over, key):
 
 
 def test_checkpoint_save_on_a_full_disk_says_disk_full(tmp_path, monkeypatch):
-    import foot.atomic as atomic
+    import foot.io.atomic as atomic
     from train.checkpoint import save_checkpoint
 
     def full(self, data):

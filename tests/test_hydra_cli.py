@@ -1,4 +1,4 @@
-"""Every hydra command (foot.config.hydra_main) ends bad keys in one error line naming the key,
+"""Every hydra command (foot.config_hydra.hydra_main) ends bad keys in one error line naming the key,
 exit status 2 and nothing written; Ctrl-C in one line and exit status 130."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from foot.config import precheck
+from foot.config_hydra import precheck
 from tests.helpers.commands import defaults
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,7 +79,7 @@ def test_ctrl_c_is_one_line_and_exit_130(capsys):
 
 
 def test_an_unexpected_exception_is_one_line_and_exit_1(capsys, monkeypatch):
-    from foot.config import internal_errors
+    from foot.config_hydra import internal_errors
 
     monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
     with pytest.raises(SystemExit) as e:

@@ -69,7 +69,7 @@ def _vertex_truth(v, axis):
 
 @pytest.fixture(scope="module")
 def model():
-    from foot.model import default_model
+    from foot.model.numpy_model import default_model
     return default_model()
 
 
@@ -100,7 +100,7 @@ def test_two_model_shapes_differ_and_yaw_invariant(model):
 
 
 def test_cli_writes_json_and_png(tmp_path, model, capsys):
-    from foot.mesh_io import save_mesh
+    from foot.io.mesh_io import save_mesh
     v, f = model.posed()
     save_mesh(tmp_path / "foot.obj", v, f)
     assert main([f"mesh={tmp_path / 'foot.obj'}", f"out={tmp_path / 'm'}", "side=right"]) == 0

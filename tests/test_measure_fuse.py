@@ -85,8 +85,8 @@ def test_csv_and_json_carry_the_error_bars(tmp_path):
 
 
 def test_cli_on_three_meshes(tmp_path, capsys):
-    from foot.mesh_io import save_mesh
-    from foot.model import default_model
+    from foot.io.mesh_io import save_mesh
+    from foot.model.numpy_model import default_model
 
     v, f = default_model().posed(side="right")
     for method, s in (("o", 1.0), ("sfm", 1.02), ("sfm+o", 0.99)):
@@ -122,8 +122,8 @@ def test_calibration_picks_the_source_its_bias_and_bars_that_cover_68_percent():
 def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
     """FOCUS-O's mesh 5 cm under the floor (a failed fit) is left out, named in the warning,
     and with nothing to check SfM against the bars are the benchmark's unchecked ones."""
-    from foot.mesh_io import save_mesh
-    from foot.model import default_model
+    from foot.io.mesh_io import save_mesh
+    from foot.model.numpy_model import default_model
 
     v, f = default_model().posed(side="right")
     for method, dz in (("o", -0.05), ("sfm", 0.0), ("sfm+o", 0.0)):
@@ -147,8 +147,8 @@ def test_the_landmarks_are_those_of_the_method_most_measurements_come_from():
 
 
 def test_a_mesh_that_is_no_foot_in_metres_is_left_out(tmp_path):
-    from foot.mesh_io import save_mesh
-    from foot.model import default_model
+    from foot.io.mesh_io import save_mesh
+    from foot.model.numpy_model import default_model
 
     v, f = default_model().posed(side="right")
     for method, scale in (("o", 1.0), ("sfm", 1000.0), ("sfm+o", 1.0)):  # SfM in millimetres

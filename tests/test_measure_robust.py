@@ -61,7 +61,7 @@ def test_holes_are_bridged_as_a_tape_spans_them():
     m = measure(v, f[~hole])
     # the tape's chord across the hole is about 1.3 mm shorter than the arc it spans
     assert np.allclose(_mm(m), _ellipsoid_truth(), atol=[0.3, 0.3, 0.3, 1.5, 0.3])
-    from foot.geometry import plane_segments
+    from foot.geometry.mesh import plane_segments
     seg, _ = plane_segments(v, f[~hole], m.landmarks["ball_medial"], np.array([1.0, 0.0, 0.0]))
     assert np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum() < _ellipsoid_truth()[3] - 20  # the old sum
 

@@ -1,12 +1,12 @@
-"""foot.metrics.evaluate: the paper's chamfer / normal metrics on analytic meshes."""
+"""foot.geometry.metrics.evaluate: the paper's chamfer / normal metrics on analytic meshes."""
 import json
 
 import numpy as np
 import pytest
 import trimesh
 
-from foot.geometry import cut_below, face_areas
-from foot.metrics import evaluate
+from foot.geometry.mesh import cut_below, face_areas
+from foot.geometry.metrics import evaluate
 
 N = 2000  # samples per mesh in the fast tests
 
@@ -114,8 +114,8 @@ def test_bad_input(case):
 
 
 def test_paper_settings_on_the_model_foot():
-    from foot.geometry import vertex_normals
-    from foot.model import default_model
+    from foot.geometry.mesh import vertex_normals
+    from foot.model.numpy_model import default_model
 
     model = default_model()
     v, f = model.posed()

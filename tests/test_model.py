@@ -8,11 +8,11 @@ import pytest
 import torch
 import trimesh
 
-from foot import skeleton as sk
-from foot.find import FindField, read_onnx_weights
-from foot.model import MODEL_DIR, MESH_LEVEL, load_model
-from foot.model_torch import TorchFoot, axis_angle_to_matrix
-from foot.objfile import read_obj
+from foot.model import skeleton as sk
+from foot.model.find import FindField, read_onnx_weights
+from foot.model.numpy_model import MODEL_DIR, MESH_LEVEL, load_model
+from foot.model.torch_model import TorchFoot, axis_angle_to_matrix
+from foot.io.objfile import read_obj
 
 
 def _onnx_outputs(points, zs, zp, zt):
@@ -134,7 +134,7 @@ def test_latent_prior(foot_model):
 
 
 def test_dense_surface_lies_on_the_template(foot_model):
-    from foot.toc import SurfaceQuery
+    from foot.geometry.toc import SurfaceQuery
     v, f = foot_model.surface(2)
     assert len(f) == 32000 and trimesh.Trimesh(v, f, process=False).is_watertight
     d = SurfaceQuery(foot_model.verts, foot_model.faces).closest(v)[3]

@@ -1,4 +1,4 @@
-"""foot.photo.read_photo: every kind of photo a user may give, made here with Pillow."""
+"""foot.io.photo.read_photo: every kind of photo a user may give, made here with Pillow."""
 from __future__ import annotations
 
 import struct
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from foot.photo import PhotoError, read_photo
+from foot.io.photo import PhotoError, read_photo
 
 RGB = (200, 120, 40)
 

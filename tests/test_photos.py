@@ -55,7 +55,7 @@ def test_measurements_json_and_csv(tmp_path):
 def test_the_page_shows_the_warning_or_none(tmp_path, warning):
     """index.html with a sheet in view (poses.json's warning is null) and without (the
     warning, escaped)."""
-    from foot import mesh_io
+    from foot.io import mesh_io
     from pipeline.photos import page
     from tests.helpers.synthetic import ellipsoid
 
@@ -75,7 +75,7 @@ def test_the_page_shows_the_foot_below_the_cut_with_error_bars_and_size_ranges(t
     carries its error bar and source; the sizes are the range the length's bar spans."""
     import trimesh
 
-    from foot import mesh_io
+    from foot.io import mesh_io
     from pipeline.photos import foot_part, page
 
     foot = trimesh.creation.box(extents=(0.26, 0.1, 0.06))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from reconstruct.config import PoseConfig
-from reconstruct.poses import PoseError, PosesArgs, recover_poses, run_poses
+from reconstruct.poses.command import PoseError, PosesArgs, recover_poses, run_poses
 from reconstruct.similarity import umeyama
 from tests.helpers.synthetic import ellipsoid, label_views, ring_cameras, write_scene
 
@@ -46,7 +46,7 @@ def test_too_few_views_name_the_problem():
 def find_photos(tmp_path_factory):
     """A FIND foot (not the mean shape) seen by 10 ring cameras, as a folder of photos with
     oracle labels and no cameras."""
-    from foot.model import default_model
+    from foot.model.numpy_model import default_model
 
     model = default_model()
     z_s = model.shape.latent(np.array([1.0, -0.8, 0.5]))
@@ -65,7 +65,7 @@ def find_photos(tmp_path_factory):
 def test_photo_folder_gets_cameras_in_the_foot_frame(find_photos):
     folder, cams, verts = find_photos
     report = run_poses(PosesArgs(scene=str(folder), inputs="oracle"))
-    from foot.scene import Scene
+    from foot.scene.folder import Scene
 
     got = Scene(folder).cameras()
     assert report["unregistered"] == [] and len(got) == 10 and report["side"] == "right"
@@ -86,10 +86,10 @@ def test_side_named_by_the_first_sure_source(foot_model):
     side_min_prob; else the footedness maps do when their favoured side's mean probability
     (weighted by foot pixels) reaches it; else (or without maps) the TOC fit decides."""
     import numpy as np
-    from foot.camera import Camera, intrinsics
-    from foot.raster import render_labels
-    from foot.toc import TocDecoder
-    from reconstruct.side import decide_side
+    from foot.geometry.camera import Camera, intrinsics
+    from foot.geometry.raster import render_labels
+    from foot.geometry.toc import TocDecoder
+    from reconstruct.poses.side import decide_side
     from reconstruct.views import view_from_maps
     cam = Camera(K=intrinsics(50.0, 20, 20), R=np.eye(3), t=np.array([0, 0, 1.0]), width=20, height=20, name="a")
 

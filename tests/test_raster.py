@@ -1,10 +1,10 @@
-"""foot.raster: exact labels against analytic scenes (sphere, box, planar quad)."""
+"""foot.geometry.raster: exact labels against analytic scenes (sphere, box, planar quad)."""
 import numpy as np
 import pytest
 import trimesh
 
-from foot.camera import Camera, intrinsics
-from foot.raster import render_labels
+from foot.geometry.camera import Camera, intrinsics
+from foot.geometry.raster import render_labels
 
 W, H, F_PX = 160, 120, 150.0
 
@@ -81,13 +81,13 @@ def test_first_hit_matches_brute_force():
 
 
 def test_numpy_engine_gives_the_same_labels(monkeypatch):
-    import foot.raster
+    import foot.geometry.raster
     from trimesh.ray.ray_triangle import RayMeshIntersector
 
     sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
     cam = _cam((0.2, 0.1, 0.15), w=40, h=30, f=40.0)
     fast = render_labels(sphere.vertices, sphere.faces, sphere.vertices, cam)
-    monkeypatch.setattr(foot.raster, "_Intersector", RayMeshIntersector)
+    monkeypatch.setattr(foot.geometry.raster, "_Intersector", RayMeshIntersector)
     slow = render_labels(sphere.vertices, sphere.faces, sphere.vertices, cam)
     assert np.array_equal(fast["mask"], slow["mask"]) and fast["mask"].sum() > 100
     for key in ("depth", "toc", "normal"):
@@ -181,7 +181,7 @@ def test_bad_input(case, message):
 
 
 def test_model_foot_toc_decodes_to_the_hit_point():
-    from foot.model import default_model
+    from foot.model.numpy_model import default_model
 
     model = default_model()
     cam = _cam((0.35, -0.3, 0.25), target=(0.13, 0.0, 0.03))

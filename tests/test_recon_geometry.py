@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from foot.camera import Camera, intrinsics
+from foot.geometry.camera import Camera, intrinsics
 from reconstruct.filters import aggregate_normals, floor_filter, reprojection_filter, statistical_outliers
 from reconstruct.matching import bilerp_patch, refine_exact, refine_grid, sample_pixels
 from reconstruct.triangulate import dlt, reprojection_errors, triangulate

@@ -3,14 +3,14 @@ import numpy as np
 import pytest
 import torch
 
-from foot.skeleton import rotation_to_axis_angle
-from foot.solver import Layout, apply_step
-from foot.toc import TocDecoder
+from foot.model.skeleton import rotation_to_axis_angle
+from foot.model.solver import Layout, apply_step
+from foot.geometry.toc import TocDecoder
 from reconstruct.config import OptimConfig
 from reconstruct.optim import Problem, fit_model, sample_correspondences
 from reconstruct.similarity import initial_registration, umeyama
 from tests.helpers.synthetic import label_views, ring_cameras
-from foot.model_torch import axis_angle_to_matrix
+from foot.model.torch_model import axis_angle_to_matrix
 
 W, H, F = 240, 320, 280.0
 
@@ -102,7 +102,7 @@ def test_focus_o_fits_shape_and_pose_of_a_left_foot_from_sfm_init(foot_model):
 
 
 def test_hybrid_fills_unseen_regions_better_than_sfm(foot_model, similarity_scene):
-    from foot.metrics import evaluate
+    from foot.geometry.metrics import evaluate
     from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
     from reconstruct.run import run_methods
     _, gt, views = similarity_scene
@@ -120,7 +120,7 @@ def test_hybrid_fills_unseen_regions_better_than_sfm(foot_model, similarity_scen
 def test_sfm_completes_the_sole_from_the_model_fit(foot_model, similarity_scene):
     """sole='find' (the default): FOCUS-SfM runs the fit and takes its underside, far closer
     to a FIND foot's than the silhouettes' flat sole; without a model it falls back to flat."""
-    from foot.metrics import evaluate
+    from foot.geometry.metrics import evaluate
     from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
     from reconstruct.run import run_methods
     _, gt, views = similarity_scene

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from foot.exr import read_maps, write_maps
+from foot.io.exr import read_maps, write_maps
 from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
 from reconstruct.run import point_metrics, reconstruct_scene
 from reconstruct.sfm import mesh_from_points, oriented_points
@@ -65,7 +65,7 @@ def _points(views, cfg, rng):
 
 
 def test_sfm_mesh_is_close_to_the_surface(ellipsoid_scene):
-    from foot.metrics import evaluate
+    from foot.geometry.metrics import evaluate
     v, f, _, _, views = ellipsoid_scene
     cfg = _cfg(poisson_depth=7)
     pc = oriented_points(views, cfg, np.random.default_rng(0))
@@ -182,7 +182,7 @@ def test_eval_scores_every_method_folder(small_scene):
 
 
 def test_pred_inputs_with_uncertainty_are_read(small_scene):
-    from foot.scene import Scene
+    from foot.scene.folder import Scene
     scene = Scene(small_scene)
     for name in scene.names():
         o = scene.oracle(name)

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from foot.metrics import evaluate
+from foot.geometry.metrics import evaluate
 from reconstruct.config import MatchConfig, SfmConfig
 from reconstruct.matching import smooth_toc
 from reconstruct.poisson import onto_floor
@@ -102,7 +102,7 @@ def test_hybrid_fills_from_the_model_only_where_it_agrees_with_the_points(loaf):
     sole = sole_completion(views, pc, cfg.sfm)
     exact = _hybrid(pc, sole, Result(v, f), cfg, StageTimer(), np.random.default_rng(0))
     assert exact.counts["fill_points"] > 1000 and exact.counts["sole_points"] == 0
-    from foot.geometry import vertex_normals
+    from foot.geometry.mesh import vertex_normals
     off = v + 0.002 * vertex_normals(v, f)  # a model 2 mm too fat: it folds against every point
     wrong = _hybrid(pc, sole, Result(off, f), cfg, StageTimer(), np.random.default_rng(0))
     assert wrong.counts["fill_points"] == 0 and wrong.counts["sole_points"] > 1000
@@ -147,7 +147,7 @@ def test_seam_offsets_follow_the_tocs_not_the_nearest_vertex(loaf):
 
 
 def test_model_sole_of_a_misfitted_model_meets_the_seam_and_the_floor(loaf):
-    from foot.geometry import closest_point
+    from foot.geometry.toc import closest_point
     from reconstruct.sole_model import model_sole_points
 
     v, f, views = loaf

@@ -6,7 +6,7 @@ are not asserted here (``benchmarks/reconstruction.py`` reports them).
 import numpy as np
 import pytest
 
-from foot.metrics import evaluate
+from foot.geometry.metrics import evaluate
 from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
 from reconstruct.optim import fit_model
 from reconstruct.run import point_metrics, run_methods

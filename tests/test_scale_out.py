@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-import slurm_cluster
-from foot.shards import complete_shards, iter_shard
+from tests.helpers import slurm_cluster
+from foot.io.shards import complete_shards, iter_shard
 
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 REPO = Path(__file__).resolve().parents[1]

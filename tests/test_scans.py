@@ -7,8 +7,8 @@ import pytest
 import trimesh
 from PIL import Image
 
-from foot.objfile import read_obj
-from foot.scans import load_baked, load_scan, pose_scan
+from foot.io.objfile import read_obj
+from foot.standins.scans import load_baked, load_scan, pose_scan
 
 
 def _template_mm(model, toc_a, toc_b):
@@ -79,9 +79,9 @@ def test_bad_scan_folders(tmp_path, standin_scan, foot_model):
 def test_bake_fits_a_foot_find_did_not_generate(foot_model):
     """An out-of-model (procedural) foot: no known correspondence, so the fit's surface
     distance is what is checked; TOC stays in the box and follows the foot's long axis."""
-    from foot.fit import FitConfig, fit_to_surface
-    from foot.scans import transfer
-    from foot.shapegen import out_of_model_foot
+    from foot.model.fit import FitConfig, fit_to_surface
+    from foot.standins.scans import transfer
+    from foot.standins.shapegen import out_of_model_foot
 
     v, f = out_of_model_foot(None, "left", voxel=0.003, faces=8000)
     fit = fit_to_surface(foot_model, v, f, "left", FitConfig(rounds=6, n_points=2000))
@@ -95,7 +95,7 @@ def test_bake_fits_a_foot_find_did_not_generate(foot_model):
 
 @pytest.mark.slow
 def test_all_eight_standins(cache_dir, foot_model):
-    from foot.scans import ensure_scans
+    from foot.standins.scans import ensure_scans
     folders = ensure_scans(cache_dir, foot_model)
     assert len(folders) == 8
     sides, lengths = [], []

@@ -1,13 +1,15 @@
-"""foot.scene (scene folders, three layouts, atomic recon folders) and foot.mesh_io."""
+"""foot.scene (scene folders, three layouts, atomic recon folders) and foot.io.mesh_io."""
 import json
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from foot import colmap, mesh_io
-from foot.camera import Camera, intrinsics
-from foot.scene import Scene, recon_writer, write_cameras
+from foot.scene import colmap
+from foot.io import mesh_io
+from foot.geometry.camera import Camera, intrinsics
+from foot.scene.folder import Scene, recon_writer
+from foot.scene.cameras import write_cameras
 
 W, H = 12, 16
 
@@ -190,7 +192,7 @@ def test_colmap_layout(tmp_path):
     np.testing.assert_array_equal(sc.image("0002"), imgs[2])
 
 
-# ---- foot.mesh_io ---------------------------------------------------------------------------
+# ---- foot.io.mesh_io ---------------------------------------------------------------------------
 @pytest.mark.parametrize("ext", ["obj", "ply"])
 def test_mesh_round_trip_keeps_order(tmp_path, ext):
     rng = np.random.default_rng(4)
@@ -244,7 +246,7 @@ def test_points_ply(tmp_path):
 
 
 def test_check_scene_cli(tmp_path, capsys):
-    from foot.scene_check import main
+    from foot.scene.check import main
 
     cams = _cams(2)
     write_cameras(tmp_path, cams, _images(cams))
@@ -260,7 +262,7 @@ def test_check_scene_cli(tmp_path, capsys):
 
 
 def test_scene_model_digest(tmp_path):
-    from foot.scene import scene_model_digest
+    from foot.scene.folder import scene_model_digest
     assert scene_model_digest(tmp_path) is None
     (tmp_path / "scene.json").write_text('{"foot": {"model_digest": "abc123"}}')
     assert scene_model_digest(tmp_path) == "abc123"
@@ -269,7 +271,7 @@ def test_scene_model_digest(tmp_path):
 
 
 def test_obj_fast_path_reads_what_the_general_reader_reads(tmp_path):
-    from foot.objfile import ObjMesh, _read_general, _read_triangles, read_obj, write_obj
+    from foot.io.objfile import ObjMesh, _read_general, _read_triangles, read_obj, write_obj
 
     rng = np.random.default_rng(0)
     v = rng.random((30, 3))

@@ -1,12 +1,12 @@
-"""foot.shards: round trip, atomicity, resume listing, webdataset compatibility."""
+"""foot.io.shards: round trip, atomicity, resume listing, webdataset compatibility."""
 import json
 import os
 
 import numpy as np
 import pytest
 
-from foot import shards
-from foot.exr import encode_maps
+from foot.io import shards
+from foot.io.exr import encode_maps
 
 
 def _sample(key: str, rng: np.random.Generator, h: int = 6, w: int = 5) -> dict:

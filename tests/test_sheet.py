@@ -1,4 +1,4 @@
-"""reconstruct.sheet: the corners of a plain A4 sheet under the foot, found to a fraction of
+"""reconstruct.poses.sheet: the corners of a plain A4 sheet under the foot, found to a fraction of
 a pixel on photos synthesised by ray-casting the floor (no Blender), and ordered by the foot."""
 import json
 import subprocess
@@ -7,9 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from foot.camera import Camera
-from reconstruct.sheet import SheetConfig, _signed_area, detect_sheet, find_sheet, order_by_foot
-from reconstruct.sheet_outline import bright, sheet_regions
+from foot.geometry.camera import Camera
+from reconstruct.config import SheetConfig
+from reconstruct.poses.sheet import _signed_area, detect_sheet, find_sheet, order_by_foot
+from reconstruct.poses.sheet_outline import bright, sheet_regions
 from tests.helpers.synthetic import ring_cameras
 
 A4 = (0.297, 0.210)
@@ -172,8 +173,8 @@ def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
     fallback from the command line."""
     from PIL import Image
 
-    from foot.model import default_model
-    from foot.scene import Scene
+    from foot.model.numpy_model import default_model
+    from foot.scene.folder import Scene
     from tests.helpers.synthetic import floor_frame_errors, rotation_deg, write_coarse_predictions, write_scene
 
     model = default_model()

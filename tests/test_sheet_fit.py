@@ -1,12 +1,12 @@
-"""reconstruct.sheet_fit: cameras from the edges of a plain sheet, three or four sides a
+"""reconstruct.poses.sheet_fit: cameras from the edges of a plain sheet, three or four sides a
 photo, fitted jointly with one focal length; checked against the true cameras."""
 import numpy as np
 import pytest
 
 from foot.board import PAPER
-from reconstruct.scale import BoardError
-from reconstruct.sheet import SheetSighting
-from reconstruct.sheet_fit import FootCue, sheet_cameras
+from reconstruct.poses.scale import BoardError
+from reconstruct.poses.sheet import SheetSighting
+from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
 from tests.helpers.synthetic import ring_cameras, rotation_deg
 
 A4 = PAPER["a4"]

@@ -12,10 +12,10 @@ from scipy.ndimage import binary_erosion
 
 pytest.importorskip("bpy")
 
-from foot.camera import Camera, intrinsics  # noqa: E402
-from foot.exr import read_exr  # noqa: E402
-from foot.raster import render_labels  # noqa: E402
-from foot.scans import pose_scan  # noqa: E402
+from foot.geometry.camera import Camera, intrinsics  # noqa: E402
+from foot.io.exr import read_exr  # noqa: E402
+from foot.geometry.raster import render_labels  # noqa: E402
+from foot.standins.scans import pose_scan  # noqa: E402
 from synth import blender as B  # noqa: E402
 from synth.assets import load_scan  # noqa: E402
 from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: E402
@@ -169,7 +169,7 @@ def test_same_spec_same_labels(scan):
 def test_hdri_and_texture_folders_are_used(scan, tmp_path):
     from PIL import Image
 
-    from foot.exr import write_exr
+    from foot.io.exr import write_exr
     from synth.assets import hdri_files, texture_files
 
     (tmp_path / "hdri").mkdir()

@@ -16,9 +16,9 @@ import pytest
 
 pytest.importorskip("bpy")
 
-from foot.raster import render_labels  # noqa: E402
-from foot.scene import Scene  # noqa: E402
-from foot.shards import complete_shards, iter_shard  # noqa: E402
+from foot.geometry.raster import render_labels  # noqa: E402
+from foot.scene.folder import Scene  # noqa: E402
+from foot.io.shards import complete_shards, iter_shard  # noqa: E402
 from tests.helpers.toy import write_toy_scan  # noqa: E402
 
 pytestmark = pytest.mark.blender
@@ -86,7 +86,7 @@ def test_killed_run_resumes_to_the_same_dataset(tmp_path, scans):
 
 
 def test_other_configuration_in_the_same_folder_is_refused(tmp_path, scans):
-    from test_synth_spec import dataset_cfg
+    from tests.helpers.commands import dataset_cfg
 
     from synth.dataset import run
 
@@ -117,7 +117,7 @@ def test_scene_cli_writes_a_calibrated_scene(tmp_path, scans):
     assert [c.name for c in cams] == ["0000", "0001", "0002"]
     verts, faces = sc.gt_mesh()
     assert abs(verts[:, 2].min()) < 1e-6  # sole on the floor
-    from foot.raster import LabelScene
+    from foot.geometry.raster import LabelScene
     from synth.props import occluder_meshes
 
     spec = json.loads((out / "scene.json").read_text())
@@ -197,7 +197,7 @@ def test_scene_with_the_marker_board_shows_it_where_the_spec_puts_it(tmp_path, s
     """The printed ArUco frame rendered by Blender decodes (not mirrored) and its corners
     land where the board's geometry and the scene's cameras put them."""
     from foot.board import BOARDS
-    from reconstruct.scale import detect_markers
+    from reconstruct.poses.scale import detect_markers
 
     out = tmp_path / "scene"
     _run("synth.scene", f"out={out}", "views=2", "width=360", "height=480", "spp=2", "scan=toy_b",

@@ -6,16 +6,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
-from foot.camera import Camera
-from foot.shards import complete_shards, iter_shard, read_index
+from foot.geometry.camera import Camera
+from foot.io.shards import complete_shards, iter_shard, read_index
 from synth.assets import hdri_files, load_scan, scan_folders, texture_files
 from synth.config import Appearance, CameraShell, SynthConfig
 from foot.config import from_dict
 from synth.jobs import ShardJob, plan_shards, run_shard, staging_dir
 from synth.labels import labels_from_channels
 from synth.spec import posed_vertices, sample_spec, world_vertices
+from tests.helpers.commands import dataset_cfg
 from tests.helpers.toy import write_toy_scan
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -31,14 +31,6 @@ def toy_root(tmp_path_factory):
 @pytest.fixture(scope="module")
 def scans(toy_root):
     return [load_scan(toy_root / "toy_a")]
-
-
-def dataset_cfg(**over):
-    """The dataclass defaults, conf/dataset.yaml and overrides, as the CLI gets them."""
-    from foot.config import compose
-    from synth.config import cli_defaults
-
-    return OmegaConf.create(compose("dataset", cli_defaults(), over))
 
 
 def test_spec_is_a_pure_function_of_seed_and_index(scans):

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from foot.toc import SurfaceQuery, TocDecoder, closest_on_triangles, encode, unnormalise
+from foot.geometry.toc import SurfaceQuery, TocDecoder, closest_on_triangles, encode, unnormalise
 
 
 def test_vertex_toc_fills_the_unit_box(foot_model):
@@ -77,9 +77,9 @@ def test_handedness_names_the_foot_from_exact_labels(foot_model, side):
     """Exact TOC labels of the posed FIND foot (the FIND boundary: the template is a left foot,
     a right foot carries its mirror image's TOC) vote for the side shown from any camera and
     roll; a mirrored image votes for the other foot and a quarter turn changes nothing."""
-    from foot.camera import Camera, intrinsics
-    from foot.raster import render_labels
-    from foot.toc import handedness
+    from foot.geometry.camera import Camera, intrinsics
+    from foot.geometry.raster import render_labels
+    from foot.geometry.toc import handedness
     verts, faces = foot_model.posed(side=side, level=1)
     toc = foot_model.surface_toc(level=1)
     dec = TocDecoder(foot_model)
@@ -96,7 +96,7 @@ def test_handedness_names_the_foot_from_exact_labels(foot_model, side):
 
 
 def test_handedness_bad_input(foot_model):
-    from foot.toc import handedness
+    from foot.geometry.toc import handedness
     dec = TocDecoder(foot_model)
     with pytest.raises(ValueError, match="toc must be"):
         handedness(np.zeros((4, 4, 2)), np.ones((4, 4), bool), dec)

@@ -7,7 +7,7 @@ import sys
 
 import torch
 
-from test_train_helpers import make_shards
+from tests.helpers.shards import make_shards
 
 
 def test_torchrun_two_cpu_processes(tmp_path):

@@ -9,7 +9,7 @@ import sys
 import pytest
 import torch
 
-from test_train_helpers import make_shards
+from tests.helpers.shards import make_shards
 from train.config import AugConfig
 from train.data import StreamSpec, TrainStream, ValStream
 from train.loop import train_from_dict
@@ -58,7 +58,7 @@ def test_corrupt_samples_are_skipped_and_counted(shards, tmp_path):
 
 
 def test_validation_scans_are_held_out(shards):
-    from foot.shards import shard_urls
+    from foot.io.shards import shard_urls
     urls = tuple(shard_urls(shards))
     spec = StreamSpec(urls, (64, 48), AugConfig(), 3, 0, scans=frozenset({"scan_02"}), exclude=True)
     it = iter(TrainStream(spec, 0, 1, 0))
@@ -155,3 +155,20 @@ def test_init_starts_from_another_checkpoints_weights(shards, tmp_path):
     with pytest.raises(ValueError, match="was trained with model"):
         train_from_dict({**base, "model": {"widths": [8, 16, 24]}},
                         {"out": str(tmp_path / "d"), "steps": 1, "init": str(tmp_path / "a.ckpt")})
+
+
+def test_shards_decode_through_the_val_stream(tmp_path):
+    from train.config import AugConfig
+    from train.data import StreamSpec, ValStream, list_scans
+    urls = make_shards(tmp_path, n_per_scan=2, corrupt=1)
+    assert list_scans(urls) == {"scan_00": 3, "scan_01": 2, "scan_02": 2}
+    spec = StreamSpec(tuple(urls), (64, 48), AugConfig(), 2, 0)
+    batches = list(ValStream(spec, 100))
+    n = sum(b["image"].shape[0] for b in batches)
+    assert n == 6 and sum(b["skipped"] for b in batches) == 1
+    b = batches[0]
+    assert b["image"].shape == (2, 3, 64, 48) and b["toc"].shape == (2, 3, 64, 48)
+    v = b["valid"][:, 0]
+    assert v.any() and torch.allclose(b["normal"].norm(dim=1)[v], torch.ones(()), atol=1e-4)
+    assert float(b["toc"].permute(0, 2, 3, 1)[v].min()) >= 0 and float(b["toc"].max()) <= 1
+    assert json.loads(json.dumps(b["key"]))  # keys are plain strings

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from test_train_helpers import make_shards
+from tests.helpers.shards import make_shards
 from train.config import AugConfig, LossConfig, ModelConfig
 from train.data import StreamSpec, ValStream
 from train.losses import angle_between, total_loss

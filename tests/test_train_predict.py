@@ -11,24 +11,12 @@ import pytest
 import torch
 from PIL import Image
 
-from foot.exr import read_exr, read_maps
-from test_train_helpers import make_shards
+from foot.io.exr import read_exr, read_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
-from train.loop import train_from_dict
 from train.predict import PredictConfig, PredictError, run_predict
 
 CHANNELS = {"mask", "toc.x", "toc.y", "toc.z", "toc_std.x", "toc_std.y", "toc_std.z",
             "normal.x", "normal.y", "normal.z", "normal_unc", "left"}  # left: the footedness head
-
-
-@pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    root = tmp_path_factory.mktemp("predict")
-    make_shards(root / "shards", n_per_scan=2)
-    train_from_dict({"data": str(root / "shards"), "out": str(root / "run"), "steps": 2,
-                     "width": 48, "height": 64, "batch_size": 2, "workers": 0, "device": "cpu",
-                     "model": {"widths": [8, 16, 32]}, "toc_box_m": [0.27, 0.11, 0.15]})
-    return str(root / "run" / "last.ckpt")
 
 
 def _images(folder, rng):
@@ -148,9 +136,9 @@ def test_exported_checkpoint_is_small_and_predicts_the_same(ckpt, tmp_path):
 
 
 def test_distorted_colmap_scene_is_predicted_on_its_undistorted_images(ckpt, tmp_path):
-    from foot import colmap
-    from foot.camera import Camera, intrinsics
-    from foot.distortion import Distortion, undistort
+    from foot.scene import colmap
+    from foot.geometry.camera import Camera, intrinsics
+    from foot.geometry.distortion import Distortion, undistort
 
     cam = Camera.look_at([0.3, 0.0, 0.2], [0, 0, 0], intrinsics(60.0, 48, 64), 48, 64, name="v0")
     lens = Distortion(k1=-0.2, k2=0.05)

@@ -2,8 +2,9 @@
 :class:`train.config.TrainConfig`'s (``conf/train.yaml`` holds hydra's settings)."""
 from __future__ import annotations
 
-from foot.atomic import check_writable
-from foot.config import from_dict, hydra_main, to_dict
+from foot.io.atomic import check_writable
+from foot.config import from_dict, to_dict
+from foot.config_hydra import hydra_main
 from foot.errors import cli_errors
 from train.config import TrainConfig
 from train.loop import train

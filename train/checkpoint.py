@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from foot.atomic import write_bytes_atomic
+from foot.io.atomic import write_bytes_atomic
 from foot.config import from_dict
 from foot.resources import SHIPPED_PREDICTOR
 from train.config import ModelConfig

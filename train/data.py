@@ -25,7 +25,7 @@ import torch
 from torch.utils.data import IterableDataset, get_worker_info
 from webdataset.tariterators import tarfile_samples
 
-from foot.shards import decode_wds_sample
+from foot.io.shards import decode_wds_sample
 from train.augment import make_example
 from train.config import AugConfig
 

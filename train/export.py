@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from foot.atomic import write_json_atomic
+from foot.io.atomic import write_json_atomic
 from foot.config import from_cli
 from train.checkpoint import SHIPPED, export_checkpoint
 

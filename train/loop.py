@@ -20,8 +20,8 @@ import torch.distributed as dist
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from foot.atomic import write_json_atomic
-from foot.shards import shard_urls
+from foot.io.atomic import write_json_atomic
+from foot.io.shards import shard_urls
 from train.checkpoint import load_checkpoint, load_weights, model_config_of, save_checkpoint
 from foot.config import to_dict
 from train.config import TrainConfig
@@ -48,7 +48,7 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
     if cfg.toc_box_m is not None:
         return tuple(float(v) for v in cfg.toc_box_m)
     try:
-        from foot.model import default_model
+        from foot.model.numpy_model import default_model
         m = default_model()
         return tuple(float(v) for v in (m.toc_hi - m.toc_lo))
     except Exception as e:  # the model may be missing or fail to build: metrics still work
@@ -59,7 +59,7 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
 def bad_shards(cfg: TrainConfig, good: list[str]) -> list[str]:
     """Names of the shard tars in ``cfg.data`` that are not among the readable ``good`` (no
     index, truncated, empty); ValueError when they are more than ``cfg.max_bad_fraction``."""
-    from foot.shards import shard_tars
+    from foot.io.shards import shard_tars
 
     names = {Path(u).name for u in good}
     bad = [t for t in shard_tars(cfg.data) if t not in names]

@@ -9,7 +9,7 @@ Without ``ckpt=`` the shipped checkpoint ``models/foot_predictor.ckpt`` is used.
 Each image (any size) is resized so that its long side is ``long_side`` (default: the
 training long side), padded (zeros, bottom/right) to a multiple of the network's stride,
 predicted in batches, cropped and resized back to the image size. EXR channels (see
-foot.exr): ``mask`` probability, ``toc`` (0 where mask < ``threshold``), ``toc_std``,
+foot.io.exr): ``mask`` probability, ``toc`` (0 where mask < ``threshold``), ``toc_std``,
 ``normal`` (unit, OpenCV camera frame; 0 off the foot), ``normal_unc`` (expected angular
 error, degrees), all floats, and with a footedness head ``left`` (the per-pixel probability
 of a left foot; ``predict.json`` gives each image's ``left_prob``, pooled over the mask).
@@ -36,8 +36,8 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from foot.atomic import check_writable, replace_folder, write_json_atomic
-from foot.exr import write_maps
+from foot.io.atomic import check_writable, replace_folder, write_json_atomic
+from foot.io.exr import write_maps
 from train.checkpoint import checkpoint_path, load_checkpoint, model_from_checkpoint
 from foot.config import from_dict
 from train.config import AugConfig, PredictConfig  # noqa: F401  (PredictConfig: the command's keys)
@@ -67,9 +67,9 @@ def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tupl
 
 
 def load_image(path: Path) -> np.ndarray:
-    """A photo (any kind :func:`foot.photo.read_photo` accepts: 8/16-bit, grey, palette, alpha,
+    """A photo (any kind :func:`foot.io.photo.read_photo` accepts: 8/16-bit, grey, palette, alpha,
     CMYK) -> (H, W, 3) float32 display sRGB in [0, 1], upright as its EXIF orientation says."""
-    from foot.photo import PhotoError, read_photo  # noqa: PLC0415
+    from foot.io.photo import PhotoError, read_photo  # noqa: PLC0415
 
     try:
         rgb = read_photo(path)
@@ -151,7 +151,7 @@ def maps_of(raw: dict[str, torch.Tensor], i: int, threshold: float) -> dict:
 
 def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
     """(output name, image path) of every input, sorted, and the output folder. A scene is
-    read through :class:`foot.scene.Scene` (its views, in any layout it accepts)."""
+    read through :class:`foot.scene.folder.Scene` (its views, in any layout it accepts)."""
     given = [k for k in ("scene", "images", "video") if getattr(cfg, k)]
     if len(given) != 1:
         raise PredictError(f"give exactly one of scene=, images=, video= (got {given or 'none'})")
@@ -175,9 +175,9 @@ def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
 
 
 def scene_inputs(folder: Path) -> list[tuple[str, Path]]:
-    """(view name, image) of a scene read through :class:`foot.scene.Scene` (any layout it
+    """(view name, image) of a scene read through :class:`foot.scene.folder.Scene` (any layout it
     accepts); a folder of photos without cameras yet (``rgb/`` or ``images/``) is listed."""
-    from foot.scene import Scene
+    from foot.scene.folder import Scene
 
     if not folder.is_dir():
         raise PredictError(f"scene folder not found: {folder}")
@@ -296,7 +296,7 @@ def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, dev
 def main() -> None:
     """Hydra entry point (defaults: :class:`train.config.PredictConfig`; ``conf/predict.yaml``: hydra's
     settings); errors -> one line on stderr, exit code 2."""
-    from foot.config import hydra_main
+    from foot.config_hydra import hydra_main
     from foot.errors import cli_errors
 
     def task(config: dict) -> None:

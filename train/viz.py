@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from PIL import Image
-from foot.atomic import atomic_path
+from foot.io.atomic import atomic_path
 
 
 def to_u8(x: np.ndarray) -> np.ndarray:

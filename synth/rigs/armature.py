@@ -1,6 +1,6 @@
 """A Blender armature built from a scan's ``baked.npz`` and posed with the 5 foot angles.
 
-Skinning convention (the one of :func:`foot.scans.pose_scan`): bone ``b`` has its joint
+Skinning convention (the one of :func:`foot.standins.scans.pose_scan`): bone ``b`` has its joint
 ``joints[b]`` (scan frame, metres) and a world-aligned rest frame; its local rotation is the
 axis-angle ``sum_d z_p[d] * pose_map[d, b]`` about the joint, composed down the ``parents``
 chain, and vertices blend the bones' transforms with ``weights (V, B)`` (linear blend

@@ -1,4 +1,4 @@
-"""The hydra commands (``foot.config.hydra_main``) and their config dataclasses, for the tests
+"""The hydra commands (``foot.config_hydra.hydra_main``) and their config dataclasses, for the tests
 that compose their configs as the commands do."""
 from __future__ import annotations
 
@@ -23,3 +23,14 @@ def defaults(name: str) -> dict:
     from foot.config import to_dict
 
     return to_dict(command_config(name)())
+
+
+def dataset_cfg(**over):
+    """synth.dataset's config as its command line gets it: the dataclass defaults,
+    conf/dataset.yaml and the overrides ``over``."""
+    from omegaconf import OmegaConf
+
+    from foot.config_hydra import compose
+    from synth.config import cli_defaults
+
+    return OmegaConf.create(compose("dataset", cli_defaults(), over))

@@ -30,7 +30,7 @@ def predict(a: dict) -> None:
     """pred/NAME.exr (an elongated foot mask) for every rgb/NAME.png."""
     from PIL import Image
 
-    from foot.exr import write_maps
+    from foot.io.exr import write_maps
 
     scene = Path(a["scene"])
     for png in sorted((scene / "rgb").glob("*.png")):
@@ -52,7 +52,7 @@ def poses(a: dict) -> None:
 
 def reconstruct(a: dict) -> None:
     """recon/{sfm,o,sfm+o}/mesh.ply: an ellipsoid of a foot's size."""
-    from foot import mesh_io
+    from foot.io import mesh_io
     from tests.helpers.synthetic import ellipsoid
 
     verts, faces, _ = ellipsoid(radii=(0.13, 0.05, 0.04), subdivisions=2)

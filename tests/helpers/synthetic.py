@@ -1,6 +1,6 @@
 """Exact synthetic inputs for tests and benchmarks: ring cameras and ray-cast label views.
 
-Labels are rendered with :func:`foot.raster.render_labels` (exact ray casts at pixel
+Labels are rendered with :func:`foot.geometry.raster.render_labels` (exact ray casts at pixel
 centres, barycentric TOC and smooth normals).
 """
 from __future__ import annotations
@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from foot.camera import Camera, intrinsics
+from foot.geometry.camera import Camera, intrinsics
 
 from reconstruct.views import View
 
@@ -46,7 +46,7 @@ def ellipsoid(radii=(0.12, 0.045, 0.04), subdivisions: int = 5):
 def label_views(verts: np.ndarray, faces: np.ndarray, vertex_toc: np.ndarray,
                 cameras: list[Camera]) -> list[View]:
     """Exact per-pixel labels of a mesh (world frame, metres) in every camera."""
-    from foot.raster import render_labels
+    from foot.geometry.raster import render_labels
 
     views = []
     for cam in cameras:
@@ -59,7 +59,7 @@ def label_views(verts: np.ndarray, faces: np.ndarray, vertex_toc: np.ndarray,
 
 def label_maps(verts, faces, vertex_toc, cameras: list[Camera]) -> list[dict]:
     """As :func:`label_views` but the raw EXR maps (mask, toc, normal, depth) per camera."""
-    from foot.raster import render_labels
+    from foot.geometry.raster import render_labels
 
     out = []
     for cam in cameras:
@@ -73,8 +73,9 @@ def write_scene(folder, verts, faces, vertex_toc, cameras: list[Camera], gt_mesh
     (mask, toc, normal, depth) and, with ``gt_mesh``, mesh.obj. Returns the folder."""
     from pathlib import Path
 
-    from foot import mesh_io
-    from foot.scene import Scene, write_cameras
+    from foot.io import mesh_io
+    from foot.scene.folder import Scene
+    from foot.scene.cameras import write_cameras
 
     folder = Path(folder)
     write_cameras(folder, cameras)
@@ -115,8 +116,8 @@ def write_coarse_predictions(folder, cameras, rng, std: float = 0.06, offset: fl
     today's predictions are). Returns name -> the (H, W) bool foot mask."""
     from pathlib import Path
 
-    from foot.exr import read_maps
-    from foot.scene import Scene
+    from foot.io.exr import read_maps
+    from foot.scene.folder import Scene
 
     scene, masks = Scene(folder), {}
     for c in cameras:

@@ -1,6 +1,6 @@
 """A small rigged scan folder made in a second, for tests, benchmarks and smoke runs.
 
-It has the layout of :func:`foot.scans.ensure_scans`' stand-ins (``mesh.obj`` + ``mesh.mtl``
+It has the layout of :func:`foot.standins.scans.ensure_scans`' stand-ins (``mesh.obj`` + ``mesh.mtl``
 + ``texture.png`` + ``baked.npz`` + ``meta.json``) but skips the fit: the mesh is the mean FIND
 foot on its coarse template (a left foot, ``level`` subdivisions), so its TOC, skinning weights
 and skeleton are the model's own, exactly.
@@ -31,9 +31,9 @@ def write_toy_scan(folder, cfg: ToyScanConfig = ToyScanConfig()) -> Path:
     """Write a toy scan folder (overwrites its files atomically) and return its path."""
     from PIL import Image  # noqa: PLC0415
 
-    from foot.atomic import atomic_path  # noqa: PLC0415
-    from foot.model import default_model  # noqa: PLC0415
-    from foot.objfile import ObjMesh, write_obj  # noqa: PLC0415
+    from foot.io.atomic import atomic_path  # noqa: PLC0415
+    from foot.model.numpy_model import default_model  # noqa: PLC0415
+    from foot.io.objfile import ObjMesh, write_obj  # noqa: PLC0415
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,166 @@
+"""Metric scale, the floor and, when need be, the cameras from a reference the foot stands
+on: the printed ArUco board (reconstruct.poses.scale) or a plain sheet of paper
+(reconstruct.poses.sheet). :func:`onto_board` fixes the scale and floor of cameras recovered from
+TOC matches (reconstruct.poses); :func:`posed_by_board` poses the photos from the reference
+alone (a board's marker corners by planar calibration, reconstruct.poses.scale; a sheet's sides,
+three or four a photo, by reconstruct.poses.sheet_fit). Either way the foot keeps its heading and origin in the floor plane
+(:func:`heading_only`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from foot.board import REFERENCES, Sheet
+from foot.geometry.camera import Camera
+
+from reconstruct.config import PoseConfig
+from reconstruct.poses.toc_poses import PoseError, _moved, foot_similarity
+from reconstruct.views import View
+
+
+def heading_only(s: float, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion (Rz, t) about the floor's normal that gives a metric, floor-levelled
+    frame the foot's heading and origin in the floor plane, from the similarity
+    ``x' = s R x + t`` onto the foot frame; lengths and the floor plane stay."""
+    x = R.T @ np.array([1.0, 0.0, 0.0])  # the foot's X axis in the levelled frame
+    yaw = np.arctan2(x[1], x[0])
+    Rz = np.array([[np.cos(yaw), np.sin(yaw), 0.0], [-np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    origin = -R.T @ t / s
+    origin[2] = 0.0
+    return Rz, -Rz @ origin
+
+
+def board_detections(views: list[View], folder: Path, photos: dict[str, str], target) -> list:
+    """What of ``target`` every view's photo shows, in prediction pixels: for a
+    :class:`foot.board.Board` marker id -> (4, 2) corner pixels; for a plain
+    :class:`foot.board.Sheet` a :class:`reconstruct.poses.sheet.SheetSighting` or None."""
+    from foot.io.photo import read_photo, to_uint8  # noqa: PLC0415
+
+    from reconstruct.poses.scale import detect_markers  # noqa: PLC0415
+    from reconstruct.poses.sheet import find_sheet  # noqa: PLC0415
+
+    out = []
+    for view in views:
+        if view.name not in photos:
+            raise PoseError(f"view {view.name!r}: no photo to find the {target.name} sheet in")
+        rgb = to_uint8(read_photo(folder / photos[view.name]))  # upright, 16-bit scaled
+        scale = view.camera.width / rgb.shape[1]  # photo pixels -> prediction pixels
+        if isinstance(target, Sheet):
+            sighting = find_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2]))
+            out.append(None if sighting is None else sighting.scaled(scale))
+        else:
+            out.append({i: c * scale for i, c in detect_markers(rgb, target).items()})
+    return out
+
+
+def _as_markers(detections: list, views: list[View], target) -> list[dict]:
+    """Sheet sightings as one four-cornered marker (id 0) where all four corners are seen,
+    put in the sheet's order by the foot on it; board detections as they are."""
+    from reconstruct.poses.sheet import order_by_foot  # noqa: PLC0415
+
+    if not isinstance(target, Sheet):
+        return detections
+    out = []
+    for sighting, view in zip(detections, views):
+        ends = heel_and_toe(view)
+        corners = None if sighting is None else sighting.corners
+        out.append({} if corners is None or ends is None else {0: order_by_foot(corners, target.sheet_m, *ends)})
+    return out
+
+
+def _foot_mask(view: View, shape: tuple[int, int]) -> np.ndarray:
+    """The view's foot mask at the photo's size (nearest pixel)."""
+    rows = (np.arange(shape[0]) + 0.5) * view.mask.shape[0] / shape[0]
+    cols = (np.arange(shape[1]) + 0.5) * view.mask.shape[1] / shape[1]
+    return view.mask[rows.astype(int)[:, None], cols.astype(int)[None, :]] > 0
+
+
+def heel_and_toe(view: View) -> tuple[np.ndarray, np.ndarray] | None:
+    """Image centroids (pixels) of the view's heel (TOC x < 0.3) and toes (TOC x > 0.7)."""
+    rows, cols = np.nonzero(view.mask)
+    x = view.toc[rows, cols, 0]
+    heel, toe = x < 0.3, x > 0.7
+    if heel.sum() < 10 or toe.sum() < 10:
+        return None
+    uv = np.stack([cols, rows], 1) + 0.5
+    return uv[heel].mean(0), uv[toe].mean(0)
+
+
+def foot_cue(view: View, min_lean: float = 0.15):
+    """Which way the foot points in the view (:class:`reconstruct.poses.sheet_fit.FootCue`): its
+    heel and toes when both are seen, else the mean TOC x of what is seen when that leans
+    at least ``min_lean`` towards the heel or the toes; None when neither tells."""
+    from reconstruct.poses.sheet_fit import FootCue  # noqa: PLC0415
+
+    if not view.mask.any():
+        return None
+    ends = heel_and_toe(view)
+    mean_x = float(view.toc[view.mask][:, 0].mean())
+    if ends is None and abs(mean_x - 0.5) < min_lean:
+        return None
+    return FootCue(ends, mean_x)
+
+
+def _seen(detection) -> int:
+    """Markers (a board) or sides (a sheet) one photo shows."""
+    return len(detection) if isinstance(detection, dict) else 0 if detection is None else detection.seen
+
+
+def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: dict[str, str],
+               board_name: str) -> tuple[list[Camera], dict]:
+    """Metric scale and floor from the board (or sheet) in the photos (reconstruct.poses.scale).
+
+    The cameras (in the foot frame at the mean foot's scale) are moved by the similarity onto
+    the board, then turned about Z and shifted in the floor plane back to the foot's heading
+    and origin: lengths and the floor come from the board, the axes from the foot.
+    """
+    from reconstruct.poses.scale import BoardError, fit_board  # noqa: PLC0415
+
+    target = REFERENCES[board_name]
+    by_name = {v.name: v for v in views}
+    seen = [by_name[c.name] for c in cameras]
+    detections = _as_markers(board_detections(seen, folder, photos, target), seen, target)
+    try:
+        fit = fit_board(cameras, detections, target, 1 if isinstance(target, Sheet) else 3)
+    except BoardError as e:
+        raise PoseError(str(e)) from e
+    Rz, t = heading_only(1.0 / fit.scale, fit.R.T, -fit.R.T @ fit.t / fit.scale)
+    moved = [_moved(c, fit.scale, Rz @ fit.R, Rz @ fit.t + t) for c in cameras]
+    return moved, {"scale_source": f"board {board_name}", "board_scale": fit.scale,
+                   "board_corners": fit.corners, "board_rms_mm": fit.rms_mm}
+
+
+def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], board_name: str,
+                   focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
+    """Cameras from the board (or sheet) alone (:func:`reconstruct.poses.scale.board_cameras`:
+    metric, sheet at Z = 0), turned about Z and shifted in the floor plane to the foot's
+    heading and origin (from the TOC tracks triangulated with them). Returns (cameras,
+    unposed names, RMS px, frame)."""
+    from reconstruct.poses.scale import BoardError, board_cameras  # noqa: PLC0415
+    from reconstruct.poses.sheet_fit import sheet_cameras  # noqa: PLC0415
+
+    target = REFERENCES[board_name]
+    detections = board_detections(views, folder, photos, target)
+    sizes = [(v.name, v.camera.width, v.camera.height) for v in views]
+    try:
+        if isinstance(target, Sheet):
+            posed = sheet_cameras(sizes, detections, [foot_cue(v) for v in views], target, focal,
+                                  max_std_mm=cfg.sheet_max_std_mm)
+        else:
+            posed = board_cameras(sizes, detections, target, focal, cfg.board_min_markers)
+    except BoardError as e:
+        raise PoseError(str(e)) from e
+    if len(posed.cameras) < cfg.min_views:
+        raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
+                        f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
+    side, s, R, t, rms, evidence = foot_similarity(posed.cameras, views, model, cfg, rng,
+                                                   max_reproj_px=cfg.heading_reproj_px, on_floor=True)
+    Rz, shift = heading_only(s, R, t)
+    cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
+    frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
+             "scale_source": f"board {board_name}",
+             "pose_source": f"board {board_name}", "mean_foot_scale": s,
+             "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}
+    return cams, posed.unposed, posed.rms_px, frame

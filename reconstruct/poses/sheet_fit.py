@@ -1,0 +1,272 @@
+"""Cameras from a plain sheet of paper seen in several photos, fitted to the edges each
+photo shows.
+
+A 26 cm foot on 29.7 cm of A4 hides a side of the sheet in many photos, so its four corners
+are rarely all in view. Three sides of a rectangle of known size do fix a camera, though,
+and photos of one size share one focal length: every photo's pose and the focal lengths are
+fitted together (Levenberg-Marquardt, scipy) so that each side's sub-pixel edge points
+(reconstruct.poses.sheet) lie on the projection of that side, with a robust loss. The start is
+the focal length at which the photos that show all four corners see right angles (their
+vanishing points; else the focal prior), then each photo's pose from its corners (IPPE) and
+its edges, in every cyclic order of its sides. A side whose points stay off its line after
+the fit (the foot's sole or a shadow taken for an edge) is dropped, and a photo left with
+fewer than three sides, fitting worse than ``max_rms_px``, or whose camera the fit pins down
+worse than ``max_std_mm`` (three sides seen head-on) is left out and named.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from foot.board import Sheet
+from foot.geometry.camera import Camera, intrinsics
+
+from reconstruct.config import PoseConfig
+from reconstruct.poses.scale import BoardCameras, BoardError, _by_size
+from reconstruct.poses.sheet import SheetSighting
+
+
+@dataclass(frozen=True)
+class FootCue:
+    """Which way the foot on the sheet points in one photo (the sheet's +X runs heel to toe):
+    ``ends`` the image points (pixels) of heel and toe, when both are seen; else
+    ``mean_x`` the mean TOC x of the foot seen (a photo from behind sees the heel, x near 0,
+    so it was taken from the sheet's -X side)."""
+
+    ends: tuple[np.ndarray, np.ndarray] | None
+    mean_x: float
+
+    def toward_x(self, f: float, pose, w: int, h: int) -> float:
+        """How well a camera pose (rvec, tvec: sheet -> camera) agrees with the cue, in
+        [-1, 1]: the cosine between the heel -> toe direction cast onto the sheet and +X;
+        without the ends, how far the camera stands on the side of the foot it sees."""
+        R = _rotation(pose[0])
+        centre = -R.T @ pose[1]
+        if self.ends is None:
+            return float((self.mean_x - 0.5) * centre[0] / (np.linalg.norm(centre[:2]) + 1e-12))
+        ends = []
+        for uv in self.ends:
+            ray = R.T @ np.array([(uv[0] - w / 2.0) / f, (uv[1] - h / 2.0) / f, 1.0])
+            ends.append(centre + (-centre[2] / ray[2]) * ray)
+        d = (ends[1] - ends[0])[:2]
+        return float(d[0] / (np.linalg.norm(d) + 1e-12))
+
+
+def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighting | None],
+                  cues: list[FootCue | None], sheet: Sheet, focal_px: list[float],
+                  max_rms_px: float = 2.0, side_px: float = 2.0,
+                  max_std_mm: float = PoseConfig.sheet_max_std_mm) -> BoardCameras:
+    """Every view's camera (sheet frame: metres, sheet at Z = 0) from the sheet's edges.
+
+    ``sizes``: (name, width, height) per view; ``sightings``: per view, the sheet
+    (:func:`reconstruct.poses.sheet.find_sheet`) or None; ``cues``: per view, which way the foot
+    on the sheet points (:class:`FootCue`), which turns the sheet so its +X points heel to
+    toe (a rectangle fits the same turned by 180 deg), or None; ``focal_px``: prior focal length
+    per view (pixels). The principal point stays at the image centre and the lens is taken
+    as distortion-free. ``side_px``: a side whose points lie farther than this from its
+    fitted line (median) is dropped; ``max_std_mm``: a view whose camera centre the fit
+    leaves more uncertain than this (one sigma, from the residuals and the Jacobian: three
+    sides seen nearly head-on pin a camera down poorly) is left out.
+
+    Raises:
+        BoardError: fewer than two views show three sides that fit one geometry.
+    """
+    use = [k for k, s in enumerate(sightings) if s is not None and s.seen >= 3 and cues[k] is not None]
+    if len(use) < 2:
+        raise BoardError(f"sheet {sheet.name}: only {len(use)} photos show three or more of its sides "
+                         f"and the foot, need 2 (is the whole sheet in view, flat and lit?)")
+    corners = sheet.corners()[0]
+    cams: dict[int, Camera] = {}
+    sq_err, n_pts = 0.0, 0
+    for (w, h), group in _by_size(sizes, use).items():
+        f = _start_focal([sightings[k] for k in group], w, h, float(np.median([focal_px[k] for k in group])))
+        edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, max_rms_px)
+        if len(poses) >= 2:  # the focal length refined on all views, then every view turned again with it
+            f, _ = _fit(f, list(poses.values()), list(edges.values()), corners, w, h)
+            edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, max_rms_px)
+        f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
+                              (max_rms_px, side_px, 1e-3 * max_std_mm))
+        if len(group) < 2:
+            continue  # this photo size gives no consistent views
+        for k in group:
+            rvec, tvec = poses[k]
+            cams[k] = Camera(K=intrinsics(f, w, h), R=_rotation(rvec), t=tvec, width=w, height=h, name=sizes[k][0])
+            r = _seen(_residuals(f, poses[k], edges[k], corners, w, h))
+            sq_err, n_pts = sq_err + float(r @ r), n_pts + len(r)
+    if len(cams) < 2:
+        raise BoardError(f"sheet {sheet.name}: the edges found in the photos do not agree on one camera "
+                         f"geometry (RMS above {max_rms_px} px): misdetected sheet?")
+    unposed = [sizes[k][0] for k in range(len(sizes)) if k not in cams]
+    return BoardCameras([cams[k] for k in sorted(cams)], unposed, float(np.sqrt(sq_err / n_pts)))
+
+
+def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
+               limits: tuple[float, float, float]) -> tuple[float, list[int]]:
+    """Joint fit of one photo size (``poses`` and ``edges`` updated in place), dropping the
+    sides off their line and the views that fit badly, keep fewer than three sides or whose
+    centre is too uncertain (``limits``: RMS px, side px, centre sigma m), until none is
+    dropped. Returns (focal, views kept)."""
+    max_rms_px, side_px, max_std_m = limits
+    while len(group) >= 2:
+        f, fitted = _fit(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
+        poses.update(zip(group, fitted))
+        res = {k: _residuals(f, poses[k], edges[k], corners, w, h) for k in group}
+        bad_sides = [(k, i) for k in group for i, e in enumerate(res[k])
+                     if e is not None and np.median(np.abs(e)) > side_px]
+        for k, i in bad_sides:
+            edges[k][i] = None
+        changed = {k for k, _ in bad_sides}  # judged again once refitted without those sides
+        bad = [k for k in group if sum(e is not None for e in edges[k]) < 3 or k not in changed and (
+               _rms(res[k]) > max_rms_px or _centre_sigma(f, poses[k], edges[k], corners, w, h) > max_std_m)]
+        if not bad and not bad_sides:
+            break
+        group = [k for k in group if k not in bad]
+    return f, group
+
+
+def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> float:
+    """One-sigma uncertainty (metres, root of the covariance's trace) of a view's camera
+    centre, focal length held: residual variance times (J^T J)^-1, carried to the centre."""
+    x0 = np.concatenate(pose)
+
+    def res(x):
+        return _seen(_residuals(f, (x[:3], x[3:]), edges, corners, w, h))
+
+    def centre(x):
+        return -_rotation(x[:3]).T @ x[3:]
+
+    r0, c0, step = res(x0), centre(x0), 1e-6
+    J, Jc = np.zeros((len(r0), 6)), np.zeros((3, 6))
+    for k in range(6):
+        x = x0.copy()
+        x[k] += step
+        J[:, k], Jc[:, k] = (res(x) - r0) / step, (centre(x) - c0) / step
+    cov = (r0 @ r0 / max(len(r0) - 6, 1)) * np.linalg.pinv(J.T @ J)
+    return float(np.sqrt(np.trace(Jc @ cov @ Jc.T)))
+
+
+def _orient_all(f: float, group: list[int], sightings: list, cues: list, corners: np.ndarray, w: int, h: int,
+                max_px: float) -> tuple[dict, dict]:
+    """:func:`_orient` every view of ``group``: ({view: edges}, {view: pose}) of those it turns."""
+    edges, poses = {}, {}
+    for k in group:
+        oriented = _orient(f, sightings[k], cues[k], corners, w, h, max_px)
+        if oriented is not None:
+            edges[k], poses[k] = oriented
+    return edges, poses
+
+
+def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> float:
+    """The median of the focal lengths at which each view that shows all four corners sees
+    the sheet's sides at right angles (their vanishing points, principal point at the
+    centre), or ``f0`` when none gives one within a factor 3 of it."""
+    import cv2  # noqa: PLC0415
+
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    found = []
+    for s in sightings:
+        if s.corners is None:
+            continue
+        H = cv2.getPerspectiveTransform(square, (s.corners - [w / 2.0, h / 2.0]).astype(np.float32))
+        h1, h2 = H[:, 0], H[:, 1]
+        f2 = -(h1[0] * h2[0] + h1[1] * h2[1]) / (h1[2] * h2[2]) if abs(h1[2] * h2[2]) > 1e-12 else -1.0
+        if f0 / 3 < np.sqrt(max(f2, 0.0)) < 3 * f0:
+            found.append(float(np.sqrt(f2)))
+    return float(np.median(found)) if found else f0
+
+
+def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray, w: int, h: int,
+            max_px: float):
+    """(edges, pose) of one view with the focal length held: every cyclic order of its
+    sides is fitted (IPPE on its corners, then its edges). With four sides seen the long
+    and short ones go where they fit best (median residual) and, of the two turns that fit
+    alike (a rectangle turned by 180 deg), the one that puts the toes towards +X is kept;
+    three sides fit any order, so the toes alone decide. No side is dropped here: the focal
+    length is not refined yet (:func:`_fit_group` drops them). None when no order fits
+    within ``max_px`` (median)."""
+    import cv2  # noqa: PLC0415
+
+    K = intrinsics(f, w, h)  # with the project's pixels on both sides no half-pixel shift enters
+    tries = []
+    for k in range(4):
+        edges = list(sighting.edges[k:] + sighting.edges[:k])
+        img = np.roll(sighting.quad, -k, axis=0)
+        ok, rvec, tvec = cv2.solvePnP(corners, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            continue
+        _, (pose,) = _fit(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
+        res = _residuals(f, pose, edges, corners, w, h)
+        spread = float(np.median(np.abs(_seen(res))))
+        if spread <= max_px and pose[1][2] > 0:
+            tries.append((spread, k, edges, pose))
+    if not tries:
+        return None
+    tries.sort(key=lambda t: t[0])
+    if sighting.seen == 4:
+        tries = [t for t in tries if t[1] % 2 == tries[0][1] % 2]
+    toward = [cue.toward_x(f, t[3], w, h) for t in tries]
+    _, _, edges, pose = tries[int(np.argmax(toward))]
+    return edges, pose
+
+
+def _fit(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True):
+    """Robust least squares over every view's (rvec, tvec) and, when ``focal``, the log
+    focal length: (focal, [(rvec, tvec)])."""
+    from scipy.optimize import least_squares  # noqa: PLC0415
+    from scipy.sparse import lil_matrix  # noqa: PLC0415
+
+    lead = 1 if focal else 0
+    x0 = np.concatenate([[np.log(f)] if focal else []] + [np.concatenate(p) for p in poses])
+    counts = [sum(len(e) for e in view if e is not None) for view in edges]
+
+    def unpack(x):
+        fx = float(np.exp(x[0])) if focal else f
+        return fx, [(x[lead + 6 * v:lead + 3 + 6 * v], x[lead + 3 + 6 * v:lead + 6 + 6 * v]) for v in range(len(edges))]
+
+    def residuals(x):
+        fx, ps = unpack(x)
+        return np.concatenate([_seen(_residuals(fx, p, view, corners, w, h)) for p, view in zip(ps, edges)])
+
+    sparsity = lil_matrix((sum(counts), len(x0)), dtype=int)
+    sparsity[:, :lead] = 1
+    row = 0
+    for v, n in enumerate(counts):
+        sparsity[row:row + n, lead + 6 * v:lead + 6 + 6 * v] = 1
+        row += n
+    fit = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=0.5, x_scale="jac")
+    return unpack(fit.x)
+
+
+def _residuals(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> list:
+    """Per side: signed pixel distances of its edge points from the projected side (None
+    for a side not seen)."""
+    rvec, tvec = pose
+    X = corners @ _rotation(rvec).T + tvec
+    z = np.maximum(X[:, 2], 1e-6)
+    uv = f * X[:, :2] / z[:, None] + np.array([w / 2.0, h / 2.0])
+    out = []
+    for i, e in enumerate(edges):
+        if e is None:
+            out.append(None)
+            continue
+        a, b = uv[i], uv[(i + 1) % 4]
+        d = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+        out.append((e - a) @ np.array([-d[1], d[0]]))
+    return out
+
+
+def _seen(res: list) -> np.ndarray:
+    """The residuals of the sides seen (:func:`_residuals`), end to end."""
+    return np.concatenate([e for e in res if e is not None])
+
+
+def _rms(res: list) -> float:
+    r = _seen(res)
+    return float(np.sqrt(np.mean(r ** 2)))
+
+
+def _rotation(rvec: np.ndarray) -> np.ndarray:
+    import cv2  # noqa: PLC0415
+
+    return cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))[0]
