@@ -9,7 +9,7 @@ from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-from foot.config import _flat, _has_key, _key_lines, _scalar, field_docs, to_dict
+from foot.config import _SCALARS, _flat, _has_key, _key_lines, _scalar, field_docs, to_dict
 
 #: the folder of the commands' hydra YAML files
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
