@@ -84,4 +84,6 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
     if "side_logit" in out and "left" in batch:
         terms["side"], weights["side"] = side_bce(out["side_logit"], batch["left"], valid), cfg.side
     loss = sum(weights[k] * terms[k] for k in terms)
+    if "side_logit" in out and "side" not in terms:  # no labels: the head takes part at zero weight
+        loss = loss + 0.0 * out["side_logit"].mean()  # (DDP needs every parameter in the graph)
     return loss, {k: float(v.detach()) for k, v in terms.items()}
