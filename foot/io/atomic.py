@@ -28,6 +28,20 @@ def write_text_atomic(path, text: str) -> Path:
     return write_bytes_atomic(path, text.encode("utf-8"))
 
 
+def read_json(path, what: str = "file"):
+    """The JSON document at ``path``; a missing file is FileNotFoundError and bad JSON a
+    ValueError, each one line naming ``what`` and the path."""
+    import json  # noqa: PLC0415
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} not found: {path}") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON ({what}): {e}") from e
+
+
 def write_json_atomic(path, obj, indent: int = 1, default=None) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically (``default`` as for :func:`json.dumps`)."""
     import json

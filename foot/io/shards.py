@@ -25,7 +25,7 @@ from typing import Iterator, Optional
 import numpy as np
 
 from foot.io.exr import read_maps
-from foot.io.atomic import atomic_path
+from foot.io.atomic import atomic_path, read_json
 
 _SHARD_RE = re.compile(r"^shard-(\d{6,})\.tar$")
 
@@ -121,13 +121,7 @@ def read_index(path) -> dict:
     """The index of a shard, given the tar's or the index's path."""
     p = Path(path)
     p = p.with_suffix(".json") if p.suffix == ".tar" else p
-    try:
-        doc = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"shard index not found: {p}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"shard index {p} is not valid JSON: {e}") from e
-    return doc
+    return read_json(p, "shard index")
 
 
 def _tar_keys(path: Path) -> list[str]:

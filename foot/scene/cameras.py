@@ -11,7 +11,7 @@ import numpy as np
 from PIL import Image
 
 from foot.geometry.camera import Camera
-from foot.io.atomic import write_bytes_atomic
+from foot.io.atomic import read_json, write_bytes_atomic
 
 
 def _rotation_error(R: np.ndarray) -> str | None:
@@ -52,12 +52,7 @@ def camera_from_record(rec: dict, where: str, index: int) -> Camera:
 def read_cameras_json(path) -> tuple[list[Camera], dict[str, str]]:
     """``cameras.json`` -> (cameras in file order, {name: image path relative to the folder})."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"camera file not found: {path}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON: {e}") from e
+    doc = read_json(path, "camera file")
     views = doc.get("views") if isinstance(doc, dict) else None
     if not isinstance(views, list) or not views:
         raise ValueError(f"{path}: want {{'views': [...]}} with at least one view")

@@ -17,7 +17,6 @@ transposes it for PyTorch3D's row-vector convention), ``T = diag(-1,-1,1) @ t_co
 """
 from __future__ import annotations
 
-import json
 import os
 import struct
 from pathlib import Path
@@ -27,7 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from foot.geometry.camera import Camera
 from foot.geometry.distortion import Distortion
-from foot.io.atomic import write_bytes_atomic, write_text_atomic
+from foot.io.atomic import read_json, write_bytes_atomic, write_text_atomic
 
 #: model name -> (COLMAP model id, parameter names)
 MODELS: dict[str, tuple[int, tuple[str, ...]]] = {
@@ -305,12 +304,7 @@ def read_foot3d_json(path) -> list[Camera]:
 def read_foot3d_with_distortion(path) -> tuple[list[Camera], dict[str, Distortion]]:
     """Foot3D ``colmap.json`` -> cameras sorted by image name and their (shared) distortion."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"Foot3D camera file not found: {path}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON: {e}") from e
+    doc = read_json(path, "Foot3D camera file")
     cam = doc.get("camera")
     if not isinstance(cam, dict) or not isinstance(doc.get("images"), list):
         raise ValueError(f"{path}: want {{'camera': {{...}}, 'images': [...]}}")
