@@ -10,9 +10,9 @@ a random floor (procedural or a held-out floor photo, ``cache/textures/heldout``
 ``make textures`` made it), a random HDRI or sky, 8-15 views at 480x640 (Blender,
 ``synth.scene``). Its photos are written as JPEGs (quality 90) without cameras and given to
 ``python -m pipeline.photos board=SHEET``. Per scene the table shows: whether it ended with a
-mesh (else the command's error line), photos posed, the posed cameras' rotation and centre
-errors (max, after the best similarity onto the true cameras) and the scale error of that
-similarity, the side named against the true one, the foot length against the true mesh's
+mesh (else the command's error line), photos posed, how many of them are within 1 deg and 5 mm and the
+largest rotation and centre errors (after the similarity of the camera centres onto the true
+ones, refitted without the views it leaves far off) and the scale error of that similarity, the side named against the true one, the foot length against the true mesh's
 (measured the same way), and the chamfer of the mesh against the true mesh beside that of the
 calibrated run (the same predictions with the true cameras, ``python -m reconstruct``).
 
@@ -32,8 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.measurements import command, truth_of
-from benchmarks.poses import pose_table
+from benchmarks.poses import angle_deg
 from foot.config import from_cli
+from reconstruct.similarity import umeyama
 
 HELD_OUT_SCANS = ("scan_06", "scan_07")
 HELD_OUT_TEXTURES = Path("cache/textures/heldout")
@@ -125,6 +126,24 @@ def calibrated_chamfer(cfg: UnseenConfig, scene: Path, run: Path) -> float:
     return evaluate(mesh_io.load_mesh(mesh), mesh_io.load_mesh(scene / "mesh.obj"))["chamfer_mm"]["mean"]
 
 
+def view_errors(got: dict, truth: dict) -> tuple[dict, dict, tuple]:
+    """Per posed view: rotation (deg) and centre (mm) error after the similarity of the camera
+    centres onto the true ones, refitted once on the views within 3x the median centre error
+    (at least 10 mm) so one view posed the wrong way round does not tilt the others; and the
+    similarity's scale error (%), and its rigid part (R, t) that takes the photos' frame to
+    the scene's."""
+    names = sorted(got)
+    C, T = np.array([got[n].center for n in names]), np.array([truth[n].center for n in names])
+    keep = np.ones(len(names), bool)
+    for _ in range(2):
+        s, R, t = umeyama(C[keep], T[keep])
+        centre = np.linalg.norm(s * C @ R.T + t - T, axis=1)
+        keep = centre <= max(0.010, 3 * np.median(centre))
+    rot = {n: angle_deg(got[n].R @ R.T, truth[n].R) for n in names}
+    rigid = (R, T[keep].mean(0) - C[keep].mean(0) @ R.T)
+    return rot, dict(zip(names, 1e3 * centre)), (100 * abs(1 / s - 1), rigid)
+
+
 def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     """One table row (see module doc)."""
     from foot.io import mesh_io
@@ -142,11 +161,12 @@ def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     got = json.loads((run / "photos.json").read_text())
     posed = {c.name: c for c in Scene(run).cameras()}
     truth = {c.name: c for c in Scene(scene).cameras()}
-    poses, (R, t) = pose_table(posed, truth)
+    rot, centre, (scale_pct, (R, t)) = view_errors(posed, truth)
+    good = sum(rot[n] <= 1.0 and centre[n] <= 5.0 for n in rot)
     v, f = mesh_io.load_mesh(run / "recon" / cfg.method / "mesh.ply")
     chamfer = evaluate((v @ R.T + t, f), mesh_io.load_mesh(scene / "mesh.obj"))["chamfer_mm"]["mean"]
-    row.update(posed=len(posed), rotation_deg=poses["rotation deg (max)"], centre_mm=poses["centre mm (max)"],
-               scale_pct=poses["scale error % (similarity)"], side_got=got["side"],
+    row.update(posed=len(posed), good_views=good, rotation_deg=max(rot.values()), centre_mm=max(centre.values()),
+               rotation_median_deg=float(np.median(list(rot.values()))), scale_pct=scale_pct, side_got=got["side"],
                side_source=got.get("side_source"), length_mm=got["length_mm"],
                length_error_mm=got["length_mm"] - true_length, chamfer_mm=chamfer,
                chamfer_calibrated_mm=calibrated_chamfer(cfg, scene, run), seconds=got["seconds"])
@@ -155,22 +175,24 @@ def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
 
 def table(rows: list[dict]) -> list[str]:
     """Markdown lines: one row per scene and a summary against the targets."""
-    lines = ["| scene | scan | side | sheet | floor | light | mesh | posed | rot max (deg) | centre max (mm) | "
+    lines = ["| scene | scan | side | sheet | floor | light | mesh | posed | within 1 deg / 5 mm | rot max (deg) | centre max (mm) | "
              "scale (%) | side named | length err (mm) | chamfer (mm) | calibrated (mm) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         head = f"| {r['name']} | {r['scan']} | {r['side']} | {r['sheet']} | {r['floor']} | {r['world']} "
         if not r["mesh"]:
-            lines.append(head + f"| no: {r['error']} | - | - | - | - | - | - | - | - |")
+            why = r["error"].split(" (log: ")[0].removeprefix("error: ")
+            lines.append(head + f"| no: {why} | - | - | - | - | - | - | - | - | - |")
             continue
-        lines.append(head + f"| yes | {r['posed']}/{r['views']} | {r['rotation_deg']:.2f} | {r['centre_mm']:.1f} | "
+        lines.append(head + f"| yes | {r['posed']}/{r['views']} | {int(r['good_views'])} | {r['rotation_deg']:.2f} | {r['centre_mm']:.1f} | "
                      f"{r['scale_pct']:.2f} | {r['side_got']} ({r['side_source']}) | {r['length_error_mm']:+.1f} | "
                      f"{r['chamfer_mm']:.2f} | {r['chamfer_calibrated_mm']:.2f} |")
     ok = [r for r in rows if r["mesh"]]
     err = np.abs([r["length_error_mm"] for r in ok]) if ok else np.array([np.nan])
     lines += ["", f"ended with a mesh: {len(ok)} / {len(rows)} (target >= 90 %); "
-              f"side right: {sum(r['side_got'] == r['side'] for r in ok)} / {len(rows)} (target all); "
+              f"side right: {sum(r['side_got'] == r['side'] for r in ok)} of the {len(ok)} that ended (target all); "
               f"length error median {np.median(err):.1f} mm, max {np.max(err):.1f} mm (targets 2 / 4); "
+              f"posed views within 1 deg and 5 mm: {int(sum(r['good_views'] for r in ok))} of {sum(r['posed'] for r in ok)}; "
               f"rotation max {max([r['rotation_deg'] for r in ok], default=np.nan):.2f} deg (target 1); "
               f"centre max {max([r['centre_mm'] for r in ok], default=np.nan):.1f} mm (target 5)"]
     return lines
@@ -187,7 +209,8 @@ def main(argv: list[str] | None = None) -> None:
         print(table(rows[-1:])[2], flush=True)
     lines = table(rows)
     (out / "table.md").write_text("\n".join(lines) + "\n")
-    (out / "results.json").write_text(json.dumps({"config": asdict(cfg), "rows": rows}, indent=1, default=float))
+    (out / "results.json").write_text(json.dumps({"config": asdict(cfg), "rows": rows}, indent=1,
+                                                   default=lambda o: o.item() if hasattr(o, "item") else str(o)))
     print("\n".join(lines))
 
 
