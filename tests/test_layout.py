@@ -159,7 +159,8 @@ def test_the_argv_rule_sees_what_it_should(tmp_path, line, ok):
 MODULE_DIRS = PACKAGES + ("benchmarks", "tests")
 #: the most lines a room of foot (a subpackage, or foot's own top-level modules) may hold
 ROOM_LINES = 1600
-#: the most lines one module of foot or reconstruct may hold
+#: the most lines one module of foot, reconstruct, train or pipeline may hold (synth and the
+#: benchmarks still have one module each over it: synth/config.py, benchmarks/reconstruction.py)
 MODULE_LINES = 350
 
 
@@ -323,6 +324,7 @@ def test_foot_rooms_stay_small():
 
 
 def test_modules_stay_small():
-    big = {str(p.relative_to(REPO)): _lines(p) for d in ("foot", "reconstruct") for p in (REPO / d).rglob("*.py")
+    big = {str(p.relative_to(REPO)): _lines(p) for d in ("foot", "reconstruct", "train", "pipeline")
+           for p in (REPO / d).rglob("*.py")
            if _lines(p) > MODULE_LINES}
     assert not big, f"modules over {MODULE_LINES} lines (split them at a seam): {big}"

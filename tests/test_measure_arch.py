@@ -83,7 +83,7 @@ def test_no_footprint_without_a_down_facing_floor():
 def test_photos_csv_and_page_report_the_arch_measurements(tmp_path):
     import json
 
-    from pipeline.photos import measurement_rows, write_measurements
+    from pipeline.photos_page import measurement_rows, write_measurements
 
     v, f = _foot()
     doc = {**measure(v, f, side="right").to_dict()}

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from reconstruct import measure_fuse as mf
-from pipeline.photos import shoe_sizes, size_range, write_measurements
+from pipeline.photos_page import shoe_sizes, size_range, write_measurements
 
 
 def _per(values_by_method):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline.photos import PhotosConfig, list_photos, shoe_sizes, upright_copy, write_measurements
+from pipeline.photos import PhotosConfig, list_photos, upright_copy
+from pipeline.photos_page import shoe_sizes, write_measurements
 
 
 def test_photos_are_turned_upright_and_resized(tmp_path):
@@ -56,7 +57,7 @@ def test_the_page_shows_the_warning_or_none(tmp_path, warning):
     """index.html with a sheet in view (poses.json's warning is null) and without (the
     warning, escaped)."""
     from foot.io import mesh_io
-    from pipeline.photos import page
+    from pipeline.photos_page import page
     from tests.helpers.synthetic import ellipsoid
 
     (tmp_path / "rgb").mkdir()
@@ -76,7 +77,7 @@ def test_the_page_shows_the_foot_below_the_cut_with_error_bars_and_size_ranges(t
     import trimesh
 
     from foot.io import mesh_io
-    from pipeline.photos import foot_part, page
+    from pipeline.photos_page import foot_part, page
 
     foot = trimesh.creation.box(extents=(0.26, 0.1, 0.06))
     foot.apply_translation((0.13, 0, 0.03))
