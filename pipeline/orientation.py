@@ -4,7 +4,9 @@ A phone held sideways without an EXIF orientation tag gives a landscape photo wh
 across the frame while the other photos, taken upright, are portrait. The predictor and the
 poses then see a foot turned by 90 degrees in those views and the mesh comes out short. The
 check is on what is known for sure, the frames' aspect: when the photos are a mix of portrait
-and landscape, the smaller group is named (a tie names the landscape ones). The foot's own
+and landscape, the smaller group is named (a tie names the landscape ones) and its copies are
+turned a quarter turn to the others' frame, so the cameras share one frame and focal length
+(the predictor reads a foot at any turn). The foot's own
 direction in a frame (its predicted mask's principal axis, :func:`foot_axes`) goes to
 ``photos.json`` per photo as a help but is not used to warn: it differs between views of one
 foot (from the side it lies across a portrait frame, from the front along it).
@@ -36,17 +38,37 @@ def turned_photos(sizes: dict[str, tuple[int, int]]) -> tuple[list[str], str, st
 
 
 def orientation_warnings(rgb: Path, names: list[str]) -> list[str]:
-    """The warning lines (none or one) for the upright copies ``rgb/NAME.png`` of the photos."""
+    """The warning lines (none or one) for the upright copies ``rgb/NAME.png`` of the photos,
+    whose copies framed against the majority are turned a quarter turn to its frame
+    (:func:`turn_to_majority`)."""
+    turned, kind, other = turned_photos(frame_sizes(rgb, names))
+    if not turned:
+        return []
+    turn_to_majority(rgb, turned)
+    return [f"{len(turned)} of {len(names)} photos are {kind} ({', '.join(turned)}) and the others "
+            f"{other}: their copies were turned a quarter turn to {other} (one phone, one frame for "
+            "the cameras; the predictor reads a foot at any turn); if the foot looks wrong, take them "
+            "upright (or leave them out) and run again"]
+
+
+def frame_sizes(rgb: Path, names: list[str]) -> dict[str, tuple[int, int]]:
+    """{name: (width, height)} of the copies ``rgb/NAME.png``."""
     sizes = {}
     for n in names:
         with Image.open(Path(rgb) / f"{n}.png") as im:
             sizes[n] = im.size
-    turned, kind, other = turned_photos(sizes)
-    if not turned:
-        return []
-    return [f"{len(turned)} of {len(names)} photos are {kind} ({', '.join(turned)}) and the others "
-            f"{other}: if the phone was turned without an orientation tag, the foot lies across those "
-            "frames and the mesh may come out short; turn them upright (or leave them out) and run again"]
+    return sizes
+
+
+def turn_to_majority(rgb: Path, names: list[str]) -> None:
+    """Turn the copies ``rgb/NAME.png`` a quarter turn (counter-clockwise) in place. A turned
+    pinhole photo is a photo of the same lens, so every camera then shares one frame and one
+    focal length (the sheet fit estimates one per frame size)."""
+    for n in names:
+        path = Path(rgb) / f"{n}.png"
+        with Image.open(path) as im:
+            turned = im.transpose(Image.Transpose.ROTATE_90)
+        turned.save(path)
 
 
 def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:

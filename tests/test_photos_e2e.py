@@ -14,7 +14,7 @@ from PIL import Image
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
 ROOT = Path(__file__).resolve().parents[1]
-TURNED = ("0001", "0004", "0006")  # a quarter turn one way or the other
+TURNED = ("0001", "0004", "0006", "0009")  # a quarter turn one way or the other
 
 
 def python_m(*args: str, timeout: float = 1800) -> subprocess.CompletedProcess:
@@ -25,10 +25,11 @@ def python_m(*args: str, timeout: float = 1800) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def a4_scene(cache_dir) -> Path:
-    """8 views of held-out scan_07 on an A4 sheet (rendered once into the test cache)."""
+    """12 views of held-out scan_07 on an A4 sheet (the README's A4 scene, seed 0; rendered once
+    into the test cache)."""
     scene = cache_dir / "photos_e2e_a4_scene"
-    python_m("synth.scene", f"out={scene}", "views=8", "width=480", "height=640", "spp=2", "scan=scan_07",
-             "seed=31", "sheet=a4")  # kept as is when already rendered with this config
+    python_m("synth.scene", f"out={scene}", "views=12", "width=480", "height=640", "spp=4", "scan=scan_07",
+             "seed=0", "sheet=a4")  # kept as is when already rendered with this config
     return scene
 
 
@@ -49,6 +50,6 @@ def test_quarter_turned_photos_give_the_same_length(a4_scene, tmp_path):
         python_m("pipeline.photos", f"images={photos(a4_scene, tmp_path / f'{kind}_jpg', turned)}", f"out={out}",
                  "board=a4")
         summary = json.loads((out / "photos.json").read_text())
-        assert summary["side"] == "right" and len(summary["registered"]) >= 6, summary
+        assert summary["side"] == "right" and len(summary["registered"]) >= 9, summary
         lengths[kind] = summary["length_mm"]
     assert abs(lengths["mixed"] / lengths["uniform"] - 1) < 0.01, lengths

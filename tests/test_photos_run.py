@@ -157,11 +157,15 @@ def test_ctrl_c_ends_it_with_one_line(tmp_path):
 
 
 def test_mixed_orientations_are_named_in_a_warning(tmp_path):
+    from pipeline.orientation import frame_kind
+
     out = tmp_path / "out"
     r = run(photos_dir(tmp_path / "img", 5, landscape=(1, 3)), out)
     assert r.returncode == 0, r.stderr
     w = json.loads((out / "photos.json").read_text())["warnings"]
     assert len(w) == 1 and "2 of 5 photos are landscape (01, 03)" in w[0]
+    sizes = {Image.open(out / "rgb" / f"{i:02d}.png").size for i in range(5)}
+    assert len(sizes) == 1 and frame_kind(sizes.pop()) == "portrait"  # turned to the others' frame
     assert "warning: 2 of 5 photos are landscape" in (out / "index.html").read_text()
     assert "warning: 2 of 5" in r.stdout
 
