@@ -75,14 +75,7 @@ ARGV_LINES = (r"argv = (list\()?sys\.argv\[1:\] if argv is None else argv\)?",
 def _command_files() -> list[Path]:
     """The python files of COMMAND_DIRS that git tracks (someone's untracked scratch files are
     not the project's); every file there when this is no git checkout."""
-    import subprocess
-    try:
-        out = subprocess.run(["git", "ls-files", "-z", "--", *(f"{d}/*.py" for d in COMMAND_DIRS)], cwd=REPO,
-                             capture_output=True, text=True, check=True).stdout
-        files = [REPO / f for f in out.split("\0") if f]
-    except (OSError, subprocess.CalledProcessError):
-        files = []
-    return sorted(p for p in files if p.is_file()) or sorted(p for d in COMMAND_DIRS for p in (REPO / d).rglob("*.py"))
+    return _command_files_in(COMMAND_DIRS)
 
 
 def _argv_offenders(path: Path) -> list[str]:
