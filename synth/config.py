@@ -145,13 +145,17 @@ class Appearance:
     n_distractors: tuple[int, int] = (0, 2)
     """(min, max) number of clutter objects (boxes, balls, cylinders) on the floor around the
     foot; they may occlude it (labels stay exact: mask 0 there)."""
+    sheet_prob: float = 0.3
+    """Probability of a sheet under the foot (A4, US Letter or the printed marker frame, at
+    random), as the photos command's photos have; drawn from its own random stream, so the
+    rest of a sample does not change with it."""
 
     def validate(self) -> None:
         if not 0.0 <= self.left_prob <= 1.0:
             raise ValueError(f"appearance.left_prob must be in [0, 1], got {self.left_prob}")
         if not 0.0 <= self.pose_scale <= 1.0:
             raise ValueError(f"appearance.pose_scale must be in [0, 1], got {self.pose_scale}")
-        for name in ("photo_floor_prob", "leg_prob", "trouser_prob"):
+        for name in ("photo_floor_prob", "leg_prob", "trouser_prob", "sheet_prob"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"appearance.{name} must be in [0, 1], got {getattr(self, name)}")
         _check_range("appearance.leg_length", self.leg_length, 0.01)

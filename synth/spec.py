@@ -255,13 +255,14 @@ def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[st
     world, lights = sample_world(rng, cfg, hdris)
     floor, skin = sample_floor(rng, cfg, textures), sample_skin(rng, cfg, scan)
     distractors = sample_distractors(rng, cfg, foot["bbox"])
+    sheet = sample_sheet(rng_for(seed, scene, stream=2), cfg.appearance.sheet_prob, foot["bbox"])
     cam_rng = rng_for(seed, index, stream=1)
     radius = 0.5 * float(np.linalg.norm(np.subtract(*foot["bbox"][::-1])))
     cam, desc = shell_camera(cam_rng, cfg, centre, r.width, r.height, name=f"{index:08d}", radius=radius,
                              leg=foot["leg"])
     return {"version": SPEC_VERSION, "key": f"{index:08d}", "seed": int(seed), "index": int(index),
             "scene": scene, "foot": foot, "camera": {**cam.to_dict(), **desc}, "world": world,
-            "lights": lights, "floor": floor, "skin": skin, "distractors": distractors,
+            "lights": lights, "floor": floor, "skin": skin, "distractors": distractors, "sheet": sheet,
             "render": {**to_dict(r), "cycles_seed": int(cam_rng.integers(2**31))},
             "config": {"camera": to_dict(cfg.camera), "appearance": to_dict(cfg.appearance)}}
 
@@ -281,6 +282,15 @@ def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, f
     return out
 
 
+
+
+def sample_sheet(rng, prob: float, bbox) -> dict | None:
+    """With probability ``prob`` a sheet of a random kind (``foot.resources.SHEETS``) under the
+    foot of bounding box ``bbox`` (:func:`sheet_spec`), else None."""
+    if rng.random() >= prob:
+        return None
+    kinds = sorted(SHEETS)
+    return sheet_spec(kinds[int(rng.integers(len(kinds)))], bbox, rng)
 
 
 def sheet_spec(sheet: str | None, bbox, rng) -> dict | None:

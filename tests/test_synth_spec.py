@@ -290,6 +290,27 @@ def test_sheet_lies_under_the_foot_at_its_true_size():
         sheet_spec("a3", bbox, np.random.default_rng(0))
 
 
+def test_training_samples_stand_on_a_sheet_at_the_set_rate_and_nothing_else_moves(scans):
+    """appearance.sheet_prob puts a sheet of each kind under the foot in about that share of
+    the scenes, from its own random stream: every other key of a sample stays the same."""
+    from dataclasses import replace
+
+    from foot.resources import SHEETS
+    never, always = (SynthConfig(appearance=replace(Appearance(), sheet_prob=p)) for p in (0.0, 1.0))
+    some = SynthConfig(appearance=replace(Appearance(), sheet_prob=0.3))
+    kinds, drawn = set(), 0
+    for i in range(60):
+        a, b, c = (sample_spec(cfg, scans, [], [], seed=2, index=i) for cfg in (never, always, some))
+        assert a["sheet"] is None and b["sheet"]["kind"] in SHEETS
+        kinds.add(b["sheet"]["kind"])
+        drawn += c["sheet"] is not None
+        strip = lambda d: {k: v for k, v in d.items() if k not in ("sheet", "config")}  # noqa: E731
+        assert json.dumps(strip(a), sort_keys=True) == json.dumps(strip(b), sort_keys=True)
+    assert kinds == set(SHEETS) and 8 <= drawn <= 30
+    with pytest.raises(ValueError, match="sheet_prob"):
+        Appearance(sheet_prob=1.5).validate()
+
+
 def _image_up_world(camera: Camera) -> np.ndarray:
     """World direction of the image's up (-y of the OpenCV camera)."""
     return -np.asarray(camera.R)[1]
