@@ -28,7 +28,7 @@ from typing import Optional
 def dataset_defaults() -> dict:
     """What ``python -m synth.dataset`` renders with no arguments (dataclasses + YAML)."""
     from foot.config_hydra import compose  # noqa: PLC0415
-    from synth.config import cli_defaults  # noqa: PLC0415
+    from synth.command_config import cli_defaults  # noqa: PLC0415
 
     return compose("dataset", cli_defaults())
 

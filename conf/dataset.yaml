@@ -4,7 +4,7 @@
 #       [device=cpu|gpu|auto] [workers=W] [shards=[0,3]]
 #   cluster (one job per shard, resumable):
 #   python -m synth.dataset -m hydra/launcher=render_slurm out=DIR n=N 'shards=[0],[1],[2]'
-# Every key and its default is synth/config.py's (DatasetConfig and its groups camera,
+# Every key and its default is synth/command_config.py's (DatasetConfig and its groups camera,
 # appearance, render, documented there; `--help` lists them all with their documentation).
 # This file holds only hydra's settings; a key set here would be a preset's override of a
 # dataclass default (tests/test_config.py refuses one the dataclass lacks or repeats).
@@ -26,7 +26,7 @@ hydra:
              python -m synth.dataset hdri_dir=~/hdris texture_dir=~/floors device=gpu
              python -m synth.dataset -m hydra/launcher=render_slurm n=100000 shard_size=500 'shards=range(0,200)'
       Rerunning the same command resumes: complete shards and staged samples are kept.
-      Keys (defaults: synth/config.py's DatasetConfig; nested ones as camera.framing=[0.5,0.9]):
+      Keys (defaults: synth/command_config.py's DatasetConfig; nested ones as camera.framing=[0.5,0.9]):
 
       $CONFIG
   output_subdir: null   # no .hydra/ folders in the repository

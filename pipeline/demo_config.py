@@ -16,7 +16,7 @@ from typing import Optional
 
 from foot.config import to_dict
 from reconstruct.config import ReconCommandConfig
-from synth.config import DatasetConfig, SceneConfig
+from synth.command_config import DatasetConfig, SceneConfig
 from train.config import PredictConfig, TrainConfig
 
 

@@ -1,6 +1,6 @@
 """Render SynFoot2-style training shards: ``python -m synth.dataset out=DIR n=N ...``.
 
-Every key and its default: :class:`synth.config.DatasetConfig` (documented there; ``--help``
+Every key and its default: :class:`synth.command_config.DatasetConfig` (documented there; ``--help``
 lists them); ``conf/dataset.yaml`` holds hydra's settings. Examples::
 
     python -m synth.dataset out=data/shards n=48 shard_size=12 width=480 height=640 spp=4 seed=0
@@ -28,10 +28,10 @@ CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retrie
 
 
 def dataset_config(cfg):
-    """The :class:`synth.config.DatasetConfig` of a config mapping (an omegaconf node or a
+    """The :class:`synth.command_config.DatasetConfig` of a config mapping (an omegaconf node or a
     dict; ValueError naming a bad key)."""
     from foot.config import from_dict  # noqa: PLC0415
-    from synth.config import DatasetConfig  # noqa: PLC0415
+    from synth.command_config import DatasetConfig  # noqa: PLC0415
 
     if OmegaConf.is_config(cfg):
         cfg = OmegaConf.to_container(cfg, resolve=True)
@@ -158,9 +158,9 @@ def task(config: dict) -> None:
 
 
 def main() -> None:
-    """``conf/dataset.yaml`` (hydra's settings) over :class:`synth.config.DatasetConfig`."""
+    """``conf/dataset.yaml`` (hydra's settings) over :class:`synth.command_config.DatasetConfig`."""
     from foot.config_hydra import hydra_main  # noqa: PLC0415
-    from synth.config import DatasetConfig  # noqa: PLC0415
+    from synth.command_config import DatasetConfig  # noqa: PLC0415
 
     hydra_main("dataset", DatasetConfig, task, check=dataset_config)
 

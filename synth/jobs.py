@@ -27,7 +27,7 @@ from pathlib import Path
 from foot.io.exr import encode_maps
 from foot.io.shards import complete_shards, dumps_label, write_shard
 from foot.io.atomic import write_bytes_atomic
-from synth.config import DatasetConfig
+from synth.command_config import DatasetConfig
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
 
@@ -43,7 +43,7 @@ class ShardJob:
         seed: run seed.
         config: ``synth.config.SynthConfig`` as a dict (``camera``, ``appearance``, ``render``).
         scans: scan folders; hdris / textures: files (empty = procedural sky / floors).
-        labels, retries, reset_every: the dataset's keys (:class:`synth.config.DatasetConfig`,
+        labels, retries, reset_every: the dataset's keys (:class:`synth.command_config.DatasetConfig`,
             whose defaults these are).
         versions: version strings recorded in every label.
     """

@@ -32,7 +32,8 @@ import numpy as np
 from foot.io.exr import read_exr
 from synth import blender as B
 from synth.assets import ScanAsset, load_scan
-from synth.config import LABEL_MODES, DatasetConfig
+from synth.config import LABEL_MODES
+from synth.command_config import DatasetConfig
 from synth.labels import labels_from_channels, rgb_from_channels
 from synth.shaders.world import black_world
 
@@ -72,9 +73,9 @@ class Renderer:
     Args:
         labels: "raster" (exact labels ray-cast from the posed geometry), "pass" (exact
             Blender label pass) or "single" (labels from the beauty render); by default the
-            dataset's (:attr:`synth.config.DatasetConfig.labels`).
+            dataset's (:attr:`synth.command_config.DatasetConfig.labels`).
         reset_every: reset Blender after this many samples (memory stays flat); by default
-            the dataset's (:attr:`synth.config.DatasetConfig.reset_every`).
+            the dataset's (:attr:`synth.command_config.DatasetConfig.reset_every`).
         quiet: silence Cycles' C-level output.
     """
 

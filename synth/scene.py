@@ -1,6 +1,6 @@
 """Render a calibrated eval scene: ``python -m synth.scene out=DIR views=N ... scan=ID seed=I``.
 
-Every key and its default: :class:`synth.config.SceneConfig` (documented there; ``--help``
+Every key and its default: :class:`synth.command_config.SceneConfig` (documented there; ``--help``
 lists them); ``conf/scene.yaml`` holds hydra's settings. The scene folder (DESIGN.md layout)::
 
     OUT/rgb/NAME.png        display sRGB, 8 bit
@@ -26,7 +26,7 @@ LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
 
 def scene_spec(cfg) -> dict:
-    """The eval scene's job spec from a :class:`synth.config.SceneConfig` (validates inputs first)."""
+    """The eval scene's job spec from a :class:`synth.command_config.SceneConfig` (validates inputs first)."""
     from foot.standins.scans import load_baked  # noqa: PLC0415
     from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
     from synth.config import CameraShell, SynthConfig  # noqa: PLC0415
@@ -120,17 +120,17 @@ def is_complete(out: Path, spec: dict) -> bool:
 
 
 def main() -> None:
-    """``conf/scene.yaml`` (hydra's settings) over :class:`synth.config.SceneConfig`."""
+    """``conf/scene.yaml`` (hydra's settings) over :class:`synth.command_config.SceneConfig`."""
     from foot.config_hydra import hydra_main  # noqa: PLC0415
-    from synth.config import SceneConfig  # noqa: PLC0415
+    from synth.command_config import SceneConfig  # noqa: PLC0415
 
     hydra_main("scene", SceneConfig, task, check=scene_config)
 
 
 def scene_config(config):
-    """The :class:`synth.config.SceneConfig` of a config mapping (ValueError naming a bad key)."""
+    """The :class:`synth.command_config.SceneConfig` of a config mapping (ValueError naming a bad key)."""
     from foot.config import from_dict  # noqa: PLC0415
-    from synth.config import SceneConfig  # noqa: PLC0415
+    from synth.command_config import SceneConfig  # noqa: PLC0415
 
     if OmegaConf.is_config(config):
         config = OmegaConf.to_container(config, resolve=True)
@@ -141,7 +141,7 @@ def task(config) -> None:
     """Render (or keep) the eval scene of a resolved config (a mapping or a SceneConfig)."""
     from synth.assets import resolve_path as _path  # noqa: PLC0415
     from synth.blender import require_bpy  # noqa: PLC0415
-    from synth.config import SceneConfig  # noqa: PLC0415
+    from synth.command_config import SceneConfig  # noqa: PLC0415
 
     from foot.io.atomic import check_writable  # noqa: PLC0415
     from foot.config import to_dict  # noqa: PLC0415

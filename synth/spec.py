@@ -314,7 +314,7 @@ def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], t
                       focal_px: float, *, side: str, pose_scale: float, sheet: str | None) -> dict:
     """An eval scene: one posed foot, one world/floor/skin, ``views`` calibrated ring cameras
     and, with ``sheet`` (a4 | letter), a paper sheet under the foot. The arguments are
-    :class:`synth.config.SceneConfig`'s keys (its defaults: the command's)."""
+    :class:`synth.command_config.SceneConfig`'s keys (its defaults: the command's)."""
     if side not in ("left", "right"):
         raise ValueError(f"side must be left or right, got {side!r}")
     rng = rng_for(seed, 0)

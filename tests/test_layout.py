@@ -12,7 +12,7 @@ PACKAGES = ("foot", "synth", "train", "reconstruct", "pipeline")
 ALLOWED = {"foot": {"foot"}, "synth": {"foot", "synth"}, "train": {"foot", "train"},
            "reconstruct": {"foot", "reconstruct"}, "pipeline": {"foot", "pipeline"}}
 #: the stages' config modules, which the pipeline drivers may import
-CONFIG_MODULES = ("synth.config", "train.config", "reconstruct.config")
+CONFIG_MODULES = ("synth.config", "synth.command_config", "train.config", "reconstruct.config")
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -42,9 +42,10 @@ def test_packages_import_only_what_the_layout_allows(package):
 
 @pytest.mark.parametrize("module", CONFIG_MODULES)
 def test_the_config_modules_the_drivers_import_are_dataclasses_only(module):
-    """What a driver imports of a stage is its schema: no stage code, no heavy library."""
+    """What a driver imports of a stage is its schema: no stage code, no heavy library (a config
+    module may build on another)."""
     path = REPO / (module.replace(".", "/") + ".py")
-    assert _imported_modules(path) <= {"__future__", "dataclasses", "typing", "foot.config"}, module
+    assert _imported_modules(path) <= {"__future__", "dataclasses", "typing", "foot.config", *CONFIG_MODULES}, module
 
 
 def test_the_rule_sees_imports_inside_functions(tmp_path):
@@ -152,8 +153,7 @@ def test_the_argv_rule_sees_what_it_should(tmp_path, line, ok):
 MODULE_DIRS = PACKAGES + ("benchmarks", "tests")
 #: the most lines a room of foot (a subpackage, or foot's own top-level modules) may hold
 ROOM_LINES = 1600
-#: the most lines one module of foot, reconstruct, train or pipeline may hold (synth and the
-#: benchmarks still have one module each over it: synth/config.py, benchmarks/reconstruction.py)
+#: the most lines one module of the packages may hold (benchmarks/reconstruction.py is still over it)
 MODULE_LINES = 350
 
 
@@ -317,7 +317,7 @@ def test_foot_rooms_stay_small():
 
 
 def test_modules_stay_small():
-    big = {str(p.relative_to(REPO)): _lines(p) for d in ("foot", "reconstruct", "train", "pipeline")
+    big = {str(p.relative_to(REPO)): _lines(p) for d in ("foot", "reconstruct", "train", "pipeline", "synth")
            for p in (REPO / d).rglob("*.py")
            if _lines(p) > MODULE_LINES}
     assert not big, f"modules over {MODULE_LINES} lines (split them at a seam): {big}"

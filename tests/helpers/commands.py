@@ -11,7 +11,7 @@ def command_config(name: str) -> type:
     """The config dataclass whose defaults conf/NAME.yaml composes over."""
     from reconstruct.config import ReconCommandConfig
     from reconstruct.eval import EvalConfig
-    from synth.config import DatasetConfig, SceneConfig
+    from synth.command_config import DatasetConfig, SceneConfig
     from train.config import PredictConfig, TrainConfig
 
     return {"train": TrainConfig, "predict": PredictConfig, "dataset": DatasetConfig, "scene": SceneConfig,
@@ -31,6 +31,6 @@ def dataset_cfg(**over):
     from omegaconf import OmegaConf
 
     from foot.config_hydra import compose
-    from synth.config import cli_defaults
+    from synth.command_config import cli_defaults
 
     return OmegaConf.create(compose("dataset", cli_defaults(), over))
