@@ -52,10 +52,20 @@ def _value(f: dataclasses.Field, value: Any) -> Any:
     default = _default(f)
     if is_dataclass(default) and (isinstance(value, Mapping) or hasattr(value, "items")):
         return from_dict(type(default), _over(to_dict(default), value))  # the field's defaults, not the class's
-    if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig":
-        return tuple(value)
     ann = f.type if isinstance(f.type, str) else f.type.__name__ if isinstance(f.type, type) else str(f.type)
+    if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig":
+        if _is_scalar(ann):
+            raise ValueError(f"{f.name}: expected one {ann.replace('Optional[', '').rstrip(']')} value, "
+                             f"got a list {list(value)}")
+        return tuple(value)
     return _scalar(f.name, value, ann)
+
+
+def _is_scalar(annotation: str) -> bool:
+    """Whether a field annotation is one plain value (str, int, float, bool, maybe Optional)."""
+    ann = annotation.replace("typing.", "").replace(" | None", "").replace("None | ", "").strip()
+    ann = ann[len("Optional["):-1] if ann.startswith("Optional[") and ann.endswith("]") else ann
+    return ann in ("str", "int", "float", "bool")
 
 
 def _over(base: dict, values: Mapping) -> dict:

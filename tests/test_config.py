@@ -225,6 +225,7 @@ def test_from_cli_reads_key_value_over_the_defaults():
                                          (["n"], r"must be key=value, got \['n'\]"),
                                          (["n=abc"], "n: expected an integer, got 'abc'"),
                                          (["names=[a,"], "malformed argument"),
+                                         (["out=[a,b]"], r"out: expected one str value, got a list \['a', 'b'\]"),
                                          (["inner.size=0"], "size must be >= 1")])
 def test_from_cli_refuses_a_bad_argument_in_one_line_naming_it(argv, match):
     from foot.config import from_cli

@@ -153,7 +153,7 @@ def test_the_argv_rule_sees_what_it_should(tmp_path, line, ok):
 MODULE_DIRS = PACKAGES + ("benchmarks", "tests")
 #: the most lines a room of foot (a subpackage, or foot's own top-level modules) may hold
 ROOM_LINES = 1600
-#: the most lines one module of the packages may hold (benchmarks/reconstruction.py is still over it)
+#: the most lines one module of the packages or the benchmarks may hold
 MODULE_LINES = 350
 
 
@@ -317,7 +317,7 @@ def test_foot_rooms_stay_small():
 
 
 def test_modules_stay_small():
-    big = {str(p.relative_to(REPO)): _lines(p) for d in ("foot", "reconstruct", "train", "pipeline", "synth")
+    big = {str(p.relative_to(REPO)): _lines(p) for d in ("foot", "reconstruct", "train", "pipeline", "synth", "benchmarks")
            for p in (REPO / d).rglob("*.py")
            if _lines(p) > MODULE_LINES}
     assert not big, f"modules over {MODULE_LINES} lines (split them at a seam): {big}"
