@@ -86,6 +86,7 @@ def _settings(stage: str, args: list[str]) -> dict:
 
 
 def cache_dir(cfg: DemoConfig) -> Path:
+    """The folder of built assets (stand-in scans, model caches): ``cfg.cache_dir`` or the default."""
     from foot.model.numpy_model import default_cache_dir  # noqa: PLC0415
 
     return Path(cfg.cache_dir) if cfg.cache_dir else default_cache_dir()
@@ -231,6 +232,7 @@ def _report_settings(cfg: DemoConfig) -> dict:
 
 
 def write_config(cfg: DemoConfig, layout: DemoLayout) -> None:
+    """The resolved demo config as ``demo/config.json`` (atomically)."""
     write_json_atomic(layout.config, config_dict(cfg))
 
 

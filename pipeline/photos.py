@@ -204,6 +204,8 @@ usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=sfm+o] [
 
 
 def main(argv=None) -> int:
+    """``python -m pipeline.photos KEY=VALUE ...``: exit status 0, 2 on a failed step or bad
+    input (one ``error:`` line), 130 on Ctrl-C."""
     from foot.config import from_cli  # noqa: PLC0415
     from foot.errors import cli_errors  # noqa: PLC0415
 

@@ -188,6 +188,8 @@ class ReportArgs:
 
 
 def main(argv=None) -> int:
+    """``python -m pipeline.report demo=DIR``: the demo's report page; exit status 0, 1 when
+    the folder is missing, 2 on a bad argument or file (one ``error:`` line each)."""
     from foot.errors import cli_errors  # noqa: PLC0415
 
     with cli_errors():

@@ -25,10 +25,12 @@ METHOD_WORDS = {"sfm": "FOCUS-SfM", "o": "FOCUS-O", "sfm+o": "FOCUS-SfM+O"}
 
 
 def esc(x) -> str:
+    """``x`` as HTML-escaped text."""
     return html.escape(str(x))
 
 
 def missing(what: str) -> str:
+    """The report's note that ``what`` is not available (HTML)."""
     return f'<p class="missing">Not available: {esc(what)}.</p>'
 
 
@@ -49,6 +51,7 @@ def read_json(path: Path):
 
 
 def fmt(x, digits: int = 2) -> str:
+    """A number with ``digits`` decimals, or a dash for None / NaN."""
     return "–" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
 
@@ -122,6 +125,8 @@ def spread(names: list, k: int) -> list:
 
 
 def prediction_section(scene_dir: Path, n_views: int, tile_px: int) -> str:
+    """HTML of up to ``n_views`` views with predictions and oracle labels side by side (RGB,
+    mask, TOC, normals), tiles ``tile_px`` wide; a note when the scene has none."""
     from foot.scene.folder import Scene  # noqa: PLC0415
 
     try:
@@ -161,11 +166,14 @@ def recon_entries(recon_dir: Path) -> list[dict]:
 
 
 def label(entry: dict) -> str:
+    """'FOCUS-SfM from predictions' and the like for a reconstruction entry."""
     return (f"{METHOD_WORDS.get(entry['method'], entry['method'])} from "
             f"{INPUT_WORDS.get(entry['inputs'], entry['inputs'])}")
 
 
 def mesh_section(entries: list[dict], gt_mesh, vmax_mm: float, size: int) -> str:
+    """HTML of the true mesh and each reconstruction (top, medial, lateral views, coloured by
+    distance to the truth up to ``vmax_mm`` mm), ``size`` pixels per view."""
     from foot.io.mesh_io import load_mesh  # noqa: PLC0415
 
     if gt_mesh is None:

@@ -79,6 +79,7 @@ def stage_key(settings, dep_keys: dict) -> str:
 
 
 def file_sha256(path: Path) -> str:
+    """The SHA-256 hex digest of a file, read in 1 MiB blocks."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):

@@ -60,6 +60,7 @@ def purge_orphans() -> None:
 
 
 def scene():
+    """The current ``bpy`` scene (Blender must be importable: :func:`require_bpy`)."""
     return require_bpy().context.scene
 
 

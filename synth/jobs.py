@@ -77,6 +77,7 @@ def plan_shards(n: int, shard_size: int, only: list[int] | None = None) -> list[
 
 
 def sample_key(index: int) -> str:
+    """The webdataset key of sample ``index``: 8 digits, zero-padded."""
     return f"{index:08d}"
 
 
@@ -85,6 +86,7 @@ def _atomic_bytes(path: Path, data: bytes) -> None:
 
 
 def staging_dir(out, index: int) -> Path:
+    """``OUT/.partial/shard-NNNNNN``: where shard ``index`` is rendered before it is packed."""
     return Path(out) / ".partial" / f"shard-{index:06d}"
 
 

@@ -135,6 +135,8 @@ def sample_distractors(rng, cfg: SynthConfig, bbox) -> list[dict]:
 
 
 def sample_skin(rng, cfg: SynthConfig, scan: ScanAsset) -> dict:
+    """The skin of a sample: the scan's texture, a multiplicative RGB ``tint`` (3,) (tone times
+    hue shift), ``roughness`` and ``subsurface`` weight, from ``cfg.appearance``'s ranges."""
     a = cfg.appearance
     tint = _u(rng, a.skin_brightness) * np.clip(1.0 + rng.uniform(-a.skin_tint, a.skin_tint, 3), 0.0, 2.0)
     return {"texture": scan.texture, "tint": tint.tolist(), "roughness": _u(rng, a.skin_roughness),
