@@ -321,3 +321,13 @@ def test_modules_stay_small():
            for p in (REPO / d).rglob("*.py")
            if _lines(p) > MODULE_LINES}
     assert not big, f"modules over {MODULE_LINES} lines (split them at a seam): {big}"
+
+
+def test_public_functions_of_synth_and_pipeline_say_what_they_do():
+    """Every top-level public function and class of synth and pipeline has a docstring (foot and
+    reconstruct state shapes, frames and units in theirs)."""
+    import ast
+    bare = [f"{p.relative_to(REPO)}:{n.name}" for d in ("synth", "pipeline") for p in sorted((REPO / d).rglob("*.py"))
+            for n in ast.parse(p.read_text()).body
+            if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and not n.name.startswith("_") and not ast.get_docstring(n)]
+    assert not bare, bare
