@@ -30,10 +30,14 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from benchmarks.measurements import command, truth_of
 from benchmarks.poses import angle_deg
 from foot.config import from_cli
+from foot.geometry.metrics import evaluate
+from foot.io import mesh_io
+from foot.scene.folder import Scene
 from reconstruct.similarity import umeyama
 
 HELD_OUT_SCANS = ("scan_06", "scan_07")
@@ -83,8 +87,6 @@ def render_scene(cfg: UnseenConfig, spec: dict) -> Path:
                 f"sheet={spec['sheet']}", *floors)
     photos = scene / "photos"
     if not photos.is_dir():
-        from PIL import Image
-
         tmp = scene / "photos.tmp"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
@@ -111,9 +113,6 @@ def run_photos(cfg: UnseenConfig, spec: dict, scene: Path) -> tuple[Path, str | 
 
 def calibrated_chamfer(cfg: UnseenConfig, scene: Path, run: Path) -> float:
     """Chamfer (mean, mm) of the calibrated run: the photos run's predictions, true cameras."""
-    from foot.io import mesh_io
-    from foot.geometry.metrics import evaluate
-
     cal = run.parent / f"{run.name}_calibrated"
     mesh = cal / "recon" / cfg.method / "mesh.ply"
     if not mesh.is_file() or cfg.fresh:
@@ -146,10 +145,6 @@ def view_errors(got: dict, truth: dict) -> tuple[dict, dict, tuple]:
 
 def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     """One table row (see module doc)."""
-    from foot.io import mesh_io
-    from foot.geometry.metrics import evaluate
-    from foot.scene.folder import Scene
-
     scene = render_scene(cfg, spec)
     world = json.loads((scene / "scene.json").read_text())
     row = {**spec, "floor": world["floor"]["kind"], "world": Path(str(world["world"].get("path", "sky"))).stem}

@@ -37,10 +37,9 @@ def turned_photos(sizes: dict[str, tuple[int, int]]) -> tuple[list[str], str, st
     return (port, "portrait", "landscape") if len(port) < len(land) else (land, "landscape", "portrait")
 
 
-def orientation_warnings(rgb: Path, names: list[str]) -> list[str]:
-    """The warning lines (none or one) for the upright copies ``rgb/NAME.png`` of the photos,
-    whose copies framed against the majority are turned a quarter turn to its frame
-    (:func:`turn_to_majority`)."""
+def match_frames(rgb: Path, names: list[str]) -> list[str]:
+    """Turn the upright copies ``rgb/NAME.png`` framed against the majority a quarter turn to
+    its frame (:func:`turn_to_majority`); the warning lines saying so (none or one)."""
     turned, kind, other = turned_photos(frame_sizes(rgb, names))
     if not turned:
         return []

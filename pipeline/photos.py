@@ -158,11 +158,11 @@ def take_photos(photos: list[Path], rgb: Path, long_side: int) -> list[str]:
 
 def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) -> dict:
     """Run every step into the (staging) folder ``out``; the summary."""
-    from pipeline.orientation import foot_axes, orientation_warnings  # noqa: PLC0415
+    from pipeline.orientation import foot_axes, match_frames  # noqa: PLC0415
 
     t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
     names = take_photos(photos, out / "rgb", cfg.long_side)
-    warnings = orientation_warnings(out / "rgb", names)
+    warnings = match_frames(out / "rgb", names)
     for w in warnings:
         log(f"warning: {w}")
 

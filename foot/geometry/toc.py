@@ -119,8 +119,8 @@ def handedness(toc: np.ndarray, mask: np.ndarray, decoder: TocDecoder, max_pixel
     right foot's reverses it. At a foot pixel whose 4 neighbours are foot too, with T the
     template point of the TOC and n the template's outward normal there, the sign of
     ``(dT/du x dT/dv) . n`` (u along columns, v down rows) is negative for a left foot and
-    positive for a right one, whatever the camera, roll or mirror of the image frame does not
-    change (a mirrored photo shows the other foot and flips it too).
+    positive for a right one, from any camera and roll (a mirrored image shows the other foot,
+    and the sign flips with it).
 
     toc (H, W, 3) in [0, 1]^3; mask (H, W) bool foot pixels; decoder: the template's
     :class:`TocDecoder`. At most ``max_pixels`` pixels are decoded (a random subset, from

@@ -5,6 +5,7 @@ A reader never sees a half-written file, and a failed write leaves nothing behin
 from __future__ import annotations
 
 import errno
+import json
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,8 +32,6 @@ def write_text_atomic(path, text: str) -> Path:
 def read_json(path, what: str = "file"):
     """The JSON document at ``path``; a missing file is FileNotFoundError and bad JSON a
     ValueError, each one line naming ``what`` and the path."""
-    import json  # noqa: PLC0415
-
     path = Path(path)
     try:
         return json.loads(path.read_text())

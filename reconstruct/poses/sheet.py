@@ -146,14 +146,17 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
     colour = np.asarray(rgb, np.float32) / 255.0
     score = paper_score(rgb, cfg)
     lit = bright(score)
-    for level in (lit, brighter(score, lit)):
+
+    def among(level: np.ndarray) -> SheetSighting | None:
         # a predicted mask that spills onto the paper: paper-plain pixels are no foot
         on_foot = None if foot is None else foot & ~level
         for region in sheet_regions(score, level, cfg, on_foot):
             sighting = _sighting(white, colour, region, cfg, on_foot)
             if sighting is not None and sighting.seen >= 3:
                 return sighting
-    return None
+        return None
+
+    return among(lit) or among(brighter(score, lit))
 
 
 def _sighting(white: np.ndarray, colour: np.ndarray, region: np.ndarray, cfg: SheetConfig,
