@@ -7,10 +7,12 @@ Both are Object Index 0, so they occlude the foot but never label it (the paper'
 TOC and foot mask only on the template's surface).
 
 A leg spec is JSON-ready: ``{"centre" (3,), "axes" (3, 3) rows u, v, n (n = up the leg),
-"radii" (2,) m, "start" m (<= 0), "length" m, "flare", "trouser": null | {"start", "scale",
-"color" (3,), "roughness"}}``. World frame, metres. The shin axis is +Z of the rest pose
-carried by the cap's rotation; the cross-section turns from the cap's ellipse to a round
-calf (times ``flare``) over :data:`ROUND_M`; the tubes are closed at the top.
+"radii" (2,) m, "profile" (SEGMENTS,) (optional), "start" m (<= 0), "length" m, "flare",
+"trouser": null | {"start", "scale", "color" (3,), "roughness"}}``. World frame, metres. The
+shin axis is +Z of the rest pose carried by the cap's rotation; the first ring follows the
+scan's own section just below the cap (ellipse ``radii`` times ``profile`` per angle), then
+the section turns round (times ``flare`` at the top) over :data:`ROUND_M`; the tubes are
+closed at the top.
 """
 from __future__ import annotations
 
@@ -22,6 +24,11 @@ CAP_BAND = 0.01
 SEGMENTS, RINGS = 32, 8
 #: the tube starts this far below the cap plane (m) and this much narrower than the cap
 INSET_M, INSET_SCALE = 0.002, 0.96
+#: the leg's base section is the scan's section this far below the cap's centre (m, from, to):
+#: the cap itself is a thin strip of the template's cut, far narrower than the ankle
+SECTION_BAND_M = (0.002, 0.008)
+#: the first ring's reach per angle, as a multiple of the section's ellipse (min, max)
+PROFILE_RANGE = (0.8, 1.15)
 #: height over which the leg's section turns from the cap's ellipse to round, metres
 ROUND_M = 0.06
 
@@ -35,7 +42,8 @@ def _kabsch(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def cap_frame(world_verts: np.ndarray, rest_verts: np.ndarray, toc: np.ndarray):
     """The leg's frame on the posed cap: base centre (3,), axes (3, 3) rows u, v, n (n up
-    the shin), radii (2,), the start height (m, <= 0: below the cap's highest point the tube
+    the shin), radii (2,) of the scan's section just below the cap (:data:`SECTION_BAND_M`;
+    the ankle as wide as the foot there, so the skin runs on), the start height (m, <= 0: below the cap's highest point the tube
     runs inside the foot) and the cap's vertex ids.
 
     Args:
@@ -48,28 +56,51 @@ def cap_frame(world_verts: np.ndarray, rest_verts: np.ndarray, toc: np.ndarray):
         raise ValueError(f"the scan has no cap at its top ({len(ids)} vertices within {CAP_BAND} of TOC z max)")
     p, q = world_verts[ids], rest_verts[ids]
     n = _kabsch(q, p) @ np.array([0.0, 0.0, 1.0])
-    centre = p.mean(0)
-    flat = (p - centre) - np.outer((p - centre) @ n, n)
-    _, _, vt = np.linalg.svd(flat, full_matrices=False)
+    top = p.mean(0)
+    start = -float(((p - top) @ n).max()) - INSET_M
+    height = (world_verts - top) @ n
+    band = world_verts[(height <= -SECTION_BAND_M[0]) & (height >= -SECTION_BAND_M[1])]
+    if len(band) < 16:
+        band = p  # a scan cut without a section below the cap: the cap alone
+    flat = (band - top) - np.outer((band - top) @ n, n)
+    mid = (flat.min(0) + flat.max(0)) / 2  # the section's box centre, in the cap's plane
+    _, _, vt = np.linalg.svd(flat - flat.mean(0), full_matrices=False)
     u = vt[0] - (vt[0] @ n) * n
     u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    axes = np.stack([u, v, n])
-    radii = np.percentile(np.abs(flat @ axes[:2].T), 98, axis=0)
-    start = -float(((p - centre) @ n).max()) - INSET_M
-    return centre, axes, radii, start, ids
+    axes = np.stack([u, np.cross(n, u), n])
+    xy = (flat - mid) @ axes[:2].T
+    radii = np.percentile(np.abs(xy), 98, axis=0)
+    return top + mid, axes, radii, start, ids, section_profile(xy, radii)
+
+
+def section_profile(xy: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(SEGMENTS,) how far the section ``xy`` (N, 2) metres reaches out at each of the tube's
+    ring angles, as a multiple of the ellipse ``radii`` there (1 = on the ellipse; smoothed,
+    within :data:`PROFILE_RANGE`): the leg's first ring follows the foot's own outline."""
+    t = np.arctan2(xy[:, 1] / radii[1], xy[:, 0] / radii[0])
+    reach = np.hypot(xy[:, 0] / radii[0], xy[:, 1] / radii[1])
+    ang = 2 * np.pi * np.arange(SEGMENTS) / SEGMENTS
+    gap = np.abs((t[None, :] - ang[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    out = np.ones(SEGMENTS)
+    for j in range(SEGMENTS):
+        near = reach[gap[j] <= 1.5 * np.pi / SEGMENTS]
+        if len(near) >= 3:
+            out[j] = np.percentile(near, 95)
+    out = (np.roll(out, 1) + 2 * out + np.roll(out, -1)) / 4
+    return np.clip(out, *PROFILE_RANGE)
 
 
 def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float) -> dict:
     """A random leg spec (see module doc) on the posed scan's cap."""
-    centre, axes, radii, start, _ = cap_frame(*(np.asarray(x, float) for x in (world_verts, rest_verts, toc)))
+    centre, axes, radii, start, _, profile = cap_frame(*(np.asarray(x, float) for x in (world_verts, rest_verts, toc)))
     trouser = None
     if rng.random() < trouser_prob:
         dark = rng.uniform(0.02, 0.35)
         trouser = {"start": float(rng.uniform(0.03, 0.2)), "scale": float(rng.uniform(1.3, 1.9)),
                    "color": (dark * rng.uniform(0.6, 1.4, 3)).clip(0, 1).tolist(),
                    "roughness": float(rng.uniform(0.6, 1.0))}
-    return {"centre": centre.tolist(), "axes": axes.tolist(), "radii": radii.tolist(), "start": start,
+    return {"centre": centre.tolist(), "axes": axes.tolist(), "radii": radii.tolist(),
+            "profile": profile.round(4).tolist(), "start": start,
             "length": float(rng.uniform(*length)), "flare": float(rng.uniform(1.2, 1.6)),
             "trouser": trouser}
 
@@ -77,7 +108,7 @@ def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float) -
 def tube(centre, axes, radii_at, start: float, stop: float) -> tuple[np.ndarray, np.ndarray]:
     """An open elliptic tube along ``axes[2]`` from ``start`` to ``stop`` metres past ``centre``.
 
-    ``radii_at(h)`` gives the (2,) radii at height ``h``. Returns (RINGS * SEGMENTS + 1, 3)
+    ``radii_at(h)`` gives the radii at height ``h``: (2,), or (SEGMENTS, 2) per ring angle. Returns (RINGS * SEGMENTS + 1, 3)
     vertices (ring-major, then the top centre) and outward-wound (F, 3) faces, closed at
     the top, open at the bottom.
     """
@@ -86,8 +117,8 @@ def tube(centre, axes, radii_at, start: float, stop: float) -> tuple[np.ndarray,
     verts = []
     for h in np.linspace(start, stop, RINGS):
         r = radii_at(h)
-        verts.append(centre + h * axes[2] + np.outer(np.cos(ang) * r[0], axes[0])
-                     + np.outer(np.sin(ang) * r[1], axes[1]))
+        verts.append(centre + h * axes[2] + np.outer(np.cos(ang) * r[..., 0], axes[0])
+                     + np.outer(np.sin(ang) * r[..., 1], axes[1]))
     top = len(verts) * SEGMENTS
     verts.append((centre + stop * axes[2])[None])
     j = np.arange(SEGMENTS)
@@ -105,7 +136,8 @@ def leg_meshes(leg: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """``{"leg": (V, F)}`` plus ``"trouser"`` when the spec has one (world frame, metres)."""
     radii = np.asarray(leg["radii"], float) * INSET_SCALE
     L, flare = float(leg["length"]), float(leg["flare"])
-    round_r = np.full(2, np.sqrt(radii[0] * radii[1]))
+    radii = np.outer(leg.get("profile") or np.ones(SEGMENTS), radii)  # (SEGMENTS, 2)
+    round_r = np.full(2, np.sqrt(np.mean(radii[:, 0]) * np.mean(radii[:, 1])))
 
     def leg_radii(h):
         w = min(max(h, 0.0) / ROUND_M, 1.0)
@@ -131,7 +163,8 @@ def outside_leg(eye, leg: dict, clearance: float = CAMERA_CLEARANCE_M) -> np.nda
     eye = np.asarray(eye, dtype=np.float64).copy()
     centre, n = np.asarray(leg["centre"], float), np.asarray(leg["axes"], float)[2]
     tr = leg.get("trouser")
-    r_max = float(np.max(leg["radii"])) * float(leg["flare"]) * (float(tr["scale"]) if tr else 1.0)
+    reach = max(leg.get("profile") or [1.0])
+    r_max = float(np.max(leg["radii"])) * reach * float(leg["flare"]) * (float(tr["scale"]) if tr else 1.0)
     h = float(np.clip((eye - centre) @ n, float(leg["start"]), float(leg["length"])))
     foot_of = centre + h * n
     off = eye - foot_of

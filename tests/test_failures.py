@@ -204,7 +204,7 @@ def _damage(urls, n):
             p.write_bytes(b"")
         else:
             p.with_suffix(".json").unlink()
-    return [Path(u).name for u in urls[:n]]
+    return [str(Path(u)) for u in urls[:n]]
 
 
 def _train(tmp_path, **over):
@@ -224,6 +224,17 @@ def test_bad_shards_are_reported_and_recorded(tmp_path, caplog):
     assert any(bad[0] in r.getMessage() and "unreadable" in r.getMessage() for r in caplog.records)
     saved = json.loads((tmp_path / "run" / "metrics.json").read_text())          # strict JSON
     assert saved["metrics"]["bad_shards"] == bad == metrics["bad_shards"]
+
+
+def test_more_data_pools_folders_and_names_their_bad_shards(tmp_path, caplog):
+    from tests.helpers.shards import make_shards
+    first = make_shards(tmp_path / "shards", n_per_scan=4, samples_per_shard=2)
+    second = make_shards(tmp_path / "older", n_per_scan=2, samples_per_shard=2, seed=1)
+    bad = _damage(second, 1)
+    with caplog.at_level("WARNING"):
+        metrics = _train(tmp_path, more_data=[str(tmp_path / "older")])
+    assert metrics["bad_shards"] == bad and "older" in bad[0]
+    assert metrics["train_shards"] == len(first) + len(second) - 1
 
 
 def test_too_many_bad_shards_stop_before_training(tmp_path):

@@ -348,3 +348,29 @@ def test_views_as_people_take_them(scans):
     assert abs(share["standing"] - 0.3) < 0.06 and abs(share["away"] - 0.2) < 0.06
     with pytest.raises(ValueError, match="standing_prob"):
         from_dict(CameraShell, {"standing_prob": 1.5})
+
+
+def test_leg_starts_as_wide_as_the_ankle_below_the_cap():
+    """The cap is a thin strip of the template's cut; the leg's first ring follows the scan's
+    section just below it (a rounded-rectangle ankle 90 x 58 mm here), so no step shows."""
+    from synth.leg import SEGMENTS, cap_frame, leg_meshes
+
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    ring = np.stack([0.045 * np.sign(np.cos(t)) * np.abs(np.cos(t)) ** 0.6,
+                     0.029 * np.sign(np.sin(t)) * np.abs(np.sin(t)) ** 0.6], 1)
+    rings = [np.c_[ring * (1 + 0.3 * (0.14 - z)), np.full(len(t), z)] for z in np.linspace(0.10, 0.14, 21)]
+    strip = np.c_[np.linspace(-0.04, 0.04, 20), np.zeros(20), np.full(20, 0.1405)]  # the narrow cap
+    verts = np.concatenate(rings + [strip])
+    toc = np.c_[np.zeros((len(verts), 2)), (verts[:, 2] - 0.10) / 0.0405]
+    centre, axes, radii, start, ids, profile = cap_frame(verts, verts, toc)
+    assert len(ids) == 20 and profile.shape == (SEGMENTS,)
+    assert 0.040 < radii[0] < 0.05 and 0.025 < radii[1] < 0.033  # the ankle's, not the strip's
+    leg = {"centre": centre.tolist(), "axes": axes.tolist(), "radii": radii.tolist(), "profile": profile.tolist(),
+           "start": start, "length": 0.3, "flare": 1.3, "trouser": None}
+    first = leg_meshes(leg)["leg"][0][:SEGMENTS] - centre
+    got = np.hypot(*(first @ axes[:2].T).T)
+    ang = np.arctan2(*(first @ axes[:2].T).T[::-1])
+    below = rings[-3][:, :2] - centre[:2]  # the section 4 mm below the cap
+    want = np.array([np.hypot(*below[np.argmin(np.abs((np.arctan2(below[:, 1], below[:, 0]) - a + np.pi)
+                                                      % (2 * np.pi) - np.pi))]) for a in ang])
+    assert np.all(np.abs(got / want - 1) < 0.12), np.round(got / want, 2)

@@ -130,7 +130,8 @@ class OptimizerConfig:
 class TrainConfig:
     """One training run.
 
-    data: folder of ``shard-*.tar``; val_data: an optional second folder read for validation
+    data: folder of ``shard-*.tar``; more_data: further folders trained on with it (their
+    shards are pooled with data's, e.g. an older render beside a new one); val_data: an optional second folder read for validation
     only (e.g. held-out scans rendered apart; val_scans then defaults to all of its scans,
     and they are never trained on); out: run folder (``last.ckpt``, ``tb/``, ``grids/``,
     ``metrics.json``). steps: optimiser steps (per process); epochs, when set, overrides steps
@@ -151,6 +152,7 @@ class TrainConfig:
     (0.43 CPU-s/step with the loader): at equal CPU they beat 192x256 (train/README.md).
     """
     data: str = "data/shards"
+    more_data: tuple[str, ...] = ()
     val_data: Optional[str] = None
     out: str = "runs/train"
     steps: int = 2000

@@ -56,19 +56,25 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
         return tuple(cfg.toc_box_fallback_m)
 
 
+def train_folders(cfg: TrainConfig) -> list[str]:
+    """The folders of training shards: ``cfg.data`` then each of ``cfg.more_data``."""
+    return [cfg.data, *cfg.more_data]
+
+
 def bad_shards(cfg: TrainConfig, good: list[str]) -> list[str]:
-    """Names of the shard tars in ``cfg.data`` that are not among the readable ``good`` (no
-    index, truncated, empty); ValueError when they are more than ``cfg.max_bad_fraction``."""
+    """Paths of the shard tars in the training folders that are not among the readable ``good``
+    (no index, truncated, empty); ValueError when they are more than ``cfg.max_bad_fraction``."""
     from foot.io.shards import shard_tars
 
-    names = {Path(u).name for u in good}
-    bad = [t for t in shard_tars(cfg.data) if t not in names]
+    good_set = {str(Path(u)) for u in good}
+    bad = [str(Path(f) / t) for f in train_folders(cfg) for t in shard_tars(f) if str(Path(f) / t) not in good_set]
     total = len(good) + len(bad)
+    where = ", ".join(train_folders(cfg))
     if bad:
-        log.warning("%d of %d shards in %s are unreadable and left out: %s", len(bad), total, cfg.data,
+        log.warning("%d of %d shards in %s are unreadable and left out: %s", len(bad), total, where,
                     ", ".join(bad[:10]) + (" ..." if len(bad) > 10 else ""))
     if total and len(bad) / total > cfg.max_bad_fraction:
-        raise ValueError(f"{len(bad)} of {total} shards in {cfg.data} are unreadable ({', '.join(bad[:5])}), "
+        raise ValueError(f"{len(bad)} of {total} shards in {where} are unreadable ({', '.join(bad[:5])}), "
                          f"more than max_bad_fraction={cfg.max_bad_fraction}")
     return bad
 
@@ -85,7 +91,7 @@ def finite_json(x):
 
 
 #: settings a resumed run must share with its checkpoint (data order, sizes, schedule, losses)
-RESUME_KEYS = ("data", "steps", "epochs", "width", "height", "batch_size", "seed", "shuffle_buffer",
+RESUME_KEYS = ("data", "more_data", "steps", "epochs", "width", "height", "batch_size", "seed", "shuffle_buffer",
                "val_scans", "aug", "loss", "optim", "init")
 
 
@@ -98,9 +104,12 @@ def changed_settings(saved: dict, now: dict) -> list[str]:
 
 def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], list[str], frozenset, int]:
     """Training shard urls, validation shard urls, held-out scans and the number of steps."""
-    urls = shard_urls(cfg.data)
-    if not urls:
-        raise FileNotFoundError(f"no complete shards (shard-*.tar + index) in {cfg.data}")
+    urls = []
+    for folder in train_folders(cfg):
+        found = shard_urls(folder)
+        if not found:
+            raise FileNotFoundError(f"no complete shards (shard-*.tar + index) in {folder}")
+        urls += found
     counts = list_scans(urls)
     if cfg.val_data:
         val_urls = shard_urls(cfg.val_data)
@@ -216,7 +225,7 @@ class Run:
             m.update(step=self.step, samples_seen=self.step * self.cfg.batch_size * self.d.world,
                      train_s=self.train_s, cpu_cores=os.cpu_count(),
                      toc_box_m=list(self.box), val_scans=sorted(self.val_scans),
-                     train_skipped=self.skipped, bad_shards=self.bad_shards)
+                     train_skipped=self.skipped, bad_shards=self.bad_shards, train_shards=len(self.urls))
             self.metrics = m = finite_json(m)
             write_json_atomic(self.out / "metrics.json", {"metrics": m, "config": to_dict(self.cfg)}, default=float)
             with open(self.out / "metrics.jsonl", "a") as f:
