@@ -235,6 +235,12 @@ class PoseConfig:
     uncertain than this (one sigma, mm; three sides seen head-on) is left out. Lower keeps
     only sharper cameras, but a reconstruction needs the views more than their last
     millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
+    sheet_cue_margin: float = 0.25
+    """A photo that shows three of the sheet's sides fits it turned by a quarter (long sides
+    for short) as well as upright; the foot's heel-to-toe direction decides. When the best
+    turn beats the best quarter-turned one by less than this (difference of the cosines
+    between the foot's direction and the sheet's +X), the photo is left out rather than risk
+    a camera turned 90 deg (photos_unseen: two views of 53 had been)."""
     side_min_prob: float = 0.7
     """A source of the side (reconstruct.poses.side: first the TOC maps' orientation, the share of
     foot pixels of all photos voting left, then the predictor's footedness head, the

@@ -113,3 +113,43 @@ def test_a_photo_from_behind_is_turned_by_the_heel_it_sees():
         got = {c.name: c for c in sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams),
                                                 max_std_mm=1e9).cameras}  # it shows three sides only
         assert abs(rotation_deg(got[cams[4].name].R, cams[4].R) - want) < 0.6
+
+
+def test_a_side_photo_whose_cue_cannot_tell_quarter_turns_is_left_out():
+    """Photo 6 stands at the foot's side (-Y), shows three sides, and knows only the mean
+    TOC x it sees: that cue favours no turn of the sheet, so it is left out rather than
+    turned by a quarter (long sides taken for short); with both ends of the foot it is posed."""
+    rng = np.random.default_rng(5)
+    cams, sizes, sights, headings = cameras_and_inputs(rng, sheet=PAPER["letter"])
+    side = headings[6]
+    headings[6] = FootCue(None, 0.66)
+    got = sheet_cameras(sizes, sights, headings, PAPER["letter"], [520.0] * len(cams), max_std_mm=1e9)
+    assert cams[6].name in got.unposed
+    assert all(rotation_deg(c.R, cams[int(c.name)].R) < 0.6 for c in got.cameras)
+    headings[6] = side
+    got = sheet_cameras(sizes, sights, headings, PAPER["letter"], [520.0] * len(cams), max_std_mm=1e9)
+    assert cams[6].name not in got.unposed
+
+
+def test_heel_and_toe_from_the_way_toc_x_grows_when_the_heel_is_hidden():
+    """No pixel with TOC x < 0.3 (the heel behind the leg): the two points lie along the
+    image direction in which TOC x grows; a mask without such a trend gives None."""
+    from foot.geometry.camera import Camera, intrinsics
+    from reconstruct.poses.reference import heel_and_toe
+    from reconstruct.views import View
+
+    h, w = 60, 80
+    v, u = np.mgrid[0:h, 0:w] + 0.5
+    mask = (np.abs(u - 40) < 30) & (np.abs(v - 30) < 10)
+    toc = np.zeros((h, w, 3))
+    toc[..., 0] = 0.35 + 0.6 * (70 - u) / 60  # grows to the left: toes on the left
+    cam = Camera(K=intrinsics(80.0, w, h), R=np.eye(3), t=np.zeros(3), width=w, height=h, name="0000")
+    heel, toe = heel_and_toe(View(cam, mask, toc, np.zeros((h, w, 3))))
+    d = (toe - heel) / np.linalg.norm(toe - heel)
+    assert d @ [-1.0, 0.0] > 0.99 and np.all(mask[int(heel[1]), int(heel[0])])
+    toc[..., 0] = 0.5 + 0.1 * rng_noise(h, w)
+    assert heel_and_toe(View(cam, mask, toc, np.zeros((h, w, 3)))) is None
+
+
+def rng_noise(h, w):
+    return np.random.default_rng(0).uniform(-1, 1, (h, w))

@@ -77,15 +77,29 @@ def _foot_mask(view: View, shape: tuple[int, int]) -> np.ndarray:
     return view.mask[rows.astype(int)[:, None], cols.astype(int)[None, :]] > 0
 
 
-def heel_and_toe(view: View) -> tuple[np.ndarray, np.ndarray] | None:
-    """Image centroids (pixels) of the view's heel (TOC x < 0.3) and toes (TOC x > 0.7)."""
+def heel_and_toe(view: View, min_fit: float = 0.5) -> tuple[np.ndarray, np.ndarray] | None:
+    """Image points (pixels) of the view's heel and toes: the centroids of TOC x < 0.3 and
+    x > 0.7 when both are seen, else two points on the foot along the image direction in
+    which TOC x grows (a plane fitted to TOC x over the foot's pixels, when it explains at
+    least ``min_fit`` of x's variance: a foot seen from the side with its heel behind the
+    leg); None when neither tells."""
     rows, cols = np.nonzero(view.mask)
     x = view.toc[rows, cols, 0]
-    heel, toe = x < 0.3, x > 0.7
-    if heel.sum() < 10 or toe.sum() < 10:
-        return None
     uv = np.stack([cols, rows], 1) + 0.5
-    return uv[heel].mean(0), uv[toe].mean(0)
+    heel, toe = x < 0.3, x > 0.7
+    if heel.sum() >= 10 and toe.sum() >= 10:
+        return uv[heel].mean(0), uv[toe].mean(0)
+    if len(x) < 30:
+        return None
+    A = np.c_[uv - uv.mean(0), np.ones(len(x))]
+    coef, *_ = np.linalg.lstsq(A, x, rcond=None)
+    fitted = 1.0 - np.var(x - A @ coef) / max(np.var(x), 1e-12)
+    g = coef[:2]
+    if fitted < min_fit or np.linalg.norm(g) < 1e-9:
+        return None
+    g = g / np.linalg.norm(g)
+    reach = float(np.std((uv - uv.mean(0)) @ g))
+    return uv.mean(0) - reach * g, uv.mean(0) + reach * g
 
 
 def foot_cue(view: View, min_lean: float = 0.15):
@@ -147,7 +161,7 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     try:
         if isinstance(target, Sheet):
             posed = sheet_cameras(sizes, detections, [foot_cue(v) for v in views], target, focal,
-                                  max_std_mm=cfg.sheet_max_std_mm)
+                                  max_std_mm=cfg.sheet_max_std_mm, cue_margin=cfg.sheet_cue_margin)
         else:
             posed = board_cameras(sizes, detections, target, focal, cfg.board_min_markers)
     except BoardError as e:

@@ -56,7 +56,8 @@ class FootCue:
 def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighting | None],
                   cues: list[FootCue | None], sheet: Sheet, focal_px: list[float],
                   max_rms_px: float = 2.0, side_px: float = 2.0,
-                  max_std_mm: float = PoseConfig.sheet_max_std_mm) -> BoardCameras:
+                  max_std_mm: float = PoseConfig.sheet_max_std_mm,
+                  cue_margin: float = PoseConfig.sheet_cue_margin) -> BoardCameras:
     """Every view's camera (sheet frame: metres, sheet at Z = 0) from the sheet's edges.
 
     ``sizes``: (name, width, height) per view; ``sightings``: per view, the sheet
@@ -67,7 +68,8 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     as distortion-free. ``side_px``: a side whose points lie farther than this from its
     fitted line (median) is dropped; ``max_std_mm``: a view whose camera centre the fit
     leaves more uncertain than this (one sigma, from the residuals and the Jacobian: three
-    sides seen nearly head-on pin a camera down poorly) is left out.
+    sides seen nearly head-on pin a camera down poorly) is left out; ``cue_margin``: see
+    :attr:`reconstruct.config.PoseConfig.sheet_cue_margin`.
 
     Raises:
         BoardError: fewer than two views show three sides that fit one geometry.
@@ -81,10 +83,10 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     sq_err, n_pts = 0.0, 0
     for (w, h), group in _by_size(sizes, use).items():
         f = _start_focal([sightings[k] for k in group], w, h, float(np.median([focal_px[k] for k in group])))
-        edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, max_rms_px)
+        edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         if len(poses) >= 2:  # the focal length refined on all views, then every view turned again with it
             f, _ = _fit(f, list(poses.values()), list(edges.values()), corners, w, h)
-            edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, max_rms_px)
+            edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
                               (max_rms_px, side_px, 1e-3 * max_std_mm))
         if len(group) < 2:
@@ -147,11 +149,12 @@ def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: i
 
 
 def _orient_all(f: float, group: list[int], sightings: list, cues: list, corners: np.ndarray, w: int, h: int,
-                max_px: float) -> tuple[dict, dict]:
-    """:func:`_orient` every view of ``group``: ({view: edges}, {view: pose}) of those it turns."""
+                limits: tuple[float, float]) -> tuple[dict, dict]:
+    """:func:`_orient` every view of ``group`` (``limits``: its max_px and margin): ({view:
+    edges}, {view: pose}) of those it turns."""
     edges, poses = {}, {}
     for k in group:
-        oriented = _orient(f, sightings[k], cues[k], corners, w, h, max_px)
+        oriented = _orient(f, sightings[k], cues[k], corners, w, h, *limits)
         if oriented is not None:
             edges[k], poses[k] = oriented
     return edges, poses
@@ -177,12 +180,15 @@ def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> f
 
 
 def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray, w: int, h: int,
-            max_px: float):
+            max_px: float, margin: float = PoseConfig.sheet_cue_margin):
     """(edges, pose) of one view with the focal length held: every cyclic order of its
     sides is fitted (IPPE on its corners, then its edges). With four sides seen the long
     and short ones go where they fit best (median residual) and, of the two turns that fit
     alike (a rectangle turned by 180 deg), the one that puts the toes towards +X is kept;
-    three sides fit any order, so the toes alone decide. No side is dropped here: the focal
+    with three the orders of one parity may fit clearly better (:func:`_fitting_parity`),
+    and the toes must then agree (else None); when the fit cannot tell, the toes alone
+    decide, and a view whose cue favours its best order over the best quarter-turned one by
+    less than ``margin`` (of the cosine :meth:`FootCue.toward_x`) is not turned at all (None). No side is dropped here: the focal
     length is not refined yet (:func:`_fit_group` drops them). None when no order fits
     within ``max_px`` (median)."""
     import cv2  # noqa: PLC0415
@@ -203,11 +209,28 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
     if not tries:
         return None
     tries.sort(key=lambda t: t[0])
-    if sighting.seen == 4:
-        tries = [t for t in tries if t[1] % 2 == tries[0][1] % 2]
+    fits = _fitting_parity(tries, sighting.seen == 4)
     toward = [cue.toward_x(f, t[3], w, h) for t in tries]
-    _, _, edges, pose = tries[int(np.argmax(toward))]
+    best = int(np.argmax(toward))
+    turned = [c for t, c in zip(tries, toward) if t[1] % 2 != tries[best][1] % 2]
+    if fits is not None and tries[best][1] % 2 != fits:
+        return None  # the sides' fit and the foot disagree on the quarter turn: left out
+    if fits is None and turned and toward[best] - max(turned) < margin:
+        return None  # the foot does not tell the quarter turns apart: left out
+    _, _, edges, pose = tries[best]
     return edges, pose
+
+
+def _fitting_parity(tries: list, four_sides: bool, ratio: float = 1.5) -> int | None:
+    """The parity (0 or 1) of the cyclic orders whose fit tells the long sides from the
+    short: with four sides the better one; with three, only when the other parity fits at
+    least ``ratio`` times worse (median residual; perspective shows the aspect); else None.
+    ``tries``: (spread, order, ...) sorted by spread."""
+    first = tries[0][1] % 2
+    other = [t[0] for t in tries if t[1] % 2 != first]
+    if four_sides or not other or other[0] >= ratio * max(tries[0][0], 1e-9):
+        return first
+    return None
 
 
 def _fit(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True):
