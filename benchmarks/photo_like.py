@@ -6,7 +6,8 @@ Renders (once, then reused) the held-out scans scan_06 and scan_07 with the held
 photos (``make textures``: cache/textures/heldout; never trained on), run seeds no training
 set uses, the camera anywhere a person holds a phone (roll over the whole circle, standing
 views, 25-55 cm, no foot framing), a bare or clothed leg up past the frame, HDRI or sky
-light with extra lamps, at 480x640 and at a 3:4 phone frame of 768x1024. Each checkpoint is
+light with extra lamps, at 480x640 and at a 3:4 phone frame of 768x1024; and a set at
+480x640 with an A4 or Letter sheet under the foot (the photos command's scenes). Each checkpoint is
 scored with each number of test-time turns on every image at its full size (mask IoU, TOC
 and normal errors, sigma coverage, footedness from the network's head and from the
 predicted TOC map's orientation, :func:`foot.geometry.toc.handedness`), plus the quarter-turn spread of mask IoU per
@@ -47,7 +48,10 @@ class PhotoBenchArgs:
     size (the next sizes take seed + 1, ...; training sets use seeds below 1000);
     data: where the renders are kept; textures: held-out floor photos; out: results;
     spread: also measure the plain network's quarter-turn spread (4 more passes per image);
-    grid_rows: images in each picture grid; upright: shard folders scored apart, as a second
+    grid_rows: images in each picture grid; sheet_n, sheet_seed: a set of ``sheet_n``
+    photo-like renders at the first size with a sheet of paper under the foot in every one
+    (what the photos command meets; 0 = none); only: names of the sets to score (empty =
+    all: "photo-like", "on a sheet" and each upright folder's name); upright: shard folders scored apart, as a further
     set (e.g. the upright held-out renders of the README's full-frame numbers; missing ones
     are skipped)."""
     ckpts: tuple[str, ...] = ("models/foot_predictor.ckpt",)
@@ -60,11 +64,15 @@ class PhotoBenchArgs:
     out: str = "outputs/bench/photo_like"
     spread: bool = True
     grid_rows: int = 6
+    sheet_n: int = 32
+    sheet_seed: int = 9200
+    only: tuple[str, ...] = ()
     upright: tuple[str, ...] = ("data/heldout640_old",)
 
 
-def render(folder: Path, size: tuple[int, int], n: int, seed: int, textures: str) -> None:
-    """Held-out photo-like shards of ``n`` samples at ``size`` in ``folder`` (kept when done)."""
+def render(folder: Path, size: tuple[int, int], n: int, seed: int, textures: str, sheet: float = 0.0) -> None:
+    """Held-out photo-like shards of ``n`` samples at ``size`` in ``folder`` (kept when done),
+    a sheet of paper under the foot with probability ``sheet``."""
     if (folder / "dataset.json").is_file() and list(folder.glob("shard-*.tar")):
         return
     w, h = size
@@ -72,7 +80,7 @@ def render(folder: Path, size: tuple[int, int], n: int, seed: int, textures: str
            f"width={w}", f"height={h}", "spp=2", f"seed={seed}", f"scan_ids=[{','.join(HELD_OUT_SCANS)}]",
            f"texture_dir={textures}", "camera.framing=null", "camera.views_per_scene=2",
            "appearance.photo_floor_prob=1.0", "appearance.leg_prob=1.0", "appearance.trouser_prob=0.3",
-           "workers=0"]
+           f"appearance.sheet_prob={sheet}", "workers=0"]
     print("rendering:", " ".join(cmd[1:]), flush=True)
     subprocess.run(cmd, check=True)
 
@@ -168,9 +176,19 @@ def main(argv: list[str] | None = None) -> None:
              "in 1 / 2 sigma | side right (head) | side right (TOC orientation) | quarter-turn IoU spread (median) | "
              "s / image |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    sets = {"photo-like": folders, **{Path(f).name: [Path(f)] for f in args.upright if Path(f).is_dir()}}
+    sets = {"photo-like": folders}
+    if args.sheet_n:
+        sheet = Path(args.data) / f"sheet_{args.sizes[0][0]}x{args.sizes[0][1]}"
+        render(sheet, tuple(args.sizes[0]), args.sheet_n, args.sheet_seed, args.textures, sheet=1.0)
+        sets["on a sheet"] = [sheet]
+    sets = {**sets, **{Path(f).name: [Path(f)] for f in args.upright if Path(f).is_dir()}}
+    unknown = sorted(set(args.only) - set(sets))
+    if unknown:
+        raise ValueError(f"only={list(args.only)}: no set {unknown}; the sets are {sorted(sets)}")
     results = []
     for set_name, set_folders in sets.items():
+        if args.only and set_name not in args.only:
+            continue
         for ck in args.ckpts:
             for setting in args.turns:
                 turns, mode = (str(setting).split() + ["fuse"])[:2]
