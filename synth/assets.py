@@ -5,10 +5,16 @@ folder and the reason, before anything is rendered or written.
 """
 from __future__ import annotations
 
+import importlib.util
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
+
+from foot.io.exr import read_exr
+from foot.model.skeleton import POSE_LIMITS
 
 HDRI_SUFFIXES = (".hdr", ".exr")
 TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
@@ -59,7 +65,7 @@ class ScanAsset:
 def load_scan(folder) -> ScanAsset:
     """Read a scan folder (OBJ + texture via :func:`foot.standins.scans.load_scan`, ``baked.npz`` via
     :func:`foot.standins.scans.load_baked`) and check that they agree; errors name the folder."""
-    from foot.standins import scans as fs  # noqa: PLC0415
+    from foot.standins import scans as fs  # noqa: PLC0415 - lazy: pulls in torch, slow --help
 
     folder = Path(folder)
     try:
@@ -88,8 +94,6 @@ def load_scan(folder) -> ScanAsset:
     names = tuple(str(n) for n in baked.get("bone_names", [f"bone{b}" for b in range(B)]))
     limits = baked.get("pose_limits")
     if limits is None:
-        from foot.model.skeleton import POSE_LIMITS  # noqa: PLC0415
-
         limits = POSE_LIMITS
     fit = baked.get("fit", {})
     side = str(fit.get("side") or scan.side or "right")
@@ -107,8 +111,6 @@ def load_scan(folder) -> ScanAsset:
 
 def check_image(path: Path, what: str = "texture") -> None:
     """Raise ValueError naming ``path`` unless Pillow can decode it."""
-    from PIL import Image  # noqa: PLC0415
-
     try:
         with Image.open(path) as im:
             im.load()
@@ -125,7 +127,6 @@ def check_hdri(path: Path) -> None:
         if not (head.startswith(b"#?RADIANCE") or head.startswith(b"#?RGBE")) or path.stat().st_size < 128:
             raise ValueError(f"HDRI {path} is not a Radiance HDR file (bad header or truncated)")
         return
-    from foot.io.exr import read_exr  # noqa: PLC0415
 
     try:
         ch = read_exr(path)
@@ -173,8 +174,6 @@ SKY = "sky"
 
 def _package_dir(name: str) -> Path:
     """Where an installed package lives (found without importing it)."""
-    import importlib.util  # noqa: PLC0415
-
     spec = importlib.util.find_spec(name)
     if spec is None or not spec.submodule_search_locations:
         raise FileNotFoundError(f"package {name} is not installed (make setup installs it)")
@@ -211,7 +210,7 @@ def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str
     """Scan folders to render: a folder of scan folders, or (``scans=None``) the built-in
     stand-ins from :func:`foot.standins.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id."""
     if scans is None:
-        from foot.standins.scans import ensure_scans  # noqa: PLC0415
+        from foot.standins.scans import ensure_scans  # noqa: PLC0415 - lazy: pulls in torch, slow --help
 
         infos = ensure_scans(cache_dir) if cache_dir is not None else ensure_scans()
         folders = sorted(str(_info_folder(i)) for i in infos)
@@ -237,8 +236,6 @@ def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str
 
 def resolve_path(p) -> str | None:
     """``~`` expanded absolute path as str; None/"" stay None."""
-    import os  # noqa: PLC0415
-
     return None if p in (None, "") else str(Path(os.path.expanduser(str(p))).resolve())
 
 

@@ -5,9 +5,10 @@ the renderer's own hyperparameters (:mod:`synth.config`). Distances are metres, 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Optional
 
+from foot.config import to_dict
 from synth.config import Appearance, CameraShell, CyclesSettings, LABEL_MODES, RenderSettings
 
 
@@ -52,8 +53,6 @@ class RenderCommand:
 
     def render_settings(self) -> RenderSettings:
         """The :class:`RenderSettings` of the ``render`` group and the top-level render keys."""
-        from dataclasses import asdict  # noqa: PLC0415
-
         return RenderSettings(**asdict(self.render), **{k: getattr(self, k) for k in TOP_LEVEL_RENDER_KEYS})
 
 
@@ -139,6 +138,4 @@ class SceneConfig(RenderCommand):
 def cli_defaults(camera: bool = True) -> dict:
     """Every default of ``synth.dataset`` (``camera=True``: :class:`DatasetConfig`) or
     ``synth.scene`` (:class:`SceneConfig`) as a plain dict."""
-    from foot.config import to_dict  # noqa: PLC0415
-
     return to_dict(DatasetConfig() if camera else SceneConfig())

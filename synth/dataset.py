@@ -15,14 +15,26 @@ refused (it would mix two datasets).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import OmegaConf
 
-from synth.assets import resolve_path as _path
+from foot.config import from_dict, to_dict
+from foot.config_hydra import hydra_main
+from foot.errors import cli_errors
 from foot.io.atomic import check_writable, write_json_atomic
+from synth.assets import load_scan, scan_folders, world_and_floor_files
+from synth.assets import resolve_path as _path
+from synth.blender import require_bpy  # no bpy at import: require_bpy imports it when called
+from synth.command_config import DatasetConfig
+from synth.config import SynthConfig
+from synth.jobs import ShardJob, plan_shards, run_pool
 
 CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retries", "reset_every")
 
@@ -30,9 +42,6 @@ CONFIG_KEYS_THAT_MAY_CHANGE = ("workers", "shards", "device", "threads", "retrie
 def dataset_config(cfg):
     """The :class:`synth.command_config.DatasetConfig` of a config mapping (an omegaconf node or a
     dict; ValueError naming a bad key)."""
-    from foot.config import from_dict  # noqa: PLC0415
-    from synth.command_config import DatasetConfig  # noqa: PLC0415
-
     if OmegaConf.is_config(cfg):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     return from_dict(DatasetConfig, cfg)
@@ -40,9 +49,6 @@ def dataset_config(cfg):
 
 def synth_config(cfg) -> dict:
     """The ``SynthConfig`` dict of a hydra config (validated; raises on impossible ranges)."""
-    from foot.config import to_dict  # noqa: PLC0415
-    from synth.config import SynthConfig  # noqa: PLC0415
-
     dc = dataset_config(cfg)
     sc = SynthConfig(camera=dc.camera, appearance=dc.appearance, render=dc.render_settings())
     sc.validate()
@@ -59,8 +65,6 @@ def _as_list(x):
 
 def gather_inputs(cfg) -> tuple[list[str], list[str], list[str]]:
     """Scan folders, HDRI files, texture files; every folder/file is validated here."""
-    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
-
     scans = scan_folders(_path(cfg.scans), _path(cfg.cache_dir), _as_list(cfg.scan_ids), _as_list(cfg.exclude))
     for f in scans:  # fail before rendering anything
         load_scan(f)
@@ -81,9 +85,7 @@ def _check_dataset_record(out: Path, record: dict) -> None:
 
 def versions() -> dict:
     """Versions recorded in every label (bpy is read from its package metadata, not imported)."""
-    from importlib.metadata import PackageNotFoundError, version  # noqa: PLC0415
-
-    from synth.spec import SPEC_VERSION  # noqa: PLC0415
+    from synth.spec import SPEC_VERSION  # noqa: PLC0415 - lazy: pulls in torch (foot.standins), slow --help
 
     out = {"synth_spec": SPEC_VERSION}
     for pkg in ("bpy", "numpy", "OpenEXR"):
@@ -96,10 +98,6 @@ def versions() -> dict:
 
 def build_jobs(cfg) -> tuple[list, int, dict]:
     """Shard jobs of a config, the sample count they cover and the dataset record."""
-    import hashlib  # noqa: PLC0415
-
-    from synth.jobs import ShardJob, plan_shards  # noqa: PLC0415
-
     sconf = synth_config(cfg)  # validates the whole config first
     if int(cfg.workers) > 1 and int(cfg.threads) == 0:  # share the cores, do not oversubscribe
         sconf["render"]["threads"] = max(1, (os.cpu_count() or 1) // int(cfg.workers))
@@ -125,11 +123,7 @@ def run(cfg, in_process: bool = False) -> dict:
     ``in_process`` renders in this process whatever ``workers`` says (a launcher job is
     already its own process).
     """
-    from synth.jobs import run_pool  # noqa: PLC0415
-
     if in_process or int(cfg.workers) <= 0:  # load Blender before any mesh library (Embree clash)
-        from synth.blender import require_bpy  # noqa: PLC0415
-
         require_bpy()
     out = Path(_path(cfg.out))
     check_writable(out)  # before the stand-in scans are made or anything renders
@@ -143,13 +137,6 @@ def run(cfg, in_process: bool = False) -> dict:
 
 def task(config: dict) -> None:
     """One hydra job: render (a cluster job renders in its own process)."""
-    from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
-    from hydra.types import RunMode  # noqa: PLC0415
-
-    from foot.errors import cli_errors  # noqa: PLC0415
-
-    from foot.config import to_dict  # noqa: PLC0415
-
     with cli_errors(RuntimeError):
         cfg = OmegaConf.create(to_dict(dataset_config(config)))  # the resolved DatasetConfig tree
         summary = run(cfg, in_process=HydraConfig.get().mode == RunMode.MULTIRUN)
@@ -159,9 +146,6 @@ def task(config: dict) -> None:
 
 def main() -> None:
     """``conf/dataset.yaml`` (hydra's settings) over :class:`synth.command_config.DatasetConfig`."""
-    from foot.config_hydra import hydra_main  # noqa: PLC0415
-    from synth.command_config import DatasetConfig  # noqa: PLC0415
-
     hydra_main("dataset", DatasetConfig, task, check=dataset_config)
 
 

@@ -17,6 +17,7 @@ is listed complete only once its tar and index agree.
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import queue as queue_mod
 import shutil
 import time
@@ -24,10 +25,17 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm import tqdm
+
+from foot.children import die_with_parent, stop_on_signals
+from foot.config import from_dict
 from foot.io.exr import encode_maps
 from foot.io.shards import complete_shards, dumps_label, write_shard
 from foot.io.atomic import write_bytes_atomic
+from synth.assets import load_scan
+from synth.blender import require_bpy  # no bpy at import: require_bpy imports it when called
 from synth.command_config import DatasetConfig
+from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
 
@@ -109,15 +117,13 @@ class LazyRenderer:
         self._scans: dict = {}
 
     def scan(self, folder: str):
-        from synth.assets import load_scan  # noqa: PLC0415
-
         if folder not in self._scans:
             self._scans[folder] = load_scan(folder)
         return self._scans[folder]
 
     def render(self, spec: dict):
         if self._renderer is None:
-            from synth.render import Renderer  # noqa: PLC0415 - imports bpy, in the worker
+            from synth.render import Renderer  # noqa: PLC0415 - Blender-only, loaded in the worker after bpy
 
             self._renderer = Renderer(labels=self.labels, reset_every=self.reset_every)
             self._renderer._scans = self._scans
@@ -169,7 +175,7 @@ def _tick(progress, k: int) -> None:
 
 
 def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> bool:
-    from synth.spec import sample_spec  # noqa: PLC0415
+    from synth.spec import sample_spec  # noqa: PLC0415 - lazy: pulls in torch (foot.standins), slow --help
 
     cfg, scans, hdris, textures = _job_inputs(job, renderer)
     spec = sample_spec(cfg, scans, hdris, textures, job.seed, idx)
@@ -195,10 +201,6 @@ def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> 
 
 def _job_inputs(job: ShardJob, renderer):
     """Config and loaded scans of a job (scans cached on the renderer when it has a cache)."""
-    from synth.assets import load_scan  # noqa: PLC0415
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig  # noqa: PLC0415
-    from foot.config import from_dict  # noqa: PLC0415
-
     c = job.config
     cfg = SynthConfig(camera=from_dict(CameraShell, c["camera"]),
                       appearance=from_dict(Appearance, c["appearance"]),
@@ -239,8 +241,6 @@ def run_shards(jobs: list[ShardJob], progress=None) -> list[dict]:
 
 
 def _worker(jobs: list[ShardJob]) -> list[dict]:
-    from synth.blender import require_bpy  # noqa: PLC0415
-
     require_bpy()  # first: bpy must load before pymeshlab in a process (Embree clash)
     return run_shards(jobs, _WorkerProgress.queue)
 
@@ -256,8 +256,6 @@ def _init_worker(q) -> None:
     """Pool initialiser: keep the progress queue, and die with the parent
     (:func:`foot.children.die_with_parent`), so a killed ``synth.dataset`` leaves no render
     process behind."""
-    from foot.children import die_with_parent  # noqa: PLC0415
-
     _WorkerProgress.queue = q
     die_with_parent()
 
@@ -265,10 +263,6 @@ def _init_worker(q) -> None:
 def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render") -> list[dict]:
     """Run shard jobs: in this process (``workers=0``) or in ``workers`` spawned processes
     (never forked: bpy must not be forked). A tqdm bar counts samples (rate and ETA)."""
-    import multiprocessing as mp  # noqa: PLC0415
-
-    from tqdm import tqdm  # noqa: PLC0415
-
     bar = tqdm(total=total, desc=desc, unit="sample", smoothing=0.1)
     try:
         if workers <= 0:
@@ -278,8 +272,6 @@ def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render
         groups = [jobs[w::workers] for w in range(workers)]  # one Blender per worker process
         ctx = mp.get_context("spawn")
         q = ctx.Queue()
-        from foot.children import stop_on_signals  # noqa: PLC0415
-
         with stop_on_signals(), ctx.Pool(workers, initializer=_init_worker, initargs=(q,)) as pool:
             res = pool.map_async(_worker, groups, chunksize=1)
             while not res.ready():

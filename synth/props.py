@@ -1,17 +1,23 @@
 """Clutter objects (distractors) on the floor, built from their spec with :mod:`synth.blender`."""
 from __future__ import annotations
 
+import hashlib
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
+import trimesh
+from PIL import Image
 
+from foot.board import BOARDS, board_image
+from foot.io.atomic import atomic_path
 from synth import blender as B
+from synth.leg import leg_meshes
 
 
 def distractor_mesh(shape: str, size) -> tuple[np.ndarray, np.ndarray]:
     """(V, 3), (F, 3) of a box / ball / cylinder with half-extents ``size`` (3,) metres, centred."""
-    import trimesh  # noqa: PLC0415
-
     sx, sy, sz = map(float, size)
     if shape == "box":
         m = trimesh.creation.box(extents=(2 * sx, 2 * sy, 2 * sz))
@@ -34,8 +40,6 @@ def placed_distractor(d: dict) -> tuple[np.ndarray, np.ndarray]:
 def occluder_meshes(spec: dict) -> list[tuple[np.ndarray, np.ndarray]]:
     """World-frame meshes of everything in a spec that may hide the foot: its leg and
     trouser, and the distractors (no ``bpy``: the geometry Blender is given)."""
-    from synth.leg import leg_meshes  # noqa: PLC0415
-
     leg = spec["foot"].get("leg")
     out = list(leg_meshes(leg).values()) if leg is not None else []
     return out + [placed_distractor(d) for d in spec.get("distractors", [])]
@@ -61,8 +65,6 @@ def add_distractors(specs: list[dict]) -> list:
 def add_leg(leg: dict | None, skin) -> list:
     """The leg (and trouser) of a foot spec (:mod:`synth.leg`): Object Index 0, so they
     occlude but never label. The leg wears ``skin`` (a material), the trouser its colour."""
-    from synth.leg import leg_meshes  # noqa: PLC0415
-
     if leg is None:
         return []
     bpy = B.require_bpy()
@@ -91,7 +93,6 @@ def add_sheet(sheet: dict | None) -> list:
     a printed marker frame (``foot.board.BOARDS``) carries its markers as an image texture."""
     if sheet is None:
         return []
-    from foot.board import BOARDS  # noqa: PLC0415
 
     bpy = B.require_bpy()
     v = np.asarray(sheet["corners"], float)
@@ -113,18 +114,9 @@ def add_sheet(sheet: dict | None) -> list:
     return [ob]
 
 
-def _board_png(board) -> "Path":
+def _board_png(board) -> Path:
     """The board's printable image as a PNG in the temp folder, made once per board layout
     (the name carries a digest of the board's definition, so a changed board is redrawn)."""
-    import hashlib  # noqa: PLC0415
-    import tempfile  # noqa: PLC0415
-    from pathlib import Path  # noqa: PLC0415
-
-    from PIL import Image  # noqa: PLC0415
-
-    from foot.io.atomic import atomic_path  # noqa: PLC0415
-    from foot.board import board_image  # noqa: PLC0415
-
     digest = hashlib.sha256(repr(board).encode()).hexdigest()[:12]
     path = Path(tempfile.gettempdir()) / f"foot_{board.name}_{digest}.png"
     if not path.is_file():

@@ -28,14 +28,21 @@ import time
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
+from foot.geometry.raster import LabelScene
 from foot.io.exr import read_exr
 from synth import blender as B
 from synth.assets import ScanAsset, load_scan
 from synth.config import LABEL_MODES
 from synth.command_config import DatasetConfig
 from synth.labels import labels_from_channels, rgb_from_channels
-from synth.shaders.world import black_world
+from synth.leg import CAP_BAND
+from synth.props import add_distractors, add_leg, add_sheet, occluder_meshes
+from synth.rigs.armature import build_rig, pose_rig
+from synth.shaders.floor import floor_material
+from synth.shaders.skin import DEFAULT_SKIN, skin_material
+from synth.shaders.world import add_lights, black_world, world_from_spec
 
 FLOOR_Z = -1e-4  # metres; just under the sole so that the floor never z-fights the foot
 FLOOR_SIZE = 40.0
@@ -44,11 +51,6 @@ FLOOR_SIZE = 40.0
 def cap_colour(scan: ScanAsset) -> tuple[float, float, float]:
     """Median linear RGB of ``scan``'s texture at its cap vertices (the default skin
     tone when it has no texture)."""
-    from PIL import Image  # noqa: PLC0415
-
-    from synth.leg import CAP_BAND  # noqa: PLC0415
-    from synth.shaders.skin import DEFAULT_SKIN  # noqa: PLC0415
-
     if not scan.texture or scan.uv is None or scan.face_uv is None:
         return DEFAULT_SKIN
     cap = scan.toc[scan.faces, 2].min(1) >= scan.toc[:, 2].max() - 3 * CAP_BAND
@@ -140,8 +142,6 @@ class Renderer:
 
     def _scan_objects(self, scan: ScanAsset):
         if scan.folder not in self._objects:
-            from synth.rigs.armature import build_rig  # noqa: PLC0415
-
             ob = B.new_mesh_object(f"scan_{scan.id}", scan.verts, scan.faces, scan.uv, scan.face_uv, scan.toc)
             ob.pass_index = B.FOOT_INDEX
             arm = build_rig(ob, scan.joints, scan.parents, scan.weights, scan.bone_names)
@@ -162,12 +162,6 @@ class Renderer:
 
     def prepare(self, spec: dict):
         """Build the spec's scene (foot, world, floor, skin, lights); return the foot object."""
-        from synth.props import add_distractors, add_leg, add_sheet  # noqa: PLC0415
-        from synth.rigs.armature import pose_rig  # noqa: PLC0415
-        from synth.shaders.floor import floor_material  # noqa: PLC0415
-        from synth.shaders.skin import skin_material  # noqa: PLC0415
-        from synth.shaders.world import add_lights, world_from_spec  # noqa: PLC0415
-
         fresh = self._count % self.reset_every == 0 or not self._scene_alive()
         self._prepared = None
         if fresh:
@@ -206,9 +200,6 @@ class Renderer:
     def _raster(self, spec: dict):
         """The prepared scene's :class:`foot.geometry.raster.LabelScene` (posed foot as Blender
         deforms it, plus its occluders), made once per scene."""
-        from foot.geometry.raster import LabelScene  # noqa: PLC0415
-        from synth.props import occluder_meshes  # noqa: PLC0415
-
         if self._label_scene is None:
             verts, faces = self.foot_mesh(spec)
             scan = self.scan(spec["foot"]["scan_folder"])

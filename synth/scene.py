@@ -21,17 +21,29 @@ from pathlib import Path
 
 import numpy as np
 from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from foot.config import from_dict, to_dict
+from foot.config_hydra import hydra_main
+from foot.errors import cli_errors
+from foot.geometry.camera import Camera
+from foot.io.atomic import check_writable, replace_folder
+from foot.io.exr import write_maps
+from foot.scene.cameras import write_cameras
+from synth.assets import load_scan, scan_folders, world_and_floor_files
+from synth.assets import resolve_path as _path
+from synth.blender import require_bpy  # no bpy at import: require_bpy imports it when called
+from synth.command_config import SceneConfig
+from synth.config import CameraShell, SynthConfig
+from synth.labels import display_srgb
 
 LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
 
 def scene_spec(cfg) -> dict:
     """The eval scene's job spec from a :class:`synth.command_config.SceneConfig` (validates inputs first)."""
-    from foot.standins.scans import load_baked  # noqa: PLC0415
-    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415
-    from synth.config import CameraShell, SynthConfig  # noqa: PLC0415
-    from synth.assets import resolve_path as _path  # noqa: PLC0415
-    from synth.spec import sample_scene_spec  # noqa: PLC0415
+    from foot.standins.scans import load_baked  # noqa: PLC0415 - lazy: pulls in torch, slow --help
+    from synth.spec import sample_scene_spec  # noqa: PLC0415 - lazy: pulls in torch (foot.standins), slow --help
 
     sc = SynthConfig(camera=CameraShell(), appearance=cfg.appearance, render=cfg.render_settings())
     folders = scan_folders(_path(cfg.scans), _path(cfg.cache_dir))
@@ -59,7 +71,7 @@ def scene_spec(cfg) -> dict:
 
 def ground_truth_mesh(spec: dict, scan) -> tuple[np.ndarray, np.ndarray]:
     """World-frame posed mesh of a spec: (V, 3) metres, (F, 3) outward winding."""
-    from synth.spec import posed_vertices, world_vertices  # noqa: PLC0415
+    from synth.spec import posed_vertices, world_vertices  # noqa: PLC0415 - lazy: pulls in torch, slow --help
 
     P = np.asarray(spec["foot"]["placement"])
     verts = world_vertices(posed_vertices(scan, spec["foot"]["z_p"]), P)
@@ -69,15 +81,8 @@ def ground_truth_mesh(spec: dict, scan) -> tuple[np.ndarray, np.ndarray]:
 
 def render_scene(spec: dict, out: Path, quiet: bool = True) -> Path:
     """Render every view of ``spec`` into the scene folder ``out`` (atomic replace)."""
-    from tqdm import tqdm  # noqa: PLC0415
-
-    from foot.io.atomic import replace_folder  # noqa: PLC0415
-    from foot.geometry.camera import Camera  # noqa: PLC0415
-    from foot.io.exr import write_maps  # noqa: PLC0415
-    from foot.io.mesh_io import save_mesh  # noqa: PLC0415
-    from foot.scene.cameras import write_cameras  # noqa: PLC0415
-    from synth.labels import display_srgb  # noqa: PLC0415
-    from synth.render import Renderer  # noqa: PLC0415
+    from foot.io.mesh_io import save_mesh  # noqa: PLC0415 - lazy: pulls in trimesh, slow --help
+    from synth.render import Renderer  # noqa: PLC0415 - Blender-only, loaded after require_bpy
 
     out = Path(out)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
@@ -121,17 +126,11 @@ def is_complete(out: Path, spec: dict) -> bool:
 
 def main() -> None:
     """``conf/scene.yaml`` (hydra's settings) over :class:`synth.command_config.SceneConfig`."""
-    from foot.config_hydra import hydra_main  # noqa: PLC0415
-    from synth.command_config import SceneConfig  # noqa: PLC0415
-
     hydra_main("scene", SceneConfig, task, check=scene_config)
 
 
 def scene_config(config):
     """The :class:`synth.command_config.SceneConfig` of a config mapping (ValueError naming a bad key)."""
-    from foot.config import from_dict  # noqa: PLC0415
-    from synth.command_config import SceneConfig  # noqa: PLC0415
-
     if OmegaConf.is_config(config):
         config = OmegaConf.to_container(config, resolve=True)
     return from_dict(SceneConfig, config)
@@ -139,14 +138,6 @@ def scene_config(config):
 
 def task(config) -> None:
     """Render (or keep) the eval scene of a resolved config (a mapping or a SceneConfig)."""
-    from synth.assets import resolve_path as _path  # noqa: PLC0415
-    from synth.blender import require_bpy  # noqa: PLC0415
-    from synth.command_config import SceneConfig  # noqa: PLC0415
-
-    from foot.io.atomic import check_writable  # noqa: PLC0415
-    from foot.config import to_dict  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors(RuntimeError):
         cfg = config if isinstance(config, SceneConfig) else scene_config(config)
         require_bpy()  # before the stand-ins' mesh processing (bpy/pymeshlab Embree clash)

@@ -26,10 +26,19 @@ from __future__ import annotations
 
 import hashlib
 import io
+import shutil
+import sys
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Optional
 
+import numpy as np
+from PIL import Image, ImageOps
+
+from foot.config import from_cli
+from foot.errors import cli_errors
+from foot.io.atomic import check_writable, replace_folder, write_bytes_atomic, write_json_atomic
 from synth.texture_debs import PACKAGES, Candidate, deb_version, find_deb, package_candidates
 
 @dataclass(frozen=True)
@@ -99,9 +108,6 @@ def assign_splits(keys: dict[str, str], heldout: float) -> dict[str, str]:
 
 def average_hash(im) -> int:
     """64-bit average hash of a PIL image (8x8 grey thumbnail above its mean)."""
-    import numpy as np  # noqa: PLC0415
-    from PIL import Image  # noqa: PLC0415
-
     g = np.asarray(im.convert("L").resize((8, 8), Image.BILINEAR), dtype=np.float64).ravel()
     return int("".join("1" if v > g.mean() else "0" for v in g), 2)
 
@@ -130,8 +136,6 @@ def opaque_part(im, tol: float = 0.001, steps: int = 15):
     """``im`` cropped to its opaque part (alpha >= 250 on all but ``tol`` of the pixels):
     the bounding box of the opaque pixels, shrunk by 1 % a side up to ``steps`` times (a
     rug's fringe); None when no such crop exists (a round rug)."""
-    import numpy as np  # noqa: PLC0415
-
     if "A" not in im.getbands() and "transparency" not in im.info:
         return im
     rgba = im.convert("RGBA")
@@ -153,9 +157,6 @@ def opaque_part(im, tol: float = 0.001, steps: int = 15):
 def check_photo(im, args: TexturesArgs):
     """(RGB image, None) for a usable floor photo (cropped to its opaque part), else
     (None, why not)."""
-    import numpy as np  # noqa: PLC0415
-    from PIL import Image  # noqa: PLC0415
-
     w, h = im.size
     if min(w, h) < args.min_px:
         return None, f"tiny: {w}x{h} px, the short side is below min_px={args.min_px}"
@@ -185,8 +186,6 @@ def check_photo(im, args: TexturesArgs):
 
 def decode(data: bytes):
     """A fully decoded PIL image of ``data`` (EXIF orientation applied); ValueError if not."""
-    from PIL import Image, ImageOps  # noqa: PLC0415
-
     try:
         im = Image.open(io.BytesIO(data))
         im.load()
@@ -197,8 +196,6 @@ def decode(data: bytes):
 
 def select(candidates: Iterable[Candidate], args: TexturesArgs) -> Result:
     """Check, de-duplicate, shrink, encode and split the candidates (see the module doc)."""
-    from PIL import Image  # noqa: PLC0415
-
     result, kept, seen, names = Result(), [], {}, set()
     for c in candidates:
         try:
@@ -244,10 +241,6 @@ def select(candidates: Iterable[Candidate], args: TexturesArgs) -> Result:
 def write(result: Result, out, extra: Optional[dict] = None) -> dict:
     """Write the kept images under ``out/train`` / ``out/heldout`` and ``out/SOURCES.json``
     into a fresh folder that then replaces ``out`` whole; the SOURCES.json dict."""
-    import shutil  # noqa: PLC0415
-
-    from foot.io.atomic import replace_folder, write_bytes_atomic, write_json_atomic  # noqa: PLC0415
-
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not (out / "SOURCES.json").is_file():
         raise ValueError(f"refusing to replace {out}: it is not empty and has no SOURCES.json "
@@ -273,10 +266,6 @@ def write(result: Result, out, extra: Optional[dict] = None) -> dict:
 
 def run_textures(args: TexturesArgs) -> dict:
     """The whole command: read every package of ``args.debs``, select, write; SOURCES.json."""
-    import tempfile  # noqa: PLC0415
-
-    from foot.io.atomic import check_writable  # noqa: PLC0415
-
     folder = Path(args.debs).expanduser()
     check_writable(Path(args.out).parent)
     debs = {p: find_deb(folder, p) for p in PACKAGES}
@@ -300,11 +289,6 @@ with python -m synth.dataset texture_dir=OUT/train."""
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m synth.textures debs=DIR [out=cache/textures] [KEY=VALUE ...]``."""
-    import sys  # noqa: PLC0415
-
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(TexturesArgs, sys.argv[1:] if argv is None else argv, USAGE)
         doc = run_textures(args)

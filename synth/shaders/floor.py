@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from synth.blender import require_bpy
+from synth.shaders.skin import load_image
 
 FLOOR_KINDS = (
     "plain", "checker", "tiles_square", "tiles_brick", "planks", "wood_grain", "marble",
@@ -128,8 +129,6 @@ def floor_material(spec: dict, name: str = "floor"):
     vec = mapping.outputs["Vector"]
     bsdf.inputs["Roughness"].default_value = float(p["roughness"])
     if spec["kind"] == "image":
-        from synth.shaders.skin import load_image  # noqa: PLC0415
-
         tex = nt.nodes.new("ShaderNodeTexImage")
         tex.image = load_image(spec["path"], colorspace="sRGB")
         tex.extension = "REPEAT"

@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from synth.blender import require_bpy, scene
+from synth.shaders.skin import load_image
 
 SKY_TYPES = ("SINGLE_SCATTERING", "MULTIPLE_SCATTERING", "PREETHAM", "HOSEK_WILKIE")
 #: strength multiplier per sky model so that strength 1 gives a mid-grey floor of ~0.3-0.5
@@ -28,8 +29,6 @@ def world_from_spec(spec: dict, name: str = "world"):
     bg = nt.nodes["Background"]
     bg.inputs["Strength"].default_value = float(spec["strength"])
     if spec["kind"] == "hdri":
-        from synth.shaders.skin import load_image  # noqa: PLC0415
-
         env = nt.nodes.new("ShaderNodeTexEnvironment")
         env.image = load_image(spec["path"], colorspace="Linear Rec.709")
         coord = nt.nodes.new("ShaderNodeTexCoord")
@@ -96,7 +95,7 @@ def add_lights(lights: list[dict]) -> list:
         # aim at the origin (the foot): -Z of the light towards the target
         d = -np.asarray(L["location"], dtype=np.float64)
         ob.rotation_mode = "QUATERNION"
-        from mathutils import Vector  # noqa: PLC0415
+        from mathutils import Vector  # noqa: PLC0415 - ships with bpy
 
         ob.rotation_quaternion = Vector(tuple(d)).to_track_quat("-Z", "Y")
         out.append(ob)
