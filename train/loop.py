@@ -21,11 +21,11 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from foot.io.atomic import write_json_atomic
-from foot.io.shards import shard_urls
 from train.checkpoint import load_checkpoint, load_weights, model_config_of, save_checkpoint
 from foot.config import to_dict
 from train.config import TrainConfig
-from train.data import StreamSpec, TrainStream, list_scans, split_scans
+from train.data import StreamSpec, TrainStream
+from train.plan import bad_shards, plan_run
 from train.dist import Dist, gather_streams, init_dist, total_over_ranks, true_on_any_rank
 from train.losses import total_loss
 from train.network import FootNet, count_parameters
@@ -56,29 +56,6 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
         return tuple(cfg.toc_box_fallback_m)
 
 
-def train_folders(cfg: TrainConfig) -> list[str]:
-    """The folders of training shards: ``cfg.data`` then each of ``cfg.more_data``."""
-    return [cfg.data, *cfg.more_data]
-
-
-def bad_shards(cfg: TrainConfig, good: list[str]) -> list[str]:
-    """Paths of the shard tars in the training folders that are not among the readable ``good``
-    (no index, truncated, empty); ValueError when they are more than ``cfg.max_bad_fraction``."""
-    from foot.io.shards import shard_tars
-
-    good_set = {str(Path(u)) for u in good}
-    bad = [str(Path(f) / t) for f in train_folders(cfg) for t in shard_tars(f) if str(Path(f) / t) not in good_set]
-    total = len(good) + len(bad)
-    where = ", ".join(train_folders(cfg))
-    if bad:
-        log.warning("%d of %d shards in %s are unreadable and left out: %s", len(bad), total, where,
-                    ", ".join(bad[:10]) + (" ..." if len(bad) > 10 else ""))
-    if total and len(bad) / total > cfg.max_bad_fraction:
-        raise ValueError(f"{len(bad)} of {total} shards in {where} are unreadable ({', '.join(bad[:5])}), "
-                         f"more than max_bad_fraction={cfg.max_bad_fraction}")
-    return bad
-
-
 def finite_json(x):
     """``x`` with NaN / inf floats as None (strict JSON readers refuse NaN)."""
     if isinstance(x, dict):
@@ -102,40 +79,13 @@ def changed_settings(saved: dict, now: dict) -> list[str]:
             if k in saved and norm(saved.get(k)) != norm(now.get(k))]
 
 
-def _plan(cfg: TrainConfig, world: int) -> tuple[list[str], list[str], frozenset, int]:
-    """Training shard urls, validation shard urls, held-out scans and the number of steps."""
-    urls = []
-    for folder in train_folders(cfg):
-        found = shard_urls(folder)
-        if not found:
-            raise FileNotFoundError(f"no complete shards (shard-*.tar + index) in {folder}")
-        urls += found
-    counts = list_scans(urls)
-    if cfg.val_data:
-        val_urls = shard_urls(cfg.val_data)
-        if not val_urls:
-            raise FileNotFoundError(f"val_data={cfg.val_data}: no complete shards (shard-*.tar + index)")
-        val_counts = list_scans(val_urls)
-        val = frozenset(cfg.val_scans if cfg.val_scans is not None else val_counts)
-        unknown = sorted(val - set(val_counts))
-        if unknown:
-            raise ValueError(f"val_scans {unknown} not in val_data={cfg.val_data} (scans: {sorted(val_counts)})")
-    else:
-        val_urls, val = urls, split_scans(counts, cfg.val_scans)
-    steps = cfg.steps
-    if cfg.epochs is not None:
-        n_train = sum(c for s, c in counts.items() if s not in val)
-        steps = max(1, math.ceil(cfg.epochs * n_train / (cfg.batch_size * world)))
-    return urls, val_urls, val, steps
-
-
 class Run:
     """Mutable state of one run (model, optimiser, data positions) and its writers."""
 
     def __init__(self, cfg: TrainConfig, d: Dist):
         self.cfg, self.d = cfg, d
         self.out = Path(cfg.out)
-        self.urls, self.val_urls, self.val_scans, self.steps = _plan(cfg, d.world)
+        self.urls, self.val_urls, self.val_scans, self.steps = plan_run(cfg, d.world)
         self.bad_shards = bad_shards(cfg, self.urls)
         torch.manual_seed(cfg.seed)
         self.model = FootNet(cfg.model).to(d.device)
