@@ -63,6 +63,10 @@ class SfmConfig:
     match: MatchConfig = field(default_factory=MatchConfig)
     min_views: int = 2
     """A track needs this many views (the sampled one included) to be triangulated."""
+    min_points: int = 300
+    """Fewer oriented points than this (the views' cameras or predictions disagree) make no
+    SfM surface: FOCUS-SfM is left out with a warning and the hybrid is FOCUS-O's mesh (alone
+    it is an error)."""
     refine_iters: int = 1
     """Gauss-Newton steps on the reprojection error after the linear DLT (0 = DLT only)."""
     weighted_triangulation: bool = False

@@ -6,6 +6,7 @@ used by ``python -m reconstruct`` and the benchmarks.
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -162,6 +163,8 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     out: dict[str, Result] = {}
     timer = StageTimer()
     pc = oriented_points(views, cfg.sfm, rng, timer) if want_sfm else None
+    if want_sfm and len(pc.points) < cfg.sfm.min_points:
+        methods, want_sfm = _without_sfm(methods, len(pc.points), len(views), cfg.sfm.min_points), False
     only_sole = not ("o" in methods or "sfm+o" in methods)  # the fit serves the sole alone
     fcfg = replace(cfg, optim=replace(cfg.optim, n_samples=cfg.sfm.sole_fit_samples)) if only_sole else cfg
     o = _focus_o(views, fcfg, model, rng, StageTimer(), pc)[1] if want_fit else None
@@ -178,13 +181,26 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
             out["sfm"] = res
     if "o" in methods:
         out["o"] = o
-    if "sfm+o" in methods:
+    if "sfm+o" in methods and pc is not None and not want_sfm:  # too few points: FOCUS-O's mesh
+        out["sfm+o"] = replace(o, counts={**o.counts, "points": len(pc.points), "sfm_left_out": 1})
+    elif "sfm+o" in methods:
         htimer = StageTimer()  # the shared point cloud and fit count towards the hybrid
         htimer.stages.update({k: dict(v) for k, v in timer.stages.items()
                               if k not in ("sfm.poisson", "sfm.crop")})
         htimer.stages.update({k: dict(v) for k, v in o.timer.stages.items()})
         out["sfm+o"] = _hybrid(pc, sole, o, cfg, htimer, rng)
     return out
+
+
+def _without_sfm(methods: list[str], n: int, n_views: int, need: int) -> list[str]:
+    """``methods`` less FOCUS-SfM after only ``n`` oriented points (warned); InputError when
+    nothing else was asked for."""
+    why = (f"only {n} oriented points agree between the {n_views} views (sfm.min_points={need}): "
+           f"their cameras or predictions disagree")
+    if not any(m in methods for m in ("o", "sfm+o")):
+        raise InputError(f"{why}; FOCUS-O (method=o) needs no points")
+    warnings.warn(f"{why}: FOCUS-SfM is left out and the hybrid is FOCUS-O's mesh", stacklevel=2)
+    return [m for m in methods if m != "sfm"]
 
 
 def point_metrics(points: np.ndarray, normals: np.ndarray, gt) -> dict:

@@ -136,3 +136,21 @@ def test_sfm_completes_the_sole_from_the_model_fit(foot_model, similarity_scene)
     assert alone.counts["sole"] == "flat" and "o.fit" not in alone.timer.stages
     nomodel = run_methods(views, ["sfm"], ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=1500))), None)
     assert nomodel["sfm"].counts["sole"] == "flat (no model)"
+
+
+def test_too_few_sfm_points_leave_sfm_out_and_the_hybrid_is_focus_o(foot_model, similarity_scene):
+    """Views whose cameras or predictions disagree leave a handful of points (the photos
+    command once crashed on 7): FOCUS-SfM is left out with a warning, the hybrid is FOCUS-O's
+    mesh, and SfM alone is a clear error."""
+    from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
+    from reconstruct.run import run_methods
+    from reconstruct.views import InputError
+    _, _, views = similarity_scene
+    cfg = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=300), min_points=10 ** 6, sole="flat"),
+                      optim=OptimConfig(n_samples=200))
+    with pytest.warns(UserWarning, match="FOCUS-SfM is left out"):
+        out = run_methods(views, ["sfm", "o", "sfm+o"], cfg, foot_model)
+    assert set(out) == {"o", "sfm+o"} and out["sfm+o"].counts["sfm_left_out"] == 1
+    assert np.array_equal(out["sfm+o"].verts, out["o"].verts)
+    with pytest.raises(InputError, match=r"oriented points agree between the 6 views \(sfm.min_points=1000000\)"):
+        run_methods(views, ["sfm"], cfg, None)
