@@ -189,6 +189,9 @@ def main(argv=None) -> int:
         args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)
         failed: dict = {}
         per = measure_meshes(Path(args.recon), args.side, failed)
+        if not per:
+            why = "; ".join(f"{m}: {e.split(': ', 1)[-1]}" for m, e in failed.items()) or "no recon/METHOD/mesh.ply"
+            raise ValueError(f"measure_fuse: no mesh could be measured ({why})")
         fused = fuse(per, inputs_of(Path(args.recon)))
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -130,7 +130,8 @@ def _hybrid(pc: PointCloud, sole, o: Result, cfg: ReconConfig, timer, rng) -> Re
         tree = cKDTree(pc.points)
         misfit = closest_point(o.verts, o.faces, pc.points)[1]
         bound = c.fill_misfit + 3.0 * roughness(pc.points, tree)
-        trusted = lambda p: np.median(misfit[tree.query(p, k=16)[1]], axis=1) <= bound
+        k = min(16, len(pc.points))
+        trusted = lambda p: np.median(misfit[tree.query(p, k=k)[1]].reshape(len(p), k), axis=1) <= bound
         fill = (tree.query(pts)[0] > c.fill_radius) & trusted(pts)
     if len(sole[0]):
         keep = ~trusted(sole[0])

@@ -137,6 +137,24 @@ def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
         assert doc["error_bars_mm"][k] == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
 
 
+def test_no_measurable_mesh_is_one_line_naming_each_reason(tmp_path, capsys):
+    """Every mesh implausible (a fit from three disagreeing photos, 2.5 times a foot's height):
+    exit status 2 with one error line that says why of each method, nothing written."""
+    from foot.io.mesh_io import save_mesh
+    from foot.model.numpy_model import default_model
+
+    v, f = default_model().posed(side="right")
+    for method in ("o", "sfm+o"):
+        (tmp_path / "recon" / method).mkdir(parents=True)
+        save_mesh(tmp_path / "recon" / method / "mesh.ply", v * [1.0, 1.0, 2.5], f)
+    with pytest.raises(SystemExit) as exit_:
+        mf.main([f"recon={tmp_path / 'recon'}", f"out={tmp_path / 'm'}"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error: measure_fuse: no mesh could be measured (o: ") and "sfm+o: " in err
+    assert "high" in err and not (tmp_path / "m").exists()
+
+
 def test_the_landmarks_are_those_of_the_method_most_measurements_come_from():
     per = _per({"o": _values(0.0), "sfm": _values(1.0), "sfm+o": _values(2.0)})
     counts = {m: sum(m in s for s in mf.SOURCE.values()) for m in per}
