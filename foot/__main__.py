@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
+from .config import from_cli
 from .errors import cli_errors
 
 
@@ -56,8 +57,8 @@ class PreviewArgs:
 
 
 def _model_cmd(args: ModelArgs) -> None:
-    from foot.io.mesh_io import save_mesh
-    from foot.model.numpy_model import default_model
+    from foot.io.mesh_io import save_mesh  # noqa: PLC0415  (trimesh: +0.6 s on --help)
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +2 s on --help)
 
     model = default_model()
     print(f"FIND: template {len(model.verts)} vertices, {len(model.faces)} faces; latents "
@@ -69,17 +70,17 @@ def _model_cmd(args: ModelArgs) -> None:
 
 
 def _scans_cmd(args: ScansArgs) -> None:
-    from foot.standins.scans import ensure_scans
+    from foot.standins.scans import ensure_scans  # noqa: PLC0415  (torch: +2 s on --help)
 
     for folder in ensure_scans(args.cache, ids=list(args.ids) if args.ids is not None else None):
         print(folder)
 
 
 def _bake_cmd(args: BakeArgs) -> None:
-    import numpy as np
+    import numpy as np  # noqa: PLC0415  (numpy: +0.07 s on python -m foot --help)
 
-    from foot.model.numpy_model import default_model
-    from foot.standins.scans import bake
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +2 s on --help)
+    from foot.standins.scans import bake  # noqa: PLC0415  (torch: +2 s on --help)
 
     out = bake(args.folder, default_model(), side=args.side)
     d = out["surface_dist"] * 1000
@@ -88,8 +89,8 @@ def _bake_cmd(args: BakeArgs) -> None:
 
 
 def _preview_cmd(args: PreviewArgs) -> None:
-    from foot.io.mesh_io import load_mesh
-    from .preview import render_views
+    from foot.io.mesh_io import load_mesh  # noqa: PLC0415  (trimesh: +0.6 s on --help)
+    from .preview import render_views  # noqa: PLC0415  (numpy, PIL: +0.09 s on python -m foot --help)
 
     v, f = load_mesh(args.mesh)
     out = args.out or str(Path(args.mesh).with_suffix(".png"))
@@ -102,8 +103,6 @@ COMMANDS = {"model": (ModelArgs, _model_cmd), "scans": (ScansArgs, _scans_cmd),
 
 
 def main(argv=None) -> int:
-    from foot.config import from_cli
-
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in COMMANDS:
         print(__doc__)

@@ -95,7 +95,7 @@ REFERENCES = {**BOARDS, **PAPER}
 def board_image(board: Board, px_per_m: float = 4000.0) -> np.ndarray:
     """The printable sheet as an (H, W) uint8 image, rows along -Y, columns along +X
     (``px_per_m`` 4000 is about 100 dpi; print it at 100 % scale)."""
-    import cv2  # noqa: PLC0415 - only drawing needs OpenCV
+    import cv2  # noqa: PLC0415  (cv2 +0.05 s: foot.board / foot.resources are constants the pipeline drivers import; only drawing needs it)
 
     w, h = (int(round(s * px_per_m)) for s in board.sheet_m)
     img = np.full((h, w), 255, np.uint8)

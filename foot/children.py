@@ -12,6 +12,7 @@ render workers) are built on these.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -30,8 +31,6 @@ def die_with_parent(sig: int = signal.SIGTERM) -> bool:
     """Ask the kernel to send ``sig`` to this process when its parent dies (Linux); False where
     that is not available (the parent's signal handlers still end its children)."""
     try:
-        import ctypes  # noqa: PLC0415
-
         return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False

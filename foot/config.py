@@ -9,10 +9,19 @@ the key and what it got), rejects unknown keys by name, and runs the dataclass's
 """
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
+import json
+import sys
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import fields, is_dataclass
 from typing import Any
+
+import yaml
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 _SCALARS = {"int": int, "float": float, "bool": bool}
 
@@ -110,12 +119,6 @@ def from_cli(cls: type, argv: list[str], usage: str, base: Mapping | None = None
     given to a key whose default is a list is a list of one (``ckpts=a.ckpt``). A bad argument
     (not ``key=value``, an unknown key, a value of the wrong type, one the class's
     ``validate()`` refuses) raises ValueError with one line naming it."""
-    import sys  # noqa: PLC0415
-
-    import yaml  # noqa: PLC0415
-    from omegaconf import OmegaConf  # noqa: PLC0415
-    from omegaconf.errors import OmegaConfBaseException  # noqa: PLC0415
-
     argv = list(argv)
     if any(a in ("-h", "--help") for a in argv):
         print(help_text(cls, usage))
@@ -159,8 +162,6 @@ def help_text(cls: type, usage: str) -> str:
 def _key_lines(keys, docs: Mapping[str, str]) -> str:
     """``  a.b=value`` lines, each key's documentation wrapped under it; a documented group
     gets an ``  a.*`` line with its documentation before its first key."""
-    import textwrap  # noqa: PLC0415
-
     def doc(key: str) -> list[str]:
         text = " ".join(docs.get(key, "").split())
         return textwrap.wrap(text, 96, initial_indent=" " * 6, subsequent_indent=" " * 6) if text else []
@@ -181,10 +182,6 @@ def _key_lines(keys, docs: Mapping[str, str]) -> str:
 def _typed(value: Any, in_list: bool = False) -> str:
     """A default as it is typed on the command line (``true``, ``null``, ``[a,b]``; quoted
     where YAML would read it as something else, or it holds a space)."""
-    import json  # noqa: PLC0415
-
-    import yaml  # noqa: PLC0415
-
     if isinstance(value, bool) or value is None:
         return json.dumps(value)
     if isinstance(value, (list, tuple)):
@@ -202,10 +199,6 @@ def field_docs(cls: type) -> dict[str, str]:
     """Each field's documentation, keyed ``name`` (``a.b`` for nested dataclass fields): the
     string literal right after the field in the class body, as reconstruct/config.py writes
     them (a subclass's own literal over its base classes'); fields without one are left out."""
-    import ast  # noqa: PLC0415
-    import inspect  # noqa: PLC0415
-    import textwrap  # noqa: PLC0415
-
     docs = {}
     for klass in reversed([k for k in cls.__mro__ if is_dataclass(k)]):
         try:

@@ -5,11 +5,19 @@ lists its keys. The dataclass side (from_dict, from_cli, field_docs) is :mod:`fo
 """
 from __future__ import annotations
 
+import os
+import shutil
+import string
+import sys
 from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
 from foot.config import _SCALARS, _flat, _has_key, _key_lines, _scalar, field_docs, to_dict
+from foot.errors import cli_errors, internal_line
 
 #: the folder of the commands' hydra YAML files
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -33,13 +41,8 @@ def hydra_main(config_name: str, defaults: Mapping | type, task, check=None) -> 
     the key and exit status 2. A run that fails afterwards removes the ``.hydra/`` folder and
     job log it wrote (and its run folder when that is left empty); Ctrl-C ends it with one
     line and exit status 130."""
-    import sys  # noqa: PLC0415
-
-    import hydra  # noqa: PLC0415
-    from hydra.core.config_store import ConfigStore  # noqa: PLC0415
-    from omegaconf import OmegaConf  # noqa: PLC0415
-
-    from foot.errors import cli_errors  # noqa: PLC0415
+    import hydra  # noqa: PLC0415  (hydra: +0.07 s on benchmarks.render --help, which composes with OmegaConf alone)
+    from hydra.core.config_store import ConfigStore  # noqa: PLC0415  (hydra: lazy, see hydra_main)
 
     docs = field_docs(defaults) if isinstance(defaults, type) else {}
     defaults = to_dict(defaults()) if isinstance(defaults, type) else dict(defaults)
@@ -75,8 +78,6 @@ def hydra_help(config_name: str, overrides: Sequence[str] = (), docs: Mapping[st
     with ``$CONFIG`` replaced by every key of the config hydra composes (with ``overrides``)
     as ``a.b=value`` lines, each with its documentation from ``docs`` (:func:`field_docs`)
     under it. The command's defaults must be registered (:func:`hydra_main` does)."""
-    import string  # noqa: PLC0415
-
     config, template = _compose_with_hydra(config_name, list(overrides), "hydra.help.template")
     listing = _key_lines(_flat(config).items(), docs or {})
     return string.Template(template or f"{_cmd(config_name)}\n\n$CONFIG").safe_substitute(CONFIG=listing)
@@ -87,11 +88,6 @@ def internal_errors(command: str):
     """An exception the command did not expect ends it with one ``error:`` line
     (:func:`foot.errors.internal_line`) and exit status 1 instead of hydra's traceback;
     ``FOOT_TRACEBACK=1`` or ``HYDRA_FULL_ERROR=1`` shows the traceback."""
-    import os  # noqa: PLC0415
-    import sys  # noqa: PLC0415
-
-    from foot.errors import internal_line  # noqa: PLC0415
-
     try:
         yield
     except Exception as e:  # noqa: BLE001
@@ -111,7 +107,7 @@ def precheck(config_name: str, defaults: Mapping, argv: list[str], check=None):
     """Refuse malformed and unknown keys of a hydra command's ``argv`` (ValueError naming the
     argument), compose its config as hydra will and run ``check`` on it; the run folder it
     will write (a Path), or None when hydra's own flags or a sweep are in ``argv``."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415
+    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415  (hydra: lazy, see hydra_main)
 
     flags = [a for a in argv if a.startswith("-")]
     if any(a.split("=", 1)[0] in _INFO_FLAGS for a in flags):
@@ -148,7 +144,7 @@ def check_types(defaults: Mapping, config: Mapping, prefix: str = "") -> None:
 
 def _parse(parser, arg: str):
     """One hydra override, or ValueError naming it and what is wrong."""
-    from hydra.errors import HydraException  # noqa: PLC0415
+    from hydra.errors import HydraException  # noqa: PLC0415  (hydra: lazy, see hydra_main)
 
     try:
         return parser.parse_override(arg)
@@ -168,10 +164,8 @@ def _compose_with_hydra(config_name: str, overrides: list[str], select: str = "h
     """``(config dict, the hydra setting SELECT)`` composed by hydra itself, with nothing
     written; the run folder (a Path or None) for the default ``select``. hydra's own
     refusals become ValueError with their first line."""
-    from hydra import compose as hydra_compose, initialize_config_dir  # noqa: PLC0415
-    from hydra.errors import HydraException  # noqa: PLC0415
-    from omegaconf import OmegaConf  # noqa: PLC0415
-    from omegaconf.errors import OmegaConfBaseException  # noqa: PLC0415
+    from hydra import compose as hydra_compose, initialize_config_dir  # noqa: PLC0415  (hydra: lazy, see hydra_main)
+    from hydra.errors import HydraException  # noqa: PLC0415  (hydra: lazy, see hydra_main)
 
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
@@ -191,7 +185,7 @@ def _compose_with_hydra(config_name: str, overrides: list[str], select: str = "h
 
 def _hydra_outputs() -> dict:
     """What hydra wrote for the running job: its run folder, ``.hydra/`` and job log."""
-    from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
+    from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415  (hydra: lazy, see hydra_main)
 
     h = HydraConfig.get()
     run = Path(h.runtime.output_dir)
@@ -215,8 +209,6 @@ def _existing(run_dir) -> set:
 def _remove_new(written: dict, before: set) -> None:
     """Remove what a failed hydra run wrote that was not there before: ``.hydra/``, the job
     log, and the run folder (and new parents) when left empty."""
-    import shutil  # noqa: PLC0415
-
     if not written:
         return
     for key in ("subdir", "log"):
@@ -233,8 +225,6 @@ def _remove_new(written: dict, before: set) -> None:
 def compose(config_name: str, defaults: Mapping, overrides: Mapping | None = None) -> dict:
     """What :func:`hydra_main` hands its task, without hydra: ``defaults`` merged with
     ``conf/CONFIG_NAME.yaml`` (less its ``hydra`` and ``defaults`` keys) and ``overrides``."""
-    from omegaconf import OmegaConf  # noqa: PLC0415
-
     doc = OmegaConf.to_container(OmegaConf.load(CONF_DIR / f"{config_name}.yaml"))
     for key in ("hydra", "defaults"):
         doc.pop(key, None)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import map_coordinates
 
 from foot.geometry.camera import Camera
 
@@ -69,8 +70,6 @@ def pinhole_pixels(cam: Camera, dist: Distortion, uv_d: np.ndarray) -> np.ndarra
 def resample(image: np.ndarray, uv: np.ndarray, nearest: bool) -> np.ndarray:
     """``image`` (H, W[, C]) sampled at pixel coordinates ``uv`` (h, w, 2) (0 outside);
     nearest for label maps (exact values, no blending at silhouettes), bilinear for images."""
-    from scipy.ndimage import map_coordinates  # noqa: PLC0415
-
     img = np.asarray(image)
     planes = img.reshape(img.shape[:2] + (-1,))
     coords = np.stack([uv[..., 1] - 0.5, uv[..., 0] - 0.5])  # (row, col) of pixel centres

@@ -67,7 +67,7 @@ class SurfaceQuery:
     """
 
     def __init__(self, verts: np.ndarray, faces: np.ndarray):
-        import igl  # compiled extension: imported where a query is built
+        import igl  # noqa: PLC0415  (igl: +0.07 s on reconstruct / reconstruct.poses startup; only SurfaceQuery needs it)
 
         self.verts = np.ascontiguousarray(verts, dtype=np.float64)
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)

@@ -4,9 +4,11 @@ A reader never sees a half-written file, and a failed write leaves nothing behin
 """
 from __future__ import annotations
 
+import ctypes
 import errno
 import json
 import os
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -43,8 +45,6 @@ def read_json(path, what: str = "file"):
 
 def write_json_atomic(path, obj, indent: int = 1, default=None) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically (``default`` as for :func:`json.dumps`)."""
-    import json
-
     return write_text_atomic(path, json.dumps(obj, indent=indent, default=default))
 
 
@@ -69,8 +69,6 @@ def replace_folder(new, final) -> Path:
     atomic rename (``renameat2`` with ``RENAME_EXCHANGE``), so ``final`` is the old or the new
     folder at every moment, never missing; elsewhere the old ``final`` moves aside to a hidden
     name first. The old folder is removed after the swap."""
-    import shutil
-
     new, final = Path(new), Path(final)
     if final.is_dir() and exchange_paths(new, final):
         shutil.rmtree(new, ignore_errors=True)  # ``new`` now names the old folder
@@ -92,8 +90,6 @@ RENAME_EXCHANGE = 2
 def exchange_paths(a, b) -> bool:
     """Swap the paths ``a`` and ``b`` (both must exist) in one atomic step; False where the
     system cannot (not Linux, an old C library, a file system without the call)."""
-    import ctypes
-
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         fn = libc.renameat2
@@ -112,8 +108,6 @@ def exchange_paths(a, b) -> bool:
 def check_writable(folder) -> None:
     """OSError naming ``folder`` when files cannot be written there, for commands to call before
     any work. Nothing is created: the nearest existing folder on the path is probed."""
-    import errno
-
     folder = Path(folder)
     near = folder
     while not near.exists() and near != near.parent:

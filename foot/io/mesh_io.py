@@ -13,6 +13,7 @@ import numpy as np
 import trimesh
 
 from foot.io.atomic import atomic_path, write_bytes_atomic
+from foot.io.objfile import read_obj
 
 _FORMATS = (".obj", ".ply")
 
@@ -122,8 +123,6 @@ def _obj_text(verts, faces, normals, colors) -> str:
 
 def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """OBJ positions and triangles, vertex order kept (see :func:`foot.io.objfile.read_obj`)."""
-    from foot.io.objfile import read_obj
-
     obj = read_obj(path)
     return obj.verts, obj.faces
 

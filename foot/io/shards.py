@@ -17,6 +17,7 @@ from __future__ import annotations
 import io
 import json
 import re
+import sys
 import tarfile
 from pathlib import Path
 from dataclasses import dataclass
@@ -24,6 +25,8 @@ from typing import Iterator, Optional
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.io.exr import read_maps
 from foot.io.atomic import atomic_path, read_json
 
@@ -257,11 +260,6 @@ class SummaryArgs:
 def main(argv: list[str] | None = None) -> int:
     """CLI ``python -m foot.io.shards folder=DIR [verify=false]``: complete shards, samples, failed
     renders, incomplete tars (exit status 1 when some shard is incomplete)."""
-    import sys
-
-    from foot.config import from_cli
-    from foot.errors import cli_errors
-
     with cli_errors():
         args = from_cli(SummaryArgs, sys.argv[1:] if argv is None else argv, main.__doc__)
         s = summary(args.folder, verify=args.verify)

@@ -20,15 +20,19 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from foot.model import skeleton as sk
 from foot.model.find import LATENT_DIM, FindField
 from foot.geometry.mesh import subdivide_midpoint
+from foot.geometry.toc import SurfaceQuery
+from foot.io.objfile import read_obj
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "data" / "find"
 MODEL_FILES = ("template.obj", "model.onnx", "latents.json")
@@ -141,8 +145,6 @@ class FootModel:
 
     def surface_weights(self, level: int = MESH_LEVEL) -> np.ndarray:
         """(V', B) skinning weights of :meth:`surface` vertices (interpolated on the template)."""
-        from foot.geometry.toc import SurfaceQuery
-
         key = ("weights", level)
         if key not in self._dense:
             face, bary, _, _ = SurfaceQuery(self.verts, self.faces).closest(self.surface(level)[0])
@@ -156,8 +158,6 @@ class FootModel:
 
     def deform(self, points: np.ndarray, z_s=None, z_p=None) -> np.ndarray:
         """(N, 3) template points -> world points of the native side, rest placement."""
-        import torch
-
         zs, zp = self.latents(z_s, z_p)
         with torch.no_grad():
             p = torch.as_tensor(np.asarray(points, np.float32))
@@ -167,8 +167,6 @@ class FootModel:
 
     def colours(self, points: np.ndarray, z_t=None) -> np.ndarray:
         """(N, 3) template points -> FIND's colour head, RGB in (0, 1)."""
-        import torch
-
         zt = _latent(z_t, self.tex, "z_t")
         with torch.no_grad():
             p = torch.as_tensor(np.asarray(points, np.float32))
@@ -238,8 +236,6 @@ def model_digest(folder: Path) -> str:
 
 def load_model(folder=MODEL_DIR) -> FootModel:
     """Read a FIND export folder (``template.obj``, ``model.onnx``, ``latents.json``)."""
-    from foot.io.objfile import read_obj
-
     folder = Path(folder)
     missing = [n for n in MODEL_FILES if not (folder / n).is_file()]
     if missing:
@@ -273,6 +269,4 @@ def default_model() -> FootModel:
 
 def default_cache_dir() -> Path:
     """``$FOCUS_CACHE`` or ``./cache``: where the stand-in scans are kept."""
-    import os
-
     return Path(os.environ.get("FOCUS_CACHE", "cache"))

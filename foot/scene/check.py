@@ -2,9 +2,12 @@
 oracle/pred EXR and the mesh of a scene (:class:`foot.scene.folder.Scene`) and lists the problems."""
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from typing import Optional
 
+from foot.config import from_cli
+from foot.errors import cli_errors, error_line
 from foot.scene.folder import Scene
 
 
@@ -43,11 +46,6 @@ class CheckArgs:
 def main(argv: list[str] | None = None) -> int:
     """CLI ``python -m foot.scene folder=DIR``: validate a scene folder (every camera, image,
     oracle/pred EXR and mesh.obj); exit status 1 when anything is wrong."""
-    import sys
-
-    from foot.config import from_cli
-    from foot.errors import cli_errors, error_line
-
     with cli_errors():
         args = from_cli(CheckArgs, sys.argv[1:] if argv is None else argv, main.__doc__)
     try:

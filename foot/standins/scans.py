@@ -15,16 +15,19 @@ correspondence is known (``truth.npz``), so the baking can be tested against it.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
+from tqdm import tqdm
 
 from foot.model import skeleton as sk
 from foot.model.fit import FitConfig, fit_to_surface
-from foot.model.numpy_model import FootModel
+from foot.model.numpy_model import FootModel, default_cache_dir, default_model
 from foot.io.objfile import ObjMesh, read_obj, write_obj
 from foot.standins.skin import SKIN_TONES, skin_texture
 from foot.geometry.toc import SurfaceQuery
@@ -98,7 +101,6 @@ def _find_texture(folder: Path) -> Path | None:
 
 
 def _check_image(path: Path) -> None:
-    from PIL import Image
     try:
         with Image.open(path) as im:
             im.verify()
@@ -170,7 +172,7 @@ def pose_scan(verts: np.ndarray, baked: dict, z_p) -> np.ndarray:
 
 # ---- the stand-ins ------------------------------------------------------------------------
 def _remesh(verts: np.ndarray, faces: np.ndarray, edge: float) -> tuple[np.ndarray, np.ndarray]:
-    import pymeshlab
+    import pymeshlab  # noqa: PLC0415  (after bpy in a rendering process: both bundle Embree; heavy)
 
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=verts, face_matrix=faces.astype(np.int32)))
@@ -261,7 +263,7 @@ def find_albedo(colours: np.ndarray, uv: np.ndarray, face_uv: np.ndarray, faces:
     (0, 1): linear interpolation between the atlas's UV corners (one triangulation of all of
     them; texels between charts are never looked up), nearest outside, rescaled so its mean is
     the skin ``tone``."""
-    from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+    from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator  # noqa: PLC0415  (scipy.interpolate: +0.2 s on benchmarks.bake / find_model --help)
 
     corner_uv = uv[face_uv].reshape(-1, 2)
     corner_col = colours[faces].reshape(-1, 3)
@@ -276,8 +278,6 @@ def find_albedo(colours: np.ndarray, uv: np.ndarray, face_uv: np.ndarray, faces:
 
 def standin_digest(model: FootModel, cfg: StandInConfig) -> str:
     """Hash of the model, the generator settings and the generating/baking code."""
-    import hashlib
-
     h = hashlib.sha1(json.dumps([model.digest, asdict(cfg)], sort_keys=True).encode())
     foot = Path(__file__).resolve().parents[1]
     for name in ("standins/scans.py", "model/fit.py", "model/solver.py", "model/find.py", "standins/skin.py",
@@ -297,10 +297,6 @@ def ensure_scans(cache_dir=None, model: FootModel | None = None,
 
     ``ids`` restricts the work (and the returned list) to some scan numbers.
     """
-    from tqdm import tqdm
-
-    from foot.model.numpy_model import default_cache_dir, default_model
-
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     model = model or default_model()
     root = cache / "scans" / standin_digest(model, cfg)

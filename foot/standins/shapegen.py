@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from foot.standins.template import TOES
+from foot.standins.template import TOES, TemplateConfig, build_template
 
 FACTORS = ("length", "width", "ball_width", "heel_width", "arch", "instep", "toe_length",
            "hallux_length", "hallux_angle", "ankle_girth", "heel_back", "toe_spread")
@@ -87,8 +87,6 @@ def out_of_model_foot(factors=None, side: str = "right", voxel: float = 0.002,
     """A procedural (non-FIND) foot: (verts (V, 3) metres, world frame, sole on z = 0;
     faces (F, 3) outward). ``factors`` (len(FACTORS),) standard normal, None = the template;
     ``arch_lift`` > 0 (metres) raises the medial arch further (:func:`raise_arch`)."""
-    from foot.standins.template import TemplateConfig, build_template
-
     v, f = build_template(TemplateConfig(voxel=voxel, faces=faces))
     if factors is not None:
         v = warp(v, np.asarray(factors, float))

@@ -88,7 +88,7 @@ def foot_sdf(p: np.ndarray, cfg: TemplateConfig) -> np.ndarray:
 
 def build_template(cfg: TemplateConfig = TemplateConfig()) -> tuple[np.ndarray, np.ndarray]:
     """Mesh the template: (verts (V, 3) float64 metres, faces (F, 3) int64), watertight."""
-    from skimage.measure import marching_cubes
+    from skimage.measure import marching_cubes  # noqa: PLC0415  (skimage: +0.15 s on benchmarks.bake / reconstruction --help)
 
     axes = [np.arange(lo - cfg.margin, hi + cfg.margin, cfg.voxel) for lo, hi in cfg.bounds]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
@@ -103,7 +103,7 @@ def build_template(cfg: TemplateConfig = TemplateConfig()) -> tuple[np.ndarray, 
 
 def decimate(verts: np.ndarray, faces: np.ndarray, n_faces: int) -> tuple[np.ndarray, np.ndarray]:
     """Quadric edge-collapse decimation to ``n_faces`` that preserves topology and boundary."""
-    import pymeshlab
+    import pymeshlab  # noqa: PLC0415  (after bpy in a rendering process: both bundle Embree; heavy)
 
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=verts, face_matrix=faces.astype(np.int32)))
