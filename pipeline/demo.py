@@ -20,6 +20,7 @@ stage and the stages that read its outputs (:mod:`pipeline.stages`).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import sys
@@ -27,9 +28,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from pipeline.demo_config import DemoConfig, DemoLayout, check_moved, config_dict, demo_yaml
+import yaml
+
+from pipeline.demo_config import OWNED, DemoConfig, DemoLayout, check_moved, config_dict, demo_yaml
 from pipeline.runcmd import CommandError, run_command, stage_env
 from pipeline.stages import Stage, StageResult, run_pipeline
+from foot.config import cli_args, from_cli, to_dict
+from foot.errors import cli_errors
 from foot.io.atomic import replace_folder, write_json_atomic
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "demo.yaml"
@@ -63,8 +68,6 @@ def stage_configs(cfg: DemoConfig, layout: DemoLayout) -> dict:
 
 def stage_args(stage: str, config) -> list[str]:
     """The ``key=value`` arguments of a stage's command (:func:`foot.config.cli_args`)."""
-    from foot.config import cli_args  # noqa: PLC0415
-
     keys = STAGE_KEYS[stage]
     if stage == "predict" and config.ckpt is not None:
         keys = ("ckpt", *keys)
@@ -76,10 +79,6 @@ def _settings(stage: str, args: list[str]) -> dict:
     key but those the demo sets itself (paths of its layout, the held-out scan, the cache:
     :data:`pipeline.demo_config.OWNED`, hashed apart) and those that change only speed
     (:data:`NOT_HASHED`)."""
-    import yaml  # noqa: PLC0415
-
-    from pipeline.demo_config import OWNED  # noqa: PLC0415
-
     pairs = (a.split("=", 1) for a in args)
     return {k: yaml.safe_load(v) for k, v in pairs
             if k not in OWNED[GROUPS[stage]] and k.split(".")[-1] not in NOT_HASHED}
@@ -87,7 +86,7 @@ def _settings(stage: str, args: list[str]) -> dict:
 
 def cache_dir(cfg: DemoConfig) -> Path:
     """The folder of built assets (stand-in scans, model caches): ``cfg.cache_dir`` or the default."""
-    from foot.model.numpy_model import default_cache_dir  # noqa: PLC0415
+    from foot.model.numpy_model import default_cache_dir  # noqa: PLC0415  (torch: +2 s on --help)
 
     return Path(cfg.cache_dir) if cfg.cache_dir else default_cache_dir()
 
@@ -95,8 +94,8 @@ def cache_dir(cfg: DemoConfig) -> Path:
 def prepare_assets(cache: str, out: str) -> None:
     """Load the foot model and build (or load) the 8 stand-in scans in ``cache``; write ``out``
     (JSON: the model digest and the scan folders), atomically."""
-    from foot.model.numpy_model import default_model  # noqa: PLC0415
-    from foot.standins.scans import ensure_scans  # noqa: PLC0415
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +2 s on --help; runs in its own step)
+    from foot.standins.scans import ensure_scans  # noqa: PLC0415  (torch: +2 s on --help; runs in its own step)
 
     model = default_model()
     folders = [str(getattr(f, "folder", f)) for f in ensure_scans(cache, model)]
@@ -133,9 +132,7 @@ def _module(r: Runner, stage: str, module: str, args: list[str]):
 
 def shipped_digest() -> str:
     """sha1 of the shipped checkpoint (predictions are redone when it changes)."""
-    import hashlib  # noqa: PLC0415
-
-    from foot.resources import SHIPPED_PREDICTOR as path  # noqa: PLC0415
+    from foot.resources import SHIPPED_PREDICTOR as path  # noqa: PLC0415  (numpy, via foot.board: +0.07 s on --help)
 
     return hashlib.sha1(path.read_bytes()).hexdigest()[:16] if path.is_file() else "missing"
 
@@ -181,7 +178,7 @@ def _measure(r: Runner):
 
 def _report(r: Runner, ran: dict):
     def run(log):
-        from pipeline.report import build_report, chromium, screenshot  # noqa: PLC0415
+        from pipeline.report import build_report, chromium, screenshot  # noqa: PLC0415  (trimesh, scipy: +0.7 s on --help)
 
         path = build_report(r.layout, r.cfg.report, ran)
         log(f"wrote {path}")
@@ -226,8 +223,6 @@ def demo_stages(cfg: DemoConfig, layout: DemoLayout, ran: dict, python: str = sy
 
 
 def _report_settings(cfg: DemoConfig) -> dict:
-    from foot.config import to_dict  # noqa: PLC0415
-
     return {k: v for k, v in to_dict(cfg.report).items() if k not in NOT_HASHED}
 
 
@@ -264,9 +259,6 @@ OUT/stamps; the report embeds everything and opens offline.
 def main(argv=None) -> int:
     """The demo command: ``config=PATH`` picks the YAML file, every other argument is a
     ``key=value`` of DemoConfig read over it by :func:`foot.config.from_cli` (see USAGE)."""
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     argv = list(sys.argv[1:] if argv is None else argv)
     path = next((a.split("=", 1)[1] for a in argv if a.startswith("config=")), None)
     overrides = [a for a in argv if not a.startswith("config=")]

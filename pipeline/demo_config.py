@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from foot.config import to_dict
+from omegaconf import OmegaConf
+
+from foot.config import from_cli, to_dict
 from reconstruct.config import ReconCommandConfig
 from synth.command_config import DatasetConfig, SceneConfig
 from train.config import PredictConfig, TrainConfig
@@ -151,16 +153,12 @@ def load_config(yaml_path: Optional[Path], overrides: list[str]) -> DemoConfig:
     Overrides use dotted keys (``train.steps=50``, ``inputs=[oracle]``); unknown keys
     and malformed overrides raise ValueError naming them.
     """
-    from foot.config import from_cli  # noqa: PLC0415
-
     check_moved(overrides)
     return from_cli(DemoConfig, overrides, "python -m pipeline.demo", base=demo_yaml(yaml_path))
 
 
 def demo_yaml(yaml_path: Optional[Path]) -> Optional[dict]:
     """The values of a demo YAML file (None for no file); FileNotFoundError naming a missing one."""
-    from omegaconf import OmegaConf  # noqa: PLC0415
-
     if yaml_path is None:
         return None
     if not Path(yaml_path).is_file():

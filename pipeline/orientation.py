@@ -19,6 +19,8 @@ from typing import Optional
 import numpy as np
 from PIL import Image
 
+from foot.io.exr import read_maps
+
 
 def frame_kind(size: tuple[int, int]) -> str:
     """'landscape', 'portrait' or 'square' of a (width, height)."""
@@ -86,8 +88,6 @@ def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:
 
 def foot_axes(pred: Path, names: list[str]) -> dict[str, Optional[float]]:
     """``{name: mask_axis_deg}`` of the predictions ``pred/NAME.exr`` that exist."""
-    from foot.io.exr import read_maps  # noqa: PLC0415
-
     out = {}
     for n in names:
         path = Path(pred) / f"{n}.exr"

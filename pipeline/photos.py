@@ -39,8 +39,14 @@ from typing import Optional
 
 from PIL import Image
 
+from foot.board import REFERENCES
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.io.atomic import check_writable, write_json_atomic
+from foot.io.photo import read_photo, to_uint8
 from foot.children import stop_on_signals
+from pipeline.orientation import foot_axes, match_frames
+from pipeline.photos_out import check_out, failed_path, staging, swap_in
 from pipeline.photos_page import export_mesh, page, write_measurements
 from pipeline.runcmd import CommandError, run_command, stage_env
 
@@ -73,8 +79,6 @@ class PhotosConfig:
             raise ValueError(f"method must be sfm, o or sfm+o, got {self.method!r}")
         if self.long_side < 64:
             raise ValueError(f"long_side must be >= 64, got {self.long_side}")
-        from foot.board import REFERENCES  # noqa: PLC0415
-
         if self.board is not None and self.board not in REFERENCES:
             raise ValueError(f"board must be one of {sorted(REFERENCES)} or null, got {self.board!r}")
 
@@ -94,8 +98,6 @@ def upright_copy(src: Path, dst: Path, long_side: int) -> tuple[int, int]:
     """``src`` read by :func:`foot.io.photo.read_photo` (upright, 8/16-bit, grey, palette, alpha,
     CMYK; anything else refused naming the file) and resized to ``long_side`` as an 8-bit RGB
     PNG at ``dst``; (w, h)."""
-    from foot.io.photo import read_photo, to_uint8  # noqa: PLC0415
-
     im = Image.fromarray(to_uint8(read_photo(src)))
     s = long_side / max(im.size)
     im = im.resize((max(1, round(im.width * s)), max(1, round(im.height * s))), Image.Resampling.LANCZOS)
@@ -108,8 +110,6 @@ def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> di
     """Every step of the module doc, built in a staging folder beside ``out=`` and swapped in
     whole when it ends well (:mod:`pipeline.photos_out`); returns the summary (also
     ``OUT/photos.json``). A failed step raises RuntimeError with the step's own error line."""
-    from pipeline.photos_out import check_out, failed_path, staging, swap_in  # noqa: PLC0415
-
     src, out = Path(cfg.images), Path(cfg.out)
     photos = list_photos(src, cfg.min_photos)
     check_out(out, src)
@@ -158,8 +158,6 @@ def take_photos(photos: list[Path], rgb: Path, long_side: int) -> list[str]:
 
 def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) -> dict:
     """Run every step into the (staging) folder ``out``; the summary."""
-    from pipeline.orientation import foot_axes, match_frames  # noqa: PLC0415
-
     t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
     names = take_photos(photos, out / "rgb", cfg.long_side)
     warnings = match_frames(out / "rgb", names)
@@ -206,9 +204,6 @@ usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=sfm+o] [
 def main(argv=None) -> int:
     """``python -m pipeline.photos KEY=VALUE ...``: exit status 0, 2 on a failed step or bad
     input (one ``error:`` line), 130 on Ctrl-C."""
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors(RuntimeError):
         cfg = from_cli(PhotosConfig, list(sys.argv[1:] if argv is None else argv), USAGE)
         s = run_photos(cfg)

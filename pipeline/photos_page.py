@@ -62,7 +62,7 @@ def write_measurements(measure_json: Path, out: Path) -> dict:
 
 def export_mesh(ply: Path, out: Path) -> None:
     """``foot.ply`` and ``foot.stl`` (millimetres, as orthotics labs expect) in ``out``."""
-    import trimesh  # noqa: PLC0415
+    import trimesh  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
 
     mesh = trimesh.load(ply, process=False)
     (out / "foot.ply").write_bytes(ply.read_bytes())
@@ -73,8 +73,8 @@ def export_mesh(ply: Path, out: Path) -> None:
 
 def foot_part(ply: Path, measurements: dict) -> tuple[np.ndarray, np.ndarray]:
     """The mesh below the measurement height (``settings.cut``, metres; the leg left out)."""
-    from foot.geometry.mesh import cut_below  # noqa: PLC0415
-    from foot.io.mesh_io import load_mesh  # noqa: PLC0415
+    from foot.geometry.mesh import cut_below  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
+    from foot.io.mesh_io import load_mesh  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
 
     verts, faces = load_mesh(ply)
     cut = float(measurements.get("settings", {}).get("cut", 0.10))
@@ -119,8 +119,8 @@ def page(out: Path, names: list[str], report: dict, measurements: dict, method: 
          warnings: tuple = ()) -> Path:
     """``out/index.html``: the warnings, photos and predictions, the mesh from above and the
     side, measurements."""
-    from pipeline.report_figures import mesh_views  # noqa: PLC0415
-    from pipeline.report_sections import img_tag  # noqa: PLC0415
+    from pipeline.report_figures import mesh_views  # noqa: PLC0415  (trimesh, igl: +0.5 s on pipeline.photos --help)
+    from pipeline.report_sections import img_tag  # noqa: PLC0415  (trimesh, igl: +0.5 s on pipeline.photos --help)
 
     rows = []
     for n in names:

@@ -23,6 +23,8 @@ from typing import Optional
 from foot.resources import SHIPPED_PREDICTOR_FACTS
 from pipeline import report_sections as sec
 from foot.config import from_cli, from_dict
+from foot.errors import cli_errors
+from foot.scene.folder import Scene
 from pipeline.demo_config import DemoLayout, ReportSettings
 from foot.io.atomic import atomic_path, write_text_atomic
 
@@ -95,8 +97,6 @@ def build_report(layout: DemoLayout, settings: ReportSettings = ReportSettings()
 
     ``ran`` maps stage names to what this run did with them ('ran', 'skipped (...)').
     """
-    from foot.scene.folder import Scene  # noqa: PLC0415
-
     entries = sec.recon_entries(layout.recon)
     try:
         gt = Scene(layout.scene).gt_mesh() if layout.scene.is_dir() else None
@@ -190,8 +190,6 @@ class ReportArgs:
 def main(argv=None) -> int:
     """``python -m pipeline.report demo=DIR``: the demo's report page; exit status 0, 1 when
     the folder is missing, 2 on a bad argument or file (one ``error:`` line each)."""
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(ReportArgs, sys.argv[1:] if argv is None else argv, USAGE)
     layout = DemoLayout(Path(args.demo))

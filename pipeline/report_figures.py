@@ -13,6 +13,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from foot.preview import colormap, view_camera
+from foot.geometry.raster import render_labels
 from foot.geometry.toc import SurfaceQuery
 
 
@@ -85,8 +86,6 @@ def shaded_view(verts: np.ndarray, faces: np.ndarray, camera, colors: np.ndarray
 
     Rendered at ``supersample`` times the camera's size and averaged down (anti-aliasing).
     """
-    from foot.geometry.raster import render_labels  # noqa: PLC0415
-
     base = np.full((len(verts), 3), 200.0) if colors is None else np.asarray(colors, float)
     cam = camera.scaled(supersample) if supersample > 1 else camera
     m = render_labels(verts, faces, base / 255.0, cam)

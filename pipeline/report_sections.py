@@ -14,6 +14,9 @@ import numpy as np
 
 from PIL import Image
 
+from foot.io.mesh_io import load_mesh
+from foot.io.shards import iter_shard
+from foot.scene.folder import Scene
 from pipeline import report_figures as fig
 
 MEASURE_KEYS = (("length_mm", "foot length"), ("ball_width_mm", "ball width"),
@@ -58,8 +61,6 @@ def fmt(x, digits: int = 2) -> str:
 # ---- training samples ---------------------------------------------------------------------
 def first_samples(shards: Path, n: int) -> list:
     """The first ``n`` ``(key, maps, label)`` of the shards in ``shards`` (sorted by name)."""
-    from foot.io.shards import iter_shard  # noqa: PLC0415
-
     out = []
     for tar in sorted(Path(shards).glob("shard-*.tar")):
         for sample in iter_shard(tar):
@@ -127,8 +128,6 @@ def spread(names: list, k: int) -> list:
 def prediction_section(scene_dir: Path, n_views: int, tile_px: int) -> str:
     """HTML of up to ``n_views`` views with predictions and oracle labels side by side (RGB,
     mask, TOC, normals), tiles ``tile_px`` wide; a note when the scene has none."""
-    from foot.scene.folder import Scene  # noqa: PLC0415
-
     try:
         scene = Scene(scene_dir)
         names = [v for v in scene.names() if scene.has("pred", v) and scene.has("oracle", v)]
@@ -174,8 +173,6 @@ def label(entry: dict) -> str:
 def mesh_section(entries: list[dict], gt_mesh, vmax_mm: float, size: int) -> str:
     """HTML of the true mesh and each reconstruction (top, medial, lateral views, coloured by
     distance to the truth up to ``vmax_mm`` mm), ``size`` pixels per view."""
-    from foot.io.mesh_io import load_mesh  # noqa: PLC0415
-
     if gt_mesh is None:
         return missing("ground-truth mesh (scene/mesh.obj)")
     parts = [img_tag(fig.mesh_views(*gt_mesh, None, vmax_mm, size), "ground truth (top, medial, lateral)",

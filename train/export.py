@@ -13,6 +13,7 @@ from typing import Optional
 
 from foot.io.atomic import write_json_atomic
 from foot.config import from_cli
+from foot.errors import cli_errors
 from train.checkpoint import SHIPPED, export_checkpoint
 
 
@@ -27,8 +28,6 @@ class ExportConfig:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         cfg = from_cli(ExportConfig, sys.argv[1:] if argv is None else argv, __doc__)
         facts = export_checkpoint(cfg.src, cfg.dst, {"command": cfg.command, "note": cfg.note})

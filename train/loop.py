@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from foot.io.atomic import write_json_atomic
 from train.checkpoint import load_checkpoint, load_weights, model_config_of, save_checkpoint
-from foot.config import to_dict
+from foot.config import from_dict, to_dict
 from train.config import TrainConfig
 from train.data import StreamSpec, TrainStream
 from train.plan import bad_shards, plan_run
@@ -48,7 +48,7 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
     if cfg.toc_box_m is not None:
         return tuple(float(v) for v in cfg.toc_box_m)
     try:
-        from foot.model.numpy_model import default_model
+        from foot.model.numpy_model import default_model  # noqa: PLC0415  (trimesh: +0.5 s on train --help; only when toc_box_m is unset)
         m = default_model()
         return tuple(float(v) for v in (m.toc_hi - m.toc_lo))
     except Exception as e:  # the model may be missing or fail to build: metrics still work
@@ -229,7 +229,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         return run.metrics
     if d.rank == 0:
         run.out.mkdir(parents=True, exist_ok=True)
-        from torch.utils.tensorboard import SummaryWriter
+        from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415  (tensorboard: +0.07 s on train --help and on the benchmarks that import this module)
         run.tb = SummaryWriter(str(run.out / "tb"))
         log.info("training %d parameters on %s x%d, %d shards, val scans %s",
                  count_parameters(run.model), d.device, d.world, len(run.urls),
@@ -305,5 +305,4 @@ def _loop(run: Run, net: torch.nn.Module) -> None:
 
 def train_from_dict(values: dict[str, Any], overrides: Optional[dict] = None) -> dict[str, Any]:
     """Convenience for scripts/tests: plain dict (+ overrides) -> :func:`train`."""
-    from foot.config import from_dict
     return train(from_dict(TrainConfig, {**values, **(overrides or {})}))

@@ -40,6 +40,9 @@ from foot.io.atomic import check_writable, replace_folder, write_json_atomic
 from foot.io.exr import write_maps
 from train.checkpoint import checkpoint_path, load_checkpoint, model_from_checkpoint
 from foot.config import from_dict
+from foot.config_hydra import hydra_main
+from foot.errors import cli_errors
+from foot.io.photo import PhotoError, read_photo
 from train.config import AugConfig, PredictConfig  # noqa: F401  (PredictConfig: the command's keys)
 from train.dist import pick_device
 from train.losses import expected_angle
@@ -69,8 +72,6 @@ def crop_setting(ckpt: dict, refine_flag: Optional[bool]) -> Optional[tuple[tupl
 def load_image(path: Path) -> np.ndarray:
     """A photo (any kind :func:`foot.io.photo.read_photo` accepts: 8/16-bit, grey, palette, alpha,
     CMYK) -> (H, W, 3) float32 display sRGB in [0, 1], upright as its EXIF orientation says."""
-    from foot.io.photo import PhotoError, read_photo  # noqa: PLC0415
-
     try:
         rgb = read_photo(path)
     except PhotoError as e:
@@ -177,7 +178,7 @@ def list_inputs(cfg: PredictConfig) -> tuple[list[tuple[str, Path]], Path]:
 def scene_inputs(folder: Path) -> list[tuple[str, Path]]:
     """(view name, image) of a scene read through :class:`foot.scene.folder.Scene` (any layout it
     accepts); a folder of photos without cameras yet (``rgb/`` or ``images/``) is listed."""
-    from foot.scene.folder import Scene
+    from foot.scene.folder import Scene  # noqa: PLC0415  (trimesh, scipy: +0.6 s on --help; only runs read a scene)
 
     if not folder.is_dir():
         raise PredictError(f"scene folder not found: {folder}")
@@ -296,9 +297,6 @@ def _predict_into(stage: Path, model, by_size: dict, n: int, long_side: int, dev
 def main() -> None:
     """Hydra entry point (defaults: :class:`train.config.PredictConfig`; ``conf/predict.yaml``: hydra's
     settings); errors -> one line on stderr, exit code 2."""
-    from foot.config_hydra import hydra_main
-    from foot.errors import cli_errors
-
     def task(config: dict) -> None:
         with cli_errors():
             run_predict(from_dict(PredictConfig, config))

@@ -11,7 +11,7 @@ from train.config import LossConfig
 from train.data import StreamSpec, ValStream
 from train.losses import expected_angle, total_loss
 from train.metrics import MetricAccumulator
-from train.viz import grid, panels
+from train.viz import grid, panels, to_u8
 
 
 def autocast(device: torch.device, enabled: bool):
@@ -29,7 +29,6 @@ def to_device(batch: dict, device: torch.device) -> dict:
 
 def grid_rows(batch: dict, out: dict, n: int = 4) -> list[list[np.ndarray]]:
     """Per sample: image, TOC pred|gt, TOC std, normal pred|gt, normal unc, mask pred|gt."""
-    from train.viz import to_u8
     rows = []
     for i in range(min(n, batch["image"].shape[0])):
         hwc = lambda t: t[i].detach().float().cpu().permute(1, 2, 0).numpy()  # noqa: E731
