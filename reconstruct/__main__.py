@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 
+from foot.config_hydra import hydra_main
 from foot.errors import cli_errors
 
 from .config import ReconCommandConfig, ReconConfig, from_dict
@@ -26,8 +27,8 @@ def whole_number(key: str, value) -> int:
 
 def _model_loader(path, scene):
     def load():
-        from foot.model.numpy_model import default_model, load_model
-        from foot.scene.folder import scene_model_digest
+        from foot.model.numpy_model import default_model, load_model  # noqa: PLC0415  (torch: +2 s; method=sfm never loads the model)
+        from foot.scene.folder import scene_model_digest  # noqa: PLC0415  (trimesh: +0.5 s on --help)
 
         model = load_model(path) if path else default_model()
         want = scene_model_digest(scene)
@@ -53,7 +54,7 @@ def recon_config(c: dict) -> ReconConfig:
 
 def task(c: dict) -> None:
     """Reconstruct the scene of a resolved config; bad input -> one error line."""
-    from .run import reconstruct_scene
+    from .run import reconstruct_scene  # noqa: PLC0415  (trimesh, scipy: +0.8 s on --help)
 
     with cli_errors(InputError, KeyError):
         cc = command_config(c)
@@ -65,8 +66,6 @@ def task(c: dict) -> None:
 
 def main() -> None:
     """``conf/reconstruct.yaml`` (hydra's settings) over :class:`ReconCommandConfig`."""
-    from foot.config_hydra import hydra_main
-
     hydra_main("reconstruct", ReconCommandConfig, task, check=command_config)
 
 

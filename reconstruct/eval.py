@@ -8,6 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
+from foot.config import from_dict
+from foot.config_hydra import hydra_main
+from foot.errors import cli_errors
 from foot.io.atomic import write_json_atomic
 from foot.io import mesh_io
 from foot.geometry.metrics import EvalSettings, evaluate
@@ -71,9 +74,6 @@ def format_table(scores: dict) -> str:
 
 def task(config: dict) -> None:
     """Score the scene of a resolved config and print the table; bad input -> one error line."""
-    from foot.config import from_dict
-    from foot.errors import cli_errors
-
     with cli_errors(KeyError):
         scores = score_scene(from_dict(EvalConfig, config))
     print(format_table(scores))
@@ -81,9 +81,6 @@ def task(config: dict) -> None:
 
 def main() -> None:
     """``conf/reconstruct_eval.yaml`` (hydra's settings) over :class:`EvalConfig`."""
-    from foot.config import from_dict
-    from foot.config_hydra import hydra_main
-
     hydra_main("reconstruct_eval", EvalConfig, task, check=lambda c: from_dict(EvalConfig, c))
 
 

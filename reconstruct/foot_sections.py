@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from foot.geometry.mesh import clip_plane, plane_segments
 
@@ -53,8 +54,6 @@ def section_girth(v, f, frame: FootFrame, p_med: np.ndarray, p_lat: np.ndarray,
     vertical plane through both ball points, as a tape measure spans it (holes and dents are
     bridged). Section points within ``skirt`` of the lowest point are pulled in across to the
     span of the points above it (a flared sole does not widen the tape's loop)."""
-    from scipy.spatial import ConvexHull
-
     d = (p_med - p_lat)[:2]
     normal = frame.axis if np.linalg.norm(d) < 1e-9 else np.array([d[1], -d[0]]) / np.linalg.norm(d)
     seg, _ = plane_segments(v, f, p_med, np.array([normal[0], normal[1], 0.0]))

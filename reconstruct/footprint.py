@@ -20,6 +20,7 @@ Frames: world, metres, floor Z = 0; ``u`` along the axis from the heel, ``w`` ac
 from __future__ import annotations
 
 import numpy as np
+from PIL import Image, ImageDraw
 from scipy import ndimage
 
 from foot.geometry.mesh import clip_plane, cut_below, face_areas, face_cross
@@ -41,8 +42,6 @@ def raster(fv: np.ndarray, ff: np.ndarray, origin: np.ndarray, axis: np.ndarray,
     """The flat footprint faces drawn on a ``cell``-metre grid in the (u, w) frame at
     ``origin`` (2,), unit ``axis`` (2,): ``(grid (Nu, Nw) bool, uw (V', 2) metres, lo (2,) the
     grid's corner)``; grid cell (i, j) covers u in lo[0] + [i, i + 1) cell."""
-    from PIL import Image, ImageDraw
-
     d = fv[:, :2] - origin
     uw = np.stack([d @ axis, d @ np.array([-axis[1], axis[0]])], 1)
     lo = uw[np.unique(ff)].min(0) - 2 * cell

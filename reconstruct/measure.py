@@ -44,11 +44,15 @@ from pathlib import Path
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.io.atomic import write_json_atomic
+from foot.io.mesh_io import load_mesh
 from foot.geometry.mesh import check_mesh, cut_below, face_cross
 
 from .foot_sections import FootFrame, above_skirt, band_extremes, band_width, instep_top, section_girth, underside_at
 from .footprint import arch_index
+from .measure_png import draw_landmarks
 
 
 @dataclass(frozen=True)
@@ -250,8 +254,6 @@ def check_plausible(verts: np.ndarray, m: Measurements, where: str) -> None:
 
 def load_foot_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """A mesh file for measuring; ValueError naming the file when it is not a triangle mesh."""
-    from foot.io.mesh_io import load_mesh
-
     if not path.is_file():
         raise FileNotFoundError(f"mesh not found: {path}")
     if path.stat().st_size == 0:
@@ -263,11 +265,6 @@ def load_foot_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def main(argv=None) -> int:
-    from foot.errors import cli_errors
-    from reconstruct.measure_png import draw_landmarks
-
-    from foot.config import from_cli
-
     with cli_errors():
         args = from_cli(MeasureArgs, sys.argv[1:] if argv is None else argv, USAGE)
         mesh = Path(args.mesh)

@@ -13,12 +13,17 @@ All values and error bars are millimetres.
 """
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
+
+from foot.config import from_cli
+from foot.errors import cli_errors
+from foot.io.atomic import write_json_atomic
 
 KEYS = ("length_mm", "ball_width_mm", "heel_width_mm", "ball_girth_mm", "instep_height_mm",
         "arch_height_mm", "arch_length_mm")
@@ -63,7 +68,7 @@ def primary_method(per: dict) -> str:
 def measure_mesh(path: Path, side: str = "auto") -> dict:
     """``{"values": {key: mm}, "side", "measurements": Measurements}`` of one mesh file;
     ValueError when it is not a foot in metres (``reconstruct.measure``'s checks)."""
-    from reconstruct.measure import check_plausible, check_units, load_foot_mesh, measure
+    from reconstruct.measure import check_plausible, check_units, load_foot_mesh, measure  # noqa: PLC0415  (trimesh, scipy: +0.8 s on benchmarks.measurements --help, which imports this module)
 
     v, f = load_foot_mesh(Path(path))
     check_units(v, str(path))
@@ -109,8 +114,6 @@ def error_bar(key: str, per: dict) -> float:
 
 def inputs_of(recon: Path) -> str:
     """What the reconstructions in ``recon`` were made from (their config.json): pred or oracle."""
-    import json
-
     for m in METHODS:
         cfg = Path(recon) / m / "config.json"
         if cfg.is_file():
@@ -179,11 +182,8 @@ class FuseArgs:
 
 
 def main(argv=None) -> int:
-    from foot.io.atomic import write_json_atomic
-    from foot.config import from_cli
-    from foot.errors import cli_errors
-    from reconstruct.measure import load_foot_mesh
-    from reconstruct.measure_png import draw_landmarks
+    from reconstruct.measure import load_foot_mesh  # noqa: PLC0415  (trimesh, scipy: +0.8 s on benchmarks.measurements --help)
+    from reconstruct.measure_png import draw_landmarks  # noqa: PLC0415  (trimesh: +0.6 s on benchmarks.measurements --help)
 
     with cli_errors():
         args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)

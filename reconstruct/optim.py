@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from foot.model.numpy_model import FootModel
+from foot.geometry.mesh import face_normals
+from foot.model.numpy_model import MESH_LEVEL, FootModel
 from foot.model.torch_model import TorchFoot, axis_angle_to_matrix
 from foot.model.solver import FitResult, Layout, levenberg_marquardt, prior_matrix, world_jacobian
 from foot.geometry.toc import TocDecoder
@@ -250,9 +251,6 @@ def region_faces(model: FootModel, band: float = 0.004, cos: float = 0.7) -> dic
     (the same faces in every fit of :data:`foot.model.numpy_model.MESH_LEVEL`): ``sole`` (centroid below ``band`` metres, facing down)
     and ``ankle_cap`` (within ``band`` of the top, facing up), e.g. to exclude them from an
     evaluation."""
-    from foot.geometry.mesh import face_normals
-    from foot.model.numpy_model import MESH_LEVEL
-
     v, f = model.posed(level=MESH_LEVEL, side=model.native_side)
     c, n = v[f].mean(1), face_normals(v, f)
     top = v[:, 2].max()

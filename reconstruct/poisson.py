@@ -16,7 +16,7 @@ def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 7,
     ``point_weight`` > 0 screens the solution towards the points (Kazhdan and Hoppe 2013);
     0 is the unscreened Poisson of the reference code.
     """
-    import pymeshlab  # imported here: heavy, only this stage needs it
+    import pymeshlab  # noqa: PLC0415  (pymeshlab: heavy, only meshing needs it; never before bpy: both bundle Embree)
 
     if len(points) < 10:
         raise ValueError(f"Poisson needs at least 10 oriented points, got {len(points)}")

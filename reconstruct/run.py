@@ -16,12 +16,14 @@ from tqdm import tqdm
 
 from foot.io import mesh_io
 from foot.geometry.mesh import face_areas, face_normals, sample_surface, vertex_normals
+from foot.geometry.metrics import evaluate
 from foot.geometry.toc import closest_point
 from foot.io.atomic import check_writable
 from foot.scene.folder import Scene, recon_writers
 
 from .config import ReconConfig, to_dict
 from .sfm import PointCloud, mesh_from_points, oriented_points, sole_completion
+from .sole_model import ModelSurface
 from .timing import StageTimer
 from .views import InputError, View, spread_views, usable_views, view_from_maps
 
@@ -98,7 +100,7 @@ def _sfm(views, pc: PointCloud, cfg: ReconConfig, timer, surface, rng, mesh: boo
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
-    from .optim import fit_model, region_faces, torch_threads  # torch: only when the fit runs
+    from .optim import fit_model, region_faces, torch_threads  # noqa: PLC0415  (torch: +2 s on reconstruct method=sfm; only the fit needs it)
 
     if pc is None:
         init = replace(cfg.sfm, match=replace(cfg.sfm.match, n_samples=cfg.optim.init_samples))
@@ -174,8 +176,6 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     if want_sfm:
         surface = None
         if o is not None and cfg.sfm.sole == "find":
-            from .sole_model import ModelSurface
-
             surface = ModelSurface.of_fit(model, o.verts, o.faces)
         sole, res = _sfm(views, pc, cfg, timer, surface, rng, mesh="sfm" in methods)
         if res is not None:
@@ -220,8 +220,6 @@ def write_result(tmp: Path, method: str, res: Result, run_info: dict, gt=None) -
     """Write one result folder ``tmp`` (a staging ``recon/.METHOD.tmp``): mesh.ply, points.ply
     (SfM), params.json and regions.json (FOCUS-O: sole / ankle-cap face indices), timing.json,
     config.json and, with ``gt`` (verts, faces), metrics.json."""
-    from foot.geometry.metrics import evaluate
-
     mesh_io.save_mesh(tmp / "mesh.ply", res.verts, res.faces,
                       normals=vertex_normals(res.verts, res.faces))
     if res.points is not None:

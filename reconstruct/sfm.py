@@ -14,6 +14,7 @@ from .filters import aggregate_normals, floor_filter, reprojection_filter, stati
 from .matching import Tracks, match_views
 from .poisson import crop_to_points, onto_floor, screened_poisson
 from .sole import underside_points
+from .sole_model import model_sole_points
 from .timing import StageTimer
 from .triangulate import reprojection_errors, triangulate
 from .views import InputError, View
@@ -95,8 +96,6 @@ def sole_completion(views: list[View], pc: PointCloud, cfg: SfmConfig,
         return np.zeros((0, 3)), np.zeros((0, 3))
     with timer("sfm.sole") if timer else nullcontext():
         if cfg.sole == "find" and surface is not None:
-            from .sole_model import model_sole_points
-
             sole = model_sole_points(views, pc.points, pc.tracks.toc, surface, cfg,
                                      rng or np.random.default_rng(0))
             if sole is not None:

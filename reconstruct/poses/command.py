@@ -11,16 +11,27 @@ board's planar calibration, or the sheet's side fit), which needs no fine TOC.
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
+from foot.board import REFERENCES
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.geometry.camera import Camera, intrinsics
+from foot.io.atomic import check_writable, write_json_atomic
+from foot.io.exr import read_maps
+from foot.scene.cameras import write_cameras
+from foot.scene.colmap import write_model_text
+from foot.scene.folder import IMAGE_EXTS
 
 from reconstruct.config import PoseConfig
+from reconstruct.poses.reference import onto_board, posed_by_board
 from reconstruct.poses.toc_poses import PoseError, recover_poses, to_foot_frame
-from reconstruct.views import View
+from reconstruct.views import View, view_from_maps
 
 
 @dataclass(frozen=True)
@@ -54,8 +65,6 @@ class PosesArgs:
             raise ValueError(f"poses_from must be auto, toc or board, got {self.poses_from!r}")
         if self.poses_from == "board" and self.board is None:
             raise ValueError("poses_from=board needs board=NAME (the printed board in view)")
-        from foot.board import REFERENCES  # noqa: PLC0415
-
         if self.board is not None and self.board not in REFERENCES:
             raise ValueError(f"board must be one of {sorted(REFERENCES)} or null, got {self.board!r}")
 
@@ -69,8 +78,6 @@ TOC_ONLY_MAX_ERROR = 0.003
 
 def exif_focal_px(path: Path, width: int, height: int) -> float | None:
     """Focal length in pixels from a photo's EXIF 35 mm-equivalent focal length (None if absent)."""
-    from PIL import Image  # noqa: PLC0415
-
     try:
         with Image.open(path) as im:
             f35 = im.getexif().get_ifd(0x8769).get(0xA405)
@@ -84,11 +91,6 @@ def exif_focal_px(path: Path, width: int, height: int) -> float | None:
 def photo_views(folder: Path, inputs: str) -> tuple[list[View], dict[str, str]]:
     """Views (placeholder cameras: size only) of every ``folder/INPUTS/NAME.exr`` and the
     photo of each (relative path), from ``images/`` or ``rgb/``."""
-    from foot.io.exr import read_maps  # noqa: PLC0415
-    from foot.scene.folder import IMAGE_EXTS  # noqa: PLC0415
-
-    from reconstruct.views import view_from_maps  # noqa: PLC0415
-
     maps_dir = folder / inputs
     files = sorted(maps_dir.glob("*.exr")) if maps_dir.is_dir() else []
     if not files:
@@ -111,10 +113,7 @@ def photo_views(folder: Path, inputs: str) -> tuple[list[View], dict[str, str]]:
 
 def run_poses(args: PosesArgs) -> dict:
     """Recover the cameras of a photo folder and write them (see module doc); returns the report."""
-    from foot.io.atomic import check_writable, write_json_atomic  # noqa: PLC0415
-    from foot.scene.colmap import write_model_text  # noqa: PLC0415
-    from foot.model.numpy_model import default_model  # noqa: PLC0415
-    from foot.scene.cameras import write_cameras  # noqa: PLC0415
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +1.5 s on --help)
 
     folder = Path(args.scene)
     if not folder.is_dir():
@@ -126,8 +125,6 @@ def run_poses(args: PosesArgs) -> dict:
     views = [v for v in views if v.mask.sum() >= 100]
     focal = [args.focal_px or exif_focal_px(folder / photos.get(v.name, ""), v.camera.width, v.camera.height)
              or args.pose.focal_ratio * max(v.camera.width, v.camera.height) for v in views]
-    from reconstruct.poses.reference import posed_by_board  # noqa: PLC0415
-
     rng = np.random.default_rng(args.seed)
     toc_failed = None
     if args.poses_from != "board":
@@ -159,9 +156,7 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
     """Cameras from TOC matches (COLMAP's mapper), moved to the foot frame; a board, when
     given, then fixes scale and floor. Returns (cameras, unregistered, RMS px, 3D points,
     frame, warning)."""
-    from foot.model.numpy_model import default_model  # noqa: PLC0415
-
-    from reconstruct.poses.reference import onto_board  # noqa: PLC0415
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +1.5 s on --help)
 
     result = recover_poses(views, args.pose, rng, focal)
     cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)
@@ -179,11 +174,6 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m reconstruct.poses scene=DIR [inputs=pred|oracle] [focal_px=F] [pose.KEY=V]``."""
-    import sys  # noqa: PLC0415
-
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(PosesArgs, sys.argv[1:] if argv is None else argv, USAGE)
         report = run_poses(args)

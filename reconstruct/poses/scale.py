@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from foot.board import Board, Sheet
@@ -49,8 +50,6 @@ class BoardFit:
 def detect_markers(image: np.ndarray, board: Board) -> dict[int, np.ndarray]:
     """Markers of ``board`` in an image ((H, W) grey or (H, W, 3) RGB, uint8): id -> (4, 2)
     corner pixels (pixel centres at +0.5, the project's convention), sub-pixel refined."""
-    import cv2  # noqa: PLC0415
-
     grey = image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
@@ -157,8 +156,6 @@ def _calibrate(obj: list[np.ndarray], img: list[np.ndarray], w: int, h: int, f0:
     """OpenCV's planar calibration of one photo size: ([(K, R, t)] per view, [RMS px] per
     view); one focal length from the prior ``f0``, principal point at the centre, no
     distortion. The project's pixel convention throughout (centres at +0.5)."""
-    import cv2  # noqa: PLC0415
-
     flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO
              | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
     obj32 = [o.astype(np.float32) for o in obj]

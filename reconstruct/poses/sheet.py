@@ -21,9 +21,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from reconstruct.config import SheetConfig
+from reconstruct.matching import sample_bilinear
 from reconstruct.poses.sheet_outline import bright, brighter, fit_line, meet, paper_sides, pixel_centres, sheet_regions
 
 
@@ -37,8 +39,6 @@ def whiteness(rgb: np.ndarray) -> np.ndarray:
 def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
     """(H, W) in [0, 1]: :func:`whiteness` less ``cfg.texture`` times the local colour spread
     (7x7 box), so a bright but textured floor scores low and plain paper high."""
-    import cv2  # noqa: PLC0415
-
     x = np.asarray(rgb, np.float32) / 255.0
     mean = cv2.blur(x, (7, 7))
     spread = np.sqrt(np.clip(cv2.blur(x * x, (7, 7)) - mean * mean, 0.0, None)).sum(-1)
@@ -48,8 +48,6 @@ def paper_score(rgb: np.ndarray, cfg: SheetConfig) -> np.ndarray:
 def _sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """Bilinear values of ``img`` (H, W) or (H, W, C) at project pixel coordinates ``uv``
     (..., 2): shape (...) or (..., C)."""
-    from reconstruct.matching import sample_bilinear  # noqa: PLC0415
-
     flat = uv.reshape(-1, 2)
     if img.ndim == 2:
         return sample_bilinear(img[..., None], flat[:, 0], flat[:, 1])[:, 0].reshape(uv.shape[:-1])
@@ -216,8 +214,6 @@ def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
 def _paper_level(white: np.ndarray, quad: np.ndarray) -> float:
     """The paper's whiteness: the upper quartile inside the rough quadrilateral (the foot on
     it is darker)."""
-    import cv2  # noqa: PLC0415
-
     inside = np.zeros(white.shape, np.uint8)
     cv2.fillConvexPoly(inside, np.round(quad - 0.5).astype(np.int32), 1)
     return float(np.percentile(white[inside > 0], 75))
@@ -240,8 +236,6 @@ def order_by_foot(corners: np.ndarray, size_m: tuple[float, float], heel_uv: np.
 
 def _foot_shift(corners: np.ndarray, size_m: tuple[float, float], heel_uv: np.ndarray,
                 toe_uv: np.ndarray) -> int:
-    import cv2  # noqa: PLC0415
-
     L, W = size_m
     plane = np.array([[-L / 2, -W / 2], [L / 2, -W / 2], [L / 2, W / 2], [-L / 2, W / 2]])
     best, best_score = 0, -np.inf

@@ -5,6 +5,7 @@ places each side to a fraction of a pixel. Pixels: the project convention (centr
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from reconstruct.config import SheetConfig
@@ -12,8 +13,6 @@ from reconstruct.config import SheetConfig
 
 def bright(score: np.ndarray) -> np.ndarray:
     """(H, W) bool: ``score`` above Otsu's threshold, opened (5x5) to cut thin joins."""
-    import cv2  # noqa: PLC0415
-
     u8 = np.clip(score * 255, 0, 255).astype(np.uint8)
     _, binary = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
@@ -23,8 +22,6 @@ def brighter(score: np.ndarray, lit: np.ndarray) -> np.ndarray:
     """(H, W) bool: the brighter part of ``lit`` (Otsu's threshold of ``score`` over the lit
     pixels alone), opened (5x5). On a bright floor (pale tiles, light bricks) the paper and
     the floor's bright patches are lit alike and touch; the paper is the brighter of the two."""
-    import cv2  # noqa: PLC0415
-
     values = np.clip(score[lit] * 255, 0, 255).astype(np.uint8)
     if values.size == 0:
         return lit
@@ -42,8 +39,6 @@ def sheet_regions(score: np.ndarray, lit: np.ndarray, cfg: SheetConfig,
     (``cfg.same_paper``), plainest group first (a hazy far floor can be plainer than the
     paper: :func:`find_sheet` takes the first group that has the sides of a sheet); without
     a mask, the largest region. Groups smaller than ``cfg.min_area`` are left out."""
-    import cv2  # noqa: PLC0415
-
     n, labels, stats, _ = cv2.connectedComponentsWithStats(lit.astype(np.uint8), connectivity=4)
     if n < 2:
         return []
@@ -120,8 +115,6 @@ def paper_sides(region: np.ndarray, cfg: SheetConfig, foot: np.ndarray | None = 
 def _free_runs(region: np.ndarray, foot: np.ndarray | None, gap_px: float) -> list[np.ndarray]:
     """Consecutive points (N, 2), project pixels, of the region's outline that are paper
     against floor: not within ``gap_px`` of the foot nor on the photo's border."""
-    import cv2  # noqa: PLC0415
-
     h, w = region.shape
     blocked = np.zeros((h, w), bool)
     if foot is not None:
@@ -148,8 +141,6 @@ def _free_runs(region: np.ndarray, foot: np.ndarray | None, gap_px: float) -> li
 def _straight_pieces(run: np.ndarray, cfg: SheetConfig, diagonal: float) -> list[np.ndarray]:
     """The straight pieces, at least ``cfg.min_side`` of the photo's ``diagonal`` long, of
     one run of outline points (Douglas-Peucker to ``cfg.straight_px``)."""
-    import cv2  # noqa: PLC0415
-
     if len(run) < 2:
         return []
     poly = cv2.approxPolyDP(run.astype(np.float32).reshape(-1, 1, 2), cfg.straight_px, False).reshape(-1, 2)

@@ -25,6 +25,7 @@ from foot.geometry.toc import TocDecoder
 from reconstruct.config import PoseConfig
 from reconstruct.matching import Tracks, match_views
 from reconstruct.poses.side import decide_side
+from reconstruct.similarity import robust_similarity
 from reconstruct.triangulate import reprojection_errors, triangulate
 from reconstruct.views import View
 
@@ -47,7 +48,7 @@ class PoseResult:
 
 def _pycolmap():
     try:
-        import pycolmap  # noqa: PLC0415
+        import pycolmap  # noqa: PLC0415  (a missing pycolmap becomes a PoseError saying how to install it)
     except ImportError as e:  # pragma: no cover - a dependency of the project
         raise PoseError("pose recovery needs pycolmap (pip install pycolmap==4.2.1; make setup)") from e
     return pycolmap
@@ -211,8 +212,6 @@ def foot_similarity(cameras: list[Camera], views: list[View], model, cfg: PoseCo
     ``on_floor``: the cameras' frame already has the floor at Z = 0 (a board or sheet), so R
     turns about Z only: a coarse TOC then cannot fit a foot's mirror image by turning it
     upside down."""
-    from reconstruct.similarity import robust_similarity  # noqa: PLC0415
-
     if tracks is None:
         by_name = {v.name: v for v in views}
         posed = [replace(by_name[c.name], camera=c) for c in cameras]
