@@ -4,14 +4,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 
 from foot.io.atomic import atomic_path
 
 
 def plot(xs, curves, path: Path, size=(640, 420)) -> Path:
     """Line plot of chamfer (mm, log scale) against views, written atomically with Pillow."""
-    from PIL import Image, ImageDraw
-
     W, H = size
     L, R, T, B = 70, 20, 30, 50
     img = Image.new("RGB", size, "white")

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.model.fit import fit_to_surface
 from foot.model.numpy_model import default_model
 from foot.standins.scans import ensure_scans, load_baked, load_scan, transfer
@@ -35,9 +37,6 @@ class BakeArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(BakeArgs, sys.argv[1:] if argv is None else argv, __doc__)
     model = default_model()

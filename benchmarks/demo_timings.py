@@ -12,6 +12,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from pipeline.demo_config import DemoLayout
 from pipeline.report import STAGE_ORDER
 from pipeline.report_sections import METHOD_WORDS, read_json, recon_entries, recon_seconds
@@ -69,9 +71,6 @@ def metrics_table(layout: DemoLayout) -> str:
 
 
 def main(argv=None) -> int:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(TimingsArgs, sys.argv[1:] if argv is None else argv, __doc__)
     layout = DemoLayout(Path(args.demo))

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.model.numpy_model import default_model
 from foot.io.objfile import read_obj
 from foot.preview import render_views, texture_vertex_colours
@@ -76,9 +78,6 @@ class FindModelArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         out = Path(from_cli(FindModelArgs, sys.argv[1:] if argv is None else argv, __doc__).out)
     out.mkdir(parents=True, exist_ok=True)

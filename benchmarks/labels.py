@@ -18,6 +18,13 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import binary_erosion
 
+from foot.config import from_cli
+from foot.errors import cli_errors
+from foot.geometry.camera import Camera
+from synth.blender import require_bpy  # no bpy at import: require_bpy imports it when called
+from synth.config import RenderSettings, SynthConfig
+from tests.helpers.toy import write_toy_scan
+
 
 def metrics(maps, ref) -> dict:
     mb, mr = maps["mask"] > 0.5, ref["mask"] > 0.5
@@ -49,22 +56,14 @@ class LabelsArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(LabelsArgs, sys.argv[1:] if argv is None else argv, __doc__)
 
-    from synth.blender import require_bpy
-
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
-    from foot.geometry.camera import Camera
-    from foot.geometry.raster import render_labels
-    from synth.assets import load_scan, scan_folders
-    from synth.config import RenderSettings, SynthConfig
-    from synth.render import Renderer
-    from synth.spec import sample_spec
-    from tests.helpers.toy import write_toy_scan
+    from foot.geometry.raster import render_labels  # noqa: PLC0415  (trimesh: +0.5 s on --help)
+    from synth.assets import load_scan, scan_folders  # noqa: PLC0415  (PIL, OpenEXR: +0.06 s on --help)
+    from synth.render import Renderer  # noqa: PLC0415  (Blender-only, after bpy; trimesh: +0.5 s on --help)
+    from synth.spec import sample_spec  # noqa: PLC0415  (torch: +2 s on --help)
 
     tmp = tempfile.TemporaryDirectory()
     folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(None)

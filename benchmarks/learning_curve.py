@@ -24,6 +24,9 @@ from typing import Optional
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
+
 COLUMNS = ("toc_err_median", "toc_err_mm_median", "mask_iou", "normal_err_median_deg", "toc_within_1sigma")
 
 
@@ -106,10 +109,10 @@ def print_extrapolation(curves: dict[str, list[dict]], factors=(1, 4, 10)) -> No
 
 
 def plot(curves: dict[str, list[dict]], path: str) -> None:
-    import matplotlib  # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415  (matplotlib: +0.5 s on --help; Agg must be chosen before pyplot)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415  (+0.5 s on --help; after matplotlib.use)
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     for name, rows in curves.items():
@@ -169,9 +172,6 @@ class CurveArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
     curves = {Path(r).name: read_curve(Path(r)) for r in args.runs}

@@ -32,6 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
+from reconstruct.measure_fuse import KEYS, fuse, measure_mesh, measure_meshes
+
+from ._measure_calib import calibrate, print_calibration
+
 #: (scan, side, seed) of the benchmark scenes, in the order ``scenes=N`` takes them
 SCENES = (("scan_07", "right", 1), ("scan_06", "left", 2), ("scan_06", "right", 3),
           ("scan_07", "left", 4), ("scan_07", "right", 5), ("scan_06", "left", 6))
@@ -116,24 +122,18 @@ def run_variant(scene: Path, cameras: str, inputs: str, runs: Path, fresh: bool)
 
 def measure_run(run: Path, inputs: str) -> dict:
     """{method: measure_fuse.measure_mesh dict} for each method's mesh, plus 'fused'."""
-    from reconstruct.measure_fuse import fuse, measure_meshes
-
     per = measure_meshes(run / "recon")
     return {**per, "fused": fuse(per, inputs)}
 
 
 def truth_of(scene: Path) -> dict:
     """The true mesh measured the same way (side from the scene's spec)."""
-    from reconstruct.measure_fuse import measure_mesh
-
     side = json.loads((scene / "scene.json").read_text())["foot"]["side"]
     return measure_mesh(scene / "mesh.obj", side)
 
 
 def records(cfg: BenchConfig) -> list[dict]:
     """One row per scene, cameras, inputs, method and measurement (mm)."""
-    from reconstruct.measure_fuse import KEYS
-
     rows = []
     for scan, side, seed in SCENES[:cfg.scenes]:
         scene = ensure_scene(cfg, scan, side, seed)
@@ -154,8 +154,6 @@ def records(cfg: BenchConfig) -> list[dict]:
 
 def refuse(rows: list[dict]) -> list[dict]:
     """``rows`` with the fused rows made again from the methods' rows (the current constants)."""
-    from reconstruct.measure_fuse import KEYS, fuse
-
     runs: dict = {}
     for r in rows:
         if r["method"] != "fused":
@@ -192,8 +190,6 @@ def coverage(rows: list[dict]) -> dict:
 
 def print_tables(rows: list[dict]) -> None:
     """Markdown tables: median / max |error| (mm) per measurement (rows) and method (columns)."""
-    from reconstruct.measure_fuse import KEYS
-
     cov = coverage(rows)
     for (cameras, inputs), ms in summary(rows).items():
         n = len({r["scene"] for r in rows if (r["cameras"], r["inputs"]) == (cameras, inputs)})
@@ -215,11 +211,9 @@ def print_tables(rows: list[dict]) -> None:
 def plot(rows: list[dict], path: Path) -> Path:
     """Signed error (mm) per measurement, one marker per scene and method, predictions from the
     sheet's cameras left, oracle calibrated right; the fused values with their error bars."""
-    import matplotlib
+    import matplotlib  # noqa: PLC0415  (matplotlib: +0.5 s on --help; Agg must be chosen before pyplot)
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from reconstruct.measure_fuse import KEYS
+    import matplotlib.pyplot as plt  # noqa: PLC0415  (+0.5 s on --help; after matplotlib.use)
 
     groups = [g for g in (("sheet", "pred"), ("calibrated", "pred"), ("sheet", "oracle"), ("calibrated", "oracle"))
               if any((r["cameras"], r["inputs"]) == g for r in rows)]
@@ -255,9 +249,6 @@ USAGE = __doc__.split("\n\n")[1]
 
 
 def main(argv=None) -> int:
-    from foot.config import from_cli
-    from foot.errors import cli_errors
-
     with cli_errors():
         cfg = from_cli(BenchConfig, sys.argv[1:] if argv is None else argv, USAGE)
     out = Path(cfg.out)
@@ -265,10 +256,6 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "records.json").write_text(json.dumps(rows, indent=1))
     print_tables(rows)
-    from reconstruct.measure_fuse import KEYS
-
-    from ._measure_calib import calibrate, print_calibration
-
     cal = calibrate(rows, KEYS)
     if cal:
         print_calibration(cal, KEYS)

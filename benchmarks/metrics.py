@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.geometry.mesh import sample_surface, vertex_normals
 from foot.geometry.metrics import evaluate
 from foot.geometry.toc import SurfaceQuery, closest_on_triangles
@@ -34,9 +36,6 @@ class MetricsArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(MetricsArgs, sys.argv[1:] if argv is None else argv, __doc__)
     s = trimesh.creation.icosphere(subdivisions=args.faces_subdiv, radius=1.0)

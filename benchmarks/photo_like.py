@@ -26,9 +26,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from PIL import Image
 
 from benchmarks.train_quality import samples
 from foot.config import from_cli, from_dict
+from foot.errors import cli_errors
 from foot.model.numpy_model import default_model
 from foot.geometry.toc import TocDecoder, handedness
 from train.checkpoint import load_checkpoint, model_from_checkpoint
@@ -142,7 +144,6 @@ def turn_spread(model, img, mask, long_side, crop) -> float:
 
 def picture_row(img, out, lab, width: int = 192) -> list[np.ndarray]:
     """input, predicted mask, TOC, normals, TOC error (0..0.1 TOC units, grey) at ``width``."""
-    from PIL import Image
     hwc = lambda t: t[0].permute(1, 2, 0).float().numpy()  # noqa: E731
     prob = torch.sigmoid(out["mask_logit"])[0, 0].numpy()
     fg = (prob > 0.5)[..., None]
@@ -161,8 +162,6 @@ ROW = "| {name} | {turns} | {mask_iou:.3f} | {iou_per_image_median:.3f} | {toc_e
 
 
 def main(argv: list[str] | None = None) -> None:
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(PhotoBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     out = Path(args.out)

@@ -28,6 +28,8 @@ from typing import Optional
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.io import mesh_io
 from foot.geometry.camera import Camera
 from foot.geometry.metrics import evaluate
@@ -105,9 +107,6 @@ class PosesBenchArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(PosesBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     scene = Path(args.scene) if args.scene else Path("outputs/bench") / (

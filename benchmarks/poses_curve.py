@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.poses import pose_table
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.io.exr import read_maps, write_maps
 from foot.scene.folder import Scene
 
@@ -65,10 +67,10 @@ def one(scene: Path, alpha: float, tmp: Path) -> dict:
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib  # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415  (matplotlib: +0.5 s on --help; Agg must be chosen before pyplot)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415  (+0.5 s on --help; after matplotlib.use)
 
     ok = [r for r in rows if "failed" not in r and r["toc error (median)"] > 0]
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
@@ -111,9 +113,6 @@ class CurveArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
         alphas = args.values()

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.geometry.camera import Camera, intrinsics
 from foot.geometry.raster import render_labels
 
@@ -42,9 +44,6 @@ class RasterArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(RasterArgs, sys.argv[1:] if argv is None else argv, __doc__)
     w, h = 480, 640

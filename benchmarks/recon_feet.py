@@ -7,6 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from foot.geometry.raster import render_labels
+from foot.model.fit import fit_to_surface
+from foot.standins.scans import transfer
+from foot.standins.shapegen import out_of_model_foot, sample_factors
 from reconstruct.views import View
 from tests.helpers.synthetic import ring_cameras
 
@@ -22,10 +26,6 @@ def make_foot(model, foot: str, rng: np.random.Generator):
                            [0.0, 0.0, rng.uniform(-0.5, 0.5)], level=3)
         v[:, 2] -= v[:, 2].min()
         return v, f, model.surface_toc(3), f"FIND foot (level 3), shape {np.round(c_s, 2).tolist()} std"
-    from foot.model.fit import fit_to_surface
-    from foot.standins.scans import transfer
-    from foot.standins.shapegen import out_of_model_foot, sample_factors
-
     lift = ARCH_LIFT if foot == "arched" else 0.0
     v, f = out_of_model_foot(sample_factors(rng, 1)[0], "right", voxel=0.001, faces=88000, arch_lift=lift)
     fit = fit_to_surface(model, v, f, "right")
@@ -36,8 +36,6 @@ def make_foot(model, foot: str, rng: np.random.Generator):
 def label_scene(foot, n_views: int):
     """The foot seen by ``n_views`` ring cameras, exact labels: (views, cameras, unseen (V,)
     bool over the gt vertices: on no face any camera sees)."""
-    from foot.geometry.raster import render_labels
-
     v, f, toc = foot
     target = (float(v[:, 0].mean()), float(v[:, 1].mean()), 0.05)
     cams = ring_cameras(n_views, target=target, radius=0.45, elevations=(35.0, 55.0))

@@ -23,6 +23,7 @@ OUT/reconstruct_views.png (Pillow).
 from __future__ import annotations
 
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -32,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.geometry.metrics import evaluate
 from foot.model.numpy_model import default_model
 from reconstruct.config import MatchConfig, OptimConfig, ReconConfig, SfmConfig
@@ -67,8 +70,6 @@ def run_sfm(views, gt, cfg: SfmConfig, seed: int, unseen=None, mesh: bool = True
 def sole_cols(mesh, gt, unseen, true_arch: float):
     """Chamfer mean on the seen part and on the unseen sole (mm), measured arch height and
     its error against the true mesh's (mm)."""
-    from reconstruct.measure import measure
-
     seen = evaluate(mesh, gt, exclude=unseen)["chamfer_mm"]["mean"]
     sole = evaluate(mesh, gt, exclude=~unseen)["chamfer_mm"]["mean"]
     try:
@@ -236,8 +237,6 @@ def cli_table(foot, n_views: int = 15):
 
 def _child_cpu() -> float:
     """CPU seconds (user + system) of this process's finished children so far."""
-    import resource
-
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
 
@@ -287,9 +286,6 @@ class ReconBenchArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(ReconBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     skip = set(filter(None, args.skip.split(",")))

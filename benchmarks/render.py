@@ -22,14 +22,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
+from foot.config import from_cli, from_dict
+from foot.config_hydra import compose
+from foot.errors import cli_errors
+from synth.command_config import cli_defaults
+from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
 
 
 @functools.lru_cache(maxsize=1)
 def dataset_defaults() -> dict:
     """What ``python -m synth.dataset`` renders with no arguments (dataclasses + YAML)."""
-    from foot.config_hydra import compose  # noqa: PLC0415
-    from synth.command_config import cli_defaults  # noqa: PLC0415
-
     return compose("dataset", cli_defaults())
 
 
@@ -98,10 +100,9 @@ class RenderBenchArgs:
 
 def write_grid(maps: list[dict], path: str) -> None:
     """RGB of each sample above its mask-tinted TOC, in rows of 8 (a PNG a person can judge)."""
-    import numpy as np  # noqa: PLC0415
-    from PIL import Image  # noqa: PLC0415
-
-    from synth.labels import display_srgb  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415  (numpy: +0.1 s on --help, which needs none of it)
+    from PIL import Image  # noqa: PLC0415  (with numpy: only the grid needs it)
+    from synth.labels import display_srgb  # noqa: PLC0415  (numpy: +0.1 s on --help)
 
     tiles = []
     for m in maps:
@@ -114,7 +115,7 @@ def write_grid(maps: list[dict], path: str) -> None:
 
 def grid_from_shards(folder: str, path: str, n: int = 16) -> None:
     """``write_grid`` of the first sample of each of the first ``n`` shards in ``folder``."""
-    from foot.io.shards import iter_shard, shard_urls  # noqa: PLC0415
+    from foot.io.shards import iter_shard, shard_urls  # noqa: PLC0415  (numpy, OpenEXR: +0.1 s on --help)
 
     maps = []
     for url in shard_urls(folder)[:n]:
@@ -124,24 +125,19 @@ def grid_from_shards(folder: str, path: str, n: int = 16) -> None:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(RenderBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
     if args.grid_from:
         return grid_from_shards(args.grid_from, args.grid or "docs/synth_samples.png")
-    from synth.blender import require_bpy
+    from synth.blender import require_bpy  # noqa: PLC0415  (numpy: +0.1 s on --help)
 
     require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
-    from foot.io.exr import encode_maps
-    from synth.assets import load_scan, scan_folders, world_and_floor_files
-    from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
-    from foot.config import from_dict  # noqa: PLC0415
-    from synth.jobs import LABEL_MAPS
-    from synth.render import Renderer
-    from synth.spec import sample_spec
-    from tests.helpers.toy import write_toy_scan
+    from foot.io.exr import encode_maps  # noqa: PLC0415  (numpy, OpenEXR: +0.1 s on --help)
+    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415  (numpy, PIL: +0.1 s on --help)
+    from synth.jobs import LABEL_MAPS  # noqa: PLC0415  (numpy, tqdm: +0.1 s on --help)
+    from synth.render import Renderer  # noqa: PLC0415  (Blender-only, after bpy; trimesh: +0.5 s on --help)
+    from synth.spec import sample_spec  # noqa: PLC0415  (torch: +2 s on --help)
+    from tests.helpers.toy import write_toy_scan  # noqa: PLC0415  (numpy: +0.1 s on --help)
 
     d = dataset_defaults()
     render = from_dict(RenderSettings, {**d["render"], "width": args.width, "height": args.height,

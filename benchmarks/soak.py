@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -23,6 +24,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
+
+from foot.config import from_cli
+from foot.errors import cli_errors
 
 TINY = ["width=64", "height=64", "spp=1", "workers=0", "threads=2"]
 ENV = {**os.environ, "OMP_NUM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}
@@ -59,7 +63,7 @@ def first_error(stderr: str) -> str:
 
 
 def count_samples(folder: Path) -> tuple[int, int, set]:
-    from foot.io.shards import complete_shards
+    from foot.io.shards import complete_shards  # noqa: PLC0415  (numpy, OpenEXR: +0.1 s on --help, which loads no numpy)
     keys = [k for ks in complete_shards(folder).values() for k in ks]
     return len(keys), len(keys) - len(set(keys)), set(keys)
 
@@ -92,20 +96,16 @@ class SoakArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(SoakArgs, sys.argv[1:] if argv is None else argv, __doc__)
     if args.photos:
-        from benchmarks.soak_photos import report, soak  # noqa: PLC0415
+        from benchmarks.soak_photos import report, soak  # noqa: PLC0415  (numpy, PIL: +0.1 s on --help)
 
         work, extra = Path(args.out or "/tmp/soak_photos"), (f"board={args.board}",) if args.board else ()
         raise SystemExit(1 if report(soak(args.runs, args.seed, work, args.real, extra), work) else 0)
     rng, out = random.Random(args.seed), Path(args.out or "/tmp/soak")
-    import shutil
     shutil.rmtree(out, ignore_errors=True)
-    from tests.helpers.toy import write_toy_scan
+    from tests.helpers.toy import write_toy_scan  # noqa: PLC0415  (numpy: +0.06 s on --help)
     write_toy_scan(out / "scans" / "toy_a")
     rows, bad = [], []
 

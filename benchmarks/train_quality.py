@@ -9,6 +9,7 @@ shards' full resolution. Prints one table row per checkpoint.
 """
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass
 from typing import Optional
@@ -22,7 +23,8 @@ from train.augment import linear_to_srgb, quantise, warp_labels
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.data import scan_of, side_of
 from train.loop import template_box
-from foot.config import from_dict
+from foot.config import from_cli, from_dict
+from foot.errors import cli_errors
 from train.config import TrainConfig
 from train.metrics import MetricAccumulator
 from train.predict import crop_setting, full_frame
@@ -32,7 +34,6 @@ from train.refine import refine
 def samples(data: str, scans: set[str]):
     """(image (1, 3, H, W) display sRGB, labels (1, C, H, W) dict, with ``left`` (1,) when
     the label names the foot's side) of the scans' samples."""
-    import json
     for s in tarfile_samples({"url": u} for u in shard_urls(data)):
         label = json.loads(s["json"])
         if scan_of(label) not in scans:
@@ -91,9 +92,6 @@ class QualityArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         a = from_cli(QualityArgs, sys.argv[1:] if argv is None else argv, __doc__)
     print(f"{'checkpoint':40s} step refine  IoU  TOC med (mm)  TOC mean  normal med  in 1/2 sigma")

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from foot.config import from_cli
+from foot.errors import cli_errors
 from foot.io.exr import encode_maps
 from foot.io.shards import shard_urls, write_shard
 from train.config import TrainConfig
@@ -108,9 +110,6 @@ class SpeedArgs:
 
 
 def main(argv=None) -> None:
-    from foot.config import from_cli  # noqa: PLC0415
-    from foot.errors import cli_errors  # noqa: PLC0415
-
     with cli_errors():
         args = from_cli(SpeedArgs, sys.argv[1:] if argv is None else argv, __doc__)
     torch.set_num_threads(args.threads)
