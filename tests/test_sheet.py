@@ -210,3 +210,42 @@ def test_poses_scale_and_floor_from_a_plain_a4_sheet(tmp_path):
     assert np.linalg.norm(back - T, axis=1).max() < 0.005  # centres within 5 mm
     rot = [rotation_deg(got[c.name].R @ Rz, c.R) for c in cams]
     assert max(rot) < 1.0, rot
+
+
+def test_the_whole_sheet_not_the_piece_between_foot_and_leg(monkeypatch):
+    """The foot standing across the paper cuts off a small piece, and the trouser above it
+    (a straight edge) makes that piece three-sided. When that piece is the first candidate
+    (plainer than the rest, as under a shading foot), the sheet found is still the whole
+    one: of the candidates with three sides, the one whose sides are longest."""
+    from PIL import Image, ImageDraw
+
+    import reconstruct.poses.sheet as sheet_module
+
+    rng = np.random.default_rng(3)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(60.0,), f=420.0,
+                       width=360, height=480)[0]
+    photo = sheet_photo(cam, rng, foot_y=None)
+
+    def area(pts):
+        im = Image.new("L", (cam.width, cam.height))
+        ImageDraw.Draw(im).polygon([tuple(p) for p in cam.project(np.c_[pts, np.zeros(len(pts))])[0]], fill=1)
+        return np.asarray(im) > 0
+
+    foot = area(np.array([[0.06, -0.12], [0.10, -0.12], [0.10, 0.12], [0.06, 0.12]]))
+    leg = area(np.array([[0.09, 0.0], [0.16, 0.0], [0.16, 0.12], [0.09, 0.12]]))
+    photo[foot] = [210, 160, 130]
+    photo[leg] = [60, 70, 65]
+    regions = sheet_module.sheet_regions
+
+    def piece_first(score, level, cfg, on_foot=None):
+        found = regions(score, level, cfg, on_foot)
+        piece = found[0] & area(np.array([[0.09, -0.11], [0.16, -0.11], [0.16, 0.11], [0.09, 0.11]]))
+        return [piece] + found
+
+    monkeypatch.setattr(sheet_module, "sheet_regions", piece_first)
+    got = find_sheet(photo, foot=foot)
+    assert got is not None and got.seen >= 3
+    truth = cam.project(sheet_corners())[0]
+    for pts in got.edges:
+        if pts is not None:
+            assert min(_line_distance(pts, truth[k], truth[(k + 1) % 4]) for k in range(4)) < 0.5
