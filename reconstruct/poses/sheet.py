@@ -136,8 +136,9 @@ class SheetSighting:
 def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
                foot: np.ndarray | None = None) -> SheetSighting | None:
     """The sheet in an (H, W, 3) uint8 photo (``foot``: (H, W) bool mask of the foot, which
-    picks the paper it stands on and hides parts of it): the first candidate region
-    (:func:`sheet_regions`) with three or more sides seen, among the :func:`bright` pixels
+    picks the paper it stands on and hides parts of it): of the candidate regions
+    (:func:`sheet_regions`) with three or more sides seen, the one whose sides are longest
+    (:func:`_sides_seen_px`), among the :func:`bright` pixels
     and then, where a bright floor joins the paper there, among the :func:`brighter` ones;
     or None."""
     white = whiteness(rgb)
@@ -148,13 +149,20 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
     def among(level: np.ndarray) -> SheetSighting | None:
         # a predicted mask that spills onto the paper: paper-plain pixels are no foot
         on_foot = None if foot is None else foot & ~level
-        for region in sheet_regions(score, level, cfg, on_foot):
-            sighting = _sighting(white, colour, region, cfg, on_foot)
-            if sighting is not None and sighting.seen >= 3:
-                return sighting
-        return None
+        found = [found for found in (_sighting(white, colour, region, cfg, on_foot)
+                                     for region in sheet_regions(score, level, cfg, on_foot))
+                 if found is not None and found.seen >= 3]
+        return max(found, key=_sides_seen_px) if found else None
 
     return among(lit) or among(brighter(score, lit))
+
+
+def _sides_seen_px(sighting: SheetSighting) -> float:
+    """Total length (pixels) of the sides a sighting shows: of the candidate regions the
+    whole sheet outlines more than one piece of it does (a piece between the foot and the
+    leg standing on it shows three short sides, one of them the leg's outline)."""
+    q = sighting.quad
+    return float(sum(np.linalg.norm(q[(i + 1) % 4] - q[i]) for i, e in enumerate(sighting.edges) if e is not None))
 
 
 def _sighting(white: np.ndarray, colour: np.ndarray, region: np.ndarray, cfg: SheetConfig,
