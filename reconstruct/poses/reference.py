@@ -14,8 +14,12 @@ import numpy as np
 
 from foot.board import REFERENCES, Sheet
 from foot.geometry.camera import Camera
+from foot.io.photo import read_photo, to_uint8
 
 from reconstruct.config import PoseConfig
+from reconstruct.poses.scale import BoardError, board_cameras, detect_markers, fit_board
+from reconstruct.poses.sheet import find_sheet, order_by_foot
+from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
 from reconstruct.poses.toc_poses import PoseError, _moved, foot_similarity
 from reconstruct.views import View
 
@@ -36,11 +40,6 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
     """What of ``target`` every view's photo shows, in prediction pixels: for a
     :class:`foot.board.Board` marker id -> (4, 2) corner pixels; for a plain
     :class:`foot.board.Sheet` a :class:`reconstruct.poses.sheet.SheetSighting` or None."""
-    from foot.io.photo import read_photo, to_uint8  # noqa: PLC0415
-
-    from reconstruct.poses.scale import detect_markers  # noqa: PLC0415
-    from reconstruct.poses.sheet import find_sheet  # noqa: PLC0415
-
     out = []
     for view in views:
         if view.name not in photos:
@@ -58,8 +57,6 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
 def _as_markers(detections: list, views: list[View], target) -> list[dict]:
     """Sheet sightings as one four-cornered marker (id 0) where all four corners are seen,
     put in the sheet's order by the foot on it; board detections as they are."""
-    from reconstruct.poses.sheet import order_by_foot  # noqa: PLC0415
-
     if not isinstance(target, Sheet):
         return detections
     out = []
@@ -106,8 +103,6 @@ def foot_cue(view: View, min_lean: float = 0.15):
     """Which way the foot points in the view (:class:`reconstruct.poses.sheet_fit.FootCue`): its
     heel and toes when both are seen, else the mean TOC x of what is seen when that leans
     at least ``min_lean`` towards the heel or the toes; None when neither tells."""
-    from reconstruct.poses.sheet_fit import FootCue  # noqa: PLC0415
-
     if not view.mask.any():
         return None
     ends = heel_and_toe(view)
@@ -130,8 +125,6 @@ def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: d
     the board, then turned about Z and shifted in the floor plane back to the foot's heading
     and origin: lengths and the floor come from the board, the axes from the foot.
     """
-    from reconstruct.poses.scale import BoardError, fit_board  # noqa: PLC0415
-
     target = REFERENCES[board_name]
     by_name = {v.name: v for v in views}
     seen = [by_name[c.name] for c in cameras]
@@ -152,9 +145,6 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     metric, sheet at Z = 0), turned about Z and shifted in the floor plane to the foot's
     heading and origin (from the TOC tracks triangulated with them). Returns (cameras,
     unposed names, RMS px, frame)."""
-    from reconstruct.poses.scale import BoardError, board_cameras  # noqa: PLC0415
-    from reconstruct.poses.sheet_fit import sheet_cameras  # noqa: PLC0415
-
     target = REFERENCES[board_name]
     detections = board_detections(views, folder, photos, target)
     sizes = [(v.name, v.camera.width, v.camera.height) for v in views]

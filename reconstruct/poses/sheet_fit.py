@@ -17,7 +17,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
 
 from foot.board import Sheet
 from foot.geometry.camera import Camera, intrinsics
@@ -164,8 +167,6 @@ def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> f
     """The median of the focal lengths at which each view that shows all four corners sees
     the sheet's sides at right angles (their vanishing points, principal point at the
     centre), or ``f0`` when none gives one within a factor 3 of it."""
-    import cv2  # noqa: PLC0415
-
     square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
     found = []
     for s in sightings:
@@ -191,8 +192,6 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
     less than ``margin`` (of the cosine :meth:`FootCue.toward_x`) is not turned at all (None). No side is dropped here: the focal
     length is not refined yet (:func:`_fit_group` drops them). None when no order fits
     within ``max_px`` (median)."""
-    import cv2  # noqa: PLC0415
-
     K = intrinsics(f, w, h)  # with the project's pixels on both sides no half-pixel shift enters
     tries = []
     for k in range(4):
@@ -236,9 +235,6 @@ def _fitting_parity(tries: list, four_sides: bool, ratio: float = 1.5) -> int | 
 def _fit(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True):
     """Robust least squares over every view's (rvec, tvec) and, when ``focal``, the log
     focal length: (focal, [(rvec, tvec)])."""
-    from scipy.optimize import least_squares  # noqa: PLC0415
-    from scipy.sparse import lil_matrix  # noqa: PLC0415
-
     lead = 1 if focal else 0
     x0 = np.concatenate([[np.log(f)] if focal else []] + [np.concatenate(p) for p in poses])
     counts = [sum(len(e) for e in view if e is not None) for view in edges]
@@ -290,6 +286,4 @@ def _rms(res: list) -> float:
 
 
 def _rotation(rvec: np.ndarray) -> np.ndarray:
-    import cv2  # noqa: PLC0415
-
     return cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))[0]
