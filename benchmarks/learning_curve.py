@@ -73,6 +73,19 @@ def read_curve(run: Path) -> list[dict]:
     return rows
 
 
+def chained(runs: list[Path], start_h: float = 0.0) -> list[dict]:
+    """One curve of runs that followed each other (each started from the one before with
+    ``init=``): their validations in order, each run's core-hours added to those of the runs
+    before it and to ``start_h`` (what the first run's starting weights had cost)."""
+    rows, spent = [], start_h
+    for run in runs:
+        curve = read_curve(run)
+        for r in curve:
+            rows.append({**r, "core_h": spent + r["core_h"], "run": Path(run).name})
+        spent += curve[-1]["core_h"] if curve else 0.0
+    return rows
+
+
 def print_table(curves: dict[str, list[dict]]) -> None:
     head = f"{'run':28s} {'step':>7s} {'seen':>8s} {'core-h':>7s} " + " ".join(f"{c[:14]:>14s}" for c in COLUMNS)
     print(head)
@@ -141,6 +154,11 @@ class CurveArgs:
 
     runs: tuple[str, ...] = ()
     """Existing run folders to read (no training), a list: runs=[A,B]."""
+    chain: bool = False
+    """The runs followed each other (each from the one before, ``init=``): draw them as one
+    curve, core-hours added up."""
+    chain_start_h: float = 0.0
+    """With chain: core-hours already spent on the weights the first run started from."""
     data: Optional[str] = None
     """Shard folder to draw the training subsets from (given: the grid is trained)."""
     val_data: Optional[str] = None
@@ -174,7 +192,10 @@ class CurveArgs:
 def main(argv=None) -> None:
     with cli_errors():
         args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
-    curves = {Path(r).name: read_curve(Path(r)) for r in args.runs}
+    if args.chain and args.runs:
+        curves = {"+".join(Path(r).name for r in args.runs): chained([Path(r) for r in args.runs], args.chain_start_h)}
+    else:
+        curves = {Path(r).name: read_curve(Path(r)) for r in args.runs}
     if args.data:
         if not args.val_data:
             raise SystemExit("error: data= needs val_data= (held-out scans)")
