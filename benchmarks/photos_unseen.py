@@ -49,7 +49,8 @@ class UnseenConfig:
     """scenes: how many; seed: scene i renders with seed + i; views: (min, max) photos per
     scene; spp: Cycles samples (denoised); ckpt: the predictor (None: the shipped one);
     method: the photos command's method; out: scenes, runs and tables; fresh: run the photos
-    command again on cached scenes."""
+    command again on cached scenes; only: the names of the scenes to score (empty = all; each
+    scene keeps the spec it has among all ``scenes``)."""
     scenes: int = 10
     seed: int = 7000
     views: tuple[int, int] = (8, 15)
@@ -58,6 +59,7 @@ class UnseenConfig:
     method: str = "sfm+o"
     out: str = "outputs/bench/photos_unseen"
     fresh: bool = False
+    only: tuple[str, ...] = ()
 
     def validate(self) -> None:
         if self.scenes < 1:
@@ -200,7 +202,9 @@ def main(argv: list[str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for i in range(cfg.scenes):
-        rows.append(score_scene(cfg, scene_spec(cfg, i)))
+        spec = scene_spec(cfg, i)
+        if not cfg.only or spec["name"] in cfg.only:
+            rows.append(score_scene(cfg, spec))
         print(table(rows[-1:])[2], flush=True)
     lines = table(rows)
     (out / "table.md").write_text("\n".join(lines) + "\n")
