@@ -62,12 +62,14 @@ def test_killed_run_resumes_to_the_same_dataset(tmp_path, scans):
     args = ["n=6", "shard_size=3", "seed=4", f"scans={scans}", *TINY]
     a, b = tmp_path / "a", tmp_path / "b"
     _run("synth.dataset", f"out={a}", *args)
-    # start b, kill it once the first sample of shard 0 is staged
+    # start b, kill it once the first sample of shard 0 is staged whole (its .exr, then its
+    # .json label: killed between the two, the sample is rendered again and nothing resumes)
     proc = subprocess.Popen(_cmd("synth.dataset", f"out={b}", *args), cwd=REPO, env=_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     stage = b / ".partial" / "shard-000000"
+    staged = lambda: [p for p in stage.glob("*.exr") if p.with_suffix(".json").is_file()]  # noqa: E731
     deadline = time.time() + 180
-    while time.time() < deadline and not list(stage.glob("*.exr")) and proc.poll() is None:
+    while time.time() < deadline and not staged() and proc.poll() is None:
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
