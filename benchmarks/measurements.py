@@ -122,8 +122,9 @@ def run_variant(scene: Path, cameras: str, inputs: str, runs: Path, fresh: bool)
 
 def measure_run(run: Path, inputs: str) -> dict:
     """{method: measure_fuse.measure_mesh dict} for each method's mesh, plus 'fused'."""
-    per = measure_meshes(run / "recon")
-    return {**per, "fused": fuse(per, inputs)}
+    failed: dict = {}
+    per = measure_meshes(run / "recon", failed=failed)
+    return {**per, "fused": fuse(per, inputs, failed)}
 
 
 def truth_of(scene: Path) -> dict:

@@ -121,13 +121,15 @@ def inputs_of(recon: Path) -> str:
     return "pred"
 
 
-def fuse(per: dict, inputs: str = "pred") -> dict:
+def fuse(per: dict, inputs: str = "pred", failed: dict | None = None) -> dict:
     """``{"values", "sigmas", "sources", "side"}`` from :func:`measure_meshes`' output:
     each key from its ``SOURCE`` methods (those present; else every method) less the
     benchmark's ``BIAS`` of that source for ``inputs`` (only when every source is present),
-    with its bar."""
+    with its bar. ValueError when ``per`` is empty, saying why of each method in ``failed``
+    (:func:`measure_meshes`' method -> why), when given."""
     if not per:
-        raise ValueError("measure_fuse: no mesh could be measured")
+        why = "; ".join(f"{m}: {e.split(': ', 1)[-1]}" for m, e in (failed or {}).items())
+        raise ValueError(f"measure_fuse: no mesh could be measured ({why or 'no recon/METHOD/mesh.ply'})")
     values, sigmas, sources = {}, {}, {}
     for k in KEYS:
         want = SOURCE.get(k, (FALLBACK,))
@@ -189,10 +191,7 @@ def main(argv=None) -> int:
         args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)
         failed: dict = {}
         per = measure_meshes(Path(args.recon), args.side, failed)
-        if not per:
-            why = "; ".join(f"{m}: {e.split(': ', 1)[-1]}" for m, e in failed.items()) or "no recon/METHOD/mesh.ply"
-            raise ValueError(f"measure_fuse: no mesh could be measured ({why})")
-        fused = fuse(per, inputs_of(Path(args.recon)))
+        fused = fuse(per, inputs_of(Path(args.recon)), failed)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         doc = to_json(per, fused, failed)

@@ -166,7 +166,8 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
     out: dict[str, Result] = {}
     timer = StageTimer()
     pc = oriented_points(views, cfg.sfm, rng, timer) if want_sfm else None
-    if want_sfm and len(pc.points) < cfg.sfm.min_points:
+    too_few = want_sfm and len(pc.points) < cfg.sfm.min_points
+    if too_few:
         methods, want_sfm = _without_sfm(methods, len(pc.points), len(views), cfg.sfm.min_points), False
     only_sole = not ("o" in methods or "sfm+o" in methods)  # the fit serves the sole alone
     fcfg = replace(cfg, optim=replace(cfg.optim, n_samples=cfg.sfm.sole_fit_samples)) if only_sole else cfg
@@ -182,7 +183,7 @@ def run_methods(views: list[View], methods: list[str], cfg: ReconConfig, model=N
             out["sfm"] = res
     if "o" in methods:
         out["o"] = o
-    if "sfm+o" in methods and pc is not None and not want_sfm:  # too few points: FOCUS-O's mesh
+    if "sfm+o" in methods and too_few:  # FOCUS-O's mesh
         out["sfm+o"] = replace(o, counts={**o.counts, "points": len(pc.points), "sfm_left_out": 1})
     elif "sfm+o" in methods:
         htimer = StageTimer()  # the shared point cloud and fit count towards the hybrid

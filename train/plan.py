@@ -21,10 +21,12 @@ def train_folders(cfg: TrainConfig) -> list[str]:
 def bad_shards(cfg: TrainConfig, good: list[str]) -> list[str]:
     """Paths of the shard tars in the training folders that are not among the readable ``good``
     (no index, truncated, empty); ValueError when they are more than ``cfg.max_bad_fraction``."""
+    folders = train_folders(cfg)
     good_set = {str(Path(u)) for u in good}
-    bad = [str(Path(f) / t) for f in train_folders(cfg) for t in shard_tars(f) if str(Path(f) / t) not in good_set]
+    tars = [str(Path(f) / t) for f in folders for t in shard_tars(f)]
+    bad = [t for t in tars if t not in good_set]
     total = len(good) + len(bad)
-    where = ", ".join(train_folders(cfg))
+    where = ", ".join(folders)
     if bad:
         log.warning("%d of %d shards in %s are unreadable and left out: %s", len(bad), total, where,
                     ", ".join(bad[:10]) + (" ..." if len(bad) > 10 else ""))

@@ -149,9 +149,9 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
     def among(level: np.ndarray) -> SheetSighting | None:
         # a predicted mask that spills onto the paper: paper-plain pixels are no foot
         on_foot = None if foot is None else foot & ~level
-        found = [found for found in (_sighting(white, colour, region, cfg, on_foot)
-                                     for region in sheet_regions(score, level, cfg, on_foot))
-                 if found is not None and found.seen >= 3]
+        found = [s for s in (_sighting(white, colour, region, cfg, on_foot)
+                             for region in sheet_regions(score, level, cfg, on_foot))
+                 if s is not None and s.seen >= 3]
         return max(found, key=_sides_seen_px) if found else None
 
     return among(lit) or among(brighter(score, lit))
