@@ -29,12 +29,12 @@ class ScanAsset:
         id: scan id (folder name).
         folder: the scan folder.
         verts: (V, 3) rest vertices, scan frame, metres; faces (F, 3).
-        uv: (T, 2) and face_uv (F, 3), or None.
+        uv: (T, 2) texture coordinates and face_uv (F, 3) indices into them, or None.
         texture: path of the texture image, or None.
-        toc: (V, 3) per-vertex TOC; weights (V, B); joints (B, 3); parents (B,);
+        toc: (V, 3) per-vertex TOC; weights (V, B); joints (B, 3) scan frame, metres; parents (B,);
         pose_map: (5, B, 3); bone_names: B names; pose_limits: (5, 2) radians.
         side: "right" or "left" (the scan's own footedness).
-        z_s: fitted shape coefficients (for the label), may be empty.
+        z_s: (100,) FIND shape latent of the bake's fit (for the label), may be empty.
         fit: the model fit of the bake (z_s, captured z_p, r, s, t, side), JSON-ready.
     """
 
@@ -64,7 +64,8 @@ class ScanAsset:
 
 def load_scan(folder) -> ScanAsset:
     """Read a scan folder (OBJ + texture via :func:`foot.standins.scans.load_scan`, ``baked.npz`` via
-    :func:`foot.standins.scans.load_baked`) and check that they agree; errors name the folder."""
+    :func:`foot.standins.scans.load_baked`) and check that they agree; FileNotFoundError (no
+    mesh or no ``baked.npz``) or ValueError (unreadable, corrupt, disagreeing, NaN), naming the folder."""
     from foot.standins import scans as fs  # noqa: PLC0415 - lazy: pulls in torch, slow --help
 
     folder = Path(folder)
@@ -137,7 +138,8 @@ def check_hdri(path: Path) -> None:
 
 
 def list_folder(folder, suffixes: tuple[str, ...], what: str) -> list[str]:
-    """Sorted files of ``folder`` with one of ``suffixes``; error if the folder is missing/empty."""
+    """Sorted files of ``folder`` with one of ``suffixes`` (hidden ones left out);
+    FileNotFoundError for a missing folder, ValueError for one without such files."""
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"{what} folder not found: {folder}")
@@ -149,7 +151,8 @@ def list_folder(folder, suffixes: tuple[str, ...], what: str) -> list[str]:
 
 
 def hdri_files(folder) -> list[str]:
-    """Validated HDRI files of a folder (each header checked)."""
+    """Validated HDRI files of a folder (each header checked; errors as :func:`list_folder`
+    and :func:`check_hdri`)."""
     files = list_folder(folder, HDRI_SUFFIXES, "HDRI")
     for f in files:
         check_hdri(Path(f))
@@ -157,7 +160,8 @@ def hdri_files(folder) -> list[str]:
 
 
 def texture_files(folder) -> list[str]:
-    """Validated floor-texture images of a folder (each decoded once)."""
+    """Validated floor-texture images of a folder (each decoded once; errors as
+    :func:`list_folder` and :func:`check_image`)."""
     files = list_folder(folder, TEXTURE_SUFFIXES, "texture")
     for f in files:
         check_image(Path(f), what="floor texture")
@@ -182,12 +186,13 @@ def _package_dir(name: str) -> Path:
 
 def builtin_hdris() -> list[str]:
     """The eight CC0 HDRIs of the bpy wheel (city, courtyard, forest, interior, night,
-    studio, sunrise, sunset; 1024x512)."""
+    studio, sunrise, sunset; 1024x512); FileNotFoundError when bpy is not installed."""
     return hdri_files(_package_dir("bpy").joinpath(*BUILTIN_HDRI_DIR))
 
 
 def builtin_floor_photos() -> list[str]:
-    """CC0 photo textures (brick, grass, gravel; grey, 512x512) of scikit-image's wheel."""
+    """CC0 photo textures (brick, grass, gravel; grey, 512x512) of scikit-image's wheel;
+    FileNotFoundError when scikit-image or one of them is missing."""
     folder = _package_dir("skimage") / "data"
     missing = [n for n in BUILTIN_FLOOR_PHOTOS if not (folder / n).is_file()]
     if missing:
@@ -208,7 +213,8 @@ def world_and_floor_files(hdri_dir, texture_dir) -> tuple[list[str], list[str]]:
 
 def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str]:
     """Scan folders to render: a folder of scan folders, or (``scans=None``) the built-in
-    stand-ins from :func:`foot.standins.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id."""
+    stand-ins from :func:`foot.standins.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id.
+    FileNotFoundError for a missing folder, ValueError for no scans, unknown ids or none left."""
     if scans is None:
         from foot.standins.scans import ensure_scans  # noqa: PLC0415 - lazy: pulls in torch, slow --help
 

@@ -67,7 +67,8 @@ def scene():
 def select_device(device: str) -> str:
     """Pick Cycles' compute device: ``"cpu"``, ``"gpu"`` (error if none) or ``"auto"``.
 
-    Returns the device actually used: ``"CPU"`` or the backend name (``"OPTIX"``, ``"CUDA"``...).
+    Returns the device actually used: ``"CPU"`` or the backend name (``"OPTIX"``, ``"CUDA"``...);
+    raises RuntimeError for ``"gpu"`` when Cycles finds no GPU.
     """
     bpy = require_bpy()
     sc = scene()
@@ -98,7 +99,13 @@ def configure_render(width: int, height: int, spp: int, adaptive_threshold: floa
                      denoise: bool, max_bounces: int, filter_width: float, threads: int,
                      device: str | None, seed: int) -> str | None:
     """Cycles engine, film, passes and output format; ``device`` (cpu/gpu/auto) is selected
-    when given (None keeps the current one). Returns the device selected, or None."""
+    when given (None keeps the current one). Returns the device selected, or None.
+
+    ``width`` x ``height`` pixels, ``spp`` samples per pixel, ``adaptive_threshold`` (0: off),
+    ``max_bounces`` (each kind's capped at 4, volume 0), ``filter_width`` in pixels
+    (Blackman-Harris), ``threads`` (0: all cores), ``seed`` Cycles' seed (mod 2**31).
+    Output: 32-bit multi-layer EXR (ZIP) with the Combined, Depth, Normal, Object Index and
+    TOC AOV passes."""
     sc = scene()
     sc.render.engine = "CYCLES"
     used = select_device(device) if device is not None else None
@@ -160,10 +167,12 @@ def _configure_output(sc) -> None:
 
 
 def set_camera(K: np.ndarray, R: np.ndarray, t: np.ndarray, width: int, height: int):
-    """Create or update the scene camera from OpenCV intrinsics/extrinsics.
+    """Create or update the scene camera from OpenCV intrinsics/extrinsics; returns the camera object.
 
-    ``sensor_fit='HORIZONTAL'``, ``sensor_width=36`` mm, ``lens = fx*36/width``; the principal
-    point goes to ``shift_x/shift_y`` (see :func:`foot.geometry.camera.blender_shift`). fx must equal fy.
+    ``K`` (3, 3) pixels, ``R`` (3, 3) and ``t`` (3,) metres world-to-camera (OpenCV), image
+    ``width`` x ``height`` pixels. ``sensor_fit='HORIZONTAL'``, ``sensor_width=36`` mm,
+    ``lens = fx*36/width``; the principal point goes to ``shift_x/shift_y`` (see
+    :func:`foot.geometry.camera.blender_shift`). ValueError unless fx == fy.
     """
     bpy = require_bpy()
     K = np.asarray(K, dtype=np.float64)
@@ -201,6 +210,8 @@ def new_mesh_object(name: str, verts: np.ndarray, faces: np.ndarray, uv: np.ndar
         faces: (F, 3) vertex indices (counter-clockwise seen from outside).
         uv: (U, 2) texture coordinates and face_uv (F, 3) indices into them, optional.
         toc: (V, 3) per-vertex TOC stored as the float point attribute ``TOC``, optional.
+    Returns:
+        the new object (identity world matrix, Object Index 0).
     """
     bpy = require_bpy()
     verts = np.ascontiguousarray(verts, dtype=np.float32)
@@ -255,7 +266,8 @@ def evaluated_vertices(ob) -> np.ndarray:
 
 
 def render_to_exr(path: str, quiet: bool = True) -> None:
-    """Render the current scene with Cycles into a multi-part EXR at ``path`` (no extension added)."""
+    """Render the current scene with Cycles into a multi-part EXR at ``path`` (no extension
+    added); RuntimeError when Cycles wrote no file there."""
     bpy = require_bpy()
     sc = scene()
     sc.render.filepath = str(path)

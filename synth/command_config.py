@@ -49,6 +49,7 @@ class RenderCommand:
     """The other Cycles settings."""
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         self.render_settings().validate()
 
     def render_settings(self) -> RenderSettings:
@@ -93,6 +94,7 @@ class DatasetConfig(RenderCommand):
     """The cameras of training samples."""
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         super().validate()
         if self.labels not in LABEL_MODES:
             raise ValueError(f"labels must be one of {', '.join(LABEL_MODES)}, got {self.labels!r}")

@@ -76,6 +76,7 @@ class CameraShell:
     differ in the camera only: Blender's per-scene cost is paid once."""
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         _check_range("camera.distance", self.distance, 0.05)
         if self.framing is not None:
             _check_range("camera.framing", self.framing, 0.05, 3.0)
@@ -120,7 +121,8 @@ class Appearance:
     n_lights: tuple[int, int] = (0, 2)
     """(min, max) number of extra random area/point lights (hard shadows)."""
     light_energy: tuple[float, float] = (2.0, 25.0)
-    """(min, max) watts of an extra light."""
+    """(min, max) watts of an extra light at 1 m: a light r metres from the world origin (under
+    the foot) gets this times r**2 (the same light on the foot at any distance)."""
     skin_tint: float = 0.08
     """Max per-channel deviation of the multiplicative skin tint (hue shift)."""
     skin_brightness: tuple[float, float] = (0.5, 1.25)
@@ -150,6 +152,7 @@ class Appearance:
     rest of a sample does not change with it."""
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         if not 0.0 <= self.left_prob <= 1.0:
             raise ValueError(f"appearance.left_prob must be in [0, 1], got {self.left_prob}")
         if not 0.0 <= self.pose_scale <= 1.0:
@@ -186,6 +189,7 @@ class CyclesSettings:
     """Pixel filter width in pixels (Blackman-Harris)."""
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         if self.filter_width <= 0:
             raise ValueError(f"filter_width must be > 0, got {self.filter_width}")
 
@@ -207,6 +211,7 @@ class RenderSettings(CyclesSettings):
     """Cycles CPU threads (0 = all cores)."""
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         super().validate()
         if self.width < 8 or self.height < 8:
             raise ValueError(f"image size {self.width}x{self.height} is too small (>= 8x8)")
@@ -225,6 +230,7 @@ class SynthConfig:
     render: RenderSettings = field(default_factory=RenderSettings)
 
     def validate(self) -> None:
+        """Raise ValueError naming the first impossible value."""
         self.camera.validate()
         self.appearance.validate()
         self.render.validate()

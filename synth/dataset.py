@@ -64,7 +64,8 @@ def _as_list(x):
 
 
 def gather_inputs(cfg) -> tuple[list[str], list[str], list[str]]:
-    """Scan folders, HDRI files, texture files; every folder/file is validated here."""
+    """Scan folders, HDRI files, texture files; every folder/file is validated here
+    (FileNotFoundError / ValueError naming it)."""
     scans = scan_folders(_path(cfg.scans), _path(cfg.cache_dir), _as_list(cfg.scan_ids), _as_list(cfg.exclude))
     for f in scans:  # fail before rendering anything
         load_scan(f)
@@ -97,7 +98,8 @@ def versions() -> dict:
 
 
 def build_jobs(cfg) -> tuple[list, int, dict]:
-    """Shard jobs of a config, the sample count they cover and the dataset record."""
+    """Shard jobs of a config, the sample count they cover and the dataset record
+    (``{"fingerprint", "config"}``, what ``OUT/dataset.json`` keeps)."""
     sconf = synth_config(cfg)  # validates the whole config first
     if int(cfg.workers) > 1 and int(cfg.threads) == 0:  # share the cores, do not oversubscribe
         sconf["render"]["threads"] = max(1, (os.cpu_count() or 1) // int(cfg.workers))
@@ -118,10 +120,11 @@ def build_jobs(cfg) -> tuple[list, int, dict]:
 
 
 def run(cfg, in_process: bool = False) -> dict:
-    """Render the dataset of ``cfg`` (an omegaconf node); returns a summary dict.
+    """Render the dataset of ``cfg`` (an omegaconf node) into ``OUT/shard-XXXXXX.tar`` (+ index)
+    and ``OUT/dataset.json``; returns ``{"rendered", "skipped", "failed", "shards", "out"}``.
 
     ``in_process`` renders in this process whatever ``workers`` says (a launcher job is
-    already its own process).
+    already its own process). SystemExit when ``OUT`` holds a dataset of another configuration.
     """
     if in_process or int(cfg.workers) <= 0:  # load Blender before any mesh library (Embree clash)
         require_bpy()

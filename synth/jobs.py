@@ -71,7 +71,8 @@ class ShardJob:
 
 
 def plan_shards(n: int, shard_size: int, only: list[int] | None = None) -> list[tuple[int, tuple[int, ...]]]:
-    """``[(shard index, sample indices), ...]`` covering samples 0..n-1 (``only`` keeps some shards)."""
+    """``[(shard index, sample indices), ...]`` covering samples 0..n-1 (``only`` keeps some
+    shards); ValueError for n or shard_size below 1 or a shard of ``only`` that does not exist."""
     if n < 1 or shard_size < 1:
         raise ValueError(f"need n >= 1 and shard_size >= 1, got n={n}, shard_size={shard_size}")
     plan = [(k, tuple(range(s, min(s + shard_size, n)))) for k, s in enumerate(range(0, n, shard_size))]
@@ -117,11 +118,13 @@ class LazyRenderer:
         self._scans: dict = {}
 
     def scan(self, folder: str):
+        """The :class:`synth.assets.ScanAsset` of ``folder``, loaded once."""
         if folder not in self._scans:
             self._scans[folder] = load_scan(folder)
         return self._scans[folder]
 
     def render(self, spec: dict):
+        """:meth:`synth.render.Renderer.render` of a spec (Blender starts on the first call)."""
         if self._renderer is None:
             from synth.render import Renderer  # noqa: PLC0415 - Blender-only, loaded in the worker after bpy
 
@@ -130,6 +133,7 @@ class LazyRenderer:
         return self._renderer.render(spec)
 
     def close(self) -> None:
+        """Close the renderer, if one was made (the next render makes a new one)."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -141,6 +145,8 @@ def run_shard(job: ShardJob, progress=None, renderer=None) -> dict:
     ``progress`` is an optional queue that receives 1 per finished sample; ``renderer`` an
     object with ``render(spec) -> maps`` (and optionally ``scan(folder)``), shared across
     shards by :func:`run_shards`; by default a :class:`LazyRenderer` for this shard only.
+    Writes ``OUT/shard-XXXXXX.tar`` and its index (see the module doc), staging in
+    :func:`staging_dir`; a sample that keeps failing is counted, not raised.
     """
     t0 = time.perf_counter()
     stats = {"index": job.index, "rendered": 0, "skipped": 0, "failed": 0, "seconds": 0.0}
@@ -230,7 +236,8 @@ def _pack(job: ShardJob, stage: Path) -> None:
 
 
 def run_shards(jobs: list[ShardJob], progress=None) -> list[dict]:
-    """Run shard jobs one after the other with one Blender scene (and scan cache)."""
+    """Run shard jobs one after the other with one Blender scene (and scan cache); the
+    :func:`run_shard` stats of each, in order."""
     if not jobs:
         return []
     renderer = LazyRenderer(jobs[0].labels, jobs[0].reset_every)
@@ -262,7 +269,8 @@ def _init_worker(q) -> None:
 
 def run_pool(jobs: list[ShardJob], workers: int, total: int, desc: str = "render") -> list[dict]:
     """Run shard jobs: in this process (``workers=0``) or in ``workers`` spawned processes
-    (never forked: bpy must not be forked). A tqdm bar counts samples (rate and ETA)."""
+    (never forked: bpy must not be forked). A tqdm bar counts samples (rate and ETA).
+    Returns the :func:`run_shard` stats of every job, sorted by shard index."""
     bar = tqdm(total=total, desc=desc, unit="sample", smoothing=0.1)
     try:
         if workers <= 0:

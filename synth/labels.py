@@ -33,7 +33,8 @@ def _stack(ch: dict, pass_name: str, comps: str, source: str) -> np.ndarray:
 
 
 def rgb_from_channels(ch: dict, source: str = "render") -> np.ndarray:
-    """(H, W, 3) float32 linear RGB of the Combined pass."""
+    """(H, W, 3) float32 linear RGB of the Combined pass; ValueError naming ``source`` when
+    a channel is missing."""
     return _stack(ch, "Combined", "RGB", source)
 
 
@@ -45,9 +46,13 @@ def labels_from_channels(ch: dict, R: np.ndarray, foot_index: int = 1, aov: str 
         ch: flat channels of one render (``foot.io.exr.read_exr`` of Blender's EXR).
         R: (3, 3) world-to-camera rotation (OpenCV) of the rendered camera.
         foot_index: Object Index of the foot.
+        aov: name of the TOC AOV (RGBA: TOC times coverage, coverage).
+        source: what the channels came from, for error messages.
     Returns:
         ``mask (H, W)`` 0/1, ``toc (H, W, 3)``, ``normal (H, W, 3)`` unit OpenCV camera frame,
         ``depth (H, W)`` metres; all float32 and 0 off the foot.
+    Raises:
+        ValueError naming ``source`` when a pass is missing.
     """
     index = _get(ch, "Object Index.X", source)
     toc_rgba = _stack(ch, aov, "RGBA", source)

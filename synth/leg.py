@@ -44,12 +44,15 @@ def cap_frame(world_verts: np.ndarray, rest_verts: np.ndarray, toc: np.ndarray):
     """The leg's frame on the posed cap: base centre (3,), axes (3, 3) rows u, v, n (n up
     the shin), radii (2,) of the scan's section just below the cap (:data:`SECTION_BAND_M`;
     the ankle as wide as the foot there, so the skin runs on), the start height (m, <= 0: below the cap's highest point the tube
-    runs inside the foot) and the cap's vertex ids.
+    runs inside the foot), the cap's vertex ids and the first ring's profile (SEGMENTS,)
+    (:func:`section_profile`).
 
     Args:
         world_verts: (V, 3) posed world-frame vertices of the scan, metres.
         rest_verts: (V, 3) the same at the rest pose (the shin is +Z there).
         toc: (V, 3) TOC; the cap is where TOC z is within :data:`CAP_BAND` of its max.
+    Raises:
+        ValueError when fewer than 8 vertices form the cap.
     """
     ids = np.nonzero(toc[:, 2] >= toc[:, 2].max() - CAP_BAND)[0]
     if len(ids) < 8:
@@ -91,7 +94,9 @@ def section_profile(xy: np.ndarray, radii: np.ndarray) -> np.ndarray:
 
 
 def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float) -> dict:
-    """A random leg spec (see module doc) on the posed scan's cap."""
+    """A random leg spec (see module doc) on the posed scan's cap: ``world_verts``,
+    ``rest_verts`` and ``toc`` (V, 3) as :func:`cap_frame` takes them, ``length`` the
+    (min, max) leg length in metres, a trouser with probability ``trouser_prob``."""
     centre, axes, radii, start, _, profile = cap_frame(*(np.asarray(x, float) for x in (world_verts, rest_verts, toc)))
     trouser = None
     if rng.random() < trouser_prob:
@@ -106,7 +111,8 @@ def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float) -
 
 
 def tube(centre, axes, radii_at, start: float, stop: float) -> tuple[np.ndarray, np.ndarray]:
-    """An open elliptic tube along ``axes[2]`` from ``start`` to ``stop`` metres past ``centre``.
+    """An open elliptic tube along ``axes[2]`` from ``start`` to ``stop`` metres past ``centre``
+    (3,), world metres; ``axes`` (3, 3) rows u, v, n.
 
     ``radii_at(h)`` gives the radii at height ``h``: (2,), or (SEGMENTS, 2) per ring angle. Returns (RINGS * SEGMENTS + 1, 3)
     vertices (ring-major, then the top centre) and outward-wound (F, 3) faces, closed at
@@ -133,7 +139,8 @@ def tube(centre, axes, radii_at, start: float, stop: float) -> tuple[np.ndarray,
 
 
 def leg_meshes(leg: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``{"leg": (V, F)}`` plus ``"trouser"`` when the spec has one (world frame, metres)."""
+    """``{"leg": (verts (V, 3), faces (F, 3))}`` plus ``"trouser"`` when the spec has one
+    (world frame, metres; :func:`tube`)."""
     radii = np.asarray(leg["radii"], float) * INSET_SCALE
     L, flare = float(leg["length"]), float(leg["flare"])
     radii = np.outer(leg.get("profile") or np.ones(SEGMENTS), radii)  # (SEGMENTS, 2)

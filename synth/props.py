@@ -17,7 +17,9 @@ from synth.leg import leg_meshes
 
 
 def distractor_mesh(shape: str, size) -> tuple[np.ndarray, np.ndarray]:
-    """(V, 3), (F, 3) of a box / ball / cylinder with half-extents ``size`` (3,) metres, centred."""
+    """(V, 3), (F, 3) of a box / ball / cylinder with half-extents ``size`` (3,) metres, centred
+    on the origin (a ball's radius is ``size[0]``, a cylinder's too, along Z); ValueError for
+    another shape."""
     sx, sy, sz = map(float, size)
     if shape == "box":
         m = trimesh.creation.box(extents=(2 * sx, 2 * sy, 2 * sz))
@@ -31,22 +33,25 @@ def distractor_mesh(shape: str, size) -> tuple[np.ndarray, np.ndarray]:
 
 
 def placed_distractor(d: dict) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame (V, 3), (F, 3) of a distractor spec (turned by ``yaw_deg``, at ``location``)."""
+    """World-frame (V, 3) metres, (F, 3) of a distractor spec (:func:`synth.spec.sample_distractors`:
+    turned by ``yaw_deg`` degrees about Z, its centre at ``location`` (3,))."""
     v, f = distractor_mesh(d["shape"], d["size"])
     c, s = math.cos(math.radians(d["yaw_deg"])), math.sin(math.radians(d["yaw_deg"]))
     return v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + np.asarray(d["location"]), f
 
 
 def occluder_meshes(spec: dict) -> list[tuple[np.ndarray, np.ndarray]]:
-    """World-frame meshes of everything in a spec that may hide the foot: its leg and
-    trouser, and the distractors (no ``bpy``: the geometry Blender is given)."""
+    """World-frame meshes (verts (V, 3) metres, faces (F, 3)) of everything in a spec that may
+    hide the foot: its leg and trouser, and the distractors (no ``bpy``: the geometry Blender
+    is given)."""
     leg = spec["foot"].get("leg")
     out = list(leg_meshes(leg).values()) if leg is not None else []
     return out + [placed_distractor(d) for d in spec.get("distractors", [])]
 
 
 def add_distractors(specs: list[dict]) -> list:
-    """Create the clutter objects (Object Index 0, so they occlude but never label)."""
+    """Create the clutter objects of distractor specs (Object Index 0, so they occlude but
+    never label); returns them."""
     bpy = B.require_bpy()
     out = []
     for i, d in enumerate(specs):
@@ -64,7 +69,8 @@ def add_distractors(specs: list[dict]) -> list:
 
 def add_leg(leg: dict | None, skin) -> list:
     """The leg (and trouser) of a foot spec (:mod:`synth.leg`): Object Index 0, so they
-    occlude but never label. The leg wears ``skin`` (a material), the trouser its colour."""
+    occlude but never label. The leg wears ``skin`` (a material), the trouser its colour.
+    Returns the objects ([] without a leg)."""
     if leg is None:
         return []
     bpy = B.require_bpy()
@@ -89,8 +95,10 @@ SHEET_Z = -0.5e-4
 
 
 def add_sheet(sheet: dict | None) -> list:
-    """The paper sheet of a scene spec: a matte white quad under the foot (Object Index 0);
-    a printed marker frame (``foot.board.BOARDS``) carries its markers as an image texture."""
+    """The paper sheet of a scene spec (:func:`synth.spec.sheet_spec`: ``corners`` (4, 3) world
+    metres), a matte white quad at height :data:`SHEET_Z` under the foot (Object Index 0); a
+    printed marker frame (``foot.board.BOARDS``) carries its markers as an image texture, a
+    PNG cached in the temp folder. Returns ``[object]``, or [] for no sheet."""
     if sheet is None:
         return []
 

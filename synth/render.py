@@ -49,8 +49,8 @@ FLOOR_SIZE = 40.0
 
 
 def cap_colour(scan: ScanAsset) -> tuple[float, float, float]:
-    """Median linear RGB of ``scan``'s texture at its cap vertices (the default skin
-    tone when it has no texture)."""
+    """(r, g, b) linear RGB: the per-channel median of ``scan``'s (sRGB) texture at the UVs of
+    its cap faces, linearised (the default skin tone when it has no texture)."""
     if not scan.texture or scan.uv is None or scan.face_uv is None:
         return DEFAULT_SKIN
     cap = scan.toc[scan.faces, 2].min(1) >= scan.toc[:, 2].max() - 3 * CAP_BAND
@@ -64,7 +64,8 @@ def cap_colour(scan: ScanAsset) -> tuple[float, float, float]:
 
 
 def scene_key(spec: dict):
-    """What identifies a training spec's scene (None for a spec that is its own scene)."""
+    """What identifies a training spec's scene, ``(seed, scene, width, height)`` (None for a
+    spec that is its own scene)."""
     return None if spec.get("scene") is None else (spec.get("seed"), spec["scene"], spec["render"]["width"],
                                                    spec["render"]["height"])
 
@@ -99,6 +100,7 @@ class Renderer:
         self.timings: dict[str, float] = {}
 
     def close(self) -> None:
+        """Remove the temporary folder of the renders' EXRs (Blender's scene stays)."""
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self):
@@ -161,7 +163,8 @@ class Renderer:
                     coll.remove(block)
 
     def prepare(self, spec: dict):
-        """Build the spec's scene (foot, world, floor, skin, lights); return the foot object."""
+        """Build the spec's scene (foot, world, floor, skin, lights, leg, clutter, sheet) from a
+        :mod:`synth.spec` job spec; return the foot object."""
         fresh = self._count % self.reset_every == 0 or not self._scene_alive()
         self._prepared = None
         if fresh:
@@ -207,7 +210,13 @@ class Renderer:
         return self._label_scene
 
     def render_view(self, camera: dict, spec: dict) -> dict[str, np.ndarray]:
-        """Render one view of the prepared scene: ``rgb`` plus the label maps (see module doc)."""
+        """Render one view of the prepared scene: ``rgb`` plus the label maps (see module doc).
+
+        ``camera`` is a ``cameras.json`` view record (K (3, 3) pixels, R (3, 3), t (3,) metres,
+        OpenCV world-to-camera; width, height). Returns float32 maps ``rgb (H, W, 3)`` linear,
+        ``mask (H, W)`` 0/1, ``toc (H, W, 3)``, ``normal (H, W, 3)`` unit, OpenCV camera frame,
+        ``depth (H, W)`` metres, 0 off the foot; ``labels="raster"`` adds ``face (H, W)`` int32
+        (-1 off the foot). RuntimeError when Cycles writes no image."""
         K, R, t = (np.asarray(camera[k], float) for k in ("K", "R", "t"))
         B.set_camera(K, R, t, camera["width"], camera["height"])
         t0 = time.perf_counter()
@@ -242,7 +251,8 @@ class Renderer:
         return maps
 
     def render(self, spec: dict) -> dict[str, np.ndarray]:
-        """Render a training sample spec into maps ``rgb, mask, toc, normal, depth``.
+        """Render a training sample spec into maps ``rgb, mask, toc, normal, depth`` (as
+        :meth:`render_view` returns them).
 
         A spec of the scene prepared last (same seed and scene index, see
         ``camera.views_per_scene``) only moves the camera and reseeds Cycles."""
@@ -253,8 +263,8 @@ class Renderer:
         return self.render_view(spec["camera"], spec)
 
     def foot_mesh(self, spec: dict) -> tuple[np.ndarray, np.ndarray]:
-        """The posed foot of a prepared spec in the world frame: (V, 3) verts, (F, 3) faces
-        (winding flipped for a mirrored foot so normals point outwards)."""
+        """The posed foot of a prepared spec in the world frame: (V, 3) float64 verts in metres,
+        (F, 3) faces (winding flipped for a mirrored foot so normals point outwards)."""
         scan = self.scan(spec["foot"]["scan_folder"])
         ob, _ = self._objects[scan.folder]
         v = B.evaluated_vertices(ob)

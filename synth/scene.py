@@ -41,7 +41,8 @@ LABEL_MAPS = ("mask", "toc", "normal", "depth")
 
 
 def scene_spec(cfg) -> dict:
-    """The eval scene's job spec from a :class:`synth.command_config.SceneConfig` (validates inputs first)."""
+    """The eval scene's job spec from a :class:`synth.command_config.SceneConfig` (validates inputs
+    first: ValueError for an unknown scan, views < 1, an impossible distance range or focal_px <= 0)."""
     from foot.standins.scans import load_baked  # noqa: PLC0415 - lazy: pulls in torch, slow --help
     from synth.spec import sample_scene_spec  # noqa: PLC0415 - lazy: pulls in torch (foot.standins), slow --help
 
@@ -80,7 +81,8 @@ def ground_truth_mesh(spec: dict, scan) -> tuple[np.ndarray, np.ndarray]:
 
 
 def render_scene(spec: dict, out: Path, quiet: bool = True) -> Path:
-    """Render every view of ``spec`` into the scene folder ``out`` (atomic replace)."""
+    """Render every view of ``spec`` into the scene folder ``out`` (the layout of the module doc;
+    built beside it and swapped in whole); returns ``out``."""
     from foot.io.mesh_io import save_mesh  # noqa: PLC0415 - lazy: pulls in trimesh, slow --help
     from synth.render import Renderer  # noqa: PLC0415 - Blender-only, loaded after require_bpy
 

@@ -34,13 +34,13 @@ def rng_for(seed: int, index: int, stream: int = 0) -> np.random.Generator:
 
 
 def posed_vertices(scan: ScanAsset, z_p) -> np.ndarray:
-    """(V, 3) scan-frame vertices at pose ``z_p`` (5,) radians (relative to the captured
-    pose), by the core's LBS :func:`foot.standins.scans.pose_scan`."""
+    """(V, 3) scan-frame vertices (metres) at pose ``z_p`` (5,) radians (relative to the
+    captured pose), by the core's LBS :func:`foot.standins.scans.pose_scan`."""
     return pose_scan(scan.verts, scan.baked(), z_p)
 
 
 def placement_matrix(posed: np.ndarray, mirror: bool) -> np.ndarray:
-    """(4, 4) scan frame -> world: optional mirror y -> -y, then centre x/y, lowest z -> 0."""
+    """(4, 4) scan frame -> world of ``posed`` (V, 3) metres: mirror y -> -y (optional), centre x/y, lowest z -> 0."""
     M = np.diag([1.0, -1.0 if mirror else 1.0, 1.0, 1.0])
     p = posed * M[:3, 0:3].diagonal()
     lo, hi = p.min(0), p.max(0)
@@ -49,7 +49,7 @@ def placement_matrix(posed: np.ndarray, mirror: bool) -> np.ndarray:
 
 
 def world_vertices(posed: np.ndarray, placement: np.ndarray) -> np.ndarray:
-    """(V, 3) world vertices of a posed scan under ``placement``."""
+    """(V, 3) world vertices (metres) of ``posed`` (V, 3) scan-frame vertices under ``placement`` (4, 4)."""
     P = np.asarray(placement, dtype=np.float64)
     return posed @ P[:3, :3].T + P[:3, 3]
 
@@ -66,7 +66,8 @@ def sample_pose(rng, scan: ScanAsset, scale: float) -> list[float]:
 
 
 def sample_world(rng, cfg: SynthConfig, hdris: Sequence[str]) -> tuple[dict, list[dict]]:
-    """World spec (HDRI when any are given, else procedural sky) and extra lights."""
+    """World spec (HDRI when any are given, else procedural sky; the keys of
+    :func:`synth.shaders.world.world_from_spec`, angles in degrees) and extra lights (:func:`sample_lights`)."""
     a = cfg.appearance
     if hdris:
         w = float(rng.uniform(-a.white_balance, a.white_balance))
@@ -83,7 +84,8 @@ def sample_world(rng, cfg: SynthConfig, hdris: Sequence[str]) -> tuple[dict, lis
 
 
 def sample_lights(rng, cfg: SynthConfig) -> list[dict]:
-    """Extra area/point lights on a dome around the foot (hard shadows on the floor)."""
+    """Extra area/point lights on a dome 0.8-3 m around the world origin (hard shadows on the floor),
+    as :func:`synth.shaders.world.add_lights` takes them (energy in watts, scaled by distance squared)."""
     a = cfg.appearance
     lights = []
     for _ in range(int(rng.integers(a.n_lights[0], a.n_lights[1] + 1))):
@@ -99,7 +101,8 @@ def sample_lights(rng, cfg: SynthConfig) -> list[dict]:
 
 def sample_floor(rng, cfg: SynthConfig, textures: Sequence[str]) -> dict:
     """Floor spec: a photo texture (with probability ``photo_floor_prob`` when any are
-    given; its colour multiplied by ``c1``), else a procedural kind."""
+    given; its colour multiplied by ``c1``), else a procedural kind; the keys of
+    :func:`synth.shaders.floor.floor_material` (``scale`` repeats per metre, ``rotation_deg``)."""
     a = cfg.appearance
     photo = bool(textures) and rng.random() < a.photo_floor_prob
     scale = _u(rng, a.photo_floor_scale if photo else a.floor_scale)
@@ -114,8 +117,9 @@ def sample_floor(rng, cfg: SynthConfig, textures: Sequence[str]) -> dict:
 
 
 def sample_distractors(rng, cfg: SynthConfig, bbox) -> list[dict]:
-    """Clutter on the floor outside the foot's bbox (+3 cm): ``{"shape": box|ball|cylinder,
-    "location" (3,), "size" (3,) half-extents m, "yaw_deg", "color" (3,), "roughness"}``."""
+    """Clutter on the floor outside the foot's ``bbox`` (lo (3,), hi (3,) world metres; +3 cm):
+    ``{"shape": box|ball|cylinder, "location" (3,) world centre m, "size" (3,) half-extents m,
+    "yaw_deg", "color" (3,) linear RGB, "roughness"}``."""
     lo, hi = np.asarray(bbox[0]), np.asarray(bbox[1])
     centre, radius = (lo + hi) / 2, 0.5 * np.linalg.norm((hi - lo)[:2]) + 0.03
     out = []
@@ -179,7 +183,8 @@ def view_direction(rng, c, centre: np.ndarray) -> tuple[str, np.ndarray, np.ndar
 
 def shell_camera(rng, cfg: SynthConfig, centre: np.ndarray, width: int, height: int,
                  name: str = "", radius: float = 0.15, leg: dict | None = None) -> tuple[Camera, dict]:
-    """A random phone-like camera around ``centre`` (3,) and its description.
+    """A random phone-like camera (``width`` x ``height`` pixels) around ``centre`` (3,) world
+    metres, and its description (distance m, elevation/azimuth/roll degrees, target (3,)).
 
     With ``camera.framing`` the distance makes the foot's bounding sphere (``radius`` m)
     span the drawn fraction of the image's shorter side. The eye is kept above
@@ -206,8 +211,8 @@ def shell_camera(rng, cfg: SynthConfig, centre: np.ndarray, width: int, height: 
 
 
 def ring_camera(target, dist, el, az, roll, f, width, height, min_height=0.02, name="", leg=None):
-    """Camera at distance ``dist`` (m), elevation/azimuth/roll (radians) around ``target``,
-    kept above ``min_height`` and outside ``leg`` (:func:`synth.leg.outside_leg`)."""
+    """(Camera, the drawn ring values in m and degrees) at ``dist`` (m), elevation/azimuth/roll (radians)
+    around ``target`` (3,), fx = fy = ``f`` pixels, above ``min_height`` (m), outside ``leg`` (outside_leg)."""
     target = np.asarray(target, dtype=np.float64)
     eye = target + dist * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     eye[2] = max(eye[2], min_height)
@@ -245,6 +250,7 @@ def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[st
 
     Samples ``k * V .. k * V + V - 1`` (V = ``camera.views_per_scene``) share scene ``k``
     (drawn from stream 0 of index k) and differ in their camera (stream 1 of their index).
+    ValueError when ``scans`` is empty.
     """
     if not scans:
         raise ValueError("no scans to sample from")
@@ -272,7 +278,8 @@ def sample_spec(cfg: SynthConfig, scans: Sequence[ScanAsset], hdris: Sequence[st
 def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, float],
                rng) -> list[tuple[float, float, float]]:
     """``n`` (distance, elevation, azimuth) triples (metres, radians) on rings at the given
-    elevations, evenly spread in azimuth, each ring offset by half a step."""
+    elevations (degrees), evenly spread in azimuth, each ring offset by half a step; ``distance``
+    the (min, max) metres. ValueError for ``n < 1`` or no elevation."""
     if n < 1 or not elevations_deg:
         raise ValueError(f"need views >= 1 and at least one elevation, got {n}, {list(elevations_deg)}")
     counts = [n // len(elevations_deg) + (i < n % len(elevations_deg)) for i in range(len(elevations_deg))]
@@ -288,7 +295,7 @@ def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, f
 
 def sample_sheet(rng, prob: float, bbox) -> dict | None:
     """With probability ``prob`` a sheet of a random kind (``foot.resources.SHEETS``) under the
-    foot of bounding box ``bbox`` (:func:`sheet_spec`), else None."""
+    foot of bounding box ``bbox`` (lo (3,), hi (3,) world metres; :func:`sheet_spec`), else None."""
     if rng.random() >= prob:
         return None
     kinds = sorted(SHEETS)
@@ -296,8 +303,9 @@ def sample_sheet(rng, prob: float, bbox) -> dict | None:
 
 
 def sheet_spec(sheet: str | None, bbox, rng) -> dict | None:
-    """A paper sheet under the foot: ``{"kind", "size" (2,) m, "corners" (4, 3) world}``,
-    its long side along the foot (+- 8 deg), centred under it within 1 cm; None for none."""
+    """A sheet under the foot of ``bbox`` (lo, hi (3,) world m): ``{"kind", "size" (2,) (long, short) m,
+    "corners" (4, 3) world m at z = 0: the sheet's (-X, -Y), (+X, -Y), (+X, +Y), (-X, +Y)}``, its long side
+    along the foot (+- 8 deg), centred within 1 cm; None for none, ValueError for a kind not in SHEETS."""
     if sheet is None:
         return None
     if sheet not in SHEETS:
@@ -315,8 +323,9 @@ def sample_scene_spec(cfg: SynthConfig, scan: ScanAsset, hdris: Sequence[str], t
                       seed: int, views: int, elevations_deg: Sequence[float], distance: tuple[float, float],
                       focal_px: float, *, side: str, pose_scale: float, sheet: str | None) -> dict:
     """An eval scene: one posed foot, one world/floor/skin, ``views`` calibrated ring cameras
-    and, with ``sheet`` (a4 | letter), a paper sheet under the foot. The arguments are
-    :class:`synth.command_config.SceneConfig`'s keys (its defaults: the command's)."""
+    and, with ``sheet`` (a4 | letter | aruco_a3), a sheet under the foot. The arguments are
+    :class:`synth.command_config.SceneConfig`'s keys (its defaults: the command's; ``distance``
+    metres, ``elevations_deg`` degrees, ``focal_px`` pixels). ValueError for a bad side or sheet."""
     if side not in ("left", "right"):
         raise ValueError(f"side must be left or right, got {side!r}")
     rng = rng_for(seed, 0)

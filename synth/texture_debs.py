@@ -158,13 +158,13 @@ def unpack_deb(deb: Path, members: Iterable[str], dest: Path) -> dict[str, Path]
 
 
 def deb_version(deb: Path) -> str:
-    """The ``Version`` field of a .deb."""
+    """The ``Version`` field of a .deb (``dpkg-deb -f``; CalledProcessError when it fails)."""
     return subprocess.run(["dpkg-deb", "-f", str(deb), "Version"], check=True,
                           capture_output=True, text=True).stdout.strip()
 
 
 def find_deb(folder: Path, package: str) -> Path:
-    """The downloaded ``PACKAGE_*.deb`` in ``folder``."""
+    """The downloaded ``PACKAGE_*.deb`` in ``folder`` (the last by name); FileNotFoundError when none."""
     debs = sorted(folder.glob(f"{package}_*.deb"))
     if not debs:
         raise FileNotFoundError(f"no {package}_*.deb in {folder} (make textures downloads it "
@@ -189,7 +189,8 @@ def _stem(path: str) -> str:
 
 
 def package_candidates(package: str, deb: Path, work: Path) -> Iterator[Candidate]:
-    """The floor-photo candidates of one downloaded package (see :data:`PACKAGES`)."""
+    """The floor-photo candidates of one downloaded package (see :data:`PACKAGES`), its archives
+    unpacked into ``work``; ValueError for an unknown package, a missing member or licence."""
     doc = f"usr/share/doc/{package}/copyright"
     version = deb_version(deb)
     if package == "sweethome3d":

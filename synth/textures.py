@@ -45,7 +45,8 @@ from synth.texture_debs import PACKAGES, Candidate, deb_version, find_deb, packa
 class TexturesArgs:
     """debs: folder with the downloaded .deb files of :data:`PACKAGES`; out: the folder to
     write (replaced as a whole); heldout: fraction of each kind's groups held out; min_px:
-    shortest side kept; max_px: long side of the written images; max_aspect: longest strip kept;
+    shortest side kept (pixels); max_px: long side of the written images (pixels); max_aspect:
+    longest strip kept (long / short side);
     min_std: grey-level spread (0-255) below which an image is flat; min_colours: distinct
     colours of its 64x64 thumbnail below which it is synthetic; max_same: fraction of
     identical horizontal neighbours above which it is synthetic (flat fills); near_bits:
@@ -63,6 +64,7 @@ class TexturesArgs:
     quality: int = 92
 
     def validate(self) -> None:
+        """Raise ValueError for a missing ``debs``, a ``heldout`` outside (0, 1) or bad sizes."""
         if not self.debs:
             raise ValueError("debs=DIR (the downloaded .deb files) is required (make textures runs it)")
         if not 0.0 < self.heldout < 1.0:
@@ -155,8 +157,8 @@ def opaque_part(im, tol: float = 0.001, steps: int = 15):
 
 
 def check_photo(im, args: TexturesArgs):
-    """(RGB image, None) for a usable floor photo (cropped to its opaque part), else
-    (None, why not)."""
+    """(RGB PIL image, None) for a usable floor photo (cropped to its opaque part), else
+    (None, why not, in one line)."""
     w, h = im.size
     if min(w, h) < args.min_px:
         return None, f"tiny: {w}x{h} px, the short side is below min_px={args.min_px}"
@@ -240,7 +242,8 @@ def select(candidates: Iterable[Candidate], args: TexturesArgs) -> Result:
 
 def write(result: Result, out, extra: Optional[dict] = None) -> dict:
     """Write the kept images under ``out/train`` / ``out/heldout`` and ``out/SOURCES.json``
-    into a fresh folder that then replaces ``out`` whole; the SOURCES.json dict."""
+    into a fresh folder that then replaces ``out`` whole; the SOURCES.json dict. ValueError
+    when ``out`` holds files and no SOURCES.json (not this command's)."""
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not (out / "SOURCES.json").is_file():
         raise ValueError(f"refusing to replace {out}: it is not empty and has no SOURCES.json "
@@ -265,7 +268,8 @@ def write(result: Result, out, extra: Optional[dict] = None) -> dict:
 # -- the command ------------------------------------------------------------------------------
 
 def run_textures(args: TexturesArgs) -> dict:
-    """The whole command: read every package of ``args.debs``, select, write; SOURCES.json."""
+    """The whole command: read every package of ``args.debs``, select, write; the SOURCES.json
+    dict. FileNotFoundError when a package's .deb is missing, ValueError for an unreadable one."""
     folder = Path(args.debs).expanduser()
     check_writable(Path(args.out).parent)
     debs = {p: find_deb(folder, p) for p in PACKAGES}

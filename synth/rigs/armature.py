@@ -27,8 +27,12 @@ def build_rig(mesh_ob, joints: np.ndarray, parents: np.ndarray, weights: np.ndar
         parents: (B,) parent bone index, -1 for the root (parents precede children).
         weights: (V, B) skinning weights (rows sum to 1).
         bone_names: B names.
+        min_weight: weights at or below this are left out of the vertex groups.
     Returns:
         the armature object (same world matrix as the mesh; re-set both together).
+    Raises:
+        ValueError when the shapes disagree with B bones and the mesh's V vertices, or a
+        parent does not precede its child.
     """
     bpy = require_bpy()
     joints = np.asarray(joints, dtype=np.float64)
@@ -97,9 +101,10 @@ def _vertex_groups(mesh_ob, weights, names, min_weight: float) -> None:
 
 
 def pose_rig(arm_ob, pose_map: np.ndarray, z_p, bone_names) -> None:
-    """Set the 5 pose angles ``z_p`` (radians): bone b's axis-angle ``sum_d z_p[d] pose_map[d, b]``.
+    """Set the 5 pose angles ``z_p`` (5,) radians: bone b's axis-angle ``sum_d z_p[d] pose_map[d, b]``.
 
     ``pose_map`` is (5, B, 3); ``bone_names`` the B names used by :func:`build_rig`.
+    ValueError when ``pose_map`` does not fit ``z_p``.
     """
     pose_map = np.asarray(pose_map, dtype=np.float64)
     z_p = np.asarray(z_p, dtype=np.float64)

@@ -114,7 +114,8 @@ def _pattern(nt, kind: str, vec, aux: float):
 def floor_material(spec: dict, name: str = "floor"):
     """Material for the floor from its spec: ``{"kind": K, "params": {...}}`` or ``{"kind":
     "image", "path": P, "params": {...}}``; params hold ``scale`` (1/m), ``rotation_deg``,
-    ``c1 c2 c3`` (linear RGB), ``roughness``, ``bump``, ``aux`` in [0, 1]."""
+    ``c1 c2 c3`` (linear RGB), ``roughness``, ``bump``, ``aux`` in [0, 1]. Returns the new
+    material; ValueError for an unknown kind or an image Blender cannot load."""
     bpy = require_bpy()
     p = spec["params"]
     mat = bpy.data.materials.new(name)

@@ -18,6 +18,9 @@ def skin_material(texture_path: str | None, tint, roughness: float, subsurface: 
         tint: (3,) linear RGB multiplier.
         roughness: Principled roughness in [0, 1].
         subsurface: subsurface weight in [0, 1] (radius ~ skin's red-heavy scatter, 3 mm scale).
+        base: (3,) linear RGB of the plain skin.
+    Returns:
+        the new material (with the TOC AOV); ValueError naming a texture Blender cannot load.
     """
     bpy = require_bpy()
     mat = bpy.data.materials.new(name)

@@ -22,7 +22,8 @@ def add_toc_aov(node_tree) -> None:
 
 
 def toc_emission_material(name: str = "toc_emission"):
-    """Emission of the TOC as colour (a TOC-only 'beauty' render, for previews)."""
+    """A new material emitting the TOC as colour (a TOC-only 'beauty' render, for previews),
+    with the TOC AOV; returns it."""
     bpy = require_bpy()
     mat = bpy.data.materials.new(name)
     nt = mat.node_tree

@@ -16,12 +16,14 @@ SKY_GAIN = {"SINGLE_SCATTERING": 0.03, "MULTIPLE_SCATTERING": 0.025, "PREETHAM":
 
 
 def world_from_spec(spec: dict, name: str = "world"):
-    """Build and assign the scene world.
+    """Build and assign the scene world; returns it.
 
     ``spec`` is ``{"kind": "hdri", "path", "rotation_deg", "strength", "tint" (3,) white
     balance}`` or ``{"kind": "sky",
-    "sky_type", "sun_elevation_deg", "sun_rotation_deg", "turbidity", "strength"}``. HDRIs
-    use MANUAL importance sampling at 256 px (AUTOMATIC costs ~1.3 CPU-s per render here).
+    "sky_type", "sun_elevation_deg", "sun_rotation_deg", "turbidity", "strength"}``: angles in
+    degrees (the HDRI turned about world Z), strength a multiplier (the sky's times
+    :data:`SKY_GAIN`). HDRIs use MANUAL importance sampling at 256 px (AUTOMATIC costs
+    ~1.3 CPU-s per render here). ValueError for an unknown kind or an unloadable HDRI.
     """
     bpy = require_bpy()
     world = bpy.data.worlds.new(name)
@@ -63,7 +65,8 @@ def world_from_spec(spec: dict, name: str = "world"):
 
 
 def black_world(name: str = "label_world"):
-    """A black, cheap world (no sky precomputation, no importance map) for the label pass."""
+    """A black, cheap world (no sky precomputation, no importance map) for the label pass,
+    made once and reused; returns it (not assigned)."""
     bpy = require_bpy()
     world = bpy.data.worlds.get(name) or bpy.data.worlds.new(name)
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
@@ -78,7 +81,9 @@ def _sun_direction(elevation_deg: float, rotation_deg: float) -> tuple[float, fl
 
 
 def add_lights(lights: list[dict]) -> list:
-    """Add area/point lights ``{"type", "location", "energy", "color", "size"}``; return objects."""
+    """Add area/point lights ``{"type": "AREA" | "POINT", "location" (3,) world metres,
+    "energy" watts, "color" (3,) linear RGB, "size" metres (an area light's side, a point
+    light's radius)}``, each aimed at the world origin; return the objects."""
     bpy = require_bpy()
     out = []
     for i, L in enumerate(lights):
