@@ -111,7 +111,8 @@ class Runner:
         self.env = stage_env(cfg.threads)
 
     def module(self, stage: str, module: str, *args: str, log=print) -> float:
-        """``python -m MODULE ARGS`` with the stage's log file."""
+        """``python -m MODULE ARGS`` with the stage's log file ``logs/STAGE.log``; the wall
+        seconds (:func:`pipeline.runcmd.run_command`: CommandError when it fails)."""
         return run_command([self.python, "-m", module, *args], self.layout.logs / f"{stage}.log", log,
                            self.cfg.progress_s, self.env)
 
@@ -232,7 +233,8 @@ def write_config(cfg: DemoConfig, layout: DemoLayout) -> None:
 
 
 def run_demo(cfg: DemoConfig, log=print) -> list[StageResult]:
-    """Run (or skip) every stage; returns what happened to each."""
+    """Run (or skip) every stage into ``cfg.out`` (:class:`pipeline.demo_config.DemoLayout`,
+    ``config.json`` first); returns what happened to each. A failing stage raises."""
     layout = DemoLayout(Path(cfg.out))
     write_config(cfg, layout)
     ran: dict = {}

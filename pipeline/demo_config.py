@@ -187,14 +187,17 @@ class DemoLayout:
 
     @property
     def shards(self) -> Path:
+        """``data/shards/``: the dataset stage's shards (``shard-XXXXXX.tar``, ``dataset.json``)."""
         return self.root / "data" / "shards"
 
     @property
     def train(self) -> Path:
+        """``train/``: the train stage's output (``last.ckpt``)."""
         return self.root / "train"
 
     @property
     def scene(self) -> Path:
+        """``scene/``: the eval scene (``rgb/``, ``cameras.json``, ``mesh.obj``, ``oracle/``, ``pred/``)."""
         return self.root / "scene"
 
     @property
@@ -209,20 +212,25 @@ class DemoLayout:
 
     @property
     def stamps(self) -> Path:
+        """``stamps/``: one ``STAGE.json`` per stage (:mod:`pipeline.stages`)."""
         return self.root / "stamps"
 
     @property
     def logs(self) -> Path:
+        """``logs/``: one ``STAGE.log`` per stage's commands."""
         return self.root / "logs"
 
     @property
     def report(self) -> Path:
+        """``report.html``: the self-contained report (:mod:`pipeline.report`)."""
         return self.root / "report.html"
 
     @property
     def screenshot(self) -> Path:
+        """``screenshot.png``: the report in headless Chromium."""
         return self.root / "screenshot.png"
 
     @property
     def config(self) -> Path:
+        """``config.json``: the resolved :class:`DemoConfig` of the last run."""
         return self.root / "config.json"

@@ -41,7 +41,7 @@ def turned_photos(sizes: dict[str, tuple[int, int]]) -> tuple[list[str], str, st
 
 def match_frames(rgb: Path, names: list[str]) -> list[str]:
     """Turn the upright copies ``rgb/NAME.png`` framed against the majority a quarter turn to
-    its frame (:func:`turn_to_majority`); the warning lines saying so (none or one)."""
+    its frame (:func:`turn_to_majority`, overwriting them); the warning lines saying so (none or one)."""
     turned, kind, other = turned_photos(frame_sizes(rgb, names))
     if not turned:
         return []
@@ -62,7 +62,8 @@ def frame_sizes(rgb: Path, names: list[str]) -> dict[str, tuple[int, int]]:
 
 
 def turn_to_majority(rgb: Path, names: list[str]) -> None:
-    """Turn the copies ``rgb/NAME.png`` a quarter turn (counter-clockwise) in place. A turned
+    """Turn the copies ``rgb/NAME.png`` a quarter turn (counter-clockwise) in place (the PNGs
+    are overwritten). A turned
     pinhole photo is a photo of the same lens, so every camera then shares one frame and one
     focal length (the sheet fit estimates one per frame size)."""
     for n in names:
@@ -73,8 +74,9 @@ def turn_to_majority(rgb: Path, names: list[str]) -> None:
 
 
 def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:
-    """The angle (degrees, 0 = along the frame's height, 90 = across it) of the principal axis
-    of a mask's pixels above ``threshold``; None for fewer than 10 pixels or a round blob."""
+    """The angle (degrees in [0, 90], 0 = along the frame's height, 90 = across it) of the
+    principal axis of a mask's (H, W) pixels above ``threshold``; None for fewer than 10 pixels
+    or a round blob (axes within a factor 1.2 in variance)."""
     ys, xs = np.nonzero(np.asarray(mask) > threshold)
     if len(xs) < 10:
         return None
@@ -87,7 +89,7 @@ def mask_axis_deg(mask: np.ndarray, threshold: float = 0.5) -> Optional[float]:
 
 
 def foot_axes(pred: Path, names: list[str]) -> dict[str, Optional[float]]:
-    """``{name: mask_axis_deg}`` of the predictions ``pred/NAME.exr`` that exist."""
+    """``{name: mask_axis_deg}`` (degrees, rounded to 0.1) of the predictions ``pred/NAME.exr`` that exist."""
     out = {}
     for n in names:
         path = Path(pred) / f"{n}.exr"

@@ -73,6 +73,7 @@ class PhotosConfig:
     board: Optional[str] = None
 
     def validate(self) -> None:
+        """Raise ValueError for missing images/out, an unknown method or board, long_side < 64."""
         if not self.images or not self.out:
             raise ValueError("images=DIR and out=DIR are required (python -m pipeline.photos --help)")
         if self.method not in ("sfm", "o", "sfm+o"):
@@ -84,7 +85,8 @@ class PhotosConfig:
 
 
 def list_photos(folder: Path, min_photos: int) -> list[Path]:
-    """The photos of ``folder`` (sorted); errors name the folder and what is wrong."""
+    """The photos (.jpg/.jpeg/.png, not hidden) of ``folder``, sorted; FileNotFoundError for a
+    missing folder, ValueError for fewer than ``min_photos``."""
     if not folder.is_dir():
         raise FileNotFoundError(f"photo folder not found: {folder}")
     photos = sorted(p for p in folder.iterdir() if p.suffix.lower() in PHOTO_SUFFIXES and not p.name.startswith("."))
@@ -97,7 +99,7 @@ def list_photos(folder: Path, min_photos: int) -> list[Path]:
 def upright_copy(src: Path, dst: Path, long_side: int) -> tuple[int, int]:
     """``src`` read by :func:`foot.io.photo.read_photo` (upright, 8/16-bit, grey, palette, alpha,
     CMYK; anything else refused naming the file) and resized to ``long_side`` as an 8-bit RGB
-    PNG at ``dst``; (w, h)."""
+    PNG at ``dst``; its (width, height) in pixels."""
     im = Image.fromarray(to_uint8(read_photo(src)))
     s = long_side / max(im.size)
     im = im.resize((max(1, round(im.width * s)), max(1, round(im.height * s))), Image.Resampling.LANCZOS)
@@ -109,7 +111,9 @@ def upright_copy(src: Path, dst: Path, long_side: int) -> tuple[int, int]:
 def run_photos(cfg: PhotosConfig, log=print, python: str = sys.executable) -> dict:
     """Every step of the module doc, built in a staging folder beside ``out=`` and swapped in
     whole when it ends well (:mod:`pipeline.photos_out`); returns the summary (also
-    ``OUT/photos.json``). A failed step raises RuntimeError with the step's own error line."""
+    ``OUT/photos.json``). Bad inputs raise FileNotFoundError / ValueError (OSError for an
+    unwritable ``out``) before any step; a failed step raises RuntimeError with the step's own
+    error line."""
     src, out = Path(cfg.images), Path(cfg.out)
     photos = list_photos(src, cfg.min_photos)
     check_out(out, src)
@@ -145,7 +149,7 @@ class StepFailed(Exception):
 
 def take_photos(photos: list[Path], rgb: Path, long_side: int) -> list[str]:
     """Upright copies of ``photos`` as ``rgb/STEM.png``; the stems (two photos with one stem
-    are refused by name)."""
+    are refused by name: ValueError)."""
     seen: dict[str, Path] = {}
     for p in photos:
         if p.stem in seen:
@@ -157,7 +161,8 @@ def take_photos(photos: list[Path], rgb: Path, long_side: int) -> list[str]:
 
 
 def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) -> dict:
-    """Run every step into the (staging) folder ``out``; the summary."""
+    """Run every step into the (staging) folder ``out`` (the files of the module doc); the
+    summary (``photos.json``'s content but ``page``). StepFailed for a failed step."""
     t0, env, logs = time.perf_counter(), stage_env(cfg.threads), out / "logs"
     names = take_photos(photos, out / "rgb", cfg.long_side)
     warnings = match_frames(out / "rgb", names)

@@ -22,7 +22,8 @@ ALLOWANCE_MM = 15.0
 
 
 def shoe_sizes(length_mm: float) -> dict[str, float]:
-    """EU (Paris points of 2/3 cm), UK and US (barleycorns of 1/3 inch) and Mondopoint sizes."""
+    """EU (Paris points of 2/3 cm), UK and US (barleycorns of 1/3 inch; to half sizes) and
+    Mondopoint (mm, int) sizes of a foot ``length_mm`` long (keys EU, UK, US_men, US_women, Mondopoint)."""
     last = length_mm + ALLOWANCE_MM
     uk = last / (25.4 / 3) - 25.0
     return {"EU": round(last / (20 / 3) * 2) / 2, "UK": round(uk * 2) / 2, "US_men": round((uk + 1) * 2) / 2,
@@ -38,7 +39,8 @@ def size_range(length_mm: float, sigma_mm: float) -> dict:
 
 def write_measurements(measure_json: Path, out: Path) -> dict:
     """``out/measurements.json`` and ``.csv`` from measure's output (mm), with shoe sizes, the
-    error bars (one sigma, mm) where measure gives them and the sizes they span."""
+    error bars (one sigma, mm) where measure gives them and the sizes they span; returns the
+    JSON's dict (``sizes``, ``size_range`` added)."""
     m = json.loads(measure_json.read_text())
     bars, sources = m.get("error_bars_mm", {}), m.get("sources", {})
     m["sizes"] = shoe_sizes(float(m["length_mm"]))
@@ -61,7 +63,8 @@ def write_measurements(measure_json: Path, out: Path) -> dict:
 
 
 def export_mesh(ply: Path, out: Path) -> None:
-    """``foot.ply`` and ``foot.stl`` (millimetres, as orthotics labs expect) in ``out``."""
+    """``foot.ply`` (a copy of ``ply``, metres) and ``foot.stl`` (millimetres, as orthotics labs
+    expect) in ``out``."""
     import trimesh  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
 
     mesh = trimesh.load(ply, process=False)
@@ -72,7 +75,8 @@ def export_mesh(ply: Path, out: Path) -> None:
 
 
 def foot_part(ply: Path, measurements: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The mesh below the measurement height (``settings.cut``, metres; the leg left out)."""
+    """The mesh below the measurement height (``settings.cut``, metres, default 0.10; the leg
+    left out): (verts (V, 3) metres, faces (F, 3)) by :func:`foot.geometry.mesh.cut_below`."""
     from foot.geometry.mesh import cut_below  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
     from foot.io.mesh_io import load_mesh  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
 
@@ -118,7 +122,8 @@ def side_text(report: dict) -> str:
 def page(out: Path, names: list[str], report: dict, measurements: dict, method: str,
          warnings: tuple = ()) -> Path:
     """``out/index.html``: the warnings, photos and predictions, the mesh from above and the
-    side, measurements."""
+    side, measurements (read from ``out``: ``rgb/``, ``pred/previews/``, ``foot.ply``,
+    ``measure/landmarks.png``); returns its path."""
     from pipeline.report_figures import mesh_views  # noqa: PLC0415  (trimesh, igl: +0.5 s on pipeline.photos --help)
     from pipeline.report_sections import img_tag  # noqa: PLC0415  (trimesh, igl: +0.5 s on pipeline.photos --help)
 

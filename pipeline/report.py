@@ -93,7 +93,8 @@ def page(title: str, sections: list[tuple[str, str, str]], subtitle: str = "") -
 
 def build_report(layout: DemoLayout, settings: ReportSettings = ReportSettings(),
                  ran: Optional[dict] = None, stage_order=STAGE_ORDER) -> Path:
-    """Write ``layout.report`` (atomically) from the demo folder; returns its path.
+    """Write ``layout.report`` (atomically) from the demo folder; returns its path. Missing
+    sources give "not available" notes, not errors.
 
     ``ran`` maps stage names to what this run did with them ('ran', 'skipped (...)').
     """
@@ -154,12 +155,14 @@ def _chromium(args: list[str], timeout: float) -> subprocess.CompletedProcess:
 
 
 def dump_dom(html_path: Path, timeout: float = 120) -> str:
-    """The DOM of a page after its load handlers ran, as Chromium serialises it."""
+    """The DOM of a page after its load handlers ran, as Chromium serialises it;
+    FileNotFoundError without Chromium, RuntimeError when it fails."""
     return _chromium(["--dump-dom", Path(html_path).resolve().as_uri()], timeout).stdout
 
 
 def screenshot(html_path: Path, png_path: Path, window=(1280, 2400), timeout: float = 120) -> Path:
-    """Save a PNG screenshot of the page's top ``window`` (width, height) pixels (atomic)."""
+    """Save a PNG screenshot of the page's top ``window`` (width, height) pixels (atomic);
+    returns ``png_path``. FileNotFoundError without Chromium, RuntimeError when it fails."""
     png_path = Path(png_path)
     with atomic_path(png_path, ".png") as tmp:
         _chromium([f"--screenshot={tmp}", f"--window-size={int(window[0])},{int(window[1])}",

@@ -18,7 +18,7 @@ from foot.geometry.toc import SurfaceQuery
 
 
 def png_data_uri(img: Image.Image) -> str:
-    """``data:image/png;base64,...`` of a picture."""
+    """``data:image/png;base64,...`` of a picture (PNG, optimised)."""
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=True)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
@@ -60,7 +60,7 @@ def normal_image(normal: np.ndarray, mask: np.ndarray | None = None) -> Image.Im
 
 
 def gray_image(values: np.ndarray, vmax: float = 1.0) -> Image.Image:
-    """(H, W) values in [0, vmax] as grey levels."""
+    """(H, W) values in [0, vmax] as grey levels (clipped), an RGB picture W x H pixels."""
     v = np.clip(np.nan_to_num(np.asarray(values, float)) / max(vmax, 1e-12), 0, 1)
     return Image.fromarray((v * 255 + 0.5).astype(np.uint8), mode="L").convert("RGB")
 
@@ -81,8 +81,10 @@ def vertex_errors_mm(verts: np.ndarray, gt_verts: np.ndarray, gt_faces: np.ndarr
 
 def shaded_view(verts: np.ndarray, faces: np.ndarray, camera, colors: np.ndarray | None = None,
                 supersample: int = 2, background=(255, 255, 255)) -> Image.Image:
-    """A mesh (verts (V, 3) metres) seen by ``camera``, exact ray casts (:mod:`foot.geometry.raster`),
-    smooth-shaded by a headlight; ``colors`` (V, 3) uint8 per vertex (grey when None).
+    """A mesh (verts (V, 3) world metres, faces (F, 3)) seen by ``camera`` (a
+    :class:`foot.geometry.camera.Camera`), exact ray casts (:mod:`foot.geometry.raster`),
+    smooth-shaded by a headlight; ``colors`` (V, 3) uint8 per vertex (grey when None);
+    ``background`` RGB 0-255. An RGB picture of the camera's width x height pixels.
 
     Rendered at ``supersample`` times the camera's size and averaged down (anti-aliasing).
     """
@@ -97,8 +99,9 @@ def shaded_view(verts: np.ndarray, faces: np.ndarray, camera, colors: np.ndarray
 
 def mesh_views(verts: np.ndarray, faces: np.ndarray, errors_mm: np.ndarray | None,
                vmax_mm: float, size: int, views=("top", "medial", "lateral")) -> Image.Image:
-    """The mesh from three sides (:data:`foot.preview.VIEWS`) side by side, coloured by
-    ``errors_mm`` (V,) on [0, vmax_mm] (grey when None)."""
+    """The mesh (verts (V, 3) metres, faces (F, 3)) from three sides (:data:`foot.preview.VIEWS`)
+    side by side, coloured by ``errors_mm`` (V,) on [0, vmax_mm] (grey when None): an RGB
+    picture ``size * len(views)`` x ``size`` pixels."""
     colors = None if errors_mm is None else colormap(errors_mm, vmax_mm)
     out = Image.new("RGB", (size * len(views), size), (255, 255, 255))
     for i, view in enumerate(views):
@@ -108,7 +111,8 @@ def mesh_views(verts: np.ndarray, faces: np.ndarray, errors_mm: np.ndarray | Non
 
 def colorbar(vmax: float, unit: str = "mm", width: int = 420, height: int = 46,
              ticks: int = 5) -> Image.Image:
-    """A horizontal colour bar of :func:`foot.preview.colormap` over [0, vmax] with labels."""
+    """A horizontal colour bar of :func:`foot.preview.colormap` over [0, vmax] with ``ticks``
+    labels (the last with ``unit``), a ``width`` x ``height`` pixel RGB picture."""
     bar_h = height - 18
     ramp = colormap(np.linspace(0, vmax, width - 20), vmax)
     img = Image.new("RGB", (width, height), (255, 255, 255))

@@ -38,7 +38,7 @@ def missing(what: str) -> str:
 
 
 def img_tag(img, caption: str = "", width: int | None = None, cls: str = "tile") -> str:
-    """``<figure>`` with an embedded PNG and a caption."""
+    """``<figure>`` with an embedded PNG (scaled to ``width`` pixels when given) and a caption."""
     pic = fig.fit_width(img, width) if width else img
     cap = f"<figcaption>{esc(caption)}</figcaption>" if caption else ""
     return (f'<figure class="{cls}"><img src="{fig.png_data_uri(pic)}" width="{pic.width}" '
@@ -60,7 +60,8 @@ def fmt(x, digits: int = 2) -> str:
 
 # ---- training samples ---------------------------------------------------------------------
 def first_samples(shards: Path, n: int) -> list:
-    """The first ``n`` ``(key, maps, label)`` of the shards in ``shards`` (sorted by name)."""
+    """The first ``n`` ``(key, maps, label)`` of the shards in ``shards`` (sorted by name; maps
+    float32 as :func:`foot.io.shards.iter_shard` gives them: ``rgb (H, W, 3)`` linear, ``toc``, ``mask``...)."""
     out = []
     for tar in sorted(Path(shards).glob("shard-*.tar")):
         for sample in iter_shard(tar):
@@ -171,8 +172,9 @@ def label(entry: dict) -> str:
 
 
 def mesh_section(entries: list[dict], gt_mesh, vmax_mm: float, size: int) -> str:
-    """HTML of the true mesh and each reconstruction (top, medial, lateral views, coloured by
-    distance to the truth up to ``vmax_mm`` mm), ``size`` pixels per view."""
+    """HTML of the true mesh ``gt_mesh`` (verts (V, 3) metres, faces (F, 3)) and each
+    reconstruction (top, medial, lateral views, coloured by distance to the truth up to
+    ``vmax_mm`` mm), ``size`` pixels per view."""
     if gt_mesh is None:
         return missing("ground-truth mesh (scene/mesh.obj)")
     parts = [img_tag(fig.mesh_views(*gt_mesh, None, vmax_mm, size), "ground truth (top, medial, lateral)",

@@ -140,7 +140,8 @@ def write_stamp(path: Path, stamp: dict) -> None:
 
 
 def freshness(stamp: Optional[dict], key: str, inputs: dict, root: Path) -> tuple[bool, str]:
-    """Whether a stage with this stamp can be skipped, and the reason in words."""
+    """(whether a stage with this stamp can be skipped, the reason in words): ``key`` and
+    ``inputs`` as :func:`run_stage` computes them, outputs looked up under ``root``."""
     if stamp is None:
         return False, "not run yet"
     if stamp.get("key") != key:
@@ -177,7 +178,11 @@ def _clear(paths, root: Path) -> None:
 
 def run_stage(stage: Stage, root: Path, stamps: Path, dep_stamps: dict,
               log: Callable[[str], None] = print) -> StageResult:
-    """Skip or run one stage; ``dep_stamps`` maps each dep name to its (done) stamp."""
+    """Skip or run one stage; ``dep_stamps`` maps each dep name to its (done) stamp. Writes
+    ``stamps/NAME.json`` (``running``, then ``done``). ValueError for a dep not in
+    ``dep_stamps`` or (when clearing) an output outside ``root``; RuntimeError when a
+    ``required`` file is missing after the run; the stage's own error propagates (its stamp
+    stays ``running``)."""
     missing = [d for d in stage.deps if d not in dep_stamps]
     if missing:
         raise ValueError(f"stage {stage.name!r} depends on unknown or earlier-failed stages {missing}")
