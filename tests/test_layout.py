@@ -331,3 +331,53 @@ def test_public_functions_of_synth_and_pipeline_say_what_they_do():
             for n in ast.parse(p.read_text()).body
             if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and not n.name.startswith("_") and not ast.get_docstring(n)]
     assert not bare, bare
+
+
+#: parameter names that hold arrays (points, vertices, faces, matrices, per-pixel maps)
+ARRAY_PARAMS = frozenset({"verts", "vertices", "faces", "points", "joints", "weights", "pose_map", "K", "R",
+                          "matrix", "placement", "posed", "world_verts", "rest_verts", "gt_verts", "gt_faces",
+                          "xy", "radii", "toc", "normal", "mask", "errors_mm", "colors", "rgb_linear", "z_p",
+                          "uv", "face_uv", "eye", "centre", "bbox"})
+#: a shape as the docstrings write one: ``(V, 3)``, ``(3,)``, ``(H, W)``, ``(5, B, 3)`` (not ``(min, max)``)
+SHAPE = r"\(\s*(?:[A-Z]\w*|\d+)\s*(?:,\s*(?:[A-Z]\w*|\d+)\s*)*,\s*(?:[A-Z]\w*|\d+)?\s*\)"
+
+
+def _public_functions(tree: ast.Module):
+    """The top-level public functions of a module and the public methods of its public classes."""
+    for n in tree.body:
+        if isinstance(n, ast.FunctionDef) and not n.name.startswith("_"):
+            yield n
+        elif isinstance(n, ast.ClassDef) and not n.name.startswith("_"):
+            yield from (m for m in n.body if isinstance(m, ast.FunctionDef) and not m.name.startswith("_"))
+
+
+def _shapeless(path: Path) -> list[str]:
+    """``FUNCTION [params]`` of each public function of ``path`` that takes an ARRAY_PARAMS
+    parameter and names no shape in its docstring."""
+    import re
+    out = []
+    for f in _public_functions(ast.parse(path.read_text(), str(path))):
+        names = {a.arg for a in f.args.posonlyargs + f.args.args + f.args.kwonlyargs} & ARRAY_PARAMS
+        if names and not re.search(SHAPE, ast.get_docstring(f) or ""):
+            out.append(f"{f.name} {sorted(names)}")
+    return out
+
+
+def test_array_parameters_of_synth_and_pipeline_have_shapes():
+    """A public function or method of synth and pipeline that takes a parameter named like an
+    array (ARRAY_PARAMS: verts, faces, K, R, mask, ...) gives a shape in its docstring, such as
+    ``(V, 3)`` or ``(H, W)`` (a check that one is there, not that each parameter has its own)."""
+    bad = {str(p.relative_to(REPO)): s for d in ("synth", "pipeline") for p in sorted((REPO / d).rglob("*.py"))
+           if (s := _shapeless(p))}
+    assert not bad, f"say the shapes of these arrays in the docstring: {bad}"
+
+
+def test_the_shape_rule_sees_what_it_should(tmp_path):
+    p = tmp_path / "m.py"
+    p.write_text('def a(verts):\n    """Vertices (V, 3), metres."""\n\n\n'
+                 'def b(mask):\n    """A (3,) vector."""\n\n\n'
+                 'def c(verts, faces):\n    """A mesh (min, max)."""\n\n\n'
+                 'class D:\n    def e(self, K):\n        """Intrinsics."""\n\n    def _f(self, R):\n        pass\n\n\n'
+                 'def _g(verts):\n    pass\n\n\n'
+                 'def h(path):\n    """No arrays."""\n')
+    assert _shapeless(p) == ["c ['faces', 'verts']", "e ['K']"]
