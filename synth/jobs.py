@@ -38,6 +38,8 @@ from synth.command_config import DatasetConfig
 from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
+#: written too where the renderer labels them (raster labels): where the sheet is seen
+EXTRA_MAPS = ("paper",)
 
 
 @dataclass(frozen=True)
@@ -190,7 +192,8 @@ def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> 
     for _ in range(job.retries + 1):
         try:
             maps = renderer.render(spec)
-            exr = encode_maps({k: maps[k] for k in LABEL_MAPS})
+            written = [k for k in LABEL_MAPS + EXTRA_MAPS if k in maps]
+            exr = encode_maps({k: maps[k] for k in written})
             break
         except Exception as e:  # noqa: BLE001 - recorded with its reason, the run goes on
             error = f"{type(e).__name__}: {e}"
@@ -199,7 +202,7 @@ def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> 
         _atomic_bytes(stage / f"{key}.failed.json",
                       json.dumps({"key": key, "reason": error, "traceback": last_tb}).encode())
         return False
-    label = {**spec, "versions": job.versions, "maps": list(LABEL_MAPS)}
+    label = {**spec, "versions": job.versions, "maps": written}
     _atomic_bytes(stage / f"{key}.exr", exr)
     _atomic_bytes(stage / f"{key}.json", dumps_label(label))
     return True

@@ -94,6 +94,16 @@ def add_leg(leg: dict | None, skin) -> list:
 SHEET_Z = -0.5e-4
 
 
+def sheet_corners(sheet: dict | None) -> np.ndarray | None:
+    """(4, 3) world corners (metres) of a spec's sheet as Blender places it (at :data:`SHEET_Z`,
+    between the sole and the floor), or None for no sheet."""
+    if sheet is None:
+        return None
+    v = np.array(sheet["corners"], float)
+    v[:, 2] = SHEET_Z
+    return v
+
+
 def add_sheet(sheet: dict | None) -> list:
     """The paper sheet of a scene spec (:func:`synth.spec.sheet_spec`: ``corners`` (4, 3) world
     metres), a matte white quad at height :data:`SHEET_Z` under the foot (Object Index 0); a
@@ -103,8 +113,7 @@ def add_sheet(sheet: dict | None) -> list:
         return []
 
     bpy = B.require_bpy()
-    v = np.asarray(sheet["corners"], float)
-    v[:, 2] = SHEET_Z
+    v = sheet_corners(sheet)
     uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # corners (-L,-W) (L,-W) (L,W) (-L,W)
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     ob = B.new_mesh_object("sheet", v, faces, uv=uv, face_uv=faces)

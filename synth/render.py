@@ -38,7 +38,7 @@ from synth.config import LABEL_MODES
 from synth.command_config import DatasetConfig
 from synth.labels import labels_from_channels, rgb_from_channels
 from synth.leg import CAP_BAND
-from synth.props import add_distractors, add_leg, add_sheet, occluder_meshes
+from synth.props import add_distractors, add_leg, add_sheet, occluder_meshes, sheet_corners
 from synth.rigs.armature import build_rig, pose_rig
 from synth.shaders.floor import floor_material
 from synth.shaders.skin import DEFAULT_SKIN, skin_material
@@ -206,7 +206,8 @@ class Renderer:
         if self._label_scene is None:
             verts, faces = self.foot_mesh(spec)
             scan = self.scan(spec["foot"]["scan_folder"])
-            self._label_scene = LabelScene(verts, faces, scan.toc, occluder_meshes(spec), floor_z=FLOOR_Z)
+            self._label_scene = LabelScene(verts, faces, scan.toc, occluder_meshes(spec), floor_z=FLOOR_Z,
+                                           sheet=sheet_corners(spec.get("sheet")))
         return self._label_scene
 
     def render_view(self, camera: dict, spec: dict) -> dict[str, np.ndarray]:
@@ -216,7 +217,8 @@ class Renderer:
         OpenCV world-to-camera; width, height). Returns float32 maps ``rgb (H, W, 3)`` linear,
         ``mask (H, W)`` 0/1, ``toc (H, W, 3)``, ``normal (H, W, 3)`` unit, OpenCV camera frame,
         ``depth (H, W)`` metres, 0 off the foot; ``labels="raster"`` adds ``face (H, W)`` int32
-        (-1 off the foot). RuntimeError when Cycles writes no image."""
+        (-1 off the foot) and ``paper (H, W)`` 0/1, where the sheet under the foot is seen (all 0
+        without a sheet). RuntimeError when Cycles writes no image."""
         K, R, t = (np.asarray(camera[k], float) for k in ("K", "R", "t"))
         B.set_camera(K, R, t, camera["width"], camera["height"])
         t0 = time.perf_counter()

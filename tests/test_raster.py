@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 import trimesh
+from matplotlib.path import Path as MplPath
 
 from foot.geometry.camera import Camera, intrinsics
-from foot.geometry.raster import render_labels
+from foot.geometry.raster import LabelScene, render_labels
 
 W, H, F_PX = 160, 120, 150.0
 
@@ -193,3 +194,29 @@ def test_model_foot_toc_decodes_to_the_hit_point():
     p = model.to_world(model.toc_lo + out["toc"][hit].astype(np.float64) * (model.toc_hi - model.toc_lo))
     assert np.abs(p - X).max() < 2e-5  # float32 TOC over a ~0.27 m box
     assert np.all(out["toc"][hit] >= 0) and np.all(out["toc"][hit] <= 1)
+
+
+def test_paper_label_is_the_sheet_where_it_is_seen_first():
+    """LabelScene's ``paper`` map: 1 where the sheet is the first surface a pixel's ray meets,
+    0 where the foot or an occluder stands in front of it, outside it, and without a sheet."""
+    v, f = _flat_box((0.06, 0.06, 0.06), (0.0, 0.0, 0.03))  # a block standing on the sheet
+    wall_v, wall_f = _flat_box((0.3, 0.01, 0.2), (0.0, -0.2, 0.1))  # an occluder off the sheet
+    sheet = np.array([[-0.1, -0.15, -5e-5], [0.1, -0.15, -5e-5], [0.1, 0.15, -5e-5], [-0.1, 0.15, -5e-5]])
+    cam = _cam((0.0, 0.0, 0.8), target=(0.0, 0.0, 0.0))
+    maps = LabelScene(v, f, v, [(wall_v, wall_f)], floor_z=-1e-4, sheet=sheet).labels(cam)
+    paper, foot = maps["paper"] > 0.5, maps["mask"] > 0.5
+    uv, _ = cam.project(sheet)
+    inside = _inside_quad(uv, cam)
+    wall = LabelScene(wall_v, wall_f, wall_v, floor_z=-1e-4).labels(cam)["mask"] > 0.5
+    assert foot.any() and wall.any() and not (paper & foot).any() and not (paper & wall).any()
+    expected = inside & ~foot & ~wall
+    assert np.mean(paper != expected) < 0.01  # only pixels the quad's edge cuts may differ
+    assert paper.sum() > 0.5 * expected.sum()
+    assert not LabelScene(v, f, v, floor_z=-1e-4).labels(cam)["paper"].any()
+    with pytest.raises(ValueError, match="sheet"):
+        LabelScene(v, f, v, sheet=sheet[:3])
+
+
+def _inside_quad(uv, cam):
+    """(H, W) bool: pixel centres inside the projected quad ``uv`` (4, 2)."""
+    return MplPath(uv).contains_points(cam.pixel_centers()).reshape(cam.height, cam.width)

@@ -145,3 +145,21 @@ def test_phone_effects_keep_shapes_and_do_what_they_say():
     assert dark.shape == flat.shape and float(dark.min()) < 0.3 and float(dark.max()) > 0.45  # one side
     gains = white_balance(torch.ones(3, 2, 2), np.random.default_rng(3), 0.2)[:, 0, 0]
     assert torch.all((gains > 0.79) & (gains < 1.21)) and not torch.allclose(gains, torch.ones(3))
+
+
+def test_paper_label_moves_with_the_mask_and_says_when_it_is_missing():
+    """The sheet label is warped exactly as the foot mask (nearest, the same crop, turn and
+    flip); a sample rendered without it gets zeros and ``has_paper`` 0."""
+    rng = np.random.default_rng(3)
+    hw = (80, 60)
+    mask = np.zeros(hw, np.float32)
+    mask[20:60, 15:45] = 1
+    toc = np.where(mask[..., None] > 0, 0.5, 0.0).astype(np.float32) * np.ones(3, np.float32)
+    nrm = np.where(mask[..., None] > 0, np.array([0, 0, -1.0]), 0).astype(np.float32)
+    maps = {"rgb": rng.random(hw + (3,)).astype(np.float32), "mask": mask, "toc": toc, "normal": nrm}
+    for seed in range(4):
+        ex = make_example({**maps, "paper": mask.copy()}, (64, 48), AugConfig(), np.random.default_rng(seed))
+        assert float(ex["has_paper"]) == 1.0 and ex["paper"].shape == (1, 64, 48)
+        assert torch.equal(ex["paper"], ex["mask"])
+    bare = make_example(maps, (64, 48), AugConfig(), np.random.default_rng(0))
+    assert float(bare["has_paper"]) == 0.0 and not bare["paper"].any()

@@ -98,3 +98,22 @@ def test_beta_nll_scales_the_mean_gradient_by_sigma_to_2beta():
     v = valid.expand_as(mu)
     torch.testing.assert_close(grads[1][v], grads[0][v] * ratio[v])
     assert (grads[0][~v] == 0).all()
+
+
+def test_paper_loss_counts_only_images_with_the_label():
+    """paper_bce averages over the pixels of labelled images alone: an unlabelled image's
+    logits change nothing, and with no labelled image the term is 0 with a graph."""
+    import torch
+    from train.losses import paper_bce
+    torch.manual_seed(0)
+    logit = torch.randn(2, 1, 4, 5, requires_grad=True)
+    label = (torch.rand(2, 1, 4, 5) > 0.5).float()
+    both = paper_bce(logit, label, torch.tensor([1.0, 0.0]))
+    ref = torch.nn.functional.binary_cross_entropy_with_logits(logit[:1], label[:1])
+    assert torch.allclose(both, ref)
+    other = logit.detach().clone()
+    other[1] += 5.0
+    assert torch.allclose(paper_bce(other, label, torch.tensor([1.0, 0.0])), ref.detach())
+    none = paper_bce(logit, label, torch.tensor([0.0, 0.0]))
+    none.backward()
+    assert float(none) == 0.0 and logit.grad is not None

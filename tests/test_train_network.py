@@ -73,8 +73,8 @@ def test_footedness_head_and_checkpoints_without_it():
     from train.checkpoint import load_weights, model_config_of
     from train.config import ModelConfig
     from train.network import FootNet
-    old = FootNet(ModelConfig(widths=(8, 16), side_head=False))
-    new = FootNet(ModelConfig(widths=(8, 16)))
+    old = FootNet(ModelConfig(widths=(8, 16), side_head=False, paper_head=False))
+    new = FootNet(ModelConfig(widths=(8, 16), paper_head=False))
     assert new.head.out_channels == old.head.out_channels + 1
     out = new(torch.rand(2, 3, 32, 32))
     assert out["side_logit"].shape == (2, 1, 32, 32) and "side_logit" not in old(torch.rand(1, 3, 32, 32))
@@ -85,6 +85,27 @@ def test_footedness_head_and_checkpoints_without_it():
     assert torch.equal(new.head.weight[:11], old.head.weight) and torch.equal(new.head.weight[11:], fresh)
     with pytest.raises(RuntimeError):
         load_weights(new, old.state_dict())  # without grow_head the shapes must match
+
+
+def test_paper_head_grows_from_a_checkpoint_without_it():
+    """The paper head adds the last channel: a checkpoint with the footedness head but no
+    paper head (photo_v5) grows into it, its 12 channels kept and the outputs they make equal,
+    and the grown network's config records the head."""
+    import torch
+    from train.checkpoint import load_weights, model_config_of
+    from train.config import ModelConfig
+    from train.network import FootNet
+    torch.manual_seed(0)
+    old, new = FootNet(ModelConfig(widths=(8, 16), paper_head=False)).eval(), FootNet(ModelConfig(widths=(8, 16)))
+    assert new.head.out_channels == old.head.out_channels + 1 == 13
+    cfg = {k: v for k, v in ModelConfig(widths=(8, 16)).__dict__.items() if k != "paper_head"}
+    assert model_config_of({"model_config": cfg})["paper_head"] is False  # written before the key
+    load_weights(new, old.state_dict(), grow_head=True)
+    new.eval()
+    x = torch.rand(2, 3, 32, 32)
+    a, b = old(x), new(x)
+    assert all(torch.allclose(a[k], b[k]) for k in a) and "paper_logit" not in a
+    assert b["paper_logit"].shape == (2, 1, 32, 32)
 
 
 def test_global_footedness_term_grows_from_zero():

@@ -167,6 +167,16 @@ def warp_labels(labels: dict[str, torch.Tensor], m: np.ndarray, out_hw: tuple[in
     return out
 
 
+def paper_label(paper: np.ndarray | None, m: np.ndarray,
+                out_hw: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The sheet-of-paper label (H, W) 0/1 warped like the mask (nearest) to (1, h, w), and
+    ``has_paper`` () 1.0; zeros and 0.0 for a sample rendered without the label (None)."""
+    if paper is None:
+        return torch.zeros((1, *out_hw)), torch.tensor(0.0)
+    label = torch.from_numpy(np.ascontiguousarray(paper, dtype=np.float32))[None]
+    return _warp(label, m, out_hw, "nearest"), torch.tensor(1.0)
+
+
 def white_balance(rgb: torch.Tensor, rng: np.random.Generator, amount: float) -> torch.Tensor:
     """Per-channel gains on a linear image (3, H, W) (a phone's white balance)."""
     w, u = rng.uniform(-amount, amount, 2)
@@ -260,7 +270,8 @@ def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugC
     Returns ``image`` (3, h, w) display sRGB in [0, 1] (8-bit values), ``mask`` (1, h, w),
     ``toc`` (3, h, w), ``normal`` (3, h, w), ``valid`` (1, h, w) bool, with (h, w) = out_hw,
     and with ``side`` ("left" | "right", the foot rendered) ``left`` () float: 1 for a left
-    foot in the output image (a mirrored crop shows the other foot).
+    foot in the output image (a mirrored crop shows the other foot); ``paper`` (1, h, w) and
+    ``has_paper`` () from :func:`paper_label`.
     """
     jitter = rng is not None and cfg.enabled
     m = example_matrix(maps["mask"], out_hw, cfg, rng, fg_threshold)
@@ -279,6 +290,7 @@ def make_example(maps: dict[str, np.ndarray], out_hw: tuple[int, int], cfg: AugC
     for key in ("toc", "normal"):
         labels[key] = torch.from_numpy(np.ascontiguousarray(maps[key], dtype=np.float32)).permute(2, 0, 1)
     out = warp_labels(labels, m, out_hw, fg_threshold)
+    out["paper"], out["has_paper"] = paper_label(maps.get("paper"), m, out_hw)
     out["image"] = img
     if side is not None:
         mirrored = np.linalg.det(m[:, :2]) < 0

@@ -79,15 +79,15 @@ def load_checkpoint(path, map_location: str | torch.device = "cpu") -> dict[str,
 
 
 def model_config_of(ckpt: dict[str, Any]) -> dict[str, Any]:
-    """The checkpoint's ModelConfig dict; one written before ``side_head`` or ``side_global``
-    existed has neither."""
-    return {"side_head": False, "side_global": False, **ckpt["model_config"]}
+    """The checkpoint's ModelConfig dict; one written before ``side_head``, ``side_global`` or
+    ``paper_head`` existed has none of them."""
+    return {"side_head": False, "side_global": False, "paper_head": False, **ckpt["model_config"]}
 
 
 def load_weights(model: FootNet, state: dict[str, Any], grow_head: bool = False) -> None:
     """Load ``state`` into ``model`` (fp16 weights cast up). ``grow_head``: the state's 1x1
-    head may have fewer output channels (a checkpoint without the footedness head): its
-    channels fill the first rows and the new ones keep the model's own initialisation, and
+    head may have fewer output channels (a checkpoint without the footedness or paper head):
+    its channels fill the first rows and the new ones keep the model's own initialisation, and
     an image-wide footedness term the state lacks (``side_global``) keeps its own zeros."""
     state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
     if grow_head:

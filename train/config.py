@@ -31,6 +31,11 @@ class ModelConfig:
         image shows is a property of the whole foot (toes, arch and view together) that one
         decoder pixel's 16 channels barely see. Starts at zero; checkpoints written before
         this key existed have none.
+    paper_head: a per-pixel logit that the pixel is the sheet of paper under the foot (an
+        A4 / Letter sheet or a printed board; shards label it as ``paper`` where the renderer
+        saw it, ``synth`` since 2026-12-18): the photos command finds the sheet's sides from it
+        where a pale floor is as bright and plain as the paper. Checkpoints written before
+        this key existed have none and grow it with ``init=``.
     """
     widths: tuple[int, ...] = (16, 24, 48, 96, 160)
     blocks: int = 1
@@ -40,6 +45,7 @@ class ModelConfig:
     kappa_min: float = 0.01
     side_head: bool = True
     side_global: bool = True
+    paper_head: bool = True
 
 
 @dataclass(frozen=True)
@@ -101,6 +107,8 @@ class LossConfig:
     """Loss weights. mask: BCE on coverage; toc: Gaussian NLL; normal: angular vMF NLL.
 
     side: weight of the footedness BCE on foot pixels (model.side_head).
+    paper: weight of the sheet-of-paper BCE on every pixel of the samples whose shards label
+        it (model.paper_head; samples rendered before the label existed add nothing).
     fg_threshold: label coverage from which a pixel counts as foot for the TOC/normal losses.
     toc_beta: 0 = the paper's TOC NLL; > 0 = beta-NLL weighting (see train.losses.toc_nll).
     The default 0.5 is what the learning curve supports (README: at equal steps it beats the
@@ -110,6 +118,7 @@ class LossConfig:
     toc: float = 1.0
     normal: float = 0.2
     side: float = 0.1
+    paper: float = 0.3
     fg_threshold: float = 0.5
     toc_beta: float = 0.5
 

@@ -70,10 +70,19 @@ def side_bce(logit: torch.Tensor, left: torch.Tensor, valid: torch.Tensor) -> to
     return _masked_mean(per_pixel, valid)
 
 
+def paper_bce(logit: torch.Tensor, paper: torch.Tensor, has: torch.Tensor) -> torch.Tensor:
+    """Sheet-of-paper BCE of the logit (B, 1, H, W) against the label ``paper`` (B, 1, H, W)
+    0/1, mean over every pixel of the images that carry the label (``has`` (B,) 0/1); 0 (with
+    a graph) when none does."""
+    per_pixel = F.binary_cross_entropy_with_logits(logit, paper.to(logit.dtype), reduction="none")
+    return _masked_mean(per_pixel, has.to(torch.bool)[:, None, None, None].expand_as(logit))
+
+
 def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
                cfg: LossConfig) -> tuple[torch.Tensor, dict[str, float]]:
     """Weighted sum of the losses and their values (floats, for logging); the footedness
-    term joins when the network has the head and the batch a ``left`` label."""
+    term joins when the network has the head and the batch a ``left`` label, the paper term
+    when it has the paper head and the batch ``paper`` / ``has_paper``."""
     valid = batch["valid"]
     terms = {
         "mask": mask_bce(out["mask_logit"], batch["mask"]),
@@ -83,7 +92,11 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
     weights = {"mask": cfg.mask, "toc": cfg.toc, "normal": cfg.normal}
     if "side_logit" in out and "left" in batch:
         terms["side"], weights["side"] = side_bce(out["side_logit"], batch["left"], valid), cfg.side
+    if "paper_logit" in out and "has_paper" in batch:
+        terms["paper"] = paper_bce(out["paper_logit"], batch["paper"], batch["has_paper"])
+        weights["paper"] = cfg.paper
     loss = sum(weights[k] * terms[k] for k in terms)
-    if "side_logit" in out and "side" not in terms:  # no labels: the head takes part at zero weight
-        loss = loss + 0.0 * out["side_logit"].mean()  # (DDP needs every parameter in the graph)
+    for head, term in (("side_logit", "side"), ("paper_logit", "paper")):
+        if head in out and term not in terms:  # no labels: the head takes part at zero weight
+            loss = loss + 0.0 * out[head].mean()  # (DDP needs every parameter in the graph)
     return loss, {k: float(v.detach()) for k, v in terms.items()}

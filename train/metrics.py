@@ -9,6 +9,8 @@
 - ``normal_unc_mean_deg``: mean predicted expected angular error, beside the true mean.
 - ``side_accuracy``: share of images with foot pixels whose footedness (the side logit
   pooled over the label's foot pixels) is right (NaN without the head or labels).
+- ``paper_iou``: IoU of the paper head's probability > 0.5 against the ``paper`` label, over
+  the images that carry the label (NaN without the head, labels or any paper).
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ class MetricAccumulator:
     def __init__(self, toc_box_m: tuple[float, float, float]):
         self.box_mm = np.asarray(toc_box_m, dtype=np.float64) * 1000.0
         self.inter = self.union = 0
+        self.paper_inter = self.paper_union = 0
         self.toc_err: list[np.ndarray] = []
         self.toc_err_mm: list[np.ndarray] = []
         self.z: list[np.ndarray] = []
@@ -52,6 +55,11 @@ class MetricAccumulator:
             seen = v.flatten(1).any(1)
             left = pooled_side(out["side_logit"].float(), batch["valid"]) > 0
             self.side_right.append((left == (batch["left"] > 0.5))[seen].cpu().numpy())
+        if "paper_logit" in out and "has_paper" in batch:
+            has = batch["has_paper"] > 0.5
+            p, g = (out["paper_logit"] > 0)[has], (batch["paper"] > 0.5)[has]
+            self.paper_inter += int((p & g).sum())
+            self.paper_union += int((p | g).sum())
 
     def result(self) -> dict[str, float]:
         """Metric dict (floats; NaN where there were no valid pixels)."""
@@ -67,4 +75,5 @@ class MetricAccumulator:
             "normal_unc_mean_deg": stat(unc, np.mean),
             "toc_within_1sigma": stat(z <= 1.0, np.mean), "toc_within_2sigma": stat(z <= 2.0, np.mean),
             "side_accuracy": stat(side.astype(float), np.mean), "n_pixels": int(te.size),
+            "paper_iou": self.paper_inter / self.paper_union if self.paper_union else float("nan"),
         }

@@ -7,7 +7,8 @@ sigma^2 in TOC units, ``normal`` (3) unit vectors in the OpenCV camera frame, ``
 the angular-vMF concentration (Bae et al. 2021: elu + 1 + kappa_min) and, with
 ``ModelConfig.side_head``, ``side_logit`` (1) the per-pixel logit that the foot is a left
 foot (footedness; predict pools it over the mask), with ``side_global`` plus an image-wide
-term from the bottleneck.
+term from the bottleneck; with ``ModelConfig.paper_head``, ``paper_logit`` (1) the logit that
+the pixel is the sheet of paper under the foot.
 """
 from __future__ import annotations
 
@@ -21,11 +22,15 @@ from train.ops import unit
 HEAD_CHANNELS = {"mask_logit": 1, "toc": 3, "toc_logvar": 3, "normal": 3, "kappa": 1}
 #: the optional footedness head (ModelConfig.side_head)
 SIDE_CHANNELS = {"side_logit": 1}
+#: the optional sheet-of-paper head (ModelConfig.paper_head)
+PAPER_CHANNELS = {"paper_logit": 1}
 
 
 def head_channels(cfg: ModelConfig) -> dict[str, int]:
-    """Output name -> channels of the 1x1 head, in order."""
-    return {**HEAD_CHANNELS, **(SIDE_CHANNELS if cfg.side_head else {})}
+    """Output name -> channels of the 1x1 head, in order (the optional heads last, in the
+    order they were added, so an older checkpoint's head fills the first rows)."""
+    return {**HEAD_CHANNELS, **(SIDE_CHANNELS if cfg.side_head else {}),
+            **(PAPER_CHANNELS if cfg.paper_head else {})}
 _MEAN, _STD = 0.45, 0.25  # input normalisation of display-sRGB values
 
 
@@ -124,9 +129,9 @@ class FootNet(nn.Module):
         return self.side_global(pooled.float())
 
     def split_heads(self, raw: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Raw head channels (B, 11 or 12, H, W) -> activated outputs."""
+        """Raw head channels (B, 11 to 13, H, W) -> activated outputs (the logits raw)."""
         parts = dict(zip(self.channels, torch.split(raw, list(self.channels.values()), 1)))
-        side = {"side_logit": parts["side_logit"]} if "side_logit" in parts else {}
+        side = {k: parts[k] for k in ("side_logit", "paper_logit") if k in parts}
         return {**side,
             "mask_logit": parts["mask_logit"],
             "toc": torch.sigmoid(parts["toc"]),

@@ -1,7 +1,8 @@
 """Test-time quarter turns: predict an image turned by 0, 90, 180 and 270 degrees, turn each
 result back and fuse them per pixel by the predicted uncertainty.
 
-Maps are the network's head maps (:data:`train.network.HEAD_CHANNELS`, plus ``side_logit``):
+Maps are the network's head maps (:data:`train.network.HEAD_CHANNELS`, plus ``side_logit`` and
+``paper_logit``):
 ``mask_logit`` and ``toc_logvar`` raw, ``toc``, ``normal``, ``kappa`` activated, each
 (B, C, H, W). A quarter turn ``k`` is ``torch.rot90(x, k, dims=(2, 3))``; it moves pixel
 (u, v) = (column, row) of a W-wide image to (v, W - 1 - u), so an image-plane vector
@@ -14,7 +15,7 @@ Fusion, per pixel, over the turns k with mask probabilities p_k:
   mixture ``sum a_k (sigma_k^2 + (mu_k - mu)^2)`` (disagreement widens it);
 - normal: weights ``b_k ~ p_k kappa_k``, the unit mean direction; kappa is the weighted
   mean kappa times the mean resultant length (disagreement lowers it);
-- side_logit: the mean.
+- side_logit, paper_logit: the mean logit.
 
 ``mode="best"`` keeps instead, per image, the one turn whose prediction is surest: the
 lowest median TOC sigma over its foot pixels (mask probability >= 0.5); for a network that
@@ -67,8 +68,9 @@ def fuse(passes: list[Maps], eps: float = 1e-6) -> Maps:
     resultant = mean_dir.norm(dim=1, keepdim=True).clamp(0, 1)
     out = {"mask_logit": torch.log(prob) - torch.log1p(-prob), "toc": toc, "toc_logvar": torch.log(toc_var),
            "normal": unit(mean_dir, dim=1), "kappa": (b * kappa).sum(0) * resultant}
-    if all("side_logit" in m for m in passes):
-        out["side_logit"] = torch.stack([m["side_logit"] for m in passes]).mean(0)
+    for logit in ("side_logit", "paper_logit"):
+        if all(logit in m for m in passes):
+            out[logit] = torch.stack([m[logit] for m in passes]).mean(0)
     return out
 
 

@@ -137,16 +137,29 @@ class LabelScene:
             are hit first (a leg, clutter); they carry no label.
         floor_z: the plane Z = floor_z occludes too (None: no floor).
         vertex_normals: optional (V, 3) foot vertex normals (default: corner-angle weighted).
+        sheet: optional (4, 3) world corners (metres, in order round the quad) of a sheet of
+            paper under the foot: it occludes like the others, and :meth:`labels` adds its own
+            map ``paper``, 1 where the sheet is the first surface hit (0 everywhere without one).
     """
 
     def __init__(self, verts, faces, vertex_toc, occluders=(), floor_z: float | None = 0.0,
-                 vertex_normals=None):
+                 vertex_normals=None, sheet=None):
         v, f, toc, vn = _check_inputs(verts, faces, vertex_toc, vertex_normals)
         parts_v, parts_f, n = [v], [f], len(v)
         for ov, of in occluders:
             parts_v.append(np.asarray(ov, np.float64))
             parts_f.append(np.asarray(of, np.int64) + n)
             n += len(ov)
+        self.sheet_faces = (0, 0)  # the sheet's face range in the joined mesh (none: empty)
+        if sheet is not None:
+            corners = np.asarray(sheet, np.float64)
+            if corners.shape != (4, 3) or not np.all(np.isfinite(corners)):
+                raise ValueError(f"LabelScene: sheet must be (4, 3) finite corners, got {corners.shape}")
+            first = sum(len(pf) for pf in parts_f)
+            parts_v.append(corners)
+            parts_f.append(np.array([[0, 1, 2], [0, 2, 3]], np.int64) + n)
+            n += 4
+            self.sheet_faces = (first, first + 2)
         self.n_foot_faces = len(f)
         self.verts, self.faces = np.concatenate(parts_v), np.concatenate(parts_f)
         self.toc = np.concatenate([toc, np.zeros((n - len(v), 3))])
@@ -156,19 +169,26 @@ class LabelScene:
 
     def labels(self, camera) -> dict:
         """``render_labels``' maps of ``camera`` (a Camera or its dict) for the foot only:
-        pixels whose first hit is an occluder (or the floor) are 0 everywhere, face -1."""
+        pixels whose first hit is an occluder (or the floor) are 0 everywhere, face -1; plus
+        ``paper`` (H, W) float32, 1 where the sheet is the first hit (all 0 without a sheet)."""
         cam = camera if isinstance(camera, Camera) else Camera.from_dict(camera)
         origins, dirs = cam.rays()
         tri, ray = self._intersector.intersects_id(origins, dirs, multiple_hits=False)
         order = np.argsort(ray, kind="stable")
         tri, ray = np.asarray(tri, np.int64)[order], np.asarray(ray, np.int64)[order]
         t, bary = _intersect_triangles(self.verts[self.faces[tri]], origins[ray], dirs[ray])
-        keep = np.isfinite(t) & (t > 0) & (tri < self.n_foot_faces)
+        front = np.isfinite(t) & (t > 0)
         if self.floor_z is not None:
-            keep &= _in_front_of_floor(origins[ray], dirs[ray], t, self.floor_z)
+            front &= _in_front_of_floor(origins[ray], dirs[ray], t, self.floor_z)
+        paper = np.zeros(cam.height * cam.width, np.float32)
+        lo, hi = self.sheet_faces
+        paper[ray[front & (tri >= lo) & (tri < hi)]] = 1.0
+        keep = front & (tri < self.n_foot_faces)
         ray, tri, t, bary = ray[keep], tri[keep], t[keep], bary[keep]
         f = self.faces
         normal = _shading_normals(self.verts, f, self.normals, tri, bary, dirs[ray]) @ cam.R.T
         hit = origins[ray] + t[:, None] * dirs[ray]
-        return _assemble(cam, ray, tri, toc=np.einsum("nk,nkd->nd", bary, self.toc[f[tri]]),
-                         normal=normal, depth=cam.world_to_camera(hit)[:, 2])
+        out = _assemble(cam, ray, tri, toc=np.einsum("nk,nkd->nd", bary, self.toc[f[tri]]),
+                        normal=normal, depth=cam.world_to_camera(hit)[:, 2])
+        out["paper"] = paper.reshape(cam.height, cam.width)
+        return out

@@ -40,6 +40,7 @@ MAPS: dict[str, tuple[tuple[str, ...], type]] = {
     "normal_unc": ((), np.float32),
     "depth": ((), np.float32),
     "left": ((), np.float16),
+    "paper": ((), np.float16),
 }
 
 Target = Union[str, os.PathLike, BinaryIO]
