@@ -3,7 +3,8 @@
 A :class:`View` holds, for one calibrated image of H x W pixels:
 ``mask`` (H, W) bool foot pixels, ``toc`` (H, W, 3) TOC in [0, 1]^3, ``normal`` (H, W, 3)
 unit normals in the OpenCV camera frame (facing the camera), and optionally ``toc_std``
-(H, W, 3) predicted TOC standard deviations (TOC units).
+(H, W, 3) predicted TOC standard deviations (TOC units) and ``paper`` (H, W) the predicted
+probability that a pixel is the sheet of paper under the foot (the predictor's paper head).
 """
 from __future__ import annotations
 
@@ -31,6 +32,8 @@ class View:
     toc_std: np.ndarray | None = None
     left: float | None = None
     """The predicted probability of a left foot, averaged over the mask (None: no ``left`` map)."""
+    paper: np.ndarray | None = None
+    """(H, W) float32 probability that the pixel is the sheet under the foot (None: no map)."""
 
     @property
     def name(self) -> str:
@@ -49,7 +52,7 @@ def view_from_maps(camera: Camera, maps: dict, mask_threshold: float = 0.5,
         if key not in maps:
             raise InputError(f"{where}: map {key!r} missing (have {sorted(maps)})")
     hw = (camera.height, camera.width)
-    for key in ("mask", "toc", "normal", "toc_std"):
+    for key in ("mask", "toc", "normal", "toc_std", "paper"):
         if key in maps and maps[key].shape[:2] != hw:
             raise InputError(f"{where}: {key} is {maps[key].shape[1]}x{maps[key].shape[0]} "
                              f"pixels but the camera says {camera.width}x{camera.height}")
@@ -74,7 +77,12 @@ def view_from_maps(camera: Camera, maps: dict, mask_threshold: float = 0.5,
             raise InputError(f"{where}: negative toc_std")
     left = maps.get("left")
     p_left = float(np.mean(left[mask])) if left is not None and mask.any() else None
-    return View(camera=camera, mask=mask, toc=toc, normal=normal, toc_std=std, left=p_left)
+    paper = maps.get("paper")
+    if paper is not None:
+        paper = np.asarray(paper, dtype=np.float32)
+        if not np.all(np.isfinite(paper)):
+            raise InputError(f"{where}: paper contains NaN or inf")
+    return View(camera=camera, mask=mask, toc=toc, normal=normal, toc_std=std, left=p_left, paper=paper)
 
 
 def usable_views(views: list[View], min_views: int = 2) -> list[View]:

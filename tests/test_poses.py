@@ -138,3 +138,20 @@ def test_yaw_only_similarity_recovers_a_turn_and_keeps_mirror_images_apart():
     _, _, _, rms_floor = robust_similarity(x, mirror, yaw_only=True)
     _, _, _, rms_same = robust_similarity(x, y, yaw_only=True)
     assert rms_same < 1e-9 and rms_floor > 0.004
+
+
+def test_views_carry_the_predicted_paper_map():
+    """A prediction's ``paper`` map (the paper head) reaches the view, which hands it to the
+    sheet finder; a map of the wrong size or with NaN is refused naming the view and the map."""
+    from foot.geometry.camera import Camera, intrinsics
+    from reconstruct.views import InputError, view_from_maps
+    cam = Camera(K=intrinsics(50.0, 20, 16), R=np.eye(3), t=np.array([0, 0, 1.0]), width=20, height=16, name="a")
+    maps = {"mask": np.zeros((16, 20), np.float32), "toc": np.zeros((16, 20, 3), np.float32),
+            "normal": np.zeros((16, 20, 3), np.float32)}
+    assert view_from_maps(cam, maps).paper is None
+    paper = np.random.default_rng(0).random((16, 20)).astype(np.float32)
+    assert np.array_equal(view_from_maps(cam, {**maps, "paper": paper}).paper, paper)
+    with pytest.raises(InputError, match="'a'.*paper"):
+        view_from_maps(cam, {**maps, "paper": paper[:8]})
+    with pytest.raises(InputError, match="'a'.*paper"):
+        view_from_maps(cam, {**maps, "paper": np.full((16, 20), np.nan, np.float32)})

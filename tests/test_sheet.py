@@ -22,10 +22,15 @@ def sheet_corners(size=A4) -> np.ndarray:
 
 
 def floor_colour(xy: np.ndarray, floor: str) -> np.ndarray:
-    """(N, 3) floor RGB at world points (N, 2): "brown" (plain dark) or "bricks" (pale blue
-    6 x 3 cm bricks, staggered, in 6 mm pink mortar: as bright and plain as paper inside)."""
+    """(N, 3) floor RGB at world points (N, 2): "brown" (plain dark), "bricks" (pale blue
+    6 x 3 cm bricks, staggered, in 6 mm pink mortar: as bright and plain as paper inside) or
+    "pebbles" (dark pebbles in mortar the paper's own white, joined to it all round)."""
     if floor == "brown":
         return np.broadcast_to([120.0, 85.0, 60.0], (len(xy), 3))
+    if floor == "pebbles":  # dark pebbles 2 cm across set in mortar as white as the paper
+        cell = np.mod(xy / 0.026, 1.0) - 0.5
+        pebble = np.hypot(cell[:, 0] * 1.2, cell[:, 1]) < 0.36
+        return np.where(pebble[:, None], [95.0, 80.0, 70.0], [236.0, 233.0, 229.0])
     row = np.floor(xy[:, 1] / 0.036)
     u, v = np.mod(xy[:, 0] / 0.066 + 0.5 * row, 1.0), np.mod(xy[:, 1] / 0.036, 1.0)
     mortar = (u < 0.09) | (v < 0.16)
@@ -119,6 +124,31 @@ def test_sheet_on_a_bright_brick_floor(k):
     assert got is not None
     err = np.linalg.norm(order_by_foot(got, A4, heel, toe) - cam.project(sheet_corners())[0], axis=1)
     assert err.max() < 0.5, err
+
+
+def test_sheet_in_white_mortar_from_the_predicted_paper():
+    """Pebbles set in mortar as white as the paper (the held-out pebble floor where the sheet
+    was found in 2 of 12 photos): the bright pixels run from the paper into the mortar and no
+    sheet comes out of them, but the predictor's paper mask outlines it, and the sides are
+    still placed on the photo's colours to two pixels (where mortar touches the paper its edge
+    has no contrast, so the pebbles just beyond it place the side there: about 1.8 px out here,
+    against a fraction of a pixel where the floor differs from the paper)."""
+    rng = np.random.default_rng(2)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
+                       width=360, height=480)[2]
+    photo = sheet_photo(cam, rng, floor="pebbles")
+    heel, toe = cam.project(np.array([[-0.12, 0.0, 0.03], [0.12, 0.0, 0.01]]))[0]
+    uv = cam.pixel_centers().reshape(-1, 2)
+    o, _ = cam.rays()
+    d = cam.pixel_rays_camera(uv) @ cam.R
+    xy = (o + (-o[:, 2] / d[:, 2])[:, None] * d)[:, :2]
+    foot = (((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] + 0.02) / 0.06) ** 2 < 1).reshape(cam.height, cam.width)
+    paper = ((np.abs(xy[:, 0]) < A4[0] / 2) & (np.abs(xy[:, 1]) < A4[1] / 2)).reshape(cam.height, cam.width) & ~foot
+    assert detect_sheet(photo, foot=foot) is None  # the white mortar joins the paper
+    got = detect_sheet(photo, foot=foot, paper=paper)
+    assert got is not None
+    err = np.linalg.norm(order_by_foot(got, A4, heel, toe) - cam.project(sheet_corners())[0], axis=1)
+    assert err.max() < 2.5, err
 
 
 def _line_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:

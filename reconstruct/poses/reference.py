@@ -47,7 +47,8 @@ def board_detections(views: list[View], folder: Path, photos: dict[str, str], ta
         rgb = to_uint8(read_photo(folder / photos[view.name]))  # upright, 16-bit scaled
         scale = view.camera.width / rgb.shape[1]  # photo pixels -> prediction pixels
         if isinstance(target, Sheet):
-            sighting = find_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2]))
+            paper = None if view.paper is None else _at_photo_size(view.paper, rgb.shape[:2]) > 0.5
+            sighting = find_sheet(rgb, foot=_foot_mask(view, rgb.shape[:2]), paper=paper)
             out.append(None if sighting is None else sighting.scaled(scale))
         else:
             out.append({i: c * scale for i, c in detect_markers(rgb, target).items()})
@@ -69,9 +70,14 @@ def _as_markers(detections: list, views: list[View], target) -> list[dict]:
 
 def _foot_mask(view: View, shape: tuple[int, int]) -> np.ndarray:
     """The view's foot mask at the photo's size (nearest pixel)."""
-    rows = (np.arange(shape[0]) + 0.5) * view.mask.shape[0] / shape[0]
-    cols = (np.arange(shape[1]) + 0.5) * view.mask.shape[1] / shape[1]
-    return view.mask[rows.astype(int)[:, None], cols.astype(int)[None, :]] > 0
+    return _at_photo_size(view.mask, shape) > 0
+
+
+def _at_photo_size(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A view's (h, w) map at the photo's size ``shape`` (H, W), nearest pixel."""
+    rows = (np.arange(shape[0]) + 0.5) * image.shape[0] / shape[0]
+    cols = (np.arange(shape[1]) + 0.5) * image.shape[1] / shape[1]
+    return image[rows.astype(int)[:, None], cols.astype(int)[None, :]]
 
 
 def heel_and_toe(view: View, min_fit: float = 0.5) -> tuple[np.ndarray, np.ndarray] | None:

@@ -26,7 +26,8 @@ import numpy as np
 
 from reconstruct.config import SheetConfig
 from reconstruct.matching import sample_bilinear
-from reconstruct.poses.sheet_outline import bright, brighter, fit_line, meet, paper_sides, pixel_centres, sheet_regions
+from reconstruct.poses.sheet_outline import (bright, brighter, fit_line, meet, opened, paper_sides, pixel_centres,
+                                             sheet_regions)
 
 
 def whiteness(rgb: np.ndarray) -> np.ndarray:
@@ -134,13 +135,15 @@ class SheetSighting:
 
 
 def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
-               foot: np.ndarray | None = None) -> SheetSighting | None:
+               foot: np.ndarray | None = None, paper: np.ndarray | None = None) -> SheetSighting | None:
     """The sheet in an (H, W, 3) uint8 photo (``foot``: (H, W) bool mask of the foot, which
     picks the paper it stands on and hides parts of it): of the candidate regions
     (:func:`sheet_regions`) with three or more sides seen, the one whose sides are longest
-    (:func:`_sides_seen_px`), among the :func:`bright` pixels
-    and then, where a bright floor joins the paper there, among the :func:`brighter` ones;
-    or None."""
+    (:func:`_sides_seen_px`), first among the pixels the predictor calls paper (``paper``:
+    (H, W) bool, its paper head; a pale floor as bright and plain as the paper is no paper
+    to it), then among the :func:`bright` pixels and then, where a bright floor joins the
+    paper there, among the :func:`brighter` ones; or None. Each side is placed on the
+    photo's colours (:func:`edge_points`) whichever pixels outlined it."""
     white = whiteness(rgb)
     colour = np.asarray(rgb, np.float32) / 255.0
     score = paper_score(rgb, cfg)
@@ -154,7 +157,8 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
                  if s is not None and s.seen >= 3]
         return max(found, key=_sides_seen_px) if found else None
 
-    return among(lit) or among(brighter(score, lit))
+    found = None if paper is None else among(opened(paper))
+    return found or among(lit) or among(brighter(score, lit))
 
 
 def _sides_seen_px(sighting: SheetSighting) -> float:
@@ -210,12 +214,12 @@ def _rough_corners(lines: list, paper: np.ndarray) -> np.ndarray:
 
 
 def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
-                 foot: np.ndarray | None = None) -> np.ndarray | None:
-    """(4, 2) sub-pixel corners of the sheet (:func:`find_sheet`), or None unless all four
-    sides are seen. Their order is the one the sheet's corners (-X, -Y), (+X, -Y),
-    (+X, +Y), (-X, +Y) take in a photo from above, up to a cyclic shift
-    (:func:`order_by_foot` picks it)."""
-    sighting = find_sheet(rgb, cfg, foot)
+                 foot: np.ndarray | None = None, paper: np.ndarray | None = None) -> np.ndarray | None:
+    """(4, 2) sub-pixel corners of the sheet (:func:`find_sheet`, ``foot`` and ``paper``
+    (H, W) bool masks as there), or None unless all four sides are seen. Their order is the
+    one the sheet's corners (-X, -Y), (+X, -Y), (+X, +Y), (-X, +Y) take in a photo from
+    above, up to a cyclic shift (:func:`order_by_foot` picks it)."""
+    sighting = find_sheet(rgb, cfg, foot, paper)
     return None if sighting is None else sighting.corners
 
 

@@ -15,7 +15,12 @@ def bright(score: np.ndarray) -> np.ndarray:
     """(H, W) bool: ``score`` above Otsu's threshold, opened (5x5) to cut thin joins."""
     u8 = np.clip(score * 255, 0, 255).astype(np.uint8)
     _, binary = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+    return opened(binary > 0)
+
+
+def opened(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool ``mask`` opened with a 5x5 square (thin joins and specks cut away)."""
+    return cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
 
 
 def brighter(score: np.ndarray, lit: np.ndarray) -> np.ndarray:
@@ -26,8 +31,7 @@ def brighter(score: np.ndarray, lit: np.ndarray) -> np.ndarray:
     if values.size == 0:
         return lit
     level, _ = cv2.threshold(values.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    binary = (lit & (score * 255 > level)).astype(np.uint8)
-    return cv2.morphologyEx(binary, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+    return opened(lit & (score * 255 > level))
 
 
 def sheet_regions(score: np.ndarray, lit: np.ndarray, cfg: SheetConfig,
