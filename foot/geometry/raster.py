@@ -192,3 +192,29 @@ class LabelScene:
                         normal=normal, depth=cam.world_to_camera(hit)[:, 2])
         out["paper"] = paper.reshape(cam.height, cam.width)
         return out
+
+
+def sheet_seen(camera, sheet, occluders=()) -> np.ndarray:
+    """(H, W) float32 of ``camera`` (a Camera or its dict): 1 where the sheet (``sheet``: (4, 3)
+    world corners, metres, in order round the quad) is the first surface a pixel's ray meets
+    among it and the ``occluders`` ((V_k, 3), (F_k, 3) world meshes, metres), else 0. The
+    foot is no occluder here: take its label mask away (the relabelling of shards rendered
+    before :class:`LabelScene` labelled the paper)."""
+    corners = np.asarray(sheet, np.float64)
+    if corners.shape != (4, 3) or not np.all(np.isfinite(corners)):
+        raise ValueError(f"sheet_seen: sheet must be (4, 3) finite corners, got {corners.shape}")
+    parts_v, parts_f, n = [], [], 0
+    for ov, of in occluders:
+        parts_v.append(np.asarray(ov, np.float64))
+        parts_f.append(np.asarray(of, np.int64) + n)
+        n += len(ov)
+    first = sum(len(f) for f in parts_f)
+    parts_v.append(corners)
+    parts_f.append(np.array([[0, 1, 2], [0, 2, 3]], np.int64) + n)
+    mesh = trimesh.Trimesh(np.concatenate(parts_v), np.concatenate(parts_f), process=False, validate=False)
+    cam = camera if isinstance(camera, Camera) else Camera.from_dict(camera)
+    origins, dirs = cam.rays()
+    tri, ray = _Intersector(mesh).intersects_id(origins, dirs, multiple_hits=False)
+    seen = np.zeros(cam.height * cam.width, np.float32)
+    seen[np.asarray(ray, np.int64)[np.asarray(tri, np.int64) >= first]] = 1.0
+    return seen.reshape(cam.height, cam.width)
