@@ -59,11 +59,11 @@ def main(argv=None) -> None:
     with cli_errors():
         args = from_cli(LabelsArgs, sys.argv[1:] if argv is None else argv, __doc__)
 
-    require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
-    from foot.geometry.raster import render_labels  # noqa: PLC0415  (trimesh: +0.5 s on --help)
-    from synth.assets import load_scan, scan_folders  # noqa: PLC0415  (PIL, OpenEXR: +0.06 s on --help)
-    from synth.render import Renderer  # noqa: PLC0415  (Blender-only, after bpy; trimesh: +0.5 s on --help)
-    from synth.spec import sample_spec  # noqa: PLC0415  (torch: +2 s on --help)
+    require_bpy()  # first: bpy before anything loads pymeshlab (both bundle Embree)
+    from foot.geometry.raster import render_labels  # noqa: PLC0415  (dispatch: trimesh, +0.5 s on --help)
+    from synth.assets import load_scan, scan_folders  # noqa: PLC0415  (dispatch: PIL, OpenEXR, +0.06 s on --help)
+    from synth.render import Renderer  # noqa: PLC0415  (dispatch: trimesh, +0.5 s on --help)
+    from synth.spec import sample_spec  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
 
     tmp = tempfile.TemporaryDirectory()
     folders = [str(write_toy_scan(Path(tmp.name) / "toy"))] if args.toy else scan_folders(None)

@@ -121,33 +121,6 @@ def print_extrapolation(curves: dict[str, list[dict]], factors=(1, 4, 10)) -> No
             print(f"  {name} {key}: log-log slope {fit[0]:+.2f}; {est}")
 
 
-def plot(curves: dict[str, list[dict]], path: str) -> None:
-    import matplotlib  # noqa: PLC0415  (matplotlib: +0.5 s on --help; Agg must be chosen before pyplot)
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (+0.5 s on --help; after matplotlib.use)
-
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    for name, rows in curves.items():
-        x = [max(r["core_h"], 1e-4) for r in rows]
-        for ax, key in zip(axes, ("toc_err_median", "normal_err_median_deg", "mask_iou")):
-            ax.plot(x, [r.get(key) for r in rows], marker="o", label=name)
-    for ax, title in zip(axes, ("TOC error median (box units)", "normal error median (deg)", "mask IoU")):
-        ax.set_xscale("log")
-        ax.set_xlabel("core-hours of training")
-        ax.set_title(title)
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_yscale("log")
-    axes[1].set_yscale("log")
-    axes[0].axhline(0.02, color="k", ls="--", lw=0.8, label="goal 0.02")
-    axes[1].axhline(10.0, color="k", ls="--", lw=0.8)
-    axes[2].axhline(0.95, color="k", ls="--", lw=0.8)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
-
-
 @dataclass(frozen=True)
 class CurveArgs:
     """The benchmark's arguments."""
@@ -210,7 +183,9 @@ def main(argv=None) -> None:
         raise SystemExit("error: nothing to show: give runs= and/or data=")
     print_table(curves)
     print_extrapolation(curves)
-    plot(curves, args.plot)
+    from . import _plots  # noqa: PLC0415  (dispatch, after the arguments are parsed: matplotlib, +0.4 s on --help)
+
+    _plots.learning_curve(curves, args.plot)
 
 
 if __name__ == "__main__":

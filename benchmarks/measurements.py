@@ -209,43 +209,6 @@ def print_tables(rows: list[dict]) -> None:
         print(f"\nall runs: {100 * np.mean(f_all):.0f} % of {len(f_all)} true values within one error bar")
 
 
-def plot(rows: list[dict], path: Path) -> Path:
-    """Signed error (mm) per measurement, one marker per scene and method, predictions from the
-    sheet's cameras left, oracle calibrated right; the fused values with their error bars."""
-    import matplotlib  # noqa: PLC0415  (matplotlib: +0.5 s on --help; Agg must be chosen before pyplot)
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (+0.5 s on --help; after matplotlib.use)
-
-    groups = [g for g in (("sheet", "pred"), ("calibrated", "pred"), ("sheet", "oracle"), ("calibrated", "oracle"))
-              if any((r["cameras"], r["inputs"]) == g for r in rows)]
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.2), sharey=True, squeeze=False)
-    colours = {"o": "tab:blue", "sfm": "tab:orange", "sfm+o": "tab:green", "fused": "black"}
-    for ax, g in zip(axes[0], groups):
-        for j, method in enumerate((*METHODS, "fused")):
-            sel = [r for r in rows if (r["cameras"], r["inputs"]) == g and r["method"] == method]
-            x = np.array([KEYS.index(r["key"]) + 0.18 * (j - 1.5) for r in sel])
-            err = np.array([r["value"] - r["truth"] for r in sel])
-            shown = np.clip(err, -LIMIT, LIMIT)  # beyond the axes: drawn on its edge as a triangle
-            if method == "fused":
-                ax.errorbar(x, shown, yerr=[r["sigma"] or 0 for r in sel], fmt="o", color="black", ms=4,
-                            capsize=2, label="fused +- 1 bar")
-            else:
-                ax.plot(x, shown, "o", color=colours[method], ms=4, alpha=0.7, label=NAMES[method])
-            out = np.abs(err) > LIMIT
-            ax.plot(x[out], shown[out], "^", color=colours[method], ms=7, alpha=0.7)
-        ax.axhline(0, color="grey", lw=0.8)
-        ax.set_xticks(range(len(KEYS)), [k[:-3].replace("_", "\n") for k in KEYS], fontsize=7)
-        ax.set_title(f"{g[1]}, cameras {g[0]}", fontsize=9)
-        ax.set_ylim(-LIMIT - 3, LIMIT + 3)
-    axes[0][0].set_ylabel("measured - true (mm)")
-    axes[0][-1].legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 USAGE = __doc__.split("\n\n")[1]
 
 
@@ -261,7 +224,10 @@ def main(argv=None) -> int:
     if cal:
         print_calibration(cal, KEYS)
     if cfg.plot != "none" and rows:
-        print(f"wrote {out / 'records.json'} and {plot(rows, Path(cfg.plot or out / 'measurements.png'))}")
+        from . import _plots  # noqa: PLC0415  (dispatch, after the arguments are parsed: matplotlib, +0.4 s on --help)
+
+        png = _plots.measurements(rows, Path(cfg.plot or out / "measurements.png"), KEYS, METHODS, NAMES, LIMIT)
+        print(f"wrote {out / 'records.json'} and {png}")
     return 0
 
 

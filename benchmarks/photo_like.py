@@ -37,7 +37,7 @@ from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.config import TrainConfig
 from train.loop import template_box
 from train.metrics import MetricAccumulator
-from train.predict import crop_setting, predict_raw
+from train.inference import crop_setting, predict_raw
 from train.viz import grid, save_png, to_u8
 
 HELD_OUT_SCANS = ("scan_06", "scan_07")

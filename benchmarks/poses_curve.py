@@ -66,29 +66,6 @@ def one(scene: Path, alpha: float, tmp: Path) -> dict:
     return row
 
 
-def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib  # noqa: PLC0415  (matplotlib: +0.5 s on --help; Agg must be chosen before pyplot)
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (+0.5 s on --help; after matplotlib.use)
-
-    ok = [r for r in rows if "failed" not in r and r["toc error (median)"] > 0]
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    ax.loglog([r["toc error (median)"] for r in ok], [r["rotation deg (max)"] for r in ok], "o-", label="rotation (deg, max)")
-    ax.loglog([r["toc error (median)"] for r in ok], [r["centre mm (max)"] for r in ok], "s-", label="centre (mm, max)")
-    for r in rows:
-        if "failed" in r:
-            ax.axvline(r["toc error (median)"], color="red", alpha=0.4)
-    ax.axhline(1.0, color="C0", ls=":")  # the issue's 1 deg
-    ax.axhline(5.0, color="C1", ls=":")  # and 5 mm
-    ax.set_xlabel("TOC error, median (box units); red: poses failed")
-    ax.set_title("Poses from TOC matches alone (no reference in view)")
-    ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-
-
 @dataclass(frozen=True)
 class CurveArgs:
     """The benchmark's arguments."""
@@ -129,7 +106,9 @@ def main(argv=None) -> None:
                   + (f"FAILED: {r['failed']}" if "failed" in r else
                      f"views {r['views']:2d}  rot {r['rotation deg (max)']:.3f} deg  centre {r['centre mm (max)']:.2f} mm")
                   + f"  {r['seconds']:.0f} s", flush=True)
-    plot(rows, Path(args.plot))
+    from . import _plots  # noqa: PLC0415  (dispatch, after the arguments are parsed: matplotlib, +0.4 s on --help)
+
+    _plots.poses_curve(rows, Path(args.plot))
     print(f"plot: {args.plot}")
 
 

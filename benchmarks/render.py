@@ -98,46 +98,22 @@ class RenderBenchArgs:
             raise ValueError(f"device must be cpu, gpu or auto, got {self.device!r}")
 
 
-def write_grid(maps: list[dict], path: str) -> None:
-    """RGB of each sample above its mask-tinted TOC, in rows of 8 (a PNG a person can judge)."""
-    import numpy as np  # noqa: PLC0415  (numpy: +0.1 s on --help, which needs none of it)
-    from PIL import Image  # noqa: PLC0415  (with numpy: only the grid needs it)
-    from synth.labels import display_srgb  # noqa: PLC0415  (numpy: +0.1 s on --help)
-
-    tiles = []
-    for m in maps:
-        toc = (np.clip(m["toc"], 0, 1) * 255 * m["mask"][..., None]).astype(np.uint8)
-        tiles.append(np.concatenate([display_srgb(m["rgb"]), toc], axis=0))
-    rows = [np.concatenate(tiles[i:i + 8], axis=1) for i in range(0, len(tiles) - len(tiles) % 8 or 1, 8)]
-    Image.fromarray(np.concatenate(rows, axis=0)).save(path)
-    print(f"wrote {path}")
-
-
-def grid_from_shards(folder: str, path: str, n: int = 16) -> None:
-    """``write_grid`` of the first sample of each of the first ``n`` shards in ``folder``."""
-    from foot.io.shards import iter_shard, shard_urls  # noqa: PLC0415  (numpy, OpenEXR: +0.1 s on --help)
-
-    maps = []
-    for url in shard_urls(folder)[:n]:
-        _, m, _ = next(iter(iter_shard(url)))
-        maps.append(m)
-    write_grid(maps, path)
-
-
 def main(argv=None) -> None:
     with cli_errors():
         args = from_cli(RenderBenchArgs, sys.argv[1:] if argv is None else argv, __doc__)
+    from ._render_grid import grid_from_shards, write_grid  # noqa: PLC0415  (dispatch: numpy, PIL, OpenEXR, +0.1 s on --help)
+
     if args.grid_from:
         return grid_from_shards(args.grid_from, args.grid or "docs/synth_samples.png")
-    from synth.blender import require_bpy  # noqa: PLC0415  (numpy: +0.1 s on --help)
+    from synth.blender import require_bpy  # noqa: PLC0415  (dispatch: numpy, +0.1 s on --help)
 
-    require_bpy()  # before pymeshlab (toy scan / stand-ins): both bundle Embree
-    from foot.io.exr import encode_maps  # noqa: PLC0415  (numpy, OpenEXR: +0.1 s on --help)
-    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415  (numpy, PIL: +0.1 s on --help)
-    from synth.jobs import LABEL_MAPS  # noqa: PLC0415  (numpy, tqdm: +0.1 s on --help)
-    from synth.render import Renderer  # noqa: PLC0415  (Blender-only, after bpy; trimesh: +0.5 s on --help)
-    from synth.spec import sample_spec  # noqa: PLC0415  (torch: +2 s on --help)
-    from tests.helpers.toy import write_toy_scan  # noqa: PLC0415  (numpy: +0.1 s on --help)
+    require_bpy()  # first: bpy before anything loads pymeshlab (both bundle Embree)
+    from foot.io.exr import encode_maps  # noqa: PLC0415  (dispatch: numpy, OpenEXR, +0.1 s on --help)
+    from synth.assets import load_scan, scan_folders, world_and_floor_files  # noqa: PLC0415  (dispatch: numpy, PIL, +0.1 s on --help)
+    from synth.jobs import LABEL_MAPS  # noqa: PLC0415  (dispatch: numpy, tqdm, +0.1 s on --help)
+    from synth.render import Renderer  # noqa: PLC0415  (dispatch: trimesh, +0.5 s on --help)
+    from synth.spec import sample_spec  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
+    from tests.helpers.toy import write_toy_scan  # noqa: PLC0415  (dispatch: numpy, +0.1 s on --help)
 
     d = dataset_defaults()
     render = from_dict(RenderSettings, {**d["render"], "width": args.width, "height": args.height,

@@ -62,9 +62,9 @@ def first_error(stderr: str) -> str:
     return (lines or ["(nothing reported)"])[0].strip()[:140]
 
 
-def count_samples(folder: Path) -> tuple[int, int, set]:
-    from foot.io.shards import complete_shards  # noqa: PLC0415  (numpy, OpenEXR: +0.1 s on --help, which loads no numpy)
-    keys = [k for ks in complete_shards(folder).values() for k in ks]
+def count_samples(shards: dict) -> tuple[int, int, set]:
+    """(samples, duplicates, keys) of ``{shard index: sample keys}`` (foot.io.shards.complete_shards)."""
+    keys = [k for ks in shards.values() for k in ks]
     return len(keys), len(keys) - len(set(keys)), set(keys)
 
 
@@ -99,20 +99,21 @@ def main(argv=None) -> None:
     with cli_errors():
         args = from_cli(SoakArgs, sys.argv[1:] if argv is None else argv, __doc__)
     if args.photos:
-        from benchmarks.soak_photos import report, soak  # noqa: PLC0415  (numpy, PIL: +0.1 s on --help)
+        from benchmarks.soak_photos import report, soak  # noqa: PLC0415  (dispatch: numpy, PIL, +0.1 s on --help)
 
         work, extra = Path(args.out or "/tmp/soak_photos"), (f"board={args.board}",) if args.board else ()
         raise SystemExit(1 if report(soak(args.runs, args.seed, work, args.real, extra), work) else 0)
     rng, out = random.Random(args.seed), Path(args.out or "/tmp/soak")
     shutil.rmtree(out, ignore_errors=True)
-    from tests.helpers.toy import write_toy_scan  # noqa: PLC0415  (numpy: +0.06 s on --help)
+    from foot.io.shards import complete_shards  # noqa: PLC0415  (dispatch: numpy, OpenEXR, +0.3 s on --help)
+    from tests.helpers.toy import write_toy_scan  # noqa: PLC0415  (dispatch: numpy, +0.06 s on --help)
     write_toy_scan(out / "scans" / "toy_a")
     rows, bad = [], []
 
     shards = out / "shards"
     r = killed_then_finished("synth.dataset", [f"out={shards}", f"n={args.n}", "shard_size=20", f"scans={out / 'scans'}",
                                                "seed=1", *TINY], args.kills, rng, (4.0, 15.0))
-    n, dup, keys = count_samples(shards)
+    n, dup, keys = count_samples(complete_shards(shards))
     lost = len({f"{i:08d}" for i in range(args.n)} - keys)
     rows.append(("render", r["kills"], r["resumed"]))
 

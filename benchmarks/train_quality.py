@@ -27,7 +27,7 @@ from foot.config import from_cli, from_dict
 from foot.errors import cli_errors
 from train.config import TrainConfig
 from train.metrics import MetricAccumulator
-from train.predict import crop_setting, full_frame
+from train.inference import crop_setting, full_frame
 from train.refine import refine
 
 

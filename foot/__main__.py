@@ -1,7 +1,7 @@
 """``python -m foot COMMAND [key=value ...]``: the foot model (FIND), the stand-in scans, baking.
 
   python -m foot model [export_obj=PATH] [shape=[C1,C2,C3]] [side=right|left]
-  python -m foot scans [cache=DIR] [ids=[0,3]]
+  python -m foot scans [cache=DIR] [ids=[0,3]] [out=JSON]
   python -m foot bake folder=DIR [side=right|left]
   python -m foot preview mesh=PATH [out=PNG]
 
@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import statistics
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,9 +30,11 @@ class ModelArgs:
 
 @dataclass(frozen=True)
 class ScansArgs:
-    """cache: the cache folder (None: $FOCUS_CACHE or ./cache); ids: only these scan numbers (0-7)."""
+    """cache: the cache folder (None: $FOCUS_CACHE or ./cache); ids: only these scan numbers (0-7);
+    out: also write the model digest and the scan folders to this JSON file (the demo's assets)."""
     cache: Optional[str] = None
     ids: Optional[tuple[int, ...]] = None
+    out: Optional[str] = None
 
 
 @dataclass(frozen=True)
@@ -57,8 +60,8 @@ class PreviewArgs:
 
 
 def _model_cmd(args: ModelArgs) -> None:
-    from foot.io.mesh_io import save_mesh  # noqa: PLC0415  (trimesh: +0.6 s on --help)
-    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +2 s on --help)
+    from foot.io.mesh_io import save_mesh  # noqa: PLC0415  (dispatch: trimesh, +0.6 s on --help)
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
 
     model = default_model()
     print(f"FIND: template {len(model.verts)} vertices, {len(model.faces)} faces; latents "
@@ -70,27 +73,33 @@ def _model_cmd(args: ModelArgs) -> None:
 
 
 def _scans_cmd(args: ScansArgs) -> None:
-    from foot.standins.scans import ensure_scans  # noqa: PLC0415  (torch: +2 s on --help)
+    from foot.io.atomic import write_json_atomic  # noqa: PLC0415  (dispatch: with the scans)
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
+    from foot.standins.scans import ensure_scans  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
 
-    for folder in ensure_scans(args.cache, ids=list(args.ids) if args.ids is not None else None):
+    model = default_model()
+    folders = [str(f) for f in ensure_scans(args.cache, model, ids=list(args.ids) if args.ids is not None else None)]
+    for folder in folders:
         print(folder)
+    if args.out:
+        write_json_atomic(args.out, {"model_digest": model.digest, "scans": folders})
+        print(f"model {model.digest}: {len(folders)} scans -> {args.out}")
 
 
 def _bake_cmd(args: BakeArgs) -> None:
-    import numpy as np  # noqa: PLC0415  (numpy: +0.07 s on python -m foot --help)
-
-    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +2 s on --help)
-    from foot.standins.scans import bake  # noqa: PLC0415  (torch: +2 s on --help)
+    from foot.model.numpy_model import default_model  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
+    from foot.standins.scans import bake  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
 
     out = bake(args.folder, default_model(), side=args.side)
-    d = out["surface_dist"] * 1000
+    d = [float(x) * 1000 for x in out["surface_dist"]]
+    p95 = statistics.quantiles(d, n=20, method="inclusive")[-1] if len(d) > 1 else d[0]  # numpy's percentile
     print(f"baked {args.folder}: {len(d)} vertices, distance to the fitted FIND surface "
-          f"median {np.median(d):.2f} mm, 95% {np.percentile(d, 95):.2f} mm")
+          f"median {statistics.median(d):.2f} mm, 95% {p95:.2f} mm")
 
 
 def _preview_cmd(args: PreviewArgs) -> None:
-    from foot.io.mesh_io import load_mesh  # noqa: PLC0415  (trimesh: +0.6 s on --help)
-    from .preview import render_views  # noqa: PLC0415  (numpy, PIL: +0.09 s on python -m foot --help)
+    from foot.io.mesh_io import load_mesh  # noqa: PLC0415  (dispatch: trimesh, +0.6 s on --help)
+    from .preview import render_views  # noqa: PLC0415  (dispatch: numpy, PIL, +0.09 s on --help)
 
     v, f = load_mesh(args.mesh)
     out = args.out or str(Path(args.mesh).with_suffix(".png"))

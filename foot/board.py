@@ -3,13 +3,14 @@
 The user stands on a printed sheet whose border carries ArUco markers (OpenCV's 4x4
 dictionary): the foot covers the middle, the markers around it stay in view. The board's
 frame: metres, origin at the sheet's centre, X along its long side, Y along the short side,
-Z up out of the paper, so the sheet lies in the floor plane Z = 0. Pure geometry here; the
-picture is drawn with OpenCV's marker generator (imported only by :func:`board_image`).
+Z up out of the paper, so the sheet lies in the floor plane Z = 0. Pure geometry here, and
+the printable picture (:func:`board_image`, drawn with OpenCV's marker generator).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 
@@ -90,13 +91,14 @@ class Sheet:
 PAPER = {"a4": Sheet("a4", (0.297, 0.210)), "letter": Sheet("letter", (0.2794, 0.2159))}
 #: every reference a user can stand on: the marker boards and plain paper
 REFERENCES = {**BOARDS, **PAPER}
+#: reference sheets a user stands on for metric scale: (long, short) side in metres
+#: (plain paper and every printed marker frame: ``sheet=a4``, ``sheet=aruco_a3``)
+SHEETS = {name: ref.sheet_m for name, ref in REFERENCES.items()}
 
 
 def board_image(board: Board, px_per_m: float = 4000.0) -> np.ndarray:
     """The printable sheet as an (H, W) uint8 image, rows along -Y, columns along +X
     (``px_per_m`` 4000 is about 100 dpi; print it at 100 % scale)."""
-    import cv2  # noqa: PLC0415  (cv2 +0.05 s: foot.board / foot.resources are constants the pipeline drivers import; only drawing needs it)
-
     w, h = (int(round(s * px_per_m)) for s in board.sheet_m)
     img = np.full((h, w), 255, np.uint8)
     side = int(round(board.marker_m * px_per_m))

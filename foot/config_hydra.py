@@ -13,6 +13,12 @@ from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+import hydra
+from hydra import compose as hydra_compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -41,9 +47,6 @@ def hydra_main(config_name: str, defaults: Mapping | type, task, check=None) -> 
     the key and exit status 2. A run that fails afterwards removes the ``.hydra/`` folder and
     job log it wrote (and its run folder when that is left empty); Ctrl-C ends it with one
     line and exit status 130."""
-    import hydra  # noqa: PLC0415  (hydra: +0.07 s on benchmarks.render --help, which composes with OmegaConf alone)
-    from hydra.core.config_store import ConfigStore  # noqa: PLC0415  (hydra: lazy, see hydra_main)
-
     docs = field_docs(defaults) if isinstance(defaults, type) else {}
     defaults = to_dict(defaults()) if isinstance(defaults, type) else dict(defaults)
     ConfigStore.instance().store(name=f"{config_name}_defaults", node=defaults)
@@ -107,8 +110,6 @@ def precheck(config_name: str, defaults: Mapping, argv: list[str], check=None):
     """Refuse malformed and unknown keys of a hydra command's ``argv`` (ValueError naming the
     argument), compose its config as hydra will and run ``check`` on it; the run folder it
     will write (a Path), or None when hydra's own flags or a sweep are in ``argv``."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415  (hydra: lazy, see hydra_main)
-
     flags = [a for a in argv if a.startswith("-")]
     if any(a.split("=", 1)[0] in _INFO_FLAGS for a in flags):
         return None
@@ -144,8 +145,6 @@ def check_types(defaults: Mapping, config: Mapping, prefix: str = "") -> None:
 
 def _parse(parser, arg: str):
     """One hydra override, or ValueError naming it and what is wrong."""
-    from hydra.errors import HydraException  # noqa: PLC0415  (hydra: lazy, see hydra_main)
-
     try:
         return parser.parse_override(arg)
     except HydraException as e:
@@ -164,9 +163,6 @@ def _compose_with_hydra(config_name: str, overrides: list[str], select: str = "h
     """``(config dict, the hydra setting SELECT)`` composed by hydra itself, with nothing
     written; the run folder (a Path or None) for the default ``select``. hydra's own
     refusals become ValueError with their first line."""
-    from hydra import compose as hydra_compose, initialize_config_dir  # noqa: PLC0415  (hydra: lazy, see hydra_main)
-    from hydra.errors import HydraException  # noqa: PLC0415  (hydra: lazy, see hydra_main)
-
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
             cfg = hydra_compose(config_name, overrides=overrides, return_hydra_config=True)
@@ -185,8 +181,6 @@ def _compose_with_hydra(config_name: str, overrides: list[str], select: str = "h
 
 def _hydra_outputs() -> dict:
     """What hydra wrote for the running job: its run folder, ``.hydra/`` and job log."""
-    from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415  (hydra: lazy, see hydra_main)
-
     h = HydraConfig.get()
     run = Path(h.runtime.output_dir)
     out = {"run": run, "log": run / f"{h.job.name}.log"}

@@ -1,9 +1,10 @@
-"""Where the project's shipped files live (plain paths: reading them is the caller's business)."""
+"""Where the project's files live: the shipped ones and the cache of the built ones (plain
+paths: reading them is the caller's business; no library is imported, so the drivers' ``--help``
+stays quick)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
-
-from .board import REFERENCES
 
 #: the repository root (the folder that holds ``foot/`` and ``models/``)
 ROOT = Path(__file__).resolve().parents[1]
@@ -11,6 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_PREDICTOR = ROOT / "models" / "foot_predictor.ckpt"
 SHIPPED_PREDICTOR_FACTS = SHIPPED_PREDICTOR.with_suffix(".json")
 
-#: reference sheets a user stands on for metric scale: (long, short) side in metres
-#: (plain paper and every printed marker frame of foot.board: ``sheet=a4``, ``sheet=aruco_a3``)
-SHEETS = {name: ref.sheet_m for name, ref in REFERENCES.items()}
+
+def default_cache_dir() -> Path:
+    """``$FOCUS_CACHE`` or ``./cache``: where the stand-in scans (and other built assets) are kept."""
+    return Path(os.environ.get("FOCUS_CACHE", "cache"))

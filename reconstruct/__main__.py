@@ -4,16 +4,16 @@ Every key and its default: :class:`reconstruct.config.ReconCommandConfig` (the r
 ``ReconConfig``, groups ``sfm`` and ``optim``, and what to reconstruct; ``--help`` lists
 them); ``conf/reconstruct.yaml`` holds hydra's settings. Bad input ends with one error line
 naming the view or file.
+
+A shim: ``--help`` and the checks of the keys need only :mod:`reconstruct.config`; the work
+(:mod:`reconstruct.run`: trimesh, scipy, torch) is imported once they pass.
 """
 from __future__ import annotations
-
-import sys
 
 from foot.config_hydra import hydra_main
 from foot.errors import cli_errors
 
 from .config import ReconCommandConfig, ReconConfig, from_dict
-from .views import InputError
 
 
 def whole_number(key: str, value) -> int:
@@ -23,21 +23,6 @@ def whole_number(key: str, value) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, str)) or not str(value).strip().isdigit():
         raise ValueError(f"{key}: expected a whole number >= 0, got {value!r}")
     return int(value)
-
-
-def _model_loader(path, scene):
-    def load():
-        from foot.model.numpy_model import default_model, load_model  # noqa: PLC0415  (torch: +2 s; method=sfm never loads the model)
-        from foot.scene.folder import scene_model_digest  # noqa: PLC0415  (trimesh: +0.5 s on --help)
-
-        model = load_model(path) if path else default_model()
-        want = scene_model_digest(scene)
-        if want and want != model.digest:
-            print(f"warning: {scene} was rendered with foot model {want}, but this run uses "
-                  f"{model.digest}: TOCs may not match the template (pass model=FOLDER)",
-                  file=sys.stderr)
-        return model
-    return load
 
 
 def command_config(c: dict) -> ReconCommandConfig:
@@ -53,13 +38,14 @@ def recon_config(c: dict) -> ReconConfig:
 
 
 def task(c: dict) -> None:
-    """Reconstruct the scene of a resolved config; bad input -> one error line."""
-    from .run import reconstruct_scene  # noqa: PLC0415  (trimesh, scipy: +0.8 s on --help)
+    """Reconstruct the scene of a resolved config; bad input (reconstruct.views.InputError is a
+    ValueError) -> one error line."""
+    from .run import model_loader, reconstruct_scene  # noqa: PLC0415  (dispatch, after the keys are checked: trimesh, scipy, torch, +2 s on --help)
 
-    with cli_errors(InputError, KeyError):
+    with cli_errors(KeyError):
         cc = command_config(c)
         written = reconstruct_scene(cc.scene, str(cc.method), str(cc.inputs), whole_number("views", cc.views),
-                                    cc.recon_config(), _model_loader(cc.model, cc.scene))
+                                    cc.recon_config(), model_loader(cc.model, cc.scene))
     for name, path in written.items():
         print(f"{name}: {path}")
 

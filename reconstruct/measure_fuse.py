@@ -24,6 +24,8 @@ import numpy as np
 from foot.config import from_cli
 from foot.errors import cli_errors
 from foot.io.atomic import write_json_atomic
+from reconstruct.measure import check_plausible, check_units, load_foot_mesh, measure
+from reconstruct.measure_png import draw_landmarks
 
 KEYS = ("length_mm", "ball_width_mm", "heel_width_mm", "ball_girth_mm", "instep_height_mm",
         "arch_height_mm", "arch_length_mm")
@@ -68,8 +70,6 @@ def primary_method(per: dict) -> str:
 def measure_mesh(path: Path, side: str = "auto") -> dict:
     """``{"values": {key: mm}, "side", "measurements": Measurements}`` of one mesh file;
     ValueError when it is not a foot in metres (``reconstruct.measure``'s checks)."""
-    from reconstruct.measure import check_plausible, check_units, load_foot_mesh, measure  # noqa: PLC0415  (trimesh, scipy: +0.8 s on benchmarks.measurements --help, which imports this module)
-
     v, f = load_foot_mesh(Path(path))
     check_units(v, str(path))
     m = measure(v, f, side=side)
@@ -184,9 +184,6 @@ class FuseArgs:
 
 
 def main(argv=None) -> int:
-    from reconstruct.measure import load_foot_mesh  # noqa: PLC0415  (trimesh, scipy: +0.8 s on benchmarks.measurements --help)
-    from reconstruct.measure_png import draw_landmarks  # noqa: PLC0415  (trimesh: +0.6 s on benchmarks.measurements --help)
-
     with cli_errors():
         args = from_cli(FuseArgs, sys.argv[1:] if argv is None else argv, USAGE)
         failed: dict = {}

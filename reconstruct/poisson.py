@@ -1,10 +1,13 @@
 """Screened Poisson surface reconstruction (pymeshlab) and mesh cropping.
 
-Meshes are (verts (V, 3) float64 metres, faces (F, 3) int64) in the world frame.
+Meshes are (verts (V, 3) float64 metres, faces (F, 3) int64) in the world frame. pymeshlab
+loads with this module: no rendering process imports ``reconstruct`` (Blender's bpy must load
+before pymeshlab where both are used, docs/conventions.md).
 """
 from __future__ import annotations
 
 import numpy as np
+import pymeshlab
 
 
 def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 7,
@@ -16,8 +19,6 @@ def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 7,
     ``point_weight`` > 0 screens the solution towards the points (Kazhdan and Hoppe 2013);
     0 is the unscreened Poisson of the reference code.
     """
-    import pymeshlab  # noqa: PLC0415  (pymeshlab: heavy, only meshing needs it; never before bpy: both bundle Embree)
-
     if len(points) < 10:
         raise ValueError(f"Poisson needs at least 10 oriented points, got {len(points)}")
     ms = pymeshlab.MeshSet()

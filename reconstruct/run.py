@@ -6,6 +6,7 @@ used by ``python -m reconstruct`` and the benchmarks.
 from __future__ import annotations
 
 import json
+import sys
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -19,9 +20,11 @@ from foot.geometry.mesh import face_areas, face_normals, sample_surface, vertex_
 from foot.geometry.metrics import evaluate
 from foot.geometry.toc import closest_point
 from foot.io.atomic import check_writable
-from foot.scene.folder import Scene, recon_writers
+from foot.model.numpy_model import default_model, load_model
+from foot.scene.folder import Scene, recon_writers, scene_model_digest
 
 from .config import ReconConfig, to_dict
+from .optim import fit_model, region_faces, torch_threads
 from .sfm import PointCloud, mesh_from_points, oriented_points, sole_completion
 from .sole_model import ModelSurface
 from .timing import StageTimer
@@ -100,8 +103,6 @@ def _sfm(views, pc: PointCloud, cfg: ReconConfig, timer, surface, rng, mesh: boo
 
 
 def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
-    from .optim import fit_model, region_faces, torch_threads  # noqa: PLC0415  (torch: +2 s on reconstruct method=sfm; only the fit needs it)
-
     if pc is None:
         init = replace(cfg.sfm, match=replace(cfg.sfm.match, n_samples=cfg.optim.init_samples))
         with timer("o.init_matches"):
@@ -275,6 +276,21 @@ def reconstruct_scene(folder, method: str = "all", inputs: str = "oracle", n_vie
             res.timer.stages.update(load.stages)
             write_result(tmps[name], name, res, info, gt)
     return {name: scene.recon_dir(name) for name in results}
+
+
+def model_loader(path, scene):
+    """A loader of the foot model for :func:`reconstruct_scene` (called only when a method needs
+    it): FIND from the export folder ``path`` (None: the vendored one), with a warning on stderr
+    when ``scene`` was rendered with another model (its TOCs may not match the template)."""
+    def load():
+        model = load_model(path) if path else default_model()
+        want = scene_model_digest(scene)
+        if want and want != model.digest:
+            print(f"warning: {scene} was rendered with foot model {want}, but this run uses "
+                  f"{model.digest}: TOCs may not match the template (pass model=FOLDER)",
+                  file=sys.stderr)
+        return model
+    return load
 
 
 def check_pred_files(scene: Scene, names: list[str]) -> None:

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from foot.geometry.camera import Camera, intrinsics
-from foot.resources import SHEETS
+from foot.board import SHEETS
 from foot.standins.scans import pose_scan
 from synth.assets import ScanAsset
 from foot.config import to_dict
@@ -294,7 +294,7 @@ def ring_views(n: int, elevations_deg: Sequence[float], distance: tuple[float, f
 
 
 def sample_sheet(rng, prob: float, bbox) -> dict | None:
-    """With probability ``prob`` a sheet of a random kind (``foot.resources.SHEETS``) under the
+    """With probability ``prob`` a sheet of a random kind (``foot.board.SHEETS``) under the
     foot of bounding box ``bbox`` (lo (3,), hi (3,) world metres; :func:`sheet_spec`), else None."""
     if rng.random() >= prob:
         return None

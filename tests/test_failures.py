@@ -162,7 +162,8 @@ def test_measure_accepts_a_foot(tmp_path):
 def test_predict_replaces_the_whole_pred_folder(ckpt, scene):
     from PIL import Image
 
-    from train.predict import PredictConfig, run_predict
+    from train.config import PredictConfig
+    from train.inference import run_predict
 
     (scene / "rgb").mkdir()
     for k in range(4):
@@ -181,7 +182,8 @@ def test_predict_replaces_the_whole_pred_folder(ckpt, scene):
 def test_predict_refuses_an_output_folder_that_is_not_its_own(ckpt, tmp_path):  # noqa: F811
     from PIL import Image
 
-    from train.predict import PredictConfig, PredictError, run_predict
+    from train.config import PredictConfig
+    from train.inference import PredictError, run_predict
 
     (tmp_path / "img").mkdir()
     Image.fromarray(np.zeros((64, 48, 3), np.uint8)).save(tmp_path / "img" / "a.png")

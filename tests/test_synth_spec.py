@@ -275,7 +275,7 @@ def test_scan_ids_and_exclude_select_folders(tmp_path):
 
 
 def test_sheet_lies_under_the_foot_at_its_true_size():
-    from foot.resources import SHEETS
+    from foot.board import SHEETS
     from synth.spec import sheet_spec
 
     bbox = [[-0.13, -0.05, 0.0], [0.13, 0.05, 0.1]]
@@ -295,7 +295,7 @@ def test_training_samples_stand_on_a_sheet_at_the_set_rate_and_nothing_else_move
     the scenes, from its own random stream: every other key of a sample stays the same."""
     from dataclasses import replace
 
-    from foot.resources import SHEETS
+    from foot.board import SHEETS
     never, always = (SynthConfig(appearance=replace(Appearance(), sheet_prob=p)) for p in (0.0, 1.0))
     some = SynthConfig(appearance=replace(Appearance(), sheet_prob=0.3))
     kinds, drawn = set(), 0

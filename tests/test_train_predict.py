@@ -13,10 +13,11 @@ from PIL import Image
 
 from foot.io.exr import read_exr, read_maps
 from train.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
-from train.predict import PredictConfig, PredictError, run_predict
+from train.config import PredictConfig
+from train.inference import PredictError, run_predict
 
 CHANNELS = {"mask", "toc.x", "toc.y", "toc.z", "toc_std.x", "toc_std.y", "toc_std.z",
-            "normal.x", "normal.y", "normal.z", "normal_unc", "left"}  # left: the footedness head
+            "normal.x", "normal.y", "normal.z", "normal_unc", "left", "paper"}  # left, paper: optional heads
 
 
 def _images(folder, rng):
@@ -41,7 +42,7 @@ def test_round_trip_writes_valid_float_exrs(ckpt, tmp_path):
         w, h = Image.open(p).size
         raw = read_exr(out / f"{p.stem}.exr")
         assert set(raw) == CHANNELS
-        assert all(raw[c].dtype == np.float32 for c in CHANNELS - {"mask", "left"})
+        assert all(raw[c].dtype == np.float32 for c in CHANNELS - {"mask", "left", "paper"})
         assert 0.0 <= summary["left_prob"][p.stem] <= 1.0  # pooled footedness per image
         m = read_maps(out / f"{p.stem}.exr")
         assert m["toc"].shape == (h, w, 3) and m["mask"].shape == (h, w)

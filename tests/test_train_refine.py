@@ -9,7 +9,7 @@ import torch
 from train.augment import _warp, example_matrix, foot_box, foot_matrix
 from train.config import AugConfig, ModelConfig
 from train.network import FootNet
-from train.predict import predict_batch
+from train.inference import predict_batch
 from train.refine import crop_images, invert_affine
 
 

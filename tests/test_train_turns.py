@@ -5,7 +5,7 @@ import torch
 
 from train.config import ModelConfig
 from train.network import FootNet
-from train.predict import predict_batch
+from train.inference import predict_batch
 from train.turns import fuse, predict_turned, turn_back, turn_normals
 
 

@@ -18,9 +18,11 @@ from typing import Any, Optional
 import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader
+from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from foot.io.atomic import write_json_atomic
+from foot.model.numpy_model import default_model
 from train.checkpoint import load_checkpoint, load_weights, model_config_of, save_checkpoint
 from foot.config import from_dict, to_dict
 from train.config import TrainConfig
@@ -48,7 +50,6 @@ def template_box(cfg: TrainConfig) -> tuple[float, float, float]:
     if cfg.toc_box_m is not None:
         return tuple(float(v) for v in cfg.toc_box_m)
     try:
-        from foot.model.numpy_model import default_model  # noqa: PLC0415  (trimesh: +0.5 s on train --help; only when toc_box_m is unset)
         m = default_model()
         return tuple(float(v) for v in (m.toc_hi - m.toc_lo))
     except Exception as e:  # the model may be missing or fail to build: metrics still work
@@ -139,10 +140,10 @@ class Run:
 
     def start_from(self, path: Path) -> None:
         """Load the weights of checkpoint ``path`` (fine-tuning); a different network config
-        is an error, except footedness parts that ``path`` lacks (they start fresh)."""
+        is an error, except footedness and paper parts that ``path`` lacks (they start fresh)."""
         ck = load_checkpoint(path, map_location=self.d.device)
         theirs, ours = model_config_of(ck), to_dict(self.cfg.model)
-        grown = {k: theirs[k] or ours[k] for k in ("side_head", "side_global")}
+        grown = {k: theirs[k] or ours[k] for k in ("side_head", "side_global", "paper_head")}
         grow = grown != {k: theirs[k] for k in grown}
         if {**theirs, **grown} != ours:
             raise ValueError(f"init={path} was trained with model {theirs}, the config asks for {ours}")
@@ -229,7 +230,6 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         return run.metrics
     if d.rank == 0:
         run.out.mkdir(parents=True, exist_ok=True)
-        from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415  (tensorboard: +0.07 s on train --help and on the benchmarks that import this module)
         run.tb = SummaryWriter(str(run.out / "tb"))
         log.info("training %d parameters on %s x%d, %d shards, val scans %s",
                  count_parameters(run.model), d.device, d.world, len(run.urls),

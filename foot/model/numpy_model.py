@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -33,6 +32,7 @@ from foot.model.find import LATENT_DIM, FindField
 from foot.geometry.mesh import subdivide_midpoint
 from foot.geometry.toc import SurfaceQuery
 from foot.io.objfile import read_obj
+from foot.resources import default_cache_dir  # noqa: F401  (its home; foot.standins.scans imports it from here)
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "data" / "find"
 MODEL_FILES = ("template.obj", "model.onnx", "latents.json")
@@ -265,8 +265,3 @@ def _cached(folder: str) -> FootModel:
 def default_model() -> FootModel:
     """The vendored FIND model (loaded once per process)."""
     return _cached(str(MODEL_DIR))
-
-
-def default_cache_dir() -> Path:
-    """``$FOCUS_CACHE`` or ``./cache``: where the stand-in scans are kept."""
-    return Path(os.environ.get("FOCUS_CACHE", "cache"))

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from skimage.measure import marching_cubes
 
 #: toe name, MTP joint (x, y, z), tip (x, y, z), radius; right foot, metres
 TOES: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], float], ...] = (
@@ -88,8 +89,6 @@ def foot_sdf(p: np.ndarray, cfg: TemplateConfig) -> np.ndarray:
 
 def build_template(cfg: TemplateConfig = TemplateConfig()) -> tuple[np.ndarray, np.ndarray]:
     """Mesh the template: (verts (V, 3) float64 metres, faces (F, 3) int64), watertight."""
-    from skimage.measure import marching_cubes  # noqa: PLC0415  (skimage: +0.15 s on benchmarks.bake / reconstruction --help)
-
     axes = [np.arange(lo - cfg.margin, hi + cfg.margin, cfg.voxel) for lo, hi in cfg.bounds]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
     sdf = foot_sdf(grid, cfg)

@@ -1,4 +1,5 @@
-"""``python -m reconstruct.poses``: the cameras of a folder of photos taken without
+"""The work of ``python -m reconstruct.poses`` (:mod:`reconstruct.poses.__main__`: its keys,
+:class:`reconstruct.poses.args.PosesArgs`): the cameras of a folder of photos taken without
 calibration, from their predictions (DIR/pred/NAME.exr), written as DIR/cameras.json, a
 COLMAP text model (DIR/sparse/0) and a report (DIR/poses.json).
 
@@ -11,62 +12,23 @@ board's planar calibration, or the sheet's side fit), which needs no fine TOC.
 """
 from __future__ import annotations
 
-import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
-from foot.board import REFERENCES
-from foot.config import from_cli
-from foot.errors import cli_errors
 from foot.geometry.camera import Camera, intrinsics
 from foot.io.atomic import check_writable, write_json_atomic
 from foot.io.exr import read_maps
+from foot.model.numpy_model import default_model
 from foot.scene.cameras import write_cameras
 from foot.scene.colmap import write_model_text
 from foot.scene.folder import IMAGE_EXTS
 
-from reconstruct.config import PoseConfig
+from reconstruct.poses.args import PosesArgs
 from reconstruct.poses.reference import onto_board, posed_by_board
 from reconstruct.poses.toc_poses import PoseError, recover_poses, to_foot_frame
 from reconstruct.views import View, view_from_maps
-
-
-@dataclass(frozen=True)
-class PosesArgs:
-    """scene: a folder of photos (``images/`` or ``rgb/``) and their ``pred/`` (or ``oracle/``)
-    EXRs, without cameras; inputs: pred | oracle; focal_px: prior focal length of every view
-    (None: from EXIF, else ``pose.focal_ratio`` times the long side); overwrite: replace an
-    existing cameras.json; seed: sampling seed; board: what the foot stands on
-    (``foot.board.REFERENCES``: the printed marker frame aruco_a3, or plain paper a4 /
-    letter), which fixes the metric scale and the floor, None = scale from the mean FIND
-    foot; poses_from: where the cameras come from: toc (TOC matches and COLMAP's mapper; a
-    board then only fixes scale and floor), board (the board's markers or the sheet's
-    sides alone: works with coarse predictions), auto = toc, and with
-    a board in view the board's cameras when the TOC ones fail or disagree with it
-    (``pose.board_max_rms_mm``); pose: :class:`reconstruct.config.PoseConfig`."""
-    scene: str | None = None
-    inputs: str = "pred"
-    focal_px: float | None = None
-    board: str | None = None
-    poses_from: str = "auto"
-    overwrite: bool = False
-    seed: int = 0
-    pose: PoseConfig = field(default_factory=PoseConfig)
-
-    def validate(self) -> None:
-        if not self.scene:
-            raise ValueError("scene=DIR is required (python -m reconstruct.poses --help)")
-        if self.inputs not in ("pred", "oracle"):
-            raise ValueError(f"inputs must be pred or oracle, got {self.inputs!r}")
-        if self.poses_from not in ("auto", "toc", "board"):
-            raise ValueError(f"poses_from must be auto, toc or board, got {self.poses_from!r}")
-        if self.poses_from == "board" and self.board is None:
-            raise ValueError("poses_from=board needs board=NAME (the printed board in view)")
-        if self.board is not None and self.board not in REFERENCES:
-            raise ValueError(f"board must be one of {sorted(REFERENCES)} or null, got {self.board!r}")
 
 
 #: what a scale taken from the mean FIND foot may be off by (the spread of adult foot sizes)
@@ -113,8 +75,6 @@ def photo_views(folder: Path, inputs: str) -> tuple[list[View], dict[str, str]]:
 
 def run_poses(args: PosesArgs) -> dict:
     """Recover the cameras of a photo folder and write them (see module doc); returns the report."""
-    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +1.5 s on --help)
-
     folder = Path(args.scene)
     if not folder.is_dir():
         raise PoseError(f"scene folder not found: {folder}")
@@ -156,8 +116,6 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
     """Cameras from TOC matches (COLMAP's mapper), moved to the foot frame; a board, when
     given, then fixes scale and floor. Returns (cameras, unregistered, RMS px, 3D points,
     frame, warning)."""
-    from foot.model.numpy_model import default_model  # noqa: PLC0415  (torch: +1.5 s on --help)
-
     result = recover_poses(views, args.pose, rng, focal)
     cams, frame = to_foot_frame(result.cameras, views, default_model(), args.pose, rng, result.tracks)
     frame["pose_source"] = "toc"
@@ -170,28 +128,3 @@ def _posed_by_toc(views, folder, photos, focal, args: PosesArgs, rng):
         cams, board = onto_board(cams, views, folder, photos, args.board)
         frame, warning = {**frame, **board}, None
     return cams, result.unregistered, result.reprojection_px, result.n_points, frame, warning
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m reconstruct.poses scene=DIR [inputs=pred|oracle] [focal_px=F] [pose.KEY=V]``."""
-    with cli_errors():
-        args = from_cli(PosesArgs, sys.argv[1:] if argv is None else argv, USAGE)
-        report = run_poses(args)
-    print(f"registered {len(report['registered'])} views ({report['reprojection_px']:.2f} px), "
-          f"{report['side']} foot; left out: {report['unregistered'] or 'none'}")
-    if report['warning']:
-        print(f"warning: {report['warning']}", file=sys.stderr)
-
-
-USAGE = """usage: python -m reconstruct.poses scene=DIR [inputs=pred|oracle] [focal_px=F] [overwrite=false]
-       [board=aruco_a3] [poses_from=auto|toc|board]
-
-Camera poses of photos taken without calibration, from the TOC correspondences of their
-predictions (DIR/pred/NAME.exr): writes DIR/cameras.json, DIR/sparse/0 (COLMAP text model)
-and DIR/poses.json, in the world frame of the mean FIND foot (metres, floor Z = 0). With
-board=NAME in view the cameras come from the board's markers (metric, floor from the sheet)
-unless poses_from=toc."""
-
-
-if __name__ == "__main__":
-    main()

@@ -18,6 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+try:
+    import pycolmap
+except ImportError:  # pragma: no cover - a dependency of the project; _pycolmap says how to install it
+    pycolmap = None
+
 from foot.geometry.camera import Camera, intrinsics
 from foot.console import silenced
 from foot.geometry.toc import TocDecoder
@@ -47,10 +52,9 @@ class PoseResult:
 
 
 def _pycolmap():
-    try:
-        import pycolmap  # noqa: PLC0415  (a missing pycolmap becomes a PoseError saying how to install it)
-    except ImportError as e:  # pragma: no cover - a dependency of the project
-        raise PoseError("pose recovery needs pycolmap (pip install pycolmap==4.2.1; make setup)") from e
+    """The pycolmap module; a missing one is a PoseError saying how to install it."""
+    if pycolmap is None:  # pragma: no cover - a dependency of the project
+        raise PoseError("pose recovery needs pycolmap (pip install pycolmap==4.2.1; make setup)")
     return pycolmap
 
 
