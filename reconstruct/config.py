@@ -245,6 +245,11 @@ class PoseConfig:
     turn beats the best quarter-turned one by less than this (difference of the cosines
     between the foot's direction and the sheet's +X), the photo is left out rather than risk
     a camera turned 90 deg (photos_unseen: two views of 53 had been)."""
+    flip_margin: float = 0.1
+    """A camera posed from a plain sheet is turned 180 deg about the sheet's centre when the
+    foot's visual hull from the other photos fits its mask better that way by more than this
+    (IoU; ``reconstruct.poses.flip``): the foot's TOC had read the heel as the toes. On exact
+    masks of a FIND foot the right way round wins by 0.19-0.39."""
     side_min_prob: float = 0.7
     """A source of the side (reconstruct.poses.side: first the TOC maps' orientation, the share of
     foot pixels of all photos voting left, then the predictor's footedness head, the

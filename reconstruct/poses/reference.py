@@ -19,6 +19,7 @@ from foot.io.photo import read_photo, to_uint8
 from reconstruct.config import PoseConfig
 from reconstruct.poses.scale import BoardError, board_cameras, detect_markers, fit_board
 from reconstruct.poses.sheet import find_sheet, order_by_foot
+from reconstruct.poses.flip import check_turns
 from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
 from reconstruct.poses.toc_poses import PoseError, _moved, foot_similarity
 from reconstruct.views import View
@@ -148,9 +149,10 @@ def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: d
 def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], board_name: str,
                    focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
     """Cameras from the board (or sheet) alone (:func:`reconstruct.poses.scale.board_cameras`:
-    metric, sheet at Z = 0), turned about Z and shifted in the floor plane to the foot's
-    heading and origin (from the TOC tracks triangulated with them). Returns (cameras,
-    unposed names, RMS px, frame)."""
+    metric, sheet at Z = 0; a plain sheet's cameras checked for a half turn against the foot's
+    silhouettes, :func:`reconstruct.poses.flip.check_turns`), turned about Z and shifted in
+    the floor plane to the foot's heading and origin (from the TOC tracks triangulated with
+    them). Returns (cameras, unposed names, RMS px, frame)."""
     target = REFERENCES[board_name]
     detections = board_detections(views, folder, photos, target)
     sizes = [(v.name, v.camera.width, v.camera.height) for v in views]
@@ -165,11 +167,18 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    side, s, R, t, rms, evidence = foot_similarity(posed.cameras, views, model, cfg, rng,
+    posed_cams, turns = posed.cameras, {}
+    if isinstance(target, Sheet):  # a rectangle fits either way round: the silhouettes tell
+        by_name = {v.name: v for v in views}
+        posed_cams, turns = check_turns(posed_cams, [by_name[c.name].mask for c in posed_cams], target.sheet_m,
+                                        cfg.flip_margin)
+    side, s, R, t, rms, evidence = foot_similarity(posed_cams, views, model, cfg, rng,
                                                    max_reproj_px=cfg.heading_reproj_px, on_floor=True)
     Rz, shift = heading_only(s, R, t)
-    cams = [_moved(c, 1.0, Rz, shift) for c in posed.cameras]
+    cams = [_moved(c, 1.0, Rz, shift) for c in posed_cams]
     frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
+             "turned_by_silhouettes": sorted(n for n, r in turns.items() if r["turned"]),
+             "silhouette_iou": {n: round(r["iou_turned" if r["turned"] else "iou"], 3) for n, r in turns.items()},
              "scale_source": f"board {board_name}",
              "pose_source": f"board {board_name}", "mean_foot_scale": s,
              "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}

@@ -1,0 +1,124 @@
+"""Which way round each photo sees the sheet, from the foot's silhouettes.
+
+A rectangle looks the same turned by 180 deg, so a camera fitted to the sheet's sides is
+right either way round; the foot on it decides (``reconstruct.poses.sheet_fit.FootCue``, from
+the predicted TOC). A photo from behind the heel, where the predictor may read the heel as
+toes, then gets a camera turned 180 deg about the sheet's centre. The silhouettes tell
+without the TOC: the foot's visual hull carved by the other photos (a foot is no shape that
+a half turn maps onto itself: the ankle stands over the heel) projects onto the photo's mask
+when its camera is the right way round, and elsewhere when it is turned. Each camera is
+scored both ways by the IoU of its mask with the hull's projection (the long side shrunk to
+about 160 pixels) and turned when that wins by ``PoseConfig.flip_margin``.
+
+Frames: the sheet's (metres, sheet centred at the origin in Z = 0, +Z up); cameras OpenCV
+world-to-camera as everywhere. Masks are the views' (H, W) bool foot masks at the cameras'
+pixel size.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import cv2
+import numpy as np
+
+from foot.geometry.camera import Camera
+
+#: the half turn about the sheet's Z axis (the rectangle's own symmetry)
+HALF_TURN = np.diag([-1.0, -1.0, 1.0])
+#: hull samples per metre (5 mm voxels) and the height they reach (metres)
+STEP_M, TOP_M = 0.005, 0.12
+#: masks are compared with their long side shrunk to about this many pixels (a 5 mm voxel is
+#: then about a pixel of a foot filling the frame)
+COMPARE_PX = 160
+
+
+def turned(camera: Camera) -> Camera:
+    """The camera that sees the sheet turned by 180 deg about its centre: the same image of
+    the rectangle, its ends swapped (``R' = R diag(-1, -1, 1)``, ``t' = t``)."""
+    return replace(camera, R=camera.R @ HALF_TURN)
+
+
+def hull_points(cameras: list[Camera], masks: list[np.ndarray], extent: tuple[float, float],
+                margin_m: float = 0.06) -> np.ndarray:
+    """(N, 3) sheet-frame points (metres) of the foot's visual hull: samples of the box over
+    the sheet (``extent`` (length, width) metres, plus ``margin_m``), 0 to 12 cm high, that
+    fall inside the mask of every camera that sees them but one, and are seen by three."""
+    L, W = extent[0] / 2 + margin_m, extent[1] / 2 + margin_m
+    axes = [np.arange(-L, L, STEP_M), np.arange(-W, W, STEP_M), np.arange(STEP_M / 2, TOP_M, STEP_M)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    seen = np.zeros(len(pts), int)
+    inside = np.zeros(len(pts), int)
+    for cam, mask in zip(cameras, masks):
+        hit, ok = _looked_up(cam, mask, pts)
+        seen += ok
+        inside += hit
+    return pts[(seen >= 3) & (inside >= seen - 1)]
+
+
+def silhouette_iou(camera: Camera, mask: np.ndarray, points: np.ndarray) -> float:
+    """IoU (0..1) of ``mask`` (H, W) bool with the pixels ``points`` (N, 3) project to, both
+    with the long side shrunk to about :data:`COMPARE_PX`; 0 when either is empty."""
+    k = _shrink(mask.shape)
+    small = _shrunk(mask, k)
+    uv, depth = camera.project(points)
+    cols, rows = (uv / k).astype(int).T
+    ok = (depth > 0) & (cols >= 0) & (rows >= 0) & (cols < small.shape[1]) & (rows < small.shape[0])
+    drawn = np.zeros_like(small)
+    drawn[rows[ok], cols[ok]] = True
+    drawn = cv2.dilate(drawn.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    union = (drawn | small).sum()
+    return float((drawn & small).sum() / union) if union else 0.0
+
+
+def check_turns(cameras: list[Camera], masks: list[np.ndarray], extent: tuple[float, float],
+                margin: float) -> tuple[list[Camera], dict[str, dict]]:
+    """The cameras with each one turned (:func:`turned`) whose mask the hull of the others
+    fits better that way by more than ``margin`` (IoU), worst-fitting first, one at a time
+    (a turned camera carves the others' hull wrongly). Returns (cameras, per camera name
+    ``{"iou": as posed, "iou_turned": turned, "turned": bool}``); with fewer than four
+    cameras nothing is checked (three are needed to carve, besides the one scored)."""
+    cams = list(cameras)
+    if len(cams) < 4:
+        return cams, {}
+    flipped: set[int] = set()
+    for _ in range(len(cams)):
+        scores = [_both_ways(cams, masks, k, extent) for k in range(len(cams))]
+        gains = [b - a for a, b in scores]
+        k = int(np.argmax(gains))
+        if gains[k] <= margin:
+            break
+        cams[k] = turned(cams[k])
+        flipped ^= {k}
+    else:
+        scores = [_both_ways(cams, masks, k, extent) for k in range(len(cams))]
+    return cams, {cams[j].name: {"iou": a, "iou_turned": b, "turned": j in flipped} for j, (a, b) in enumerate(scores)}
+
+
+def _both_ways(cams: list[Camera], masks: list[np.ndarray], k: int, extent) -> tuple[float, float]:
+    """(IoU as posed, IoU turned) of camera ``k``'s mask with the hull of the others."""
+    others = [j for j in range(len(cams)) if j != k]
+    pts = hull_points([cams[j] for j in others], [masks[j] for j in others], extent)
+    if len(pts) == 0:
+        return 0.0, 0.0
+    return silhouette_iou(cams[k], masks[k], pts), silhouette_iou(turned(cams[k]), masks[k], pts)
+
+
+def _looked_up(camera: Camera, mask: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(inside the mask, seen in the image) per point (N,) bool."""
+    uv, depth = camera.project(pts)
+    cols, rows = np.floor(uv).astype(int).T
+    ok = (depth > 0) & (cols >= 0) & (rows >= 0) & (cols < mask.shape[1]) & (rows < mask.shape[0])
+    hit = np.zeros(len(pts), bool)
+    hit[ok] = mask[rows[ok], cols[ok]]
+    return hit, ok
+
+
+def _shrink(shape: tuple[int, int]) -> int:
+    """The block size that brings an (H, W) image's long side to about :data:`COMPARE_PX`."""
+    return max(1, int(round(max(shape) / COMPARE_PX)))
+
+
+def _shrunk(mask: np.ndarray, k: int) -> np.ndarray:
+    """(H // k, W // k) bool: where at least half of each k x k block is mask."""
+    h, w = (mask.shape[0] // k) * k, (mask.shape[1] // k) * k
+    return mask[:h, :w].reshape(h // k, k, w // k, k).mean((1, 3)) >= 0.5

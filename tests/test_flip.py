@@ -1,0 +1,51 @@
+"""reconstruct.poses.flip: a camera turned 180 deg about the sheet's centre (the rectangle's
+own symmetry) is found from the foot's silhouettes alone and turned back."""
+import numpy as np
+
+from foot.geometry.raster import render_labels
+from reconstruct.poses.flip import check_turns, silhouette_iou, turned, hull_points
+from tests.helpers.synthetic import ring_cameras
+
+A4 = (0.297, 0.210)
+
+
+def _scene(foot_model, n=10):
+    """A right FIND foot standing centred on the sheet (its heel-to-toe middle at the origin)
+    and ``n`` ring cameras around it, with their exact masks."""
+    verts, faces = foot_model.posed(side="right", level=1)
+    lo, hi = verts.min(0), verts.max(0)
+    verts = verts - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    cams = ring_cameras(n, target=(0.0, 0.0, 0.03), radius=0.5, elevations=(30.0, 55.0), f=300.0,
+                        width=240, height=320)
+    masks = [render_labels(verts, faces, foot_model.surface_toc(level=1), c)["mask"] > 0.5 for c in cams]
+    return cams, masks
+
+
+def test_turning_is_the_sheets_symmetry():
+    cam = ring_cameras(1, target=(0.0, 0.0, 0.0))[0]
+    corners = np.array([[-A4[0] / 2, -A4[1] / 2, 0], [A4[0] / 2, -A4[1] / 2, 0], [A4[0] / 2, A4[1] / 2, 0],
+                        [-A4[0] / 2, A4[1] / 2, 0]])
+    a, b = cam.project(corners)[0], turned(cam).project(corners)[0]
+    np.testing.assert_allclose(b, a[[2, 3, 0, 1]], atol=1e-9)  # the same rectangle, its ends swapped
+    np.testing.assert_allclose(turned(turned(cam)).R, cam.R)
+
+
+def test_a_turned_camera_is_turned_back_and_the_right_ones_stay(foot_model):
+    cams, masks = _scene(foot_model)
+    same, report = check_turns(cams, masks, A4, margin=0.1)
+    assert not any(r["turned"] for r in report.values()) and all(np.allclose(a.R, b.R) for a, b in zip(same, cams))
+    assert min(r["iou"] for r in report.values()) > 0.6
+    wrong = list(cams)
+    for k in (0, 2, 5):  # views from the toes' end, the side and the heel's end
+        wrong[k] = turned(cams[k])
+    fixed, report = check_turns(wrong, masks, A4, margin=0.1)
+    assert all(np.allclose(a.R, b.R) for a, b in zip(fixed, cams))
+    assert {name for name, r in report.items() if r["turned"]} == {cams[0].name, cams[2].name, cams[5].name}
+
+
+def test_the_hull_lies_on_the_foot_and_scores_its_own_views(foot_model):
+    cams, masks = _scene(foot_model, n=8)
+    pts = hull_points(cams[1:], masks[1:], A4)
+    assert len(pts) > 100 and pts[:, 2].max() < 0.12
+    assert silhouette_iou(cams[0], masks[0], pts) > silhouette_iou(turned(cams[0]), masks[0], pts) + 0.15
+    assert check_turns(cams[:3], masks[:3], A4, margin=0.1) == (cams[:3], {})  # too few to carve
