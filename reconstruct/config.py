@@ -250,6 +250,11 @@ class PoseConfig:
     foot's visual hull from the other photos fits its mask better that way by more than this
     (IoU; ``reconstruct.poses.flip``): the foot's TOC had read the heel as the toes. On exact
     masks of a FIND foot the right way round wins by 0.19-0.39."""
+    min_silhouette_iou: float = 0.4
+    """A camera posed from a plain sheet whose mask fits the other photos' visual hull worse
+    than this either way round (IoU) is left out: its mask or its sheet is wrong (predicted
+    masks of posed views fit at 0.6-0.85; photos_unseen s7001's view 0007 from behind, 180 deg
+    off, at 0.16)."""
     side_min_prob: float = 0.7
     """A source of the side (reconstruct.poses.side: first the TOC maps' orientation, the share of
     foot pixels of all photos voting left, then the predictor's footedness head, the

@@ -49,3 +49,16 @@ def test_the_hull_lies_on_the_foot_and_scores_its_own_views(foot_model):
     assert len(pts) > 100 and pts[:, 2].max() < 0.12
     assert silhouette_iou(cams[0], masks[0], pts) > silhouette_iou(turned(cams[0]), masks[0], pts) + 0.15
     assert check_turns(cams[:3], masks[:3], A4, margin=0.1) == (cams[:3], {})  # too few to carve
+
+
+def test_a_mask_that_is_no_foot_fits_neither_way(foot_model):
+    """A view whose mask is elsewhere (a mask up the shin, a misread photo) fits the others'
+    hull below ``pose.min_silhouette_iou`` both ways round, so the poses command leaves it out."""
+    from reconstruct.config import PoseConfig
+    cams, masks = _scene(foot_model, n=8)
+    wrong = list(masks)
+    wrong[3] = np.roll(masks[3], masks[3].shape[0] // 3, axis=0)  # the foot's outline a third of the frame lower
+    _, report = check_turns(cams, wrong, A4, margin=0.1)
+    r = report[cams[3].name]
+    assert max(r["iou"], r["iou_turned"]) < PoseConfig.min_silhouette_iou
+    assert min(max(v["iou"], v["iou_turned"]) for n, v in report.items() if n != cams[3].name) > 0.6

@@ -150,7 +150,8 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
                    focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
     """Cameras from the board (or sheet) alone (:func:`reconstruct.poses.scale.board_cameras`:
     metric, sheet at Z = 0; a plain sheet's cameras checked for a half turn against the foot's
-    silhouettes, :func:`reconstruct.poses.flip.check_turns`), turned about Z and shifted in
+    silhouettes, :func:`reconstruct.poses.flip.check_turns`, and left out when their mask
+    fits the others' hull neither way), turned about Z and shifted in
     the floor plane to the foot's heading and origin (from the TOC tracks triangulated with
     them). Returns (cameras, unposed names, RMS px, frame)."""
     target = REFERENCES[board_name]
@@ -167,11 +168,15 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    posed_cams, turns = posed.cameras, {}
+    posed_cams, turns, unposed = posed.cameras, {}, list(posed.unposed)
     if isinstance(target, Sheet):  # a rectangle fits either way round: the silhouettes tell
         by_name = {v.name: v for v in views}
         posed_cams, turns = check_turns(posed_cams, [by_name[c.name].mask for c in posed_cams], target.sheet_m,
                                         cfg.flip_margin)
+        astray = {n for n, r in turns.items() if max(r["iou"], r["iou_turned"]) < cfg.min_silhouette_iou}
+        if len(posed_cams) - len(astray) >= cfg.min_views:
+            unposed += sorted(astray)
+            posed_cams = [c for c in posed_cams if c.name not in astray]
     side, s, R, t, rms, evidence = foot_similarity(posed_cams, views, model, cfg, rng,
                                                    max_reproj_px=cfg.heading_reproj_px, on_floor=True)
     Rz, shift = heading_only(s, R, t)
@@ -182,4 +187,4 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
              "scale_source": f"board {board_name}",
              "pose_source": f"board {board_name}", "mean_foot_scale": s,
              "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}
-    return cams, posed.unposed, posed.rms_px, frame
+    return cams, unposed, posed.rms_px, frame
