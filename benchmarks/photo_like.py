@@ -11,7 +11,9 @@ light with extra lamps, at 480x640 and at a 3:4 phone frame of 768x1024; and a s
 scored with each number of test-time turns on every image at its full size (mask IoU, TOC
 and normal errors, sigma coverage, footedness from the network's head and from the
 predicted TOC map's orientation, :func:`foot.geometry.toc.handedness`), plus the quarter-turn spread of mask IoU per
-image of the plain network (turn the photo, predict, turn back), and the seconds per image.
+image of the plain network (turn the photo, predict, turn back), the IoU of the paper head's
+sheet against the ``paper`` label (renders made before the label existed: ``python -m
+synth.relabel folder=DIR``; nan without the head or the label), and the seconds per image.
 Prints a table; writes ``OUT/table.md``, ``OUT/results.json`` and a picture grid per checkpoint
 ``OUT/grid_NAME.png`` (input, predicted mask, TOC, normals, TOC error on the foot).
 """
@@ -158,7 +160,7 @@ def picture_row(img, out, lab, width: int = 192) -> list[np.ndarray]:
 ROW = "| {name} | {turns} | {mask_iou:.3f} | {iou_per_image_median:.3f} | {toc_err_median:.3f} | " \
       "{normal_err_median_deg:.1f} | {toc_within_1sigma:.2f} / {toc_within_2sigma:.2f} | {side_accuracy:.2f} | " \
       "{side_orientation_accuracy:.2f} | " \
-      "{spread} | {seconds_per_image:.2f} |"
+      "{spread} | {paper_iou:.3f} | {seconds_per_image:.2f} |"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -173,8 +175,8 @@ def main(argv: list[str] | None = None) -> None:
         folders.append(folder)
     lines = ["| set | checkpoint | turns | IoU (pooled) | IoU (median image) | TOC median | normal median (deg) | "
              "in 1 / 2 sigma | side right (head) | side right (TOC orientation) | quarter-turn IoU spread (median) | "
-             "s / image |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "paper IoU (paper head) | s / image |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     sets = {"photo-like": folders}
     if args.sheet_n:
         sheet = Path(args.data) / f"sheet_{args.sizes[0][0]}x{args.sizes[0][1]}"

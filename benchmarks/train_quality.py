@@ -19,7 +19,7 @@ import torch
 from webdataset.tariterators import tarfile_samples
 
 from foot.io.shards import decode_wds_sample, shard_urls
-from train.augment import linear_to_srgb, quantise, warp_labels
+from train.augment import linear_to_srgb, paper_label, quantise, warp_labels
 from train.checkpoint import load_checkpoint, model_from_checkpoint
 from train.data import scan_of, side_of
 from train.loop import template_box
@@ -33,7 +33,7 @@ from train.refine import refine
 
 def samples(data: str, scans: set[str]):
     """(image (1, 3, H, W) display sRGB, labels (1, C, H, W) dict, with ``left`` (1,) when
-    the label names the foot's side) of the scans' samples."""
+    the label names the foot's side, and ``paper`` / ``has_paper`` (1,)) of the scans' samples."""
     for s in tarfile_samples({"url": u} for u in shard_urls(data)):
         label = json.loads(s["json"])
         if scan_of(label) not in scans:
@@ -47,6 +47,7 @@ def samples(data: str, scans: set[str]):
         hw = img.shape[-2:]
         m = np.array([[1.0, 0, 0], [0, 1.0, 0]])
         lab = warp_labels(lab, m, tuple(hw))
+        lab["paper"], lab["has_paper"] = paper_label(maps.get("paper"), m, tuple(hw))
         side = side_of(label)
         if side is not None:
             lab["left"] = torch.tensor(float(side == "left"))
