@@ -11,9 +11,14 @@ import json
 from pathlib import Path
 
 import numpy as np
+import trimesh
 from PIL import Image
 
+from foot.geometry.mesh import cut_below
 from foot.io.atomic import write_json_atomic, write_text_atomic
+from foot.io.mesh_io import load_mesh
+from pipeline.report_figures import mesh_views
+from pipeline.report_sections import img_tag
 
 
 #: shoe sizes from foot length L (mm) with a 15 mm toe allowance on the last (ISO 9407
@@ -65,8 +70,6 @@ def write_measurements(measure_json: Path, out: Path) -> dict:
 def export_mesh(ply: Path, out: Path) -> None:
     """``foot.ply`` (a copy of ``ply``, metres) and ``foot.stl`` (millimetres, as orthotics labs
     expect) in ``out``."""
-    import trimesh  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
-
     mesh = trimesh.load(ply, process=False)
     (out / "foot.ply").write_bytes(ply.read_bytes())
     mm = mesh.copy()
@@ -77,9 +80,6 @@ def export_mesh(ply: Path, out: Path) -> None:
 def foot_part(ply: Path, measurements: dict) -> tuple[np.ndarray, np.ndarray]:
     """The mesh below the measurement height (``settings.cut``, metres, default 0.10; the leg
     left out): (verts (V, 3) metres, faces (F, 3)) by :func:`foot.geometry.mesh.cut_below`."""
-    from foot.geometry.mesh import cut_below  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
-    from foot.io.mesh_io import load_mesh  # noqa: PLC0415  (trimesh: +0.5 s on pipeline.photos --help)
-
     verts, faces = load_mesh(ply)
     cut = float(measurements.get("settings", {}).get("cut", 0.10))
     return cut_below(np.asarray(verts, float), np.asarray(faces), cut)
@@ -124,9 +124,6 @@ def page(out: Path, names: list[str], report: dict, measurements: dict, method: 
     """``out/index.html``: the warnings, photos and predictions, the mesh from above and the
     side, measurements (read from ``out``: ``rgb/``, ``pred/previews/``, ``foot.ply``,
     ``measure/landmarks.png``); returns its path."""
-    from pipeline.report_figures import mesh_views  # noqa: PLC0415  (trimesh, igl: +0.5 s on pipeline.photos --help)
-    from pipeline.report_sections import img_tag  # noqa: PLC0415  (trimesh, igl: +0.5 s on pipeline.photos --help)
-
     rows = []
     for n in names:
         tiles = [img_tag(Image.open(out / "rgb" / f"{n}.png"), n, 200)]

@@ -15,6 +15,7 @@ from PIL import Image
 
 from foot.io.exr import read_exr
 from foot.model.skeleton import POSE_LIMITS
+from foot.standins import scans as fs
 
 HDRI_SUFFIXES = (".hdr", ".exr")
 TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
@@ -66,8 +67,6 @@ def load_scan(folder) -> ScanAsset:
     """Read a scan folder (OBJ + texture via :func:`foot.standins.scans.load_scan`, ``baked.npz`` via
     :func:`foot.standins.scans.load_baked`) and check that they agree; FileNotFoundError (no
     mesh or no ``baked.npz``) or ValueError (unreadable, corrupt, disagreeing, NaN), naming the folder."""
-    from foot.standins import scans as fs  # noqa: PLC0415 - lazy: pulls in torch, slow --help
-
     folder = Path(folder)
     try:
         scan = fs.load_scan(folder)
@@ -216,9 +215,7 @@ def scan_folders(scans=None, cache_dir=None, ids=None, exclude=None) -> list[str
     stand-ins from :func:`foot.standins.scans.ensure_scans`; ``ids`` keeps, ``exclude`` drops by id.
     FileNotFoundError for a missing folder, ValueError for no scans, unknown ids or none left."""
     if scans is None:
-        from foot.standins.scans import ensure_scans  # noqa: PLC0415 - lazy: pulls in torch, slow --help
-
-        infos = ensure_scans(cache_dir) if cache_dir is not None else ensure_scans()
+        infos = fs.ensure_scans(cache_dir) if cache_dir is not None else fs.ensure_scans()
         folders = sorted(str(_info_folder(i)) for i in infos)
     else:
         root = Path(scans)

@@ -36,6 +36,8 @@ from synth.assets import load_scan
 from synth.blender import require_bpy  # no bpy at import: require_bpy imports it when called
 from synth.command_config import DatasetConfig
 from synth.config import Appearance, CameraShell, RenderSettings, SynthConfig
+from synth.render import Renderer
+from synth.spec import sample_spec
 
 LABEL_MAPS = ("rgb", "mask", "toc", "normal", "depth")
 #: written too where the renderer labels them (raster labels): where the sheet is seen
@@ -128,8 +130,6 @@ class LazyRenderer:
     def render(self, spec: dict):
         """:meth:`synth.render.Renderer.render` of a spec (Blender starts on the first call)."""
         if self._renderer is None:
-            from synth.render import Renderer  # noqa: PLC0415 - Blender-only, loaded in the worker after bpy
-
             self._renderer = Renderer(labels=self.labels, reset_every=self.reset_every)
             self._renderer._scans = self._scans
         return self._renderer.render(spec)
@@ -183,8 +183,6 @@ def _tick(progress, k: int) -> None:
 
 
 def _render_sample(job: ShardJob, idx: int, key: str, stage: Path, renderer) -> bool:
-    from synth.spec import sample_spec  # noqa: PLC0415 - lazy: pulls in torch (foot.standins), slow --help
-
     cfg, scans, hdris, textures = _job_inputs(job, renderer)
     spec = sample_spec(cfg, scans, hdris, textures, job.seed, idx)
     _atomic_bytes(stage / f"{key}.spec.json", dumps_label(spec))

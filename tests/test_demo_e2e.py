@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from pipeline.demo import run_demo
+from pipeline.demo_run import run_demo
 from pipeline.demo_config import DemoLayout, load_config
 from pipeline.report import STAGE_ORDER
 

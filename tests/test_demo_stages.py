@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from pipeline.demo import demo_stages
+from pipeline.demo_run import demo_stages
 from pipeline.demo_config import DemoLayout, load_config
 from pipeline.stages import Stage, read_stamp, run_pipeline
 
@@ -112,7 +112,7 @@ def test_outputs_outside_the_root_are_never_deleted(tmp_path):
 def test_demo_commands_hold_the_scan_out(tmp_path, monkeypatch):
     """The real stage list: training excludes the held-out scan, the eval scene shows it,
     and each stage reads the previous one's folder; commands are recorded, not run."""
-    import pipeline.demo as demo
+    import pipeline.demo_run as demo
 
     cfg = load_config(None, [f"out={tmp_path}", "held_out=scan_05", "train.steps=7", "from_scratch=true",
                              "inputs=[oracle]", "report.screenshot=false"])
@@ -182,7 +182,7 @@ OLD_SETTINGS = {"scene": {"views": 15, "width": 480, "height": 640, "spp": 16, "
                    "predict.device=cpu", "predict.turns=4", "threads=1", "inputs=[oracle]", "recon.method=sfm+o"])])
 def test_the_demo_runs_the_same_commands_as_before(tmp_path, monkeypatch, case, args):
     """The stages' command lines, built from their configs, are those the demo typed before."""
-    import pipeline.demo as demo
+    import pipeline.demo_run as demo
 
     root = tmp_path / "R"
     cfg = load_config(None, [f"out={root}", *args])
@@ -222,7 +222,7 @@ def test_the_demo_refuses_keys_it_sets_itself_and_names_moved_ones():
 def test_default_demo_predicts_with_the_shipped_checkpoint(tmp_path, monkeypatch):
     """Without from_scratch there is no dataset or training stage; predict names no
     ckpt= (train.predict then loads models/foot_predictor.ckpt) and depends on the scene only."""
-    import pipeline.demo as demo
+    import pipeline.demo_run as demo
 
     cfg = load_config(None, [f"out={tmp_path}", "report.screenshot=false"])
     commands = []

@@ -108,7 +108,7 @@ def test_other_kinds_are_refused_naming_the_file(tmp_path, kind, match):
 
 def test_predict_and_photos_read_through_read_photo(tmp_path):
     """The two readers of photos agree on a 16-bit grey PNG (neither clips it)."""
-    from pipeline.photos import upright_copy
+    from pipeline.photos_run import upright_copy
     from train.inference import PredictError, load_image
 
     a = np.full((16, 12), 30000, np.uint16)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline.photos import PhotosConfig, list_photos, upright_copy
+from pipeline.photos_config import PhotosConfig
+from pipeline.photos_run import list_photos, upright_copy
 from pipeline.photos_page import shoe_sizes, write_measurements
 
 

@@ -90,7 +90,7 @@ def test_killed_run_resumes_to_the_same_dataset(tmp_path, scans):
 def test_other_configuration_in_the_same_folder_is_refused(tmp_path, scans):
     from tests.helpers.commands import dataset_cfg
 
-    from synth.dataset import run
+    from synth.dataset_run import run
 
     out = tmp_path / "d"
     tiny = dict(width=16, height=16, spp=1, workers=0, threads=1, n=1, shard_size=1, scans=str(scans))

@@ -223,7 +223,7 @@ def test_interrupted_shard_resumes_without_duplicates(tmp_path, scans):
 
 
 def test_bad_inputs_raise_one_clear_error(tmp_path, toy_root):
-    from synth.dataset import run
+    from synth.dataset_run import run
 
     out = tmp_path / "out"
     with pytest.raises(FileNotFoundError, match="scans folder not found: .*nope"):

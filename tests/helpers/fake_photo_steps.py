@@ -71,10 +71,11 @@ def measure(a: dict) -> None:
 
 
 def photos(argv: list[str]) -> int:
-    """:func:`pipeline.photos.main` with these fake steps."""
+    """:func:`pipeline.photos.main` with these fake steps (``pipeline.photos_run.STEPS``)."""
     import pipeline.photos as ph
+    import pipeline.photos_run as run
 
-    ph.STEPS = {k: tuple(v.split()) for k, v in STEPS.items()}
+    run.STEPS = {k: tuple(v.split()) for k, v in STEPS.items()}
     return ph.main(argv)
 
 
