@@ -17,6 +17,7 @@ from typing import Optional
 
 from .config import from_cli
 from .errors import cli_errors
+from .io.atomic import write_json_atomic
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,6 @@ def _model_cmd(args: ModelArgs) -> None:
 
 
 def _scans_cmd(args: ScansArgs) -> None:
-    from foot.io.atomic import write_json_atomic  # noqa: PLC0415  (dispatch: with the scans)
     from foot.model.numpy_model import default_model  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
     from foot.standins.scans import ensure_scans  # noqa: PLC0415  (dispatch: torch, +2 s on --help)
 
