@@ -9,7 +9,7 @@ import pytest
 
 from foot.geometry.camera import Camera
 from reconstruct.config import SheetConfig
-from reconstruct.poses.sheet import _signed_area, detect_sheet, find_sheet, order_by_foot
+from reconstruct.poses.sheet import _signed_area, detect_sheet, find_sheet, order_by_foot, paper_score
 from reconstruct.poses.sheet_outline import bright, sheet_regions
 from tests.helpers.synthetic import ring_cameras
 
@@ -38,7 +38,8 @@ def floor_colour(xy: np.ndarray, floor: str) -> np.ndarray:
 
 
 def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3, foot_y: float | None = -0.02,
-                foot_mask: np.ndarray | None = None, floor: str = "brown") -> np.ndarray:
+                foot_mask: np.ndarray | None = None, floor: str = "brown",
+                skin=(210.0, 160.0, 130.0)) -> np.ndarray:
     """RGB photo: white paper on a ``floor`` (:func:`floor_colour`), a skin-coloured foot
     standing on it (an ellipse, heel at -X, centred at ``foot_y`` across the sheet, 12 cm
     wide; None = none), or painted where ``foot_mask`` (H, W) is set; box-filtered over
@@ -57,11 +58,11 @@ def sheet_photo(cam: Camera, rng, size=A4, supersample: int = 3, foot_y: float |
             foot = (np.zeros(len(xy), bool) if foot_y is None else
                     ((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] - foot_y) / 0.06) ** 2 < 1)
             rgb = np.where(paper[:, None], [235.0, 232.0, 228.0], floor_colour(xy, floor))
-            rgb = np.where(foot[:, None], [210.0, 160.0, 130.0], rgb)
+            rgb = np.where(foot[:, None], skin, rgb)
             acc += rgb.reshape(cam.height, cam.width, 3)
     img = acc / supersample ** 2
     if foot_mask is not None:
-        img[foot_mask] = [210.0, 160.0, 130.0]
+        img[foot_mask] = skin
     img = img + rng.normal(0, 2.0, acc.shape)
     return np.clip(img, 0, 255).astype(np.uint8)
 
@@ -149,6 +150,39 @@ def test_sheet_in_white_mortar_from_the_predicted_paper():
     assert got is not None
     err = np.linalg.norm(order_by_foot(got, A4, heel, toe) - cam.project(sheet_corners())[0], axis=1)
     assert err.max() < 2.5, err
+
+
+def test_a_pale_foot_and_bare_leg_do_not_join_the_sheet():
+    """A foot and a bare leg as pale and plain as the paper: lit, the foot joins the paper to
+    the leg rising beyond the far side, so the bright region's outline runs up the leg; the
+    sheet's free sides are still found on their true lines. (The Blender scene this stands
+    for, photos_unseen s7009, is harder: there the joined region hid the sheet in 5 of 11
+    photos with the true masks, and looking first among the bright pixels less the foot
+    finds it in all 11; this synthetic photo passes either way.)"""
+    rng = np.random.default_rng(4)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(35.0, 60.0), f=420.0,
+                       width=360, height=480)[6]  # from the sheet's -Y side
+    pale = (236.0, 232.0, 226.0)
+    photo = sheet_photo(cam, rng, foot_y=0.09, skin=pale)  # the foot over the far long side
+    uv = cam.pixel_centers().reshape(-1, 2)
+    o, _ = cam.rays()
+    d = cam.pixel_rays_camera(uv) @ cam.R
+    xy = (o + (-o[:, 2] / d[:, 2])[:, None] * d)[:, :2]
+    foot = (((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] - 0.09) / 0.06) ** 2 < 1).reshape(cam.height, cam.width)
+    base, top = cam.project(np.array([[-0.005, 0.13, 0.0], [-0.005, 0.13, 0.6]]))[0]  # the shin, straight up
+    rows, cols = np.arange(cam.height)[:, None] + 0.5, np.arange(cam.width)[None, :] + 0.5
+    t = (rows - base[1]) / (top[1] - base[1])
+    leg = (t > 0) & (np.abs(cols - (base[0] + t * (top[0] - base[0]))) < 25)
+    photo[leg & ~foot] = pale
+    lit = bright(paper_score(photo, SheetConfig()))
+    joined = sheet_regions(paper_score(photo, SheetConfig()), lit, SheetConfig(), foot & ~lit)[0]
+    assert (joined & leg & ~foot).any()  # the bright region runs from the paper up the leg
+    got = find_sheet(photo, foot=foot)
+    assert got is not None and got.seen >= 3
+    truth = cam.project(sheet_corners())[0]
+    for pts in got.edges:
+        if pts is not None:
+            assert min(_line_distance(pts, truth[k], truth[(k + 1) % 4]) for k in range(4)) < 0.3
 
 
 def _line_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:

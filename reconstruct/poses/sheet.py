@@ -142,7 +142,8 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
     (:func:`_sides_seen_px`), first among the pixels the predictor calls paper (``paper``:
     (H, W) bool, its paper head; a pale floor as bright and plain as the paper is no paper
     to it), then among the :func:`bright` pixels and then, where a bright floor joins the
-    paper there, among the :func:`brighter` ones; or None. Each side is placed on the
+    paper there, among the :func:`brighter` ones, each first less the foot (a pale foot is as
+    bright as the paper and joins it to a bare leg); or None. Each side is placed on the
     photo's colours (:func:`edge_points`) whichever pixels outlined it."""
     white = whiteness(rgb)
     colour = np.asarray(rgb, np.float32) / 255.0
@@ -157,8 +158,16 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
                  if s is not None and s.seen >= 3]
         return max(found, key=_sides_seen_px) if found else None
 
+    def around_foot(level: np.ndarray) -> SheetSighting | None:
+        # a pale foot is as bright and plain as the paper and joins it to the bare leg above:
+        # look first among the bright pixels less the foot, then among them all
+        if foot is None:
+            return among(level)
+        return among(level & ~cv2.dilate(foot.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)) \
+            or among(level)
+
     found = None if paper is None else among(opened(paper))
-    return found or among(lit) or among(brighter(score, lit))
+    return found or around_foot(lit) or around_foot(brighter(score, lit))
 
 
 def _sides_seen_px(sighting: SheetSighting) -> float:

@@ -41,8 +41,9 @@ def sheet_regions(score: np.ndarray, lit: np.ndarray, cfg: SheetConfig,
     stands on the paper and may cut it into pieces: every region touching the foot at least
     a tenth as much as the most touching one), grouped with those about as plain
     (``cfg.same_paper``), plainest group first (a hazy far floor can be plainer than the
-    paper: :func:`find_sheet` takes the first group that has the sides of a sheet); without
-    a mask, the largest region. Groups smaller than ``cfg.min_area`` are left out."""
+    paper: :func:`find_sheet` takes the first group that has the sides of a sheet), then each
+    region of a group of several alone (a bare leg as plain as the paper joins its group);
+    without a mask, the largest region. Candidates smaller than ``cfg.min_area`` are left out."""
     n, labels, stats, _ = cv2.connectedComponentsWithStats(lit.astype(np.uint8), connectivity=4)
     if n < 2:
         return []
@@ -63,7 +64,8 @@ def sheet_regions(score: np.ndarray, lit: np.ndarray, cfg: SheetConfig,
         group = tuple(near[(level <= level[k]) & (level >= cfg.same_paper * level[k])])
         if group not in groups:
             groups.append(group)
-    regions = [np.isin(labels, g) for g in groups]
+    singles = [(k,) for g in groups if len(g) > 1 for k in g if (k,) not in groups]
+    regions = [np.isin(labels, g) for g in groups + list(dict.fromkeys(singles))]
     return [r for r in regions if r.sum() >= big_enough]
 
 
