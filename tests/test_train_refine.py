@@ -80,3 +80,4 @@ def test_predict_batch_with_refinement_gives_full_size_maps():
         assert np.all(np.isfinite(r["toc_std"])) and np.all(r["mask"] > 0.5)
         assert np.allclose(np.linalg.norm(r["normal"], axis=-1), 1.0, atol=1e-4)
         assert not np.allclose(p["toc"], r["toc"])  # the second pass changed the inside
+        assert np.array_equal(p["paper"], r["paper"])  # the sheet comes from the full frame alone

@@ -51,7 +51,8 @@ def refine(model: torch.nn.Module, images: torch.Tensor, full: dict[str, torch.T
            channels_last: bool = False) -> dict[str, torch.Tensor]:
     """Refine the first pass ``full`` (the network's head maps, :func:`train.network.head_channels`,
     (B, C, H, W) at the image size; ``toc``/``normal``/``kappa`` activated, ``mask_logit``/
-    ``toc_logvar``/``side_logit`` raw) on foot crops of ``images`` (B, 3, H, W); returns the merged maps (same shapes)."""
+    ``toc_logvar``/``side_logit`` raw) on foot crops of ``images`` (B, 3, H, W); returns the merged maps (same shapes).
+    ``paper_logit`` keeps the first pass's values: the sheet reaches past the foot's crop."""
     prob = torch.sigmoid(full["mask_logit"])
     crops, index, mats = crop_images(images, prob, crop_hw, aug, threshold)
     if not index:
@@ -67,7 +68,7 @@ def refine(model: torch.nn.Module, images: torch.Tensor, full: dict[str, torch.T
     for j, (i, m) in enumerate(zip(index, mats)):
         inv = invert_affine(m)
         inside = _warp(torch.ones(1, *crop_hw), inv, hw, "bilinear").to(device) > 0.999
-        for k in merged:
+        for k in set(merged) - {"paper_logit"}:  # the sheet reaches past the foot's crop: the full frame's
             back = _warp(out[k][j].float().cpu(), inv, hw, "bilinear").to(device)
             merged[k][i] = torch.where(inside, back, merged[k][i])
     return merged
