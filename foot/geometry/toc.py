@@ -6,6 +6,7 @@ surface point, returned as (face, barycentric) so the foot model can deform it.
 """
 from __future__ import annotations
 
+import igl
 import numpy as np
 
 from foot.geometry.mesh import face_normals
@@ -67,8 +68,6 @@ class SurfaceQuery:
     """
 
     def __init__(self, verts: np.ndarray, faces: np.ndarray):
-        import igl  # noqa: PLC0415  (igl: +0.07 s on reconstruct / reconstruct.poses startup; only SurfaceQuery needs it)
-
         self.verts = np.ascontiguousarray(verts, dtype=np.float64)
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         if len(self.faces) == 0:

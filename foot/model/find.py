@@ -18,7 +18,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import onnx
 import torch
+from onnx import numpy_helper
 from torch import nn
 
 LATENT_DIM = 100
@@ -32,9 +34,6 @@ def read_onnx_weights(path) -> dict[str, np.ndarray]:
     Returns a dict with every ``base.* / mlp_disp.* / mlp_col.*`` tensor and ``B`` (3, 256),
     ``freq`` (the scalar 2 pi). Errors name the file.
     """
-    import onnx  # noqa: PLC0415  (onnx, protobuf: +0.08 s on every command that imports the model; only reading FIND's file needs it)
-    from onnx import numpy_helper  # noqa: PLC0415  (with onnx)
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"FIND model file not found: {path}")

@@ -32,7 +32,6 @@ from foot.model.find import LATENT_DIM, FindField
 from foot.geometry.mesh import subdivide_midpoint
 from foot.geometry.toc import SurfaceQuery
 from foot.io.objfile import read_obj
-from foot.resources import default_cache_dir  # noqa: F401  (its home; foot.standins.scans imports it from here)
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "data" / "find"
 MODEL_FILES = ("template.obj", "model.onnx", "latents.json")

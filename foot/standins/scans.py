@@ -23,15 +23,17 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
+from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
 from tqdm import tqdm
 
 from foot.model import skeleton as sk
 from foot.model.fit import FitConfig, fit_to_surface
-from foot.model.numpy_model import FootModel, default_cache_dir, default_model
+from foot.model.numpy_model import FootModel, default_model
 from foot.io.objfile import ObjMesh, read_obj, write_obj
 from foot.standins.skin import SKIN_TONES, skin_texture
 from foot.geometry.toc import SurfaceQuery
 from foot.io.atomic import atomic_path, check_writable, replace_folder
+from foot.resources import default_cache_dir
 
 BAKED = "baked.npz"
 
@@ -263,8 +265,6 @@ def find_albedo(colours: np.ndarray, uv: np.ndarray, face_uv: np.ndarray, faces:
     (0, 1): linear interpolation between the atlas's UV corners (one triangulation of all of
     them; texels between charts are never looked up), nearest outside, rescaled so its mean is
     the skin ``tone``."""
-    from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator  # noqa: PLC0415  (scipy.interpolate: +0.2 s on benchmarks.bake / find_model --help)
-
     corner_uv = uv[face_uv].reshape(-1, 2)
     corner_col = colours[faces].reshape(-1, 3)
     ys, xs = np.mgrid[0:size, 0:size]
