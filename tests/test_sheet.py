@@ -177,12 +177,16 @@ def test_a_pale_foot_and_bare_leg_do_not_join_the_sheet():
     lit = bright(paper_score(photo, SheetConfig()))
     joined = sheet_regions(paper_score(photo, SheetConfig()), lit, SheetConfig(), foot & ~lit)[0]
     assert (joined & leg & ~foot).any()  # the bright region runs from the paper up the leg
-    got = find_sheet(photo, foot=foot)
+    _assert_sides_on_the_sheet(find_sheet(photo, foot=foot), cam, 0.3)
+
+
+def _assert_sides_on_the_sheet(got, cam, tol_px: float) -> None:
+    """Three or more sides found, each side's points within ``tol_px`` (median) of a true side."""
     assert got is not None and got.seen >= 3
     truth = cam.project(sheet_corners())[0]
     for pts in got.edges:
         if pts is not None:
-            assert min(_line_distance(pts, truth[k], truth[(k + 1) % 4]) for k in range(4)) < 0.3
+            assert min(_line_distance(pts, truth[k], truth[(k + 1) % 4]) for k in range(4)) < tol_px
 
 
 def _line_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -307,9 +311,4 @@ def test_the_whole_sheet_not_the_piece_between_foot_and_leg(monkeypatch):
         return [piece] + found
 
     monkeypatch.setattr(sheet_module, "sheet_regions", piece_first)
-    got = find_sheet(photo, foot=foot)
-    assert got is not None and got.seen >= 3
-    truth = cam.project(sheet_corners())[0]
-    for pts in got.edges:
-        if pts is not None:
-            assert min(_line_distance(pts, truth[k], truth[(k + 1) % 4]) for k in range(4)) < 0.5
+    _assert_sides_on_the_sheet(find_sheet(photo, foot=foot), cam, 0.5)

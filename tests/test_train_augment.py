@@ -95,14 +95,18 @@ def test_flip_mirrors_toc_without_changing_values_and_negates_normal_x():
     np.testing.assert_allclose(out["normal"].numpy()[:, v], flipped[:, v], atol=1e-4)
 
 
-def test_make_example_shapes_ranges_and_clean_edges():
-    rng = np.random.default_rng(0)
-    hw = (80, 60)
+def _box_maps(rng, toc_value: float = 0.5, hw=(80, 60)) -> dict:
+    """Decoded sample maps of a box-shaped foot (rows 20-60, columns 15-45) of constant TOC
+    ``toc_value`` and normal (0, 0, -1), on a random image."""
     mask = np.zeros(hw, np.float32)
     mask[20:60, 15:45] = 1
-    toc = np.where(mask[..., None] > 0, 0.7, 0.0).astype(np.float32) * np.ones(3, np.float32)
+    toc = np.where(mask[..., None] > 0, toc_value, 0.0).astype(np.float32) * np.ones(3, np.float32)
     nrm = np.where(mask[..., None] > 0, np.array([0, 0, -1.0]), 0).astype(np.float32)
-    maps = {"rgb": rng.random(hw + (3,)).astype(np.float32), "mask": mask, "toc": toc, "normal": nrm}
+    return {"rgb": rng.random(hw + (3,)).astype(np.float32), "mask": mask, "toc": toc, "normal": nrm}
+
+
+def test_make_example_shapes_ranges_and_clean_edges():
+    maps = _box_maps(np.random.default_rng(0), toc_value=0.7)
     for r in (None, np.random.default_rng(1)):
         ex = make_example(maps, (64, 48), AugConfig(), r)
         assert ex["image"].shape == (3, 64, 48) and ex["toc"].shape == (3, 64, 48)
@@ -150,13 +154,8 @@ def test_phone_effects_keep_shapes_and_do_what_they_say():
 def test_paper_label_moves_with_the_mask_and_says_when_it_is_missing():
     """The sheet label is warped exactly as the foot mask (nearest, the same crop, turn and
     flip); a sample rendered without it gets zeros and ``has_paper`` 0."""
-    rng = np.random.default_rng(3)
-    hw = (80, 60)
-    mask = np.zeros(hw, np.float32)
-    mask[20:60, 15:45] = 1
-    toc = np.where(mask[..., None] > 0, 0.5, 0.0).astype(np.float32) * np.ones(3, np.float32)
-    nrm = np.where(mask[..., None] > 0, np.array([0, 0, -1.0]), 0).astype(np.float32)
-    maps = {"rgb": rng.random(hw + (3,)).astype(np.float32), "mask": mask, "toc": toc, "normal": nrm}
+    maps = _box_maps(np.random.default_rng(3))
+    mask = maps["mask"]
     for seed in range(4):
         ex = make_example({**maps, "paper": mask.copy()}, (64, 48), AugConfig(), np.random.default_rng(seed))
         assert float(ex["has_paper"]) == 1.0 and ex["paper"].shape == (1, 64, 48)
