@@ -250,6 +250,11 @@ class PoseConfig:
     foot's visual hull from the other photos fits its mask better that way by more than this
     (IoU; ``reconstruct.poses.flip``): the foot's TOC had read the heel as the toes. On exact
     masks of a FIND foot the right way round wins by 0.19-0.39."""
+    min_hull_iou: float = 0.6
+    """The half-turn check and :attr:`min_silhouette_iou` act only when the photos' masks fit
+    the visual hull of the others at least this well as posed (median IoU): masks that spill
+    onto the paper or miss the toes carve no foot to judge by (photos_unseen s7004 with the
+    shipped predictor: 0.55, and turning by them had turned 4 of 8 right cameras)."""
     min_silhouette_iou: float = 0.4
     """A camera posed from a plain sheet whose mask fits the other photos' visual hull worse
     than this either way round (IoU) is left out: its mask or its sheet is wrong (predicted

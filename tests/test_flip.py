@@ -32,13 +32,14 @@ def test_turning_is_the_sheets_symmetry():
 
 def test_a_turned_camera_is_turned_back_and_the_right_ones_stay(foot_model):
     cams, masks = _scene(foot_model)
-    same, report = check_turns(cams, masks, A4, margin=0.1)
-    assert not any(r["turned"] for r in report.values()) and all(np.allclose(a.R, b.R) for a, b in zip(same, cams))
+    same, report, judged = check_turns(cams, masks, A4, margin=0.1, min_hull_iou=0.6)
+    assert judged and not any(r["turned"] for r in report.values())
+    assert all(np.allclose(a.R, b.R) for a, b in zip(same, cams))
     assert min(r["iou"] for r in report.values()) > 0.6
     wrong = list(cams)
     for k in (0, 2, 5):  # views from the toes' end, the side and the heel's end
         wrong[k] = turned(cams[k])
-    fixed, report = check_turns(wrong, masks, A4, margin=0.1)
+    fixed, report, _ = check_turns(wrong, masks, A4, margin=0.1, min_hull_iou=0.6)
     assert all(np.allclose(a.R, b.R) for a, b in zip(fixed, cams))
     assert {name for name, r in report.items() if r["turned"]} == {cams[0].name, cams[2].name, cams[5].name}
 
@@ -48,7 +49,7 @@ def test_the_hull_lies_on_the_foot_and_scores_its_own_views(foot_model):
     pts = hull_points(cams[1:], masks[1:], A4)
     assert len(pts) > 100 and pts[:, 2].max() < 0.12
     assert silhouette_iou(cams[0], masks[0], pts) > silhouette_iou(turned(cams[0]), masks[0], pts) + 0.15
-    assert check_turns(cams[:3], masks[:3], A4, margin=0.1) == (cams[:3], {})  # too few to carve
+    assert check_turns(cams[:3], masks[:3], A4, margin=0.1, min_hull_iou=0.6) == (cams[:3], {}, False)  # too few to carve
 
 
 def test_a_mask_that_is_no_foot_fits_neither_way(foot_model):
@@ -58,7 +59,21 @@ def test_a_mask_that_is_no_foot_fits_neither_way(foot_model):
     cams, masks = _scene(foot_model, n=8)
     wrong = list(masks)
     wrong[3] = np.roll(masks[3], masks[3].shape[0] // 3, axis=0)  # the foot's outline a third of the frame lower
-    _, report = check_turns(cams, wrong, A4, margin=0.1)
+    _, report, _ = check_turns(cams, wrong, A4, margin=0.1, min_hull_iou=0.6)
     r = report[cams[3].name]
     assert max(r["iou"], r["iou_turned"]) < PoseConfig.min_silhouette_iou
     assert min(max(v["iou"], v["iou_turned"]) for n, v in report.items() if n != cams[3].name) > 0.6
+
+
+def test_masks_that_carve_no_foot_turn_nothing(foot_model):
+    """Masks that disagree with each other (each shifted its own way, as spilled or missed
+    masks do) fit the hull of the others badly as posed: the check says it cannot judge and
+    turns nothing, not even a camera that is turned."""
+    cams, masks = _scene(foot_model)
+    rng = np.random.default_rng(0)
+    shifted = [np.roll(m, tuple(rng.integers(-40, 40, 2)), axis=(0, 1)) for m in masks]
+    wrong = list(cams)
+    wrong[2] = turned(cams[2])
+    got, report, judged = check_turns(wrong, shifted, A4, margin=0.1, min_hull_iou=0.6)
+    assert not judged and not any(r["turned"] for r in report.values())
+    assert np.allclose(got[2].R, wrong[2].R)

@@ -71,27 +71,32 @@ def silhouette_iou(camera: Camera, mask: np.ndarray, points: np.ndarray) -> floa
 
 
 def check_turns(cameras: list[Camera], masks: list[np.ndarray], extent: tuple[float, float],
-                margin: float) -> tuple[list[Camera], dict[str, dict]]:
+                margin: float, min_hull_iou: float) -> tuple[list[Camera], dict[str, dict], bool]:
     """The cameras with each one turned (:func:`turned`) whose mask the hull of the others
-    fits better that way by more than ``margin`` (IoU), worst-fitting first, one at a time
-    (a turned camera carves the others' hull wrongly). Returns (cameras, per camera name
-    ``{"iou": as posed, "iou_turned": turned, "turned": bool}``); with fewer than four
-    cameras nothing is checked (three are needed to carve, besides the one scored)."""
+    fits better that way by more than ``margin`` (IoU), best gain first, one at a time (a
+    turned camera carves the others' hull wrongly) and at most a third of them (the
+    silhouettes cannot tell all of them turned from none: the foot's TOC does). Nothing is
+    turned when the masks fit the hull of the others worse than ``min_hull_iou`` (median
+    IoU as posed): masks that spill or miss carve no foot to judge by. Returns (cameras, per
+    camera name ``{"iou": as posed, "iou_turned": turned, "turned": bool}``, whether the
+    check could judge); with fewer than four cameras nothing is checked (three are needed
+    to carve, besides the one scored)."""
     cams = list(cameras)
     if len(cams) < 4:
-        return cams, {}
+        return cams, {}, False
+    scores = [_both_ways(cams, masks, k, extent) for k in range(len(cams))]
+    judged = float(np.median([a for a, _ in scores])) >= min_hull_iou
     flipped: set[int] = set()
-    for _ in range(len(cams)):
-        scores = [_both_ways(cams, masks, k, extent) for k in range(len(cams))]
+    while judged and len(flipped) < len(cams) // 3:
         gains = [b - a for a, b in scores]
         k = int(np.argmax(gains))
         if gains[k] <= margin:
             break
         cams[k] = turned(cams[k])
         flipped ^= {k}
-    else:
-        scores = [_both_ways(cams, masks, k, extent) for k in range(len(cams))]
-    return cams, {cams[j].name: {"iou": a, "iou_turned": b, "turned": j in flipped} for j, (a, b) in enumerate(scores)}
+        scores = [_both_ways(cams, masks, j, extent) for j in range(len(cams))]
+    report = {cams[j].name: {"iou": a, "iou_turned": b, "turned": j in flipped} for j, (a, b) in enumerate(scores)}
+    return cams, report, judged
 
 
 def _both_ways(cams: list[Camera], masks: list[np.ndarray], k: int, extent) -> tuple[float, float]:

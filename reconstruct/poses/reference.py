@@ -168,13 +168,13 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    posed_cams, turns, unposed = posed.cameras, {}, list(posed.unposed)
+    posed_cams, turns, unposed, judged = posed.cameras, {}, list(posed.unposed), False
     if isinstance(target, Sheet):  # a rectangle fits either way round: the silhouettes tell
         by_name = {v.name: v for v in views}
-        posed_cams, turns = check_turns(posed_cams, [by_name[c.name].mask for c in posed_cams], target.sheet_m,
-                                        cfg.flip_margin)
+        posed_cams, turns, judged = check_turns(posed_cams, [by_name[c.name].mask for c in posed_cams],
+                                                target.sheet_m, cfg.flip_margin, cfg.min_hull_iou)
         astray = {n for n, r in turns.items() if max(r["iou"], r["iou_turned"]) < cfg.min_silhouette_iou}
-        if len(posed_cams) - len(astray) >= cfg.min_views:
+        if judged and len(posed_cams) - len(astray) >= cfg.min_views:
             unposed += sorted(astray)
             posed_cams = [c for c in posed_cams if c.name not in astray]
     side, s, R, t, rms, evidence = foot_similarity(posed_cams, views, model, cfg, rng,
@@ -183,6 +183,7 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     cams = [_moved(c, 1.0, Rz, shift) for c in posed_cams]
     frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
              "turned_by_silhouettes": sorted(n for n, r in turns.items() if r["turned"]),
+             "silhouettes_judged": bool(turns) and judged,
              "silhouette_iou": {n: round(r["iou_turned" if r["turned"] else "iou"], 3) for n, r in turns.items()},
              "scale_source": f"board {board_name}",
              "pose_source": f"board {board_name}", "mean_foot_scale": s,
