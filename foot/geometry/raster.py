@@ -145,23 +145,12 @@ class LabelScene:
     def __init__(self, verts, faces, vertex_toc, occluders=(), floor_z: float | None = 0.0,
                  vertex_normals=None, sheet=None):
         v, f, toc, vn = _check_inputs(verts, faces, vertex_toc, vertex_normals)
-        parts_v, parts_f, n = [v], [f], len(v)
-        for ov, of in occluders:
-            parts_v.append(np.asarray(ov, np.float64))
-            parts_f.append(np.asarray(of, np.int64) + n)
-            n += len(ov)
-        self.sheet_faces = (0, 0)  # the sheet's face range in the joined mesh (none: empty)
-        if sheet is not None:
-            corners = np.asarray(sheet, np.float64)
-            if corners.shape != (4, 3) or not np.all(np.isfinite(corners)):
-                raise ValueError(f"LabelScene: sheet must be (4, 3) finite corners, got {corners.shape}")
-            first = sum(len(pf) for pf in parts_f)
-            parts_v.append(corners)
-            parts_f.append(np.array([[0, 1, 2], [0, 2, 3]], np.int64) + n)
-            n += 4
-            self.sheet_faces = (first, first + 2)
+        quad = [] if sheet is None else [_sheet_quad(sheet, "LabelScene")]
+        self.verts, self.faces = _joined([(v, f), *occluders, *quad])
+        n = len(self.verts)
+        # the sheet's face range in the joined mesh, its last two faces (none: empty)
+        self.sheet_faces = (len(self.faces) - 2, len(self.faces)) if quad else (0, 0)
         self.n_foot_faces = len(f)
-        self.verts, self.faces = np.concatenate(parts_v), np.concatenate(parts_f)
         self.toc = np.concatenate([toc, np.zeros((n - len(v), 3))])
         self.normals = np.concatenate([vn, np.zeros((n - len(v), 3))])
         self.floor_z = floor_z
@@ -194,24 +183,35 @@ class LabelScene:
         return out
 
 
+def _sheet_quad(sheet, who: str) -> tuple[np.ndarray, np.ndarray]:
+    """The sheet's (4, 3) corners (metres, in order round the quad) as a two-triangle mesh
+    ``(verts (4, 3), faces (2, 3))``; ValueError naming ``who`` for anything else."""
+    corners = np.asarray(sheet, np.float64)
+    if corners.shape != (4, 3) or not np.all(np.isfinite(corners)):
+        raise ValueError(f"{who}: sheet must be (4, 3) finite corners, got {corners.shape}")
+    return corners, np.array([[0, 1, 2], [0, 2, 3]], np.int64)
+
+
+def _joined(meshes) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh ``(verts (V, 3) float64, faces (F, 3) int64)`` of ``(verts, faces)`` pairs, in
+    order: each part's faces index its own vertices, shifted past the parts before it."""
+    parts_v, parts_f, n = [], [], 0
+    for v, f in meshes:
+        parts_v.append(np.asarray(v, np.float64))
+        parts_f.append(np.asarray(f, np.int64) + n)
+        n += len(v)
+    return np.concatenate(parts_v), np.concatenate(parts_f)
+
+
 def sheet_seen(camera, sheet, occluders=()) -> np.ndarray:
     """(H, W) float32 of ``camera`` (a Camera or its dict): 1 where the sheet (``sheet``: (4, 3)
     world corners, metres, in order round the quad) is the first surface a pixel's ray meets
     among it and the ``occluders`` ((V_k, 3), (F_k, 3) world meshes, metres), else 0. The
     foot is no occluder here: take its label mask away (the relabelling of shards rendered
     before :class:`LabelScene` labelled the paper)."""
-    corners = np.asarray(sheet, np.float64)
-    if corners.shape != (4, 3) or not np.all(np.isfinite(corners)):
-        raise ValueError(f"sheet_seen: sheet must be (4, 3) finite corners, got {corners.shape}")
-    parts_v, parts_f, n = [], [], 0
-    for ov, of in occluders:
-        parts_v.append(np.asarray(ov, np.float64))
-        parts_f.append(np.asarray(of, np.int64) + n)
-        n += len(ov)
-    first = sum(len(f) for f in parts_f)
-    parts_v.append(corners)
-    parts_f.append(np.array([[0, 1, 2], [0, 2, 3]], np.int64) + n)
-    mesh = trimesh.Trimesh(np.concatenate(parts_v), np.concatenate(parts_f), process=False, validate=False)
+    verts, faces = _joined([*occluders, _sheet_quad(sheet, "sheet_seen")])
+    first = len(faces) - 2  # the sheet's two faces come last
+    mesh = trimesh.Trimesh(verts, faces, process=False, validate=False)
     cam = camera if isinstance(camera, Camera) else Camera.from_dict(camera)
     origins, dirs = cam.rays()
     tri, ray = _Intersector(mesh).intersects_id(origins, dirs, multiple_hits=False)
