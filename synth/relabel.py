@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import sys
-import tarfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from foot.config import from_cli
 from foot.errors import cli_errors
 from foot.geometry.raster import sheet_seen
 from foot.io.exr import encode_maps, read_maps
-from foot.io.shards import complete_shards, read_index, shard_name, write_shard
+from foot.io.shards import complete_shards, iter_members, read_index, shard_name, write_shard
 from synth.props import occluder_meshes, sheet_corners
 
 USAGE = "python -m synth.relabel folder=DIR: add the paper label to the shards of DIR that lack it"
@@ -56,13 +55,7 @@ def relabel_shard(tar_path: Path) -> int:
     """Rewrite one shard with the paper label on every sample that lacks it; returns how
     many samples gained it (0: the shard is left untouched)."""
     samples, added = [], 0
-    with tarfile.open(tar_path, "r") as tar:
-        members = {}
-        for info in tar:
-            if info.isfile():
-                key, _, ext = info.name.partition(".")
-                members.setdefault(key, {})[ext] = tar.extractfile(info).read()
-    for key, m in members.items():
+    for key, m in iter_members(tar_path):
         label = json.loads(m["json"])
         if "paper" not in label.get("maps", []):
             maps = read_maps(m["exr"])

@@ -205,6 +205,13 @@ def iter_shard(path) -> Iterator[tuple[str, dict, dict]]:
     ``maps`` is :func:`foot.io.exr.read_maps`'s dict (``toc`` (H, W, 3) float32, ...);
     ``label`` the sample's JSON dict.
     """
+    for key, members in iter_members(path):
+        yield decode_sample(key, members["exr"], members["json"])
+
+
+def iter_members(path) -> Iterator[tuple[str, dict[str, bytes]]]:
+    """Yield ``(key, {extension: bytes})`` for every sample of one shard tar, in order,
+    undecoded; ValueError naming the shard and sample when one lacks its .exr or .json."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"shard not found: {path}")
@@ -215,19 +222,19 @@ def iter_shard(path) -> Iterator[tuple[str, dict, dict]]:
                 continue
             key, _, ext = info.name.partition(".")
             if current is not None and key != current:
-                yield _finish(path, current, members)
+                yield _checked(path, current, members)
                 members = {}
             current = key
             members[ext] = tar.extractfile(info).read()
         if current is not None:
-            yield _finish(path, current, members)
+            yield _checked(path, current, members)
 
 
-def _finish(path: Path, key: str, members: dict) -> tuple[str, dict, dict]:
+def _checked(path: Path, key: str, members: dict) -> tuple[str, dict]:
     missing = [e for e in ("exr", "json") if e not in members]
     if missing:
         raise ValueError(f"shard {path}: sample {key!r} lacks {missing}")
-    return decode_sample(key, members["exr"], members["json"])
+    return key, members
 
 
 def shard_tars(out_dir) -> list[str]:
