@@ -43,15 +43,23 @@ def hull_points(cameras: list[Camera], masks: list[np.ndarray], extent: tuple[fl
     """(N, 3) sheet-frame points (metres) of the foot's visual hull: samples of the box over
     the sheet (``extent`` (length, width) metres, plus ``margin_m``), 0 to 12 cm high, that
     fall inside the mask of every camera that sees them but one, and are seen by three."""
+    pts = _grid(extent, margin_m)
+    return _carved(pts, [_looked_up(cam, mask, pts) for cam, mask in zip(cameras, masks)])
+
+
+def _grid(extent: tuple[float, float], margin_m: float = 0.06) -> np.ndarray:
+    """(N, 3) sheet-frame samples (metres) of the box over the sheet (``extent`` (length,
+    width) plus ``margin_m``), every :data:`STEP_M` up to :data:`TOP_M` high."""
     L, W = extent[0] / 2 + margin_m, extent[1] / 2 + margin_m
     axes = [np.arange(-L, L, STEP_M), np.arange(-W, W, STEP_M), np.arange(STEP_M / 2, TOP_M, STEP_M)]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    seen = np.zeros(len(pts), int)
-    inside = np.zeros(len(pts), int)
-    for cam, mask in zip(cameras, masks):
-        hit, ok = _looked_up(cam, mask, pts)
-        seen += ok
-        inside += hit
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _carved(pts: np.ndarray, looks: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """The ``pts`` (N, 3) inside the mask of every camera that sees them but one, and seen
+    by three, from each camera's :func:`_looked_up` (inside, seen) per point."""
+    seen = sum((ok.astype(int) for _, ok in looks), np.zeros(len(pts), int))
+    inside = sum((hit.astype(int) for hit, _ in looks), np.zeros(len(pts), int))
     return pts[(seen >= 3) & (inside >= seen - 1)]
 
 
@@ -84,7 +92,9 @@ def check_turns(cameras: list[Camera], masks: list[np.ndarray], extent: tuple[fl
     cams = list(cameras)
     if len(cams) < 4:
         return cams, {}, False
-    scores = [_both_ways(cams, masks, k, extent) for k in range(len(cams))]
+    pts = _grid(extent)
+    looks = [_looked_up(cam, mask, pts) for cam, mask in zip(cams, masks)]  # renewed for a turned camera
+    scores = [_both_ways(cams, masks, k, pts, looks) for k in range(len(cams))]
     judged = float(np.median([a for a, _ in scores])) >= min_hull_iou
     flipped: set[int] = set()
     while judged and len(flipped) < len(cams) // 3:
@@ -93,19 +103,21 @@ def check_turns(cameras: list[Camera], masks: list[np.ndarray], extent: tuple[fl
         if gains[k] <= margin:
             break
         cams[k] = turned(cams[k])
+        looks[k] = _looked_up(cams[k], masks[k], pts)
         flipped ^= {k}
-        scores = [_both_ways(cams, masks, j, extent) for j in range(len(cams))]
+        scores = [_both_ways(cams, masks, j, pts, looks) for j in range(len(cams))]
     report = {cams[j].name: {"iou": a, "iou_turned": b, "turned": j in flipped} for j, (a, b) in enumerate(scores)}
     return cams, report, judged
 
 
-def _both_ways(cams: list[Camera], masks: list[np.ndarray], k: int, extent) -> tuple[float, float]:
-    """(IoU as posed, IoU turned) of camera ``k``'s mask with the hull of the others."""
-    others = [j for j in range(len(cams)) if j != k]
-    pts = hull_points([cams[j] for j in others], [masks[j] for j in others], extent)
-    if len(pts) == 0:
+def _both_ways(cams: list[Camera], masks: list[np.ndarray], k: int, pts: np.ndarray,
+               looks: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float]:
+    """(IoU as posed, IoU turned) of camera ``k``'s mask with the hull the others carve from
+    the grid ``pts`` (their :func:`_looked_up` in ``looks``)."""
+    hull = _carved(pts, looks[:k] + looks[k + 1:])
+    if len(hull) == 0:
         return 0.0, 0.0
-    return silhouette_iou(cams[k], masks[k], pts), silhouette_iou(turned(cams[k]), masks[k], pts)
+    return silhouette_iou(cams[k], masks[k], hull), silhouette_iou(turned(cams[k]), masks[k], hull)
 
 
 def _looked_up(camera: Camera, mask: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
