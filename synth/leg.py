@@ -8,7 +8,11 @@ TOC and foot mask only on the template's surface).
 
 A leg spec is JSON-ready: ``{"centre" (3,), "axes" (3, 3) rows u, v, n (n = up the leg),
 "radii" (2,) m, "profile" (SEGMENTS,) (optional), "start" m (<= 0), "length" m, "flare",
-"trouser": null | {"start", "scale", "color" (3,), "roughness"}}``. World frame, metres. The
+"trouser": null | {"start", "scale", "color" (3,), "roughness"}, "uv" (SEGMENTS, 2) | null}``.
+World frame, metres. ``uv`` is the scan's texture coordinate at each ring angle just below the
+cap: the leg wears the foot's own material, each strip of the tube the skin the foot has at
+that angle where they join, so bare skin runs on across the template's cut with no seam of
+colour or texture for a predictor to stop at (the label still stops there). The
 shin axis is +Z of the rest pose carried by the cap's rotation; the first ring follows the
 scan's own section just below the cap (ellipse ``radii`` times ``profile`` per angle), then
 the section turns round (times ``flare`` at the top) over :data:`ROUND_M`; the tubes are
@@ -93,11 +97,51 @@ def section_profile(xy: np.ndarray, radii: np.ndarray) -> np.ndarray:
     return np.clip(out, *PROFILE_RANGE)
 
 
-def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float) -> dict:
+def cap_uv(world_verts: np.ndarray, faces: np.ndarray, uv: np.ndarray, face_uv: np.ndarray,
+           centre: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """(SEGMENTS, 2) texture coordinates of the scan's skin where the leg joins it: for each
+    strip of the tube (between ring angles j and j + 1, :func:`tube`), the UV of the scan vertex
+    of the section band below the cap (:data:`SECTION_BAND_M`) nearest to the strip's middle
+    angle about the leg's axis.
+
+    Args:
+        world_verts: (V, 3) posed world-frame vertices, metres; faces (F, 3) into them.
+        uv: (T, 2) texture coordinates; face_uv (F, 3) each face corner's row of ``uv``.
+        centre, axes: the leg's base centre (3,) and axes (3, 3) rows u, v, n (:func:`cap_frame`).
+    """
+    v = np.asarray(world_verts, float) - np.asarray(centre, float)
+    axes = np.asarray(axes, float)
+    height = v @ axes[2]
+    band = np.flatnonzero((height <= -SECTION_BAND_M[0]) & (height >= -SECTION_BAND_M[1]))
+    if len(band) < 3:
+        band = np.argsort(np.abs(height))[:64]
+    vert_uv = np.zeros((len(v), 2))
+    vert_uv[np.asarray(faces).ravel()] = np.asarray(uv, float)[np.asarray(face_uv).ravel()]
+    ang = np.arctan2(v[band] @ axes[1], v[band] @ axes[0])
+    mid = 2 * np.pi * (np.arange(SEGMENTS) + 0.5) / SEGMENTS
+    gap = np.abs((ang[None, :] - mid[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    return vert_uv[band[np.argmin(gap, axis=1)]]
+
+
+def strip_uv(leg: dict, n_faces: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(uv (SEGMENTS, 2), face_uv (n_faces, 3))`` of a :func:`tube` of ``n_faces`` faces: every
+    corner of a face takes its strip's ``leg["uv"]`` (None when the spec has none)."""
+    if not leg.get("uv"):
+        return None
+    strip = np.concatenate([np.tile(np.arange(SEGMENTS), 2 * (RINGS - 1)), np.arange(SEGMENTS)])
+    if len(strip) != n_faces:
+        raise ValueError(f"leg: {n_faces} faces, expected a tube of {len(strip)}")
+    return np.asarray(leg["uv"], float), np.repeat(strip[:, None], 3, axis=1)
+
+
+def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float,
+               faces=None, uv=None, face_uv=None) -> dict:
     """A random leg spec (see module doc) on the posed scan's cap: ``world_verts``,
     ``rest_verts`` and ``toc`` (V, 3) as :func:`cap_frame` takes them, ``length`` the
-    (min, max) leg length in metres, a trouser with probability ``trouser_prob``."""
+    (min, max) leg length in metres, a trouser with probability ``trouser_prob``; with the
+    scan's ``faces``, ``uv`` and ``face_uv`` the leg wears the skin of the foot (:func:`cap_uv`)."""
     centre, axes, radii, start, _, profile = cap_frame(*(np.asarray(x, float) for x in (world_verts, rest_verts, toc)))
+    skin_uv = None if uv is None or face_uv is None else cap_uv(world_verts, faces, uv, face_uv, centre, axes)
     trouser = None
     if rng.random() < trouser_prob:
         dark = rng.uniform(0.02, 0.35)
@@ -107,7 +151,7 @@ def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float) -
     return {"centre": centre.tolist(), "axes": axes.tolist(), "radii": radii.tolist(),
             "profile": profile.round(4).tolist(), "start": start,
             "length": float(rng.uniform(*length)), "flare": float(rng.uniform(1.2, 1.6)),
-            "trouser": trouser}
+            "trouser": trouser, "uv": None if skin_uv is None else skin_uv.round(5).tolist()}
 
 
 def tube(centre, axes, radii_at, start: float, stop: float) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from PIL import Image
 from foot.board import BOARDS, board_image
 from foot.io.atomic import atomic_path
 from synth import blender as B
-from synth.leg import leg_meshes
+from synth.leg import leg_meshes, strip_uv
 
 
 def distractor_mesh(shape: str, size) -> tuple[np.ndarray, np.ndarray]:
@@ -69,14 +69,15 @@ def add_distractors(specs: list[dict]) -> list:
 
 def add_leg(leg: dict | None, skin) -> list:
     """The leg (and trouser) of a foot spec (:mod:`synth.leg`): Object Index 0, so they
-    occlude but never label. The leg wears ``skin`` (a material), the trouser its colour.
-    Returns the objects ([] without a leg)."""
+    occlude but never label. The leg wears ``skin`` (a material: the foot's own where the spec
+    gives the strips' ``uv``), the trouser its colour. Returns the objects ([] without a leg)."""
     if leg is None:
         return []
     bpy = B.require_bpy()
     out = []
     for name, (v, f) in leg_meshes(leg).items():
-        ob = B.new_mesh_object(name, v, f)
+        uv = strip_uv(leg, len(f)) if name == "leg" else None
+        ob = B.new_mesh_object(name, v, f, *(uv or (None, None)))
         ob.pass_index = 0
         if name == "leg":
             ob.data.materials.append(skin)

@@ -192,10 +192,11 @@ class Renderer:
         self._floor.data.materials.clear()
         self._floor.data.materials.append(floor_material(spec["floor"]))
         world_from_spec(spec["world"])
-        leg_skin = skin_material(None, sk["tint"], sk["roughness"], sk["subsurface"], name="leg",
-                                 base=self._cap_colour(scan))
+        leg = foot.get("leg")
+        leg_skin = skin if leg and leg.get("uv") else skin_material(
+            None, sk["tint"], sk["roughness"], sk["subsurface"], name="leg", base=self._cap_colour(scan))
         self._dynamic = (add_lights(spec["lights"]) + add_distractors(spec.get("distractors", []))
-                         + add_leg(foot.get("leg"), leg_skin) + add_sheet(spec.get("sheet")))
+                         + add_leg(leg, leg_skin) + add_sheet(spec.get("sheet")))
         self._prepared = scene_key(spec)
         self._label_scene = None
         return ob

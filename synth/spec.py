@@ -23,7 +23,7 @@ from synth.config import SynthConfig
 from synth.leg import outside_leg, sample_leg
 from synth.shaders.floor import FLOOR_KINDS
 
-SPEC_VERSION = 2
+SPEC_VERSION = 3
 
 
 def rng_for(seed: int, index: int, stream: int = 0) -> np.random.Generator:
@@ -236,7 +236,7 @@ def _foot_spec(rng, cfg: SynthConfig, scan: ScanAsset, side: str, pose_scale: fl
     leg = None
     if rng.random() < a.leg_prob:
         rest = world_vertices(posed_vertices(scan, np.zeros(5)), M)
-        leg = sample_leg(rng, wv, rest, scan.toc, a.leg_length, a.trouser_prob)
+        leg = sample_leg(rng, wv, rest, scan.toc, a.leg_length, a.trouser_prob, scan.faces, scan.uv, scan.face_uv)
     foot = {"scan": scan.id, "scan_folder": scan.folder, "side": side, "mirror": bool(mirror),
             "pose": dict(zip(("pitch", "yaw", "roll", "toe_flex", "toe_abd"), z_p)),
             "z_p": z_p, "z_s": scan.z_s.tolist(), "fit": scan.fit, "placement": M.tolist(),

@@ -238,3 +238,23 @@ def test_every_procedural_floor_kind_builds_and_renders(tmp_path):
         means.append(rgb.mean(axis=(0, 1)))
     # the kinds really differ (not one fallback pattern)
     assert len({tuple(np.round(m, 3)) for m in means}) >= 15
+
+
+def test_the_leg_wears_the_foots_own_skin(scan):
+    """With the scan's UVs in the spec the leg takes the foot's material and a UV layer of its
+    strips (no seam of colour at the cut); without them, the plain skin tone of before."""
+    import bpy
+
+    cfg = _cfg(64, 48, 1, leg_prob=1.0, trouser_prob=0.0)
+    spec = sample_spec(cfg, [scan], [], [], seed=3, index=0)
+    assert spec["foot"]["leg"]["uv"] is not None
+    with Renderer() as r:
+        r.prepare(spec)
+        leg = next(o for o in bpy.data.objects if o.name.startswith("leg"))
+        foot = next(o for o in bpy.data.objects if o.name == f"scan_{scan.id}")
+        assert leg.active_material == foot.active_material and len(leg.data.uv_layers) == 1
+        plain = json.loads(json.dumps(spec))
+        plain["foot"]["leg"]["uv"] = None
+        r.prepare(plain)
+        leg = next(o for o in bpy.data.objects if o.name.startswith("leg"))
+        assert leg.active_material.name.startswith("leg") and len(leg.data.uv_layers) == 0
