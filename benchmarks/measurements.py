@@ -7,7 +7,7 @@
 Scenes (``SCENES``, the first ``scenes`` of them): Blender renders (``synth.scene``, 480x640,
 ``spp`` samples, an A4 sheet under the foot, the leg in view) of the held-out scans scan_06 and
 scan_07, both sides; rendered into ``out/SCAN_SIDE_sSEED`` when missing and predicted with the
-shipped checkpoint. Each scene is reconstructed (``python -m reconstruct method=all``) from
+shipped checkpoint (or ``ckpt=``; an ``out`` holding another checkpoint's predictions is refused). Each scene is reconstructed (``python -m reconstruct method=all``) from
 oracle labels and from predictions, with the calibrated cameras and with the cameras that
 ``python -m reconstruct.poses board=a4`` recovers from the sheet (what ``pipeline.photos`` does).
 Every mesh (FOCUS-O, FOCUS-SfM, hybrid) is measured by :func:`reconstruct.measure.measure`, the
@@ -29,11 +29,13 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
 from foot.config import from_cli
 from foot.errors import cli_errors
+from foot.resources import SHIPPED_PREDICTOR
 from reconstruct.measure_fuse import KEYS, fuse, measure_mesh, measure_meshes
 
 from ._measure_calib import calibrate, print_calibration
@@ -51,7 +53,8 @@ class BenchConfig:
     """scenes: how many of ``SCENES``; views: photos per scene; spp: Cycles samples; inputs:
     comma list of oracle, pred; cameras: comma list of calibrated, sheet; out: scenes, runs and
     records; plot: the PNG (empty: ``out/measurements.png``; none: no plot); fresh: redo cached reconstructions; from_records: no
-    measuring, the methods' values from ``out/records.json`` and the fused ones made again."""
+    measuring, the methods' values from ``out/records.json`` and the fused ones made again;
+    ckpt: the predictor (None: the shipped ``models/foot_predictor.ckpt``)."""
     scenes: int = 2
     views: int = 8
     spp: int = 2
@@ -61,6 +64,7 @@ class BenchConfig:
     plot: str = ""
     fresh: bool = False
     from_records: bool = False
+    ckpt: Optional[str] = None
 
     def validate(self) -> None:
         if not 1 <= self.scenes <= len(SCENES):
@@ -88,9 +92,22 @@ def ensure_scene(cfg: BenchConfig, scan: str, side: str, seed: int) -> Path:
         print(f"rendering {scene} ({cfg.views} views, Blender) ...", flush=True)
         command("synth.scene", f"out={scene}", f"views={cfg.views}", "width=480", "height=640",
                 f"spp={cfg.spp}", f"scan={scan}", f"side={side}", f"seed={seed}", "sheet=a4")
-    if "pred" in cfg.inputs and not (scene / "pred" / "predict.json").is_file():
-        command("train.predict", f"scene={scene}")
+    if "pred" in cfg.inputs:
+        predictions(cfg, scene)
     return scene
+
+
+def predictions(cfg: BenchConfig, scene: Path) -> None:
+    """``scene/pred`` from ``cfg.ckpt`` (the shipped checkpoint when None): made when missing;
+    ValueError when they are another checkpoint's (their runs would be too)."""
+    want = Path(cfg.ckpt) if cfg.ckpt else SHIPPED_PREDICTOR
+    done = scene / "pred" / "predict.json"
+    if not done.is_file():
+        command("train.predict", f"scene={scene}", f"ckpt={want}")
+        return
+    got = json.loads(done.read_text()).get("ckpt")
+    if got is None or Path(got).resolve() != want.resolve():
+        raise ValueError(f"{scene}/pred: predicted with {got}, not {want}: give another out=")
 
 
 def run_variant(scene: Path, cameras: str, inputs: str, runs: Path, fresh: bool) -> Path:
@@ -216,7 +233,8 @@ def main(argv=None) -> int:
     with cli_errors():
         cfg = from_cli(BenchConfig, sys.argv[1:] if argv is None else argv, USAGE)
     out = Path(cfg.out)
-    rows = refuse(json.loads((out / "records.json").read_text())) if cfg.from_records else records(cfg)
+    with cli_errors(RuntimeError):
+        rows = refuse(json.loads((out / "records.json").read_text())) if cfg.from_records else records(cfg)
     out.mkdir(parents=True, exist_ok=True)
     (out / "records.json").write_text(json.dumps(rows, indent=1))
     print_tables(rows)
