@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from benchmarks import measurements as bm
+import benchmarks.measurements as bm
 from foot.resources import SHIPPED_PREDICTOR
 
 
