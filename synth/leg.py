@@ -65,8 +65,7 @@ def cap_frame(world_verts: np.ndarray, rest_verts: np.ndarray, toc: np.ndarray):
     n = _kabsch(q, p) @ np.array([0.0, 0.0, 1.0])
     top = p.mean(0)
     start = -float(((p - top) @ n).max()) - INSET_M
-    height = (world_verts - top) @ n
-    band = world_verts[(height <= -SECTION_BAND_M[0]) & (height >= -SECTION_BAND_M[1])]
+    band = world_verts[section_band((world_verts - top) @ n)]
     if len(band) < 16:
         band = p  # a scan cut without a section below the cap: the cap alone
     flat = (band - top) - np.outer((band - top) @ n, n)
@@ -80,6 +79,17 @@ def cap_frame(world_verts: np.ndarray, rest_verts: np.ndarray, toc: np.ndarray):
     return top + mid, axes, radii, start, ids, section_profile(xy, radii)
 
 
+def section_band(height: np.ndarray) -> np.ndarray:
+    """Indices of the vertices whose ``height`` (N,) metres along the shin axis, from the cap,
+    lies in :data:`SECTION_BAND_M` below it: the ankle's section the leg starts from."""
+    return np.flatnonzero((height <= -SECTION_BAND_M[0]) & (height >= -SECTION_BAND_M[1]))
+
+
+def angle_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a - b| radians wrapped into [0, pi] (broadcast)."""
+    return np.abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+
+
 def section_profile(xy: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(SEGMENTS,) how far the section ``xy`` (N, 2) metres reaches out at each of the tube's
     ring angles, as a multiple of the ellipse ``radii`` there (1 = on the ellipse; smoothed,
@@ -87,7 +97,7 @@ def section_profile(xy: np.ndarray, radii: np.ndarray) -> np.ndarray:
     t = np.arctan2(xy[:, 1] / radii[1], xy[:, 0] / radii[0])
     reach = np.hypot(xy[:, 0] / radii[0], xy[:, 1] / radii[1])
     ang = 2 * np.pi * np.arange(SEGMENTS) / SEGMENTS
-    gap = np.abs((t[None, :] - ang[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    gap = angle_gap(t[None, :], ang[:, None])
     out = np.ones(SEGMENTS)
     for j in range(SEGMENTS):
         near = reach[gap[j] <= 1.5 * np.pi / SEGMENTS]
@@ -112,26 +122,27 @@ def cap_uv(world_verts: np.ndarray, faces: np.ndarray, uv: np.ndarray, face_uv: 
     v = np.asarray(world_verts, float) - np.asarray(centre, float)
     axes = np.asarray(axes, float)
     height = v @ axes[2]
-    band = np.flatnonzero((height <= -SECTION_BAND_M[0]) & (height >= -SECTION_BAND_M[1]))
+    band = section_band(height)
     if len(band) < 3:
         band = np.argsort(np.abs(height))[:64]
     vert_uv = np.zeros((len(v), 2))
     vert_uv[np.asarray(faces).ravel()] = np.asarray(uv, float)[np.asarray(face_uv).ravel()]
     ang = np.arctan2(v[band] @ axes[1], v[band] @ axes[0])
     mid = 2 * np.pi * (np.arange(SEGMENTS) + 0.5) / SEGMENTS
-    gap = np.abs((ang[None, :] - mid[:, None] + np.pi) % (2 * np.pi) - np.pi)
-    return vert_uv[band[np.argmin(gap, axis=1)]]
+    return vert_uv[band[np.argmin(angle_gap(ang[None, :], mid[:, None]), axis=1)]]
 
 
-def strip_uv(leg: dict, n_faces: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(uv (SEGMENTS, 2), face_uv (n_faces, 3))`` of a :func:`tube` of ``n_faces`` faces: every
-    corner of a face takes its strip's ``leg["uv"]`` (None when the spec has none)."""
+def strip_uv(leg: dict, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(uv (SEGMENTS, 2), face_uv (F, 3))`` of a :func:`tube`'s ``faces`` (F, 3): every corner
+    of a face takes its strip's ``leg["uv"]`` (None when the spec has none). A face's strip is
+    the ring angle of its first vertex (the tube's vertices are ring-major, then angle)."""
     if not leg.get("uv"):
         return None
-    strip = np.concatenate([np.tile(np.arange(SEGMENTS), 2 * (RINGS - 1)), np.arange(SEGMENTS)])
-    if len(strip) != n_faces:
-        raise ValueError(f"leg: {n_faces} faces, expected a tube of {len(strip)}")
-    return np.asarray(leg["uv"], float), np.repeat(strip[:, None], 3, axis=1)
+    faces = np.asarray(faces)
+    want = SEGMENTS * (2 * (RINGS - 1) + 1)
+    if len(faces) != want:
+        raise ValueError(f"leg: {len(faces)} faces, expected a tube of {want}")
+    return np.asarray(leg["uv"], float), np.repeat(faces[:, :1] % SEGMENTS, 3, axis=1)
 
 
 def sample_leg(rng, world_verts, rest_verts, toc, length, trouser_prob: float,

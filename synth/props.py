@@ -76,7 +76,7 @@ def add_leg(leg: dict | None, skin) -> list:
     bpy = B.require_bpy()
     out = []
     for name, (v, f) in leg_meshes(leg).items():
-        uv = strip_uv(leg, len(f)) if name == "leg" else None
+        uv = strip_uv(leg, f) if name == "leg" else None
         ob = B.new_mesh_object(name, v, f, *(uv or (None, None)))
         ob.pass_index = 0
         if name == "leg":
