@@ -262,6 +262,12 @@ class PoseConfig:
     than this either way round (IoU) is left out: its mask or its sheet is wrong (predicted
     masks of posed views fit at 0.6-0.85; photos_unseen s7001's view 0007 from behind, 180 deg
     off, at 0.16)."""
+    foot_length_m: tuple[float, float] = (0.10, 0.40)
+    """Cameras from a board or sheet are refused when the mean FIND foot fitted to the TOC
+    tracks triangulated with them is shorter or longer than this (metres; children's EU 16 to
+    beyond EU 52 is about 0.10-0.34): the board was found wrong in too many photos
+    (photos_unseen s7006, a Letter sheet on a pale floor, had given a foot 2.3 m long and a
+    mesh 97 mm from the truth, with no warning)."""
     side_min_prob: float = 0.7
     """A source of the side (reconstruct.poses.side: first the TOC maps' orientation, the share of
     foot pixels of all photos voting left, then the predictor's footedness head, the

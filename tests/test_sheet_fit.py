@@ -153,3 +153,20 @@ def test_heel_and_toe_from_the_way_toc_x_grows_when_the_heel_is_hidden():
 
 def rng_noise(h, w):
     return np.random.default_rng(0).uniform(-1, 1, (h, w))
+
+
+def test_cameras_that_make_no_foot_size_are_refused():
+    """The board's metric frame gives the foot its size: a mean-foot scale that puts it at
+    metres (photos_unseen s7006's wrong sheets: 0.115) is a PoseError naming the length."""
+    from foot.model.numpy_model import default_model
+    from reconstruct.config import PoseConfig
+    from reconstruct.poses.reference import check_foot_length
+    from reconstruct.poses.toc_poses import PoseError
+
+    model, bounds = default_model(), PoseConfig().foot_length_m
+    assert 0.25 < check_foot_length(model, 1.0, bounds, "a4", []) < 0.29
+    assert check_foot_length(model, 0.97, bounds, "a4", []) > check_foot_length(model, 1.0, bounds, "a4", [])
+    with pytest.raises(PoseError, match=r"foot 2\d\d\d mm long.*letter was found wrong.*'0001'"):
+        check_foot_length(model, 0.115, bounds, "letter", ["0001"])
+    with pytest.raises(PoseError, match="pose.foot_length_m"):
+        check_foot_length(model, 3.0, bounds, "a4", [])

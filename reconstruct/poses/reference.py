@@ -146,6 +146,22 @@ def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: d
                    "board_corners": fit.corners, "board_rms_mm": fit.rms_mm}
 
 
+def check_foot_length(model, scale: float, bounds: tuple[float, float], board_name: str,
+                      unposed: list[str]) -> float:
+    """The foot's length (metres) in a board's metric frame: the mean FIND foot's length over
+    ``scale``, the similarity's scale from those cameras' TOC tracks onto it. Outside
+    ``bounds`` (``pose.foot_length_m``) it raises PoseError: no foot is that size, so the
+    cameras are wrong."""
+    verts, _ = model.surface()
+    length = float(np.ptp(verts[:, 0])) / scale
+    lo, hi = bounds
+    if not lo <= length <= hi:
+        raise PoseError(f"the cameras posed from the {board_name} make the foot {length * 1000:.0f} mm long, "
+                        f"which no foot is ({lo * 1000:.0f}-{hi * 1000:.0f} mm, pose.foot_length_m): the "
+                        f"{board_name} was found wrong in too many photos (left out already: {sorted(unposed)})")
+    return length
+
+
 def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], board_name: str,
                    focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
     """Cameras from the board (or sheet) alone (:func:`reconstruct.poses.scale.board_cameras`:
@@ -179,6 +195,7 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
             posed_cams = [c for c in posed_cams if c.name not in astray]
     side, s, R, t, rms, evidence = foot_similarity(posed_cams, views, model, cfg, rng,
                                                    max_reproj_px=cfg.heading_reproj_px, on_floor=True)
+    length = check_foot_length(model, s, cfg.foot_length_m, board_name, unposed)
     Rz, shift = heading_only(s, R, t)
     cams = [_moved(c, 1.0, Rz, shift) for c in posed_cams]
     frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
@@ -186,6 +203,6 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
              "silhouettes_judged": bool(turns) and judged,
              "silhouette_iou": {n: round(r["iou_turned" if r["turned"] else "iou"], 3) for n, r in turns.items()},
              "scale_source": f"board {board_name}",
-             "pose_source": f"board {board_name}", "mean_foot_scale": s,
+             "pose_source": f"board {board_name}", "mean_foot_scale": s, "mean_foot_length_m": length,
              "board_seen": {v.name: _seen(d) for v, d in zip(views, detections)}}
     return cams, unposed, posed.rms_px, frame
