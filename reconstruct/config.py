@@ -209,6 +209,26 @@ class OptimConfig:
 
 
 @dataclass(frozen=True)
+class AgreeConfig:
+    """Which cameras posed from a plain sheet agree (:mod:`reconstruct.poses.consensus`): each
+    pair sharing TOC matches triangulates them from those two cameras alone."""
+
+    min_shared: int = 30
+    """Matches a pair must share to vote."""
+    margin_m: float = 0.15
+    """The foot stands on the sheet: its points lie over the sheet's rectangle grown by this
+    (metres) and at most a fifth of it below the floor ..."""
+    top_m: float = 0.3
+    """... and at most this high above the floor (metres; the template's cut is about 0.14)."""
+    agree_share: float = 0.5
+    """A pair agrees when at least this share of its points lies in that box (right pairs of
+    photos_unseen s7007 and s7008: all of them; wrong ones of s7006: none) ..."""
+    max_px: float = 20.0
+    """... and their median reprojection error (the worse of the two photos) is at most this
+    (pixels; right pairs there: 1-11)."""
+
+
+@dataclass(frozen=True)
 class PoseConfig:
     """Camera poses from TOC matches (reconstruct.poses), for photos without calibration."""
 
@@ -268,6 +288,9 @@ class PoseConfig:
     beyond EU 52 is about 0.10-0.34): the board was found wrong in too many photos
     (photos_unseen s7006, a Letter sheet on a pale floor, had given a foot 2.3 m long and a
     mesh 97 mm from the truth, with no warning)."""
+    agree: AgreeConfig = field(default_factory=AgreeConfig)
+    """Cameras from a plain sheet are kept when the pairs they form that agree outnumber those
+    that do not (after the half-turn check); the others are left out."""
     side_min_prob: float = 0.7
     """A source of the side (reconstruct.poses.side: first the TOC maps' orientation, the share of
     foot pixels of all photos voting left, then the predictor's footedness head, the

@@ -19,6 +19,7 @@ from foot.io.photo import read_photo, to_uint8
 from reconstruct.config import PoseConfig
 from reconstruct.poses.scale import BoardError, board_cameras, detect_markers, fit_board
 from reconstruct.poses.sheet import find_sheet, order_by_foot
+from reconstruct.poses.consensus import camera_votes
 from reconstruct.poses.flip import check_turns
 from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
 from reconstruct.poses.toc_poses import PoseError, _moved, foot_similarity
@@ -162,12 +163,36 @@ def check_foot_length(model, scale: float, bounds: tuple[float, float], board_na
     return length
 
 
+def checked_sheet_cameras(cameras: list[Camera], views: list[View], sheet: Sheet, cfg: PoseConfig,
+                          rng: np.random.Generator):
+    """A plain sheet's cameras after the half-turn check (:func:`reconstruct.poses.flip.check_turns`;
+    those whose mask fits the others' hull neither way left out) and less those the others
+    disagree with (:func:`reconstruct.poses.consensus.camera_votes`; one no pair voted on stays
+    when its mask fits the others' hull by ``cfg.min_silhouette_iou``). Returns (cameras,
+    turns, judged, votes); fewer than ``cfg.min_views`` that agree is a PoseError."""
+    by_name = {v.name: v for v in views}
+    cams, turns, judged = check_turns(cameras, [by_name[c.name].mask for c in cameras],
+                                      sheet.sheet_m, cfg.flip_margin, cfg.min_hull_iou)
+    astray = {n for n, r in turns.items() if max(r["iou"], r["iou_turned"]) < cfg.min_silhouette_iou}
+    if judged and len(cams) - len(astray) >= cfg.min_views:
+        cams = [c for c in cams if c.name not in astray]
+    votes = camera_votes(cams, views, sheet.sheet_m, cfg.agree, cfg.match, rng)
+    for name, v in votes.items():
+        if v["kept"] is None:  # no pair voted: kept when its mask fits the others' hull
+            v["kept"] = name in turns and max(turns[name]["iou"], turns[name]["iou_turned"]) >= cfg.min_silhouette_iou
+    agreeing = [c for c in cams if votes[c.name]["kept"]]
+    if len(agreeing) < cfg.min_views:
+        raise PoseError(f"only {len(agreeing)} of the {len(cams)} cameras posed from the {sheet.name} sheet "
+                        f"agree on where the foot stands ({[c.name for c in agreeing]}); need {cfg.min_views}")
+    return agreeing, turns, judged, votes
+
+
 def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], board_name: str,
                    focal: list[float], model, cfg: PoseConfig, rng: np.random.Generator):
     """Cameras from the board (or sheet) alone (:func:`reconstruct.poses.scale.board_cameras`:
     metric, sheet at Z = 0; a plain sheet's cameras checked for a half turn against the foot's
-    silhouettes, :func:`reconstruct.poses.flip.check_turns`, and left out when their mask
-    fits the others' hull neither way), turned about Z and shifted in
+    silhouettes and left out when their mask fits the others' hull neither way or the other
+    cameras disagree with them, :func:`checked_sheet_cameras`), turned about Z and shifted in
     the floor plane to the foot's heading and origin (from the TOC tracks triangulated with
     them). Returns (cameras, unposed names, RMS px, frame)."""
     target = REFERENCES[board_name]
@@ -184,15 +209,10 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    posed_cams, turns, unposed, judged = posed.cameras, {}, list(posed.unposed), False
+    posed_cams, turns, judged, votes = posed.cameras, {}, False, {}
     if isinstance(target, Sheet):  # a rectangle fits either way round: the silhouettes tell
-        by_name = {v.name: v for v in views}
-        posed_cams, turns, judged = check_turns(posed_cams, [by_name[c.name].mask for c in posed_cams],
-                                                target.sheet_m, cfg.flip_margin, cfg.min_hull_iou)
-        astray = {n for n, r in turns.items() if max(r["iou"], r["iou_turned"]) < cfg.min_silhouette_iou}
-        if judged and len(posed_cams) - len(astray) >= cfg.min_views:
-            unposed += sorted(astray)
-            posed_cams = [c for c in posed_cams if c.name not in astray]
+        posed_cams, turns, judged, votes = checked_sheet_cameras(posed_cams, views, target, cfg, rng)
+    unposed = list(posed.unposed) + sorted({c.name for c in posed.cameras} - {c.name for c in posed_cams})
     side, s, R, t, rms, evidence = foot_similarity(posed_cams, views, model, cfg, rng,
                                                    max_reproj_px=cfg.heading_reproj_px, on_floor=True)
     length = check_foot_length(model, s, cfg.foot_length_m, board_name, unposed)
@@ -200,6 +220,7 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     cams = [_moved(c, 1.0, Rz, shift) for c in posed_cams]
     frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
              "turned_by_silhouettes": sorted(n for n, r in turns.items() if r["turned"]),
+             "camera_votes": votes,
              "silhouettes_judged": bool(turns) and judged,
              "silhouette_iou": {n: round(r["iou_turned" if r["turned"] else "iou"], 3) for n, r in turns.items()},
              "scale_source": f"board {board_name}",
