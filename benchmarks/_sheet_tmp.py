@@ -8,7 +8,7 @@ tiles = []
 for p in sorted((run/'rgb').glob('*')):
     rgb = np.asarray(Image.open(p).convert('RGB'))
     f = run/'pred'/(p.stem+'.exr')
-    if not f.exists(): f = next(run.glob('unregistered/**/'+p.stem+'.exr'))
+
     pr = read_maps(f)
     foot = pr['mask'].squeeze() > 0.5; paper = pr['paper'].squeeze() > 0.5
     s = find_sheet(rgb, foot=foot, paper=paper)
