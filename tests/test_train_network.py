@@ -21,7 +21,8 @@ def test_output_shapes_and_ranges(widths, norm, hw):
     chans = {"mask_logit": 1, "toc": 3, "toc_logvar": 3, "normal": 3, "kappa": 1}
     for k, c in chans.items():
         assert out[k].shape == (2, c) + hw and out[k].dtype == torch.float32
-    assert (out["toc"] >= 0).all() and (out["toc"] <= 1).all()
+    lo, hi = ModelConfig().toc_range
+    assert (out["toc"] >= lo).all() and (out["toc"] <= hi).all()
     torch.testing.assert_close(out["normal"].norm(dim=1), torch.ones(2, *hw))
     assert (out["kappa"] >= 0.01).all()
     assert (out["toc_logvar"] >= -16).all() and (out["toc_logvar"] <= 4).all()
@@ -150,3 +151,33 @@ def test_footedness_label_follows_mirrored_crops():
     good = side_bce(torch.full((2, 1, 4, 4), 5.0) * torch.tensor([1, -1]).view(2, 1, 1, 1), torch.tensor([1.0, 0.0]), valid)
     bad = side_bce(torch.full((2, 1, 4, 4), 5.0) * torch.tensor([1, -1]).view(2, 1, 1, 1), torch.tensor([0.0, 1.0]), valid)
     assert float(good) < 0.01 < 4.0 < float(bad)
+
+
+def test_toc_range_and_checkpoints_of_the_old_range():
+    """The TOC spans ``model.toc_range``; a checkpoint written before the key is the range
+    (0, 1) and gives the outputs it gave; retargeting its head to a wider range keeps the
+    TOC within 0.02 where it is mid-range, and leaves every other output as it was."""
+    from train.checkpoint import load_weights, model_config_of, retarget_toc
+    torch.manual_seed(0)
+    old = FootNet(ModelConfig(widths=(8, 16), toc_range=(0.0, 1.0))).eval()
+    with torch.no_grad():  # raw TOC logits spread over +-3
+        old.head.weight[1:4] *= 40.0
+    cfg = {k: v for k, v in ModelConfig(widths=(8, 16)).__dict__.items() if k != "toc_range"}
+    assert model_config_of({"model_config": cfg})["toc_range"] == (0.0, 1.0)  # written before the key
+    new = FootNet(ModelConfig(widths=(8, 16))).eval()
+    load_weights(new, retarget_toc(old.state_dict(), new.channels, (0.0, 1.0), new.cfg.toc_range))
+    x = torch.rand(2, 3, 32, 32)
+    with torch.no_grad():
+        a, b = old(x), new(x)
+    mid = (a["toc"] > 0.3) & (a["toc"] < 0.7)
+    assert mid.float().mean() > 0.2 and (a["toc"] < 0.1).any() and (a["toc"] > 0.9).any()
+    assert (a["toc"] - b["toc"])[mid].abs().max() < 0.02
+    assert ((b["toc"] - 0.5).abs() >= (a["toc"] - 0.5).abs() - 1e-6).all()  # the ends move out
+    assert all(torch.equal(a[k], b[k]) for k in a if k != "toc")
+
+
+@pytest.mark.parametrize("bad", [(0.0, 0.5), (0.6, 1.0), (1.0, 0.0)])
+def test_a_toc_range_without_the_middle_is_refused(bad):
+    from foot.config import from_dict
+    with pytest.raises(ValueError, match="model.toc_range"):
+        from_dict(ModelConfig, {"toc_range": bad})

@@ -80,8 +80,29 @@ def load_checkpoint(path, map_location: str | torch.device = "cpu") -> dict[str,
 
 def model_config_of(ckpt: dict[str, Any]) -> dict[str, Any]:
     """The checkpoint's ModelConfig dict; one written before ``side_head``, ``side_global`` or
-    ``paper_head`` existed has none of them."""
-    return {"side_head": False, "side_global": False, "paper_head": False, **ckpt["model_config"]}
+    ``paper_head`` existed has none of them, and one before ``toc_range`` the range (0, 1)."""
+    cfg = {"side_head": False, "side_global": False, "paper_head": False, "toc_range": (0.0, 1.0),
+           **ckpt["model_config"]}
+    return {**cfg, "toc_range": tuple(cfg["toc_range"])}
+
+
+def retarget_toc(state: dict[str, Any], channels: dict[str, int], old: tuple[float, float],
+                 new: tuple[float, float]) -> dict[str, Any]:
+    """``state`` with the head's TOC rows (weights and bias) scaled by the ratio of the
+    ranges' widths, old / new: the outputs ``lo + (hi - lo) sigmoid(raw)`` keep their slope
+    at the middle of the range (and their value there when both ranges are centred alike)."""
+    start = 0
+    for name, n in channels.items():
+        if name == "toc":
+            break
+        start += n
+    ratio = (old[1] - old[0]) / (new[1] - new[0])
+    state = dict(state)
+    for key in ("head.weight", "head.bias"):
+        w = state[key].clone()
+        w[start:start + channels["toc"]] *= ratio
+        state[key] = w
+    return state
 
 
 def load_weights(model: FootNet, state: dict[str, Any], grow_head: bool = False) -> None:

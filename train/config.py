@@ -36,6 +36,13 @@ class ModelConfig:
         saw it, ``synth`` since 2026-12-18): the photos command finds the sheet's sides from it
         where a pale floor is as bright and plain as the paper. Checkpoints written before
         this key existed have none and grow it with ``init=``.
+    toc_range: the TOC head's outputs span ``lo + (hi - lo) * sigmoid(raw)``. With (0, 1),
+        the labels' own range (every checkpoint before 2026-12-24), the sigmoid's slope where
+        the labels are extreme (heel, toes, sole, the cut) is a third of the middle's or less,
+        and photo_v7's TOC was squeezed toward the middle on the scans it trained on too (mean
+        error +0.04 to +0.08 in the lowest fifth of each axis, -0.04 to -0.08 in the top
+        fifth). A wider range keeps [0, 1] on the steeper part. ``init=`` from a checkpoint of
+        another range scales the TOC rows of the head to keep the mid-range slope.
     """
     widths: tuple[int, ...] = (16, 24, 48, 96, 160)
     blocks: int = 1
@@ -46,6 +53,12 @@ class ModelConfig:
     side_head: bool = True
     side_global: bool = True
     paper_head: bool = True
+    toc_range: tuple[float, float] = (-0.25, 1.25)
+
+    def validate(self) -> None:
+        lo, hi = self.toc_range
+        if not lo < 0.5 < hi:
+            raise ValueError(f"model.toc_range must hold 0.5 strictly inside, got {self.toc_range}")
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from foot.io.atomic import write_json_atomic
 from foot.model.numpy_model import default_model
-from train.checkpoint import load_checkpoint, load_weights, model_config_of, save_checkpoint
+from train.checkpoint import load_checkpoint, load_weights, model_config_of, retarget_toc, save_checkpoint
 from foot.config import from_dict, to_dict
 from train.config import TrainConfig
 from train.data import StreamSpec, TrainStream
@@ -140,14 +140,20 @@ class Run:
 
     def start_from(self, path: Path) -> None:
         """Load the weights of checkpoint ``path`` (fine-tuning); a different network config
-        is an error, except footedness and paper parts that ``path`` lacks (they start fresh)."""
+        is an error, except footedness and paper parts that ``path`` lacks (they start fresh)
+        and the TOC range (:func:`train.checkpoint.retarget_toc`)."""
         ck = load_checkpoint(path, map_location=self.d.device)
         theirs, ours = model_config_of(ck), to_dict(self.cfg.model)
+        ours["toc_range"] = tuple(ours["toc_range"])
         grown = {k: theirs[k] or ours[k] for k in ("side_head", "side_global", "paper_head")}
         grow = grown != {k: theirs[k] for k in grown}
-        if {**theirs, **grown} != ours:
+        if {**theirs, **grown, "toc_range": ours["toc_range"]} != ours:
             raise ValueError(f"init={path} was trained with model {theirs}, the config asks for {ours}")
         load_weights(self.model, ck["model"], grow_head=grow)
+        if theirs["toc_range"] != ours["toc_range"]:
+            state = retarget_toc(self.model.state_dict(), self.model.channels, theirs["toc_range"],
+                                 ours["toc_range"])
+            self.model.load_state_dict(state)
 
     def payload(self, streams: dict, skipped: int) -> dict[str, Any]:
         return {"model": self.model.state_dict(), "model_config": to_dict(self.cfg.model),

@@ -134,7 +134,7 @@ class FootNet(nn.Module):
         side = {k: parts[k] for k in ("side_logit", "paper_logit") if k in parts}
         return {**side,
             "mask_logit": parts["mask_logit"],
-            "toc": torch.sigmoid(parts["toc"]),
+            "toc": self.cfg.toc_range[0] + (self.cfg.toc_range[1] - self.cfg.toc_range[0]) * torch.sigmoid(parts["toc"]),
             "toc_logvar": parts["toc_logvar"].clamp(self.cfg.logvar_min, self.cfg.logvar_max),
             "normal": unit(parts["normal"], dim=1),
             "kappa": F.elu(parts["kappa"]) + 1.0 + self.cfg.kappa_min,
