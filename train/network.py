@@ -2,7 +2,8 @@
 
 Input: display-sRGB images (B, 3, H, W) in [0, 1], H and W multiples of ``2^len(widths)``.
 Outputs (all (B, C, H, W), float32 under autocast too):
-``mask_logit`` (1), ``toc`` (3) mean in [0, 1] (sigmoid), ``toc_logvar`` (3) per-axis log
+``mask_logit`` (1), ``toc`` (3) mean in ``ModelConfig.toc_range`` (a sigmoid scaled to it;
+the labels lie in [0, 1] and predict clamps to it), ``toc_logvar`` (3) per-axis log
 sigma^2 in TOC units, ``normal`` (3) unit vectors in the OpenCV camera frame, ``kappa`` (1)
 the angular-vMF concentration (Bae et al. 2021: elu + 1 + kappa_min) and, with
 ``ModelConfig.side_head``, ``side_logit`` (1) the per-pixel logit that the foot is a left
