@@ -42,7 +42,11 @@ class ModelConfig:
         and photo_v7's TOC was squeezed toward the middle on the scans it trained on too (mean
         error +0.04 to +0.08 in the lowest fifth of each axis, -0.04 to -0.08 in the top
         fifth). A wider range keeps [0, 1] on the steeper part. ``init=`` from a checkpoint of
-        another range scales the TOC rows of the head to keep the mid-range slope.
+        another range scales the TOC rows of the head to keep the mid-range slope. Measured
+        (photo_v10: photo_v9 and 8,000 steps with (-0.25, 1.25)): the squeeze barely moved
+        (top fifth of z on the held-out scans -0.101 against -0.113, the others within
+        0.01), so the sigmoid's ends are not its cause; held-out TOC median 0.081 against
+        0.083 through predict's path, within what 8,000 more steps give.
     """
     widths: tuple[int, ...] = (16, 24, 48, 96, 160)
     blocks: int = 1
