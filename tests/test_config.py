@@ -192,7 +192,7 @@ def test_cli_args_are_the_keys_named_then_what_differs_and_read_back():
 
 def test_a_nested_group_keeps_the_defaults_of_its_field():
     """A group given in part keeps its field's default values, not its class's."""
-    from reconstruct.config import PoseConfig
+    from reconstruct.poses.config import PoseConfig
 
     match = from_dict(PoseConfig, {"match": {"erode": 2}}).match
     assert (match.erode, match.n_samples, match.visibility_cos) == (2, 1500, -1.0)

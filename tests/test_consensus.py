@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from foot.geometry.camera import Camera
-from reconstruct.config import AgreeConfig, PoseConfig
+from reconstruct.poses.config import AgreeConfig, PoseConfig
 from reconstruct.poses.consensus import camera_votes, in_box
 from tests.helpers.synthetic import label_views, ring_cameras
 

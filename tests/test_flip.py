@@ -55,7 +55,7 @@ def test_the_hull_lies_on_the_foot_and_scores_its_own_views(foot_model):
 def test_a_mask_that_is_no_foot_fits_neither_way(foot_model):
     """A view whose mask is elsewhere (a mask up the shin, a misread photo) fits the others'
     hull below ``pose.min_silhouette_iou`` both ways round, so the poses command leaves it out."""
-    from reconstruct.config import PoseConfig
+    from reconstruct.poses.config import PoseConfig
     cams, masks = _scene(foot_model, n=8)
     wrong = list(masks)
     wrong[3] = np.roll(masks[3], masks[3].shape[0] // 3, axis=0)  # the foot's outline a third of the frame lower

@@ -231,7 +231,7 @@ def test_the_cycle_rule_sees_function_level_and_relative_imports(tmp_path):
     assert _cycles({"a.x": {"a.y"}, "a.y": set()}) == []
     modules = _project_modules()
     edges = _import_edges(REPO / "reconstruct" / "poses" / "sheet.py", modules)
-    assert "reconstruct.config" in edges and "reconstruct.poses.sheet_outline" in edges
+    assert "reconstruct.poses.config" in edges and "reconstruct.poses.sheet_outline" in edges
 
 
 def test_every_project_import_resolves():

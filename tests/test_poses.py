@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from reconstruct.config import PoseConfig
+from reconstruct.poses.config import PoseConfig
 from reconstruct.poses.command import PoseError, PosesArgs, recover_poses, run_poses
 from reconstruct.similarity import umeyama
 from tests.helpers.synthetic import ellipsoid, label_views, ring_cameras, write_scene

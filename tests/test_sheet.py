@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from foot.geometry.camera import Camera
-from reconstruct.config import SheetConfig
+from reconstruct.poses.config import SheetConfig
 from reconstruct.poses.sheet import _signed_area, detect_sheet, find_sheet, order_by_foot, paper_score
 from reconstruct.poses.sheet_outline import bright, sheet_regions
 from tests.helpers.synthetic import ring_cameras

@@ -159,7 +159,7 @@ def test_cameras_that_make_no_foot_size_are_refused():
     """The board's metric frame gives the foot its size: a mean-foot scale that puts it at
     metres (photos_unseen s7006's wrong sheets: 0.115) is a PoseError naming the length."""
     from foot.model.numpy_model import default_model
-    from reconstruct.config import PoseConfig
+    from reconstruct.poses.config import PoseConfig
     from reconstruct.poses.reference import check_foot_length
     from reconstruct.poses.toc_poses import PoseError
 

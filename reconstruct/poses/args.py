@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from foot.board import REFERENCES
 
-from reconstruct.config import PoseConfig
+from reconstruct.poses.config import PoseConfig
 
 
 @dataclass(frozen=True)
@@ -21,7 +21,7 @@ class PosesArgs:
     board then only fixes scale and floor), board (the board's markers or the sheet's
     sides alone: works with coarse predictions), auto = toc, and with
     a board in view the board's cameras when the TOC ones fail or disagree with it
-    (``pose.board_max_rms_mm``); pose: :class:`reconstruct.config.PoseConfig`."""
+    (``pose.board_max_rms_mm``); pose: :class:`reconstruct.poses.config.PoseConfig`."""
     scene: str | None = None
     inputs: str = "pred"
     focal_px: float | None = None

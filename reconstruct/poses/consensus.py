@@ -12,7 +12,7 @@ camera, under the floor or far away. So each pair of cameras that shares at leas
 - it agrees when at least ``agree_share`` of its points lie in the box over the sheet (the
   sheet's rectangle grown by ``margin_m``, from ``margin_m / 5`` below the floor to ``top_m``
   above) and their median reprojection error (the worse photo's) is at most ``max_px``
-  (:class:`reconstruct.config.AgreeConfig`);
+  (:class:`reconstruct.poses.config.AgreeConfig`);
 - it disagrees otherwise;
 
 and a camera is kept when its agreeing pairs outnumber its disagreeing ones, left out when
@@ -33,7 +33,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from foot.geometry.camera import Camera
-from reconstruct.config import AgreeConfig, MatchConfig
+from reconstruct.config import MatchConfig
+from reconstruct.poses.config import AgreeConfig
 from reconstruct.matching import Tracks, match_views
 from reconstruct.triangulate import reprojection_errors, triangulate
 from reconstruct.views import View

@@ -16,7 +16,7 @@ from foot.board import REFERENCES, Sheet
 from foot.geometry.camera import Camera
 from foot.io.photo import read_photo, to_uint8
 
-from reconstruct.config import PoseConfig
+from reconstruct.poses.config import PoseConfig
 from reconstruct.poses.scale import BoardError, board_cameras, detect_markers, fit_board
 from reconstruct.poses.sheet import find_sheet, order_by_foot
 from reconstruct.poses.consensus import camera_votes

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from reconstruct.config import SheetConfig
+from reconstruct.poses.config import SheetConfig
 from reconstruct.matching import sample_bilinear
 from reconstruct.poses.sheet_outline import (bright, brighter, fit_line, meet, opened, paper_sides, pixel_centres,
                                              sheet_regions)

@@ -25,7 +25,7 @@ from scipy.sparse import lil_matrix
 from foot.board import Sheet
 from foot.geometry.camera import Camera, intrinsics
 
-from reconstruct.config import PoseConfig
+from reconstruct.poses.config import PoseConfig
 from reconstruct.poses.scale import BoardCameras, BoardError, _by_size
 from reconstruct.poses.sheet import SheetSighting
 
@@ -72,7 +72,7 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     fitted line (median) is dropped; ``max_std_mm``: a view whose camera centre the fit
     leaves more uncertain than this (one sigma, from the residuals and the Jacobian: three
     sides seen nearly head-on pin a camera down poorly) is left out; ``cue_margin``: see
-    :attr:`reconstruct.config.PoseConfig.sheet_cue_margin`.
+    :attr:`reconstruct.poses.config.PoseConfig.sheet_cue_margin`.
 
     Raises:
         BoardError: fewer than two views show three sides that fit one geometry.

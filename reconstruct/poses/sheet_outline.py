@@ -8,7 +8,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from reconstruct.config import SheetConfig
+from reconstruct.poses.config import SheetConfig
 
 
 def bright(score: np.ndarray) -> np.ndarray:

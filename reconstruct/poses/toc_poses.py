@@ -27,7 +27,7 @@ from foot.geometry.camera import Camera, intrinsics
 from foot.console import silenced
 from foot.geometry.toc import TocDecoder
 
-from reconstruct.config import PoseConfig
+from reconstruct.poses.config import PoseConfig
 from reconstruct.matching import Tracks, match_views
 from reconstruct.poses.side import decide_side
 from reconstruct.similarity import robust_similarity
