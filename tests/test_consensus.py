@@ -64,3 +64,11 @@ def test_an_impossible_agreement_outvotes_every_camera(foot_model, field, value)
     votes = camera_votes([v.camera for v in views], views, A4, AgreeConfig(**{field: value}),
                          PoseConfig().match, np.random.default_rng(0))
     assert not any(v["kept"] for v in votes.values())
+
+
+def test_a_camera_no_pair_voted_on_stays_only_where_the_silhouettes_can_judge():
+    from reconstruct.poses.reference import unvoted_kept
+    fits, misfits = {"iou": 0.65, "iou_turned": 0.3}, {"iou": 0.2, "iou_turned": 0.35}
+    assert unvoted_kept(fits, True, 0.4) and unvoted_kept({"iou": 0.1, "iou_turned": 0.45}, True, 0.4)
+    assert not unvoted_kept(fits, False, 0.4)  # the hull fits the masks too poorly to judge by
+    assert not unvoted_kept(misfits, True, 0.4) and not unvoted_kept(None, True, 0.4)

@@ -163,12 +163,21 @@ def check_foot_length(model, scale: float, bounds: tuple[float, float], board_na
     return length
 
 
+def unvoted_kept(turn: dict | None, judged: bool, min_iou: float) -> bool:
+    """Whether a sheet camera that no pair of cameras voted on stays: only when the
+    silhouettes could judge (``judged``: the masks fit the hull well enough) and its mask fits
+    the others' hull by ``min_iou`` either way round (``turn``: its ``check_turns`` report).
+    photos_unseen s7016: a camera a quarter turn off that no pair voted on had fitted at 0.45
+    where the silhouettes could not judge; s7008: a right one fitted at 0.65 where they could."""
+    return bool(judged and turn is not None and max(turn["iou"], turn["iou_turned"]) >= min_iou)
+
+
 def checked_sheet_cameras(cameras: list[Camera], views: list[View], sheet: Sheet, cfg: PoseConfig,
                           rng: np.random.Generator):
     """A plain sheet's cameras after the half-turn check (:func:`reconstruct.poses.flip.check_turns`;
     those whose mask fits the others' hull neither way left out) and less those the others
-    disagree with (:func:`reconstruct.poses.consensus.camera_votes`; one no pair voted on stays
-    when its mask fits the others' hull by ``cfg.min_silhouette_iou``). Returns (cameras,
+    disagree with (:func:`reconstruct.poses.consensus.camera_votes`; one no pair voted on:
+    :func:`unvoted_kept`). Returns (cameras,
     turns, judged, votes); fewer than ``cfg.min_views`` that agree is a PoseError."""
     by_name = {v.name: v for v in views}
     cams, turns, judged = check_turns(cameras, [by_name[c.name].mask for c in cameras],
@@ -178,8 +187,8 @@ def checked_sheet_cameras(cameras: list[Camera], views: list[View], sheet: Sheet
         cams = [c for c in cams if c.name not in astray]
     votes = camera_votes(cams, views, sheet.sheet_m, cfg.agree, cfg.match, rng)
     for name, v in votes.items():
-        if v["kept"] is None:  # no pair voted: kept when its mask fits the others' hull
-            v["kept"] = name in turns and max(turns[name]["iou"], turns[name]["iou_turned"]) >= cfg.min_silhouette_iou
+        if v["kept"] is None:
+            v["kept"] = unvoted_kept(turns.get(name), judged, cfg.min_silhouette_iou)
     agreeing = [c for c in cams if votes[c.name]["kept"]]
     if len(agreeing) < cfg.min_views:
         raise PoseError(f"only {len(agreeing)} of the {len(cams)} cameras posed from the {sheet.name} sheet "
