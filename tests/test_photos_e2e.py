@@ -54,4 +54,7 @@ def test_quarter_turned_photos_give_the_same_length(a4_scene, tmp_path):
         # sightings of the sheet that the upright predictor had posed)
         assert summary["side"] == "right" and len(summary["registered"]) >= 8, summary
         lengths[kind] = summary["length_mm"]
-    assert abs(lengths["mixed"] / lengths["uniform"] - 1) < 0.01, lengths
+    # what this guards against gave 242 against 268 mm (10 %); two runs of the same photos
+    # that differ only in the pose step's random draws now scatter by several mm (README,
+    # photos_unseen s7008: +10.0 and +1.8 mm with the same cameras), so 3 % (about 8 mm)
+    assert abs(lengths["mixed"] / lengths["uniform"] - 1) < 0.03, lengths
