@@ -85,7 +85,7 @@ class PoseConfig:
     masks of posed views fit at 0.6-0.85; photos_unseen s7001's view 0007 from behind, 180 deg
     off, at 0.16)."""
     foot_length_m: tuple[float, float] = (0.10, 0.40)
-    """Cameras from a board or sheet are refused when the mean FIND foot fitted to the TOC
+    """Cameras from a board or sheet are refused when the FIND foot fitted to the TOC
     tracks triangulated with them is shorter or longer than this (metres; children's EU 16 to
     beyond EU 52 is about 0.10-0.34): the board was found wrong in too many photos
     (photos_unseen s7006, a Letter sheet on a pale floor, had given a foot 2.3 m long and a

@@ -149,12 +149,11 @@ def onto_board(cameras: list[Camera], views: list[View], folder: Path, photos: d
 
 def check_foot_length(model, scale: float, bounds: tuple[float, float], board_name: str,
                       unposed: list[str]) -> float:
-    """The foot's length (metres) in a board's metric frame: the mean FIND foot's length over
-    ``scale``, the similarity's scale from those cameras' TOC tracks onto it. Outside
-    ``bounds`` (``pose.foot_length_m``) it raises PoseError: no foot is that size, so the
-    cameras are wrong."""
-    verts, _ = model.surface()
-    length = float(np.ptp(verts[:, 0])) / scale
+    """The foot's length (metres) in a board's metric frame: the FIND template's length (its
+    TOC box along X, heel to toe) over ``scale``, the similarity's scale from those cameras'
+    TOC tracks onto the mean foot. Outside ``bounds`` (``pose.foot_length_m``) it raises
+    PoseError: no foot is that size, so the cameras are wrong."""
+    length = float(model.toc_hi[0] - model.toc_lo[0]) / scale
     lo, hi = bounds
     if not lo <= length <= hi:
         raise PoseError(f"the cameras posed from the {board_name} make the foot {length * 1000:.0f} mm long, "
