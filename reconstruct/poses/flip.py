@@ -139,3 +139,9 @@ def _shrunk(mask: np.ndarray, k: int) -> np.ndarray:
     """(H // k, W // k) bool: where at least half of each k x k block is mask."""
     h, w = (mask.shape[0] // k) * k, (mask.shape[1] // k) * k
     return mask[:h, :w].reshape(h // k, k, w // k, k).mean((1, 3)) >= 0.5
+
+
+def best_iou(report: dict) -> float:
+    """The IoU of one camera's :func:`check_turns` report the better way round (as posed or
+    turned): how well its mask fits the others' hull at all."""
+    return max(report["iou"], report["iou_turned"])

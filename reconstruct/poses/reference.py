@@ -20,7 +20,7 @@ from reconstruct.poses.config import PoseConfig
 from reconstruct.poses.scale import BoardError, board_cameras, detect_markers, fit_board
 from reconstruct.poses.sheet import find_sheet, order_by_foot
 from reconstruct.poses.consensus import camera_votes
-from reconstruct.poses.flip import check_turns
+from reconstruct.poses.flip import best_iou, check_turns
 from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
 from reconstruct.poses.toc_poses import PoseError, _moved, foot_similarity
 from reconstruct.views import View
@@ -168,7 +168,7 @@ def unvoted_kept(turn: dict | None, judged: bool, min_iou: float) -> bool:
     the others' hull by ``min_iou`` either way round (``turn``: its ``check_turns`` report).
     photos_unseen s7016: a camera a quarter turn off that no pair voted on had fitted at 0.45
     where the silhouettes could not judge; s7008: a right one fitted at 0.65 where they could."""
-    return bool(judged and turn is not None and max(turn["iou"], turn["iou_turned"]) >= min_iou)
+    return bool(judged and turn is not None and best_iou(turn) >= min_iou)
 
 
 def checked_sheet_cameras(cameras: list[Camera], views: list[View], sheet: Sheet, cfg: PoseConfig,
@@ -181,7 +181,7 @@ def checked_sheet_cameras(cameras: list[Camera], views: list[View], sheet: Sheet
     by_name = {v.name: v for v in views}
     cams, turns, judged = check_turns(cameras, [by_name[c.name].mask for c in cameras],
                                       sheet.sheet_m, cfg.flip_margin, cfg.min_hull_iou)
-    astray = {n for n, r in turns.items() if max(r["iou"], r["iou_turned"]) < cfg.min_silhouette_iou}
+    astray = {n for n, r in turns.items() if best_iou(r) < cfg.min_silhouette_iou}
     if judged and len(cams) - len(astray) >= cfg.min_views:
         cams = [c for c in cams if c.name not in astray]
     votes = camera_votes(cams, views, sheet.sheet_m, cfg.agree, cfg.match, rng)
