@@ -6,7 +6,7 @@ them); ``conf/reconstruct.yaml`` holds hydra's settings. Bad input ends with one
 naming the view or file.
 
 A shim: ``--help`` and the checks of the keys need only :mod:`reconstruct.config`; the work
-(:mod:`reconstruct.run`: trimesh, scipy, torch) is imported once they pass.
+(:mod:`reconstruct.run`: trimesh, scipy, FIND) is imported once they pass.
 """
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def recon_config(c: dict) -> ReconConfig:
 def task(c: dict) -> None:
     """Reconstruct the scene of a resolved config; bad input (reconstruct.views.InputError is a
     ValueError) -> one error line."""
-    from .run import model_loader, reconstruct_scene  # noqa: PLC0415  (dispatch, after the keys are checked: trimesh, scipy, torch, +2 s on --help)
+    from .run import model_loader, reconstruct_scene  # noqa: PLC0415  (dispatch, after the keys are checked: trimesh, scipy, FIND, +0.6 s on --help)
 
     with cli_errors(KeyError):
         cc = command_config(c)

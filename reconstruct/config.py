@@ -201,11 +201,6 @@ class OptimConfig:
     """Huber scale on whitened residuals (in sigmas) against outlying matches."""
     side: str = "auto"
     """'right', 'left' or 'auto' (pick the better initial fit)."""
-    threads: int = 2
-    """torch intra-op threads during the fit (restored after). Two, the machine's cores: on
-    the 2-core machine (2026-12-24) the FOCUS-O command took 5.1 s wall against 6.7 with one,
-    idle, and 8.3 against 10.1 beside two busy processes with OMP_WAIT_POLICY=PASSIVE (11.6
-    against 12.0 without), at the same CPU time; the 5x busy-wait of 2026-12-17 was not seen again."""
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Each sampled foot pixel (view v, pixel centre uv, TOC c with std sigma_c) is decoded to a
 template surface point x1 (:class:`foot.geometry.toc.TocDecoder`), deformed by FIND
-x2 = F(x1; z_s, z_p, r, s, t) (:class:`foot.model.torch_model.TorchFoot`) and projected into its
+x2 = F(x1; z_s, z_p, r, s, t) (:class:`foot.model.batched.BatchedFoot`) and projected into its
 view. The residual pi_v(x2) - uv is whitened by Sigma_px = J Sigma_c J^T + s0^2 I, with
 J = d pixel / d TOC = D pi_v(x2) . A . diag(hi - lo), A = s Rot(r) mirror place_R the linear
 part of F (the TOC box scale maps a TOC offset to a template offset, the placement and the
@@ -12,21 +12,23 @@ FIND's latent priors (:func:`foot.model.solver.prior_matrix`) regularise z_s and
 
 Stage 1 fits (r, s, t) from a similarity (Umeyama) initialisation on triangulated matches;
 stage 2 fits all parameters. The default solver is Levenberg-Marquardt with exact Jacobians
-(:mod:`foot.model.solver`); ``solver='adam'`` runs the paper's schedule on the same objective.
+(:mod:`foot.model.solver`); ``solver='adam'`` runs the paper's schedule on the same objective
+(plain Adam on the gradient 2 J^T r of the same Jacobian). All float64 numpy, but FIND's field
+(float32).
 theta = [z_s (L), z_p (L), r (3), log s (1), t (3)].
 """
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from foot.geometry.mesh import face_normals
+from foot.model.batched import BatchedFoot
 from foot.model.numpy_model import MESH_LEVEL, FootModel
-from foot.model.torch_model import TorchFoot, axis_angle_to_matrix
-from foot.model.solver import FitResult, Layout, levenberg_marquardt, prior_matrix, world_jacobian
+from foot.model.skeleton import rodrigues
+from foot.model.solver import (FitResult, Layout, levenberg_marquardt, prior_matrix, rotation_jacobian,
+                               world_jacobian)
 from foot.geometry.toc import TocDecoder
 
 from .config import OptimConfig
@@ -68,135 +70,132 @@ class Problem:
 
     def __init__(self, model: FootModel, views: list[View], corr: Correspondences,
                  side: str, cfg: OptimConfig):
-        dt = torch.float64
-        self.foot = TorchFoot(model, dt, field_dtype=torch.float32)
+        self.foot = BatchedFoot(model)
         self.layout = Layout(len(model.shape.mean))
         self.sign = model.mirror_sign(side)
         self.cfg = cfg
         cams = [v.camera for v in views]
-        vi = torch.as_tensor(corr.view)
-        self.Kc = torch.as_tensor(np.stack([c.K for c in cams]), dtype=dt)[vi]
-        self.Rc = torch.as_tensor(np.stack([c.R for c in cams]), dtype=dt)[vi]
-        self.tc = torch.as_tensor(np.stack([c.t for c in cams]), dtype=dt)[vi]
-        self.uv = torch.as_tensor(corr.uv, dtype=dt)
-        tmpl = self.foot.template_points(torch.as_tensor(corr.face, dtype=torch.long),
-                                         torch.as_tensor(corr.bary, dtype=dt))
-        self.pts = self.foot.fixed(tmpl)
-        self.var_toc = torch.as_tensor(corr.toc_std, dtype=dt) ** 2
-        self.box = torch.as_tensor(model.toc_hi - model.toc_lo, dtype=dt)
-        self.place_R = torch.as_tensor(model.place_R, dtype=dt)
+        vi = np.asarray(corr.view)
+        self.Kc = np.stack([c.K for c in cams]).astype(float)[vi]
+        self.Rc = np.stack([c.R for c in cams]).astype(float)[vi]
+        self.tc = np.stack([c.t for c in cams]).astype(float)[vi]
+        self.uv = np.asarray(corr.uv, float)
+        self.pts = self.foot.fixed(self.foot.template_points(corr.face, corr.bary))
+        self.var_toc = np.asarray(corr.toc_std, float) ** 2
+        self.box = model.toc_hi - model.toc_lo
+        self.place_R = np.asarray(model.place_R, float)
         self.n = len(corr.uv)
         self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_reg, cfg.pose_reg)
         self.L = None  # (N, 3) whitening (a, b, c) and Huber weights, refreshed by update()
-        self.h = torch.ones(self.n, dtype=dt)
-        self._last = None  # (theta, points) of the last call without autograd
+        self.h = np.ones(self.n)
+        self._last = None  # (theta, points) of the last call
 
-    def points(self, theta: torch.Tensor) -> torch.Tensor:
-        """(N, 3) deformed world points of the correspondences. The last result without
-        autograd is kept: an LM iteration asks for the same theta three times (weights,
-        residuals, the accepted step), and FIND's field is the fit's cost."""
-        if theta.requires_grad:
-            return self.pts.world(*self.layout.unpack(theta), self.sign)
-        if self._last is None or not torch.equal(self._last[0], theta):
-            self._last = (theta.clone(), self.pts.world(*self.layout.unpack(theta), self.sign))
+    def points(self, theta: np.ndarray) -> np.ndarray:
+        """(N, 3) deformed world points of the correspondences. The last result is kept: an LM
+        iteration asks for the same theta three times (weights, residuals, the accepted step),
+        and FIND's field is the fit's cost."""
+        if self._last is None or not np.array_equal(self._last[0], theta):
+            self._last = (theta.copy(), self.pts.world(*self.layout.unpack(theta), self.sign))
         return self._last[1]
 
-    def project(self, X: torch.Tensor):
+    def project(self, X: np.ndarray):
         """World points (N, 3) -> pixels (N, 2) in each correspondence's view, and Xc (N, 3)."""
-        Xc = torch.einsum("nij,nj->ni", self.Rc, X) + self.tc
-        uvw = torch.einsum("nij,nj->ni", self.Kc, Xc)
+        Xc = np.einsum("nij,nj->ni", self.Rc, X) + self.tc
+        uvw = np.einsum("nij,nj->ni", self.Kc, Xc)
         return uvw[:, :2] / uvw[:, 2:3], Xc
 
-    def raw_residuals(self, theta: torch.Tensor) -> torch.Tensor:
+    def raw_residuals(self, theta: np.ndarray) -> np.ndarray:
         """(N, 2) reprojection residuals in pixels."""
         return self.project(self.points(theta))[0] - self.uv
 
-    def update(self, theta: torch.Tensor) -> None:
+    def update(self, theta: np.ndarray) -> None:
         """Refresh Sigma_px whitening (uncertainty weighting) and Huber weights at theta."""
-        with torch.no_grad():
-            theta = theta.detach()
-            if self.cfg.uncertainty:
-                S = self._pixel_covariance(theta)
-            else:
-                S = torch.eye(2, dtype=theta.dtype).expand(self.n, 2, 2).clone()
-            a = S[:, 0, 0].sqrt()
-            b = S[:, 0, 1] / a
-            c = (S[:, 1, 1] - b * b).clamp_min(1e-18).sqrt()
-            self.L = torch.stack([a, b, c], 1)
-            e = self._whiten(self.raw_residuals(theta)).norm(dim=1)
-            d = self.cfg.robust_px
-            self.h = torch.where(e <= d, torch.ones_like(e), (d / e.clamp_min(1e-12)).sqrt())
+        S = self._pixel_covariance(theta) if self.cfg.uncertainty else np.broadcast_to(np.eye(2), (self.n, 2, 2))
+        a = np.sqrt(S[:, 0, 0])
+        b = S[:, 0, 1] / a
+        c = np.sqrt(np.maximum(S[:, 1, 1] - b * b, 1e-18))
+        self.L = np.stack([a, b, c], 1)
+        e = np.linalg.norm(self._whiten(self.raw_residuals(theta)), axis=1)
+        d = self.cfg.robust_px
+        self.h = np.where(e <= d, 1.0, np.sqrt(d / np.maximum(e, 1e-12)))
 
-    def _pixel_covariance(self, theta: torch.Tensor) -> torch.Tensor:
+    def _pixel_covariance(self, theta: np.ndarray) -> np.ndarray:
         """(N, 2, 2) Sigma_px = J Sigma_toc J^T + s0^2 I, J = d pixel / d TOC (see module doc)."""
         _, _, r, s, _ = self.layout.unpack(theta)
-        mirror = torch.diag(torch.tensor([1.0, self.sign, 1.0], dtype=theta.dtype))
-        A = s * axis_angle_to_matrix(r) @ mirror @ self.place_R  # d world / d template
+        A = s * rodrigues(r) * [1.0, self.sign, 1.0] @ self.place_R  # d world / d template
         _, Xc = self.project(self.points(theta))
         J = self._dpix_dworld(Xc) @ A * self.box  # (N, 2, 3) d pixel / d TOC
-        S = torch.einsum("nij,nj,nkj->nik", J, self.var_toc, J)
-        return S + (self.cfg.px_std_floor ** 2) * torch.eye(2, dtype=S.dtype)
+        S = np.einsum("nij,nj,nkj->nik", J, self.var_toc, J)
+        return S + (self.cfg.px_std_floor ** 2) * np.eye(2)
 
-    def _whiten(self, r: torch.Tensor) -> torch.Tensor:
-        a, b, c = self.L.unbind(1)
+    def _whiten(self, r: np.ndarray) -> np.ndarray:
+        """(N, 2, ...) pixel residuals, or their derivatives, whitened by Sigma_px (its
+        Cholesky factor (a, 0; b, c))."""
+        a, b, c = (x.reshape((-1,) + (1,) * (r.ndim - 2)) for x in self.L.T)
         e0 = r[:, 0] / a
-        return torch.stack([e0, (r[:, 1] - b * e0) / c], 1)
+        return np.stack([e0, (r[:, 1] - b * e0) / c], 1)
 
-    def residuals(self, theta: torch.Tensor) -> torch.Tensor:
-        """Whitened, Huber-weighted residuals / sqrt(N) and the prior rows: the objective is
-        their sum of squares."""
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """Whitened, Huber-weighted residuals / sqrt(N) and the prior rows (2N + R,): the
+        objective is their sum of squares."""
         e = self._whiten(self.raw_residuals(theta)) * self.h[:, None]
-        return torch.cat([e.reshape(-1) / np.sqrt(self.n), self.prior_A @ theta - self.prior_b])
+        return np.concatenate([e.reshape(-1) / np.sqrt(self.n), self.prior_A @ theta - self.prior_b])
 
-    def jacobian(self, theta: torch.Tensor, latents: bool = True) -> torch.Tensor:
-        """(2N + R, P) Jacobian of :meth:`residuals` in the solver's parameterisation."""
-        with torch.no_grad():
-            X, dX = world_jacobian(self.pts, self.layout, theta, self.sign, latents)
-            _, Xc = self.project(X)
-            dr = self._dpix_dworld(Xc) @ dX  # (N, 2, P)
-            a, b, c = self.L.unbind(1)
-            e0 = dr[:, 0] / a[:, None]
-            e1 = (dr[:, 1] - b[:, None] * e0) / c[:, None]
-            Je = torch.stack([e0, e1], 1) * (self.h / np.sqrt(self.n))[:, None, None]
-            return torch.cat([Je.reshape(2 * self.n, -1), self.prior_A], 0)
+    def jacobian(self, theta: np.ndarray, latents: bool = True) -> np.ndarray:
+        """(2N + R, P) Jacobian of :meth:`residuals` in the solver's parameterisation (weights
+        held fixed)."""
+        _, Xc = self.project(self.points(theta))
+        left = self._whiten(self._dpix_dworld(Xc)) * (self.h / np.sqrt(self.n))[:, None, None]  # (N, 2, 3)
+        _, J = world_jacobian(self.pts, self.layout, theta, self.sign, latents, left)
+        return np.concatenate([J.reshape(2 * self.n, -1), self.prior_A], 0)
 
-    def _dpix_dworld(self, Xc: torch.Tensor) -> torch.Tensor:
+    def _dpix_dworld(self, Xc: np.ndarray) -> np.ndarray:
         """(N, 2, 3) d pixel / d world point at camera-frame points Xc (N, 3); zero skew."""
         iz = 1.0 / Xc[:, 2]
-        f = torch.stack([self.Kc[:, 0, 0], self.Kc[:, 1, 1]], 1)
-        zero = torch.zeros_like(iz)
-        D = torch.stack([torch.stack([iz, zero, -Xc[:, 0] * iz * iz], 1),
-                         torch.stack([zero, iz, -Xc[:, 1] * iz * iz], 1)], 1)
+        f = np.stack([self.Kc[:, 0, 0], self.Kc[:, 1, 1]], 1)
+        zero = np.zeros_like(iz)
+        D = np.stack([np.stack([iz, zero, -Xc[:, 0] * iz * iz], 1),
+                      np.stack([zero, iz, -Xc[:, 1] * iz * iz], 1)], 1)
         return f[:, :, None] * D @ self.Rc
 
-    def loss(self, theta: torch.Tensor) -> float:
+    def loss(self, theta: np.ndarray) -> float:
         """Objective value at theta (weights refreshed at theta)."""
         self.update(theta)
         r = self.residuals(theta)
         return float(r @ r)
 
+    def gradient(self, theta: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """(P,) gradient 2 J^T r of the objective at theta (weights held fixed) in theta's own
+        coordinates (the rotation block in axis-angle r, not the solver's left increment);
+        zero outside the ``free`` (P,) entries, whose columns alone are computed when the
+        latents are held."""
+        latents = bool(free[:2 * self.layout.L].any())
+        g = 2 * self.jacobian(theta, latents).T @ self.residuals(theta)
+        a = 2 * self.layout.L
+        g[a:a + 3] = rotation_jacobian(theta[a:a + 3]).T @ g[a:a + 3]
+        return np.where(free, g, 0.0)
 
-def adam(prob: Problem, theta: torch.Tensor, free: torch.Tensor, steps: int, lr: float) -> torch.Tensor:
-    """The paper's solver: Adam on the same objective, weights refreshed every step."""
-    theta = theta.clone()
-    param = theta[free].clone().requires_grad_(True)
-    opt = torch.optim.Adam([param], lr=lr)
-    for _ in range(steps):
-        th = theta.clone()
-        th[free] = param
-        prob.update(th)
-        r = prob.residuals(th)
-        opt.zero_grad()
-        (r @ r).backward()
-        opt.step()
-    theta[free] = param.detach()
+
+def adam(prob: Problem, theta: np.ndarray, free: np.ndarray, steps: int, lr: float,
+         betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8) -> np.ndarray:
+    """The paper's solver: Adam (Kingma & Ba, no weight decay) over the ``free`` (P,) entries
+    of theta on the same objective, weights refreshed every step."""
+    theta = np.array(theta, float)
+    m, v = np.zeros_like(theta), np.zeros_like(theta)
+    for k in range(1, steps + 1):
+        prob.update(theta)
+        g = prob.gradient(theta, free)
+        m = betas[0] * m + (1 - betas[0]) * g
+        v = betas[1] * v + (1 - betas[1]) * g * g
+        step = lr * (m / (1 - betas[0] ** k)) / (np.sqrt(v / (1 - betas[1] ** k)) + eps)
+        theta = np.where(free, theta - step, theta)
     return theta
 
 
 def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_world: np.ndarray,
               cfg: OptimConfig, rng: np.random.Generator,
               decoder: TocDecoder | None = None) -> FitResult:
-    """FOCUS-O (see module doc), on ``cfg.threads`` torch threads.
+    """FOCUS-O (see module doc).
 
     Args:
         model: the foot model.
@@ -204,23 +203,6 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
         init_toc, init_world: (M, 3) TOCs of triangulated matches and their (M, 3) world
             points, for the similarity initialisation.
     """
-    with torch_threads(cfg.threads):
-        return _fit(model, views, init_toc, init_world, cfg, rng, decoder)
-
-
-@contextmanager
-def torch_threads(n: int):
-    """Run the block on ``n`` (>= 1) torch intra-op threads, then restore the count."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(max(int(n), 1))
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
-
-
-def _fit(model, views, init_toc, init_world, cfg: OptimConfig, rng, decoder) -> FitResult:
-    """:func:`fit_model`'s work, on the threads it set."""
     decoder = decoder or TocDecoder(model)
     if len(init_toc) < 3:
         raise ValueError(f"FOCUS-O needs >= 3 triangulated matches to initialise, got {len(init_toc)}")
@@ -234,7 +216,7 @@ def _fit(model, views, init_toc, init_world, cfg: OptimConfig, rng, decoder) -> 
     theta = lay.pack(model.shape.mean, model.pose.mean, r0, s0, t0)
     losses = {"init": prob.loss(theta), "init_rms_m": rms0}
     stages = (("registration", lay.mask("r", "s", "t"), cfg.iters_reg, cfg.adam_steps[0]),
-              ("all", torch.ones(lay.size, dtype=torch.bool), cfg.iters_all, cfg.adam_steps[1]))
+              ("all", np.ones(lay.size, dtype=bool), cfg.iters_all, cfg.adam_steps[1]))
     for name, free, iters, steps in stages:
         if cfg.solver == "lm":
             theta, _ = levenberg_marquardt(prob, theta, free, iters)

@@ -24,7 +24,7 @@ from foot.model.numpy_model import default_model, load_model
 from foot.scene.folder import Scene, recon_writers, scene_model_digest
 
 from .config import ReconConfig, to_dict
-from .optim import fit_model, region_faces, torch_threads
+from .optim import fit_model, region_faces
 from .sfm import PointCloud, mesh_from_points, oriented_points, sole_completion
 from .sole_model import ModelSurface
 from .timing import StageTimer
@@ -107,7 +107,7 @@ def _focus_o(views, cfg: ReconConfig, model, rng, timer, pc: PointCloud | None):
         init = replace(cfg.sfm, match=replace(cfg.sfm.match, n_samples=cfg.optim.init_samples))
         with timer("o.init_matches"):
             pc = oriented_points(views, init, rng)
-    with timer("o.fit"), torch_threads(cfg.optim.threads):
+    with timer("o.fit"):
         fit = fit_model(model, views, pc.tracks.toc, pc.points, cfg.optim, rng)
         v, f = fit.mesh(model)
     return fit, Result(np.asarray(v), np.asarray(f), params=fit.to_dict(), timer=timer,

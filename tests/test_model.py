@@ -1,17 +1,17 @@
-"""The foot model: FIND's field in torch against its ONNX graph, TOC space, placement, latents,
-the 5-DoF rig, F in numpy and torch, and bad input."""
+"""The foot model: FIND's field against its ONNX graph, its Jacobians against finite
+differences, TOC space, placement, latents, the 5-DoF rig, the batched F, and bad input."""
 import json
 import shutil
 
 import numpy as np
 import pytest
-import torch
 import trimesh
 
 from foot.model import skeleton as sk
+from foot.model.batched import BatchedFoot
 from foot.model.find import FindField, read_onnx_weights
 from foot.model.numpy_model import MODEL_DIR, MESH_LEVEL, load_model
-from foot.model.torch_model import TorchFoot, axis_angle_to_matrix
+from foot.model.solver import Layout, apply_step, rotation_jacobian, world_jacobian
 from foot.io.objfile import read_obj
 
 
@@ -33,59 +33,97 @@ def _random_latents(model, rng):
             model.pose.latent(rng.uniform(-2, 2, 3)), model.tex.latent(rng.uniform(-2, 2, 3)))
 
 
-def test_torch_field_equals_the_onnx_graph(foot_model):
+def test_field_equals_the_onnx_graph(foot_model):
     rng = np.random.default_rng(0)
     pts = foot_model.verts  # the export's Reshape constants fix its batch to the 1002 vertices
     for _ in range(3):
         zs, zp, zt = _random_latents(foot_model, rng)
         disp_ref, col_ref = _onnx_outputs(pts, zs, zp, zt)
-        with torch.no_grad():
-            disp, col = foot_model.field(torch.as_tensor(pts, dtype=torch.float32), torch.as_tensor(zs).float(),
-                                         torch.as_tensor(zp).float(), torch.as_tensor(zt).float())
-        assert np.abs(disp.numpy() - disp_ref).max() <= 1e-5   # metres
-        assert np.abs(col.numpy() - col_ref).max() <= 1e-5
+        disp, col = foot_model.field(pts, zs, zp, zt)
+        assert disp.dtype == col.dtype == np.float32 and disp.shape == col.shape == (len(pts), 3)
+        assert np.abs(disp - disp_ref).max() <= 1e-5   # metres
+        assert np.abs(col - col_ref).max() <= 1e-5
         assert np.abs(disp_ref).max() > 1e-3 and col_ref.std() > 0.01  # a real comparison
 
 
+def test_field_takes_shared_or_per_point_latents(foot_model):
+    field = foot_model.field
+    feat = field.encode(foot_model.verts[:30])
+    assert feat.shape == (30, 256) and feat.dtype == np.float32
+    zs, zp, zt = _random_latents(foot_model, np.random.default_rng(5))
+    shared = field.displacement(feat, zs, zp)
+    per_point = field.displacement(feat, np.tile(zs, (30, 1)), np.tile(zp, (30, 1)))
+    np.testing.assert_allclose(per_point, shared, atol=1e-7)
+    assert field.colour(feat, zt).shape == (30, 3)
+    assert field.astype(np.float32) is field and field.astype(np.float64).encode(foot_model.verts[:2]).dtype == np.float64
+
+
 def test_field_is_per_point_and_batched(foot_model):
-    foot = TorchFoot(foot_model, torch.float64)
+    foot = BatchedFoot(foot_model, np.float64)
     rng = np.random.default_rng(1)
-    face = torch.as_tensor(rng.integers(0, len(foot_model.faces), 50))
-    bary = torch.as_tensor(rng.dirichlet(np.ones(3), 50))
+    face = rng.integers(0, len(foot_model.faces), 50)
+    bary = rng.dirichlet(np.ones(3), 50)
     p = foot.template_points(face, bary)
     lat = [_random_latents(foot_model, rng)[:2] for _ in range(3)]
-    zs = torch.as_tensor(np.stack([a for a, _ in lat]))
-    zp = torch.as_tensor(np.stack([b for _, b in lat]))
-    r, s, t = torch.zeros(3, 3, dtype=torch.float64), torch.ones(3, dtype=torch.float64), torch.zeros(3, 3, dtype=torch.float64)
+    zs, zp = np.stack([a for a, _ in lat]), np.stack([b for _, b in lat])
+    r, s, t = np.zeros((3, 3)), np.ones(3), np.zeros((3, 3))
     batched = foot(p, zs, zp, r, s, t)
+    assert batched.shape == (3, 50, 3)
     for b in range(3):   # batch entries equal single evaluations, and any point subset works alike
         one = foot(p[:7], zs[b:b + 1], zp[b:b + 1], r[:1], s[:1], t[:1])
-        np.testing.assert_allclose(one[0].numpy(), batched[b, :7].numpy(), atol=1e-12)
-    ref = foot_model.deform(p.numpy(), lat[0][0], lat[0][1])   # numpy entry point (float32 field)
-    np.testing.assert_allclose(batched[0].numpy(), ref, atol=1e-6)
+        np.testing.assert_allclose(one[0], batched[b, :7], atol=1e-12)
+    ref = foot_model.deform(p, lat[0][0], lat[0][1])   # the model's own entry point (float32 field)
+    np.testing.assert_allclose(batched[0], ref, atol=1e-6)
+    assert np.abs(batched[0] - foot_model.to_world(p)).max() > 1e-3   # the field moved the points
 
 
-def test_displacement_jacobian_is_exact(foot_model):
-    field = foot_model.field.double()
-    try:
-        feat = field.encode(torch.as_tensor(foot_model.verts[:20]))
-        z = torch.as_tensor(np.concatenate(_random_latents(foot_model, np.random.default_rng(2))[:2]))
-        disp, J = field.displacement_jacobian(feat, z[:100], z[100:])
-        ref = torch.func.jacfwd(lambda q: field.displacement(feat, q[:100], q[100:]))(z)
-        np.testing.assert_allclose(J.numpy(), ref.numpy(), atol=1e-12)
-        np.testing.assert_allclose(disp.numpy(), field.displacement(feat, z[:100], z[100:]).numpy(), atol=1e-15)
-    finally:
-        foot_model.field.float()
+def _central(f, x, h):
+    """Central differences of f (array-valued) at x along every entry: (*f.shape, len(x))."""
+    cols = []
+    for k in range(len(x)):
+        e = np.zeros_like(x)
+        e[k] = h
+        cols.append((f(x + e) - f(x - e)) / (2 * h))
+    return np.stack(cols, -1)
 
 
-def test_gradcheck(foot_model):
-    foot = TorchFoot(foot_model, torch.float64)
-    p = torch.as_tensor(foot_model.verts[[3, 400, 900]])
+def test_displacement_jacobian_matches_finite_differences(foot_model):
+    """The hand-written back-propagation against central differences of the float64 field."""
+    field = foot_model.field.astype(np.float64)
+    feat = field.encode(foot_model.verts[:20])
+    z = np.concatenate(_random_latents(foot_model, np.random.default_rng(2))[:2])
+    disp, J = field.displacement_jacobian(feat, z[:100], z[100:])
+    assert disp.shape == (20, 3) and J.shape == (20, 3, 200) and J.dtype == np.float64
+    # step 1e-5: central differences agree to ~1e-12 (a step of 1e-4 already crosses ReLU kinks)
+    num = _central(lambda q: field.displacement(feat, q[:100], q[100:]), z, 1e-5)
+    assert np.abs(J).max() > 1e-3                       # d metres / d latent unit
+    assert np.abs(J - num).max() <= 1e-9, np.abs(J - num).max()
+    np.testing.assert_allclose(disp, field.displacement(feat, z[:100], z[100:]), atol=1e-15)
+    left = np.random.default_rng(6).standard_normal((20, 2, 3))    # a fit's rows d residual / d disp
+    np.testing.assert_allclose(field.displacement_jacobian(feat, z[:100], z[100:], left)[1],
+                               np.einsum("nkj,njl->nkl", left, J), atol=1e-15)
+    J32 = foot_model.field.displacement_jacobian(feat.astype(np.float32), z[:100], z[100:])[1]
+    assert J32.dtype == np.float32 and np.abs(J32 - J).max() <= 1e-6 * np.abs(J).max()   # float32 rounding
+
+
+def test_world_jacobian_matches_finite_differences(foot_model):
+    """dX / dtheta of the fits (latents, the rotation as a left increment, log s, t) against
+    central differences through :func:`apply_step`, mirrored side."""
+    lay = Layout(100)
+    pts = BatchedFoot(foot_model, np.float64).fixed(foot_model.verts[[3, 400, 900]])
     zs, zp, _ = _random_latents(foot_model, np.random.default_rng(3))
-    params = [torch.as_tensor(zs)[None], torch.as_tensor(zp)[None], torch.tensor([[0.1, -0.2, 0.3]]),
-              torch.tensor([1.05]), torch.tensor([[0.01, 0.02, 0.0]])]
-    params = [x.double().requires_grad_(True) for x in params]
-    assert torch.autograd.gradcheck(lambda *a: foot(p, *a, sign=-1.0), params, eps=1e-6, atol=1e-6)
+    theta = lay.pack(zs, zp, [0.1, -0.2, 0.3], 1.05, [0.01, 0.02, 0.0])
+    X, J = world_jacobian(pts, lay, theta, -1.0)
+    assert X.shape == (3, 3) and J.shape == (3, 3, lay.size)
+    world = lambda th: pts.world(*lay.unpack(th), -1.0)
+    np.testing.assert_allclose(X, world(theta), atol=1e-15)
+    num = _central(lambda d: world(apply_step(theta, d, lay)), np.zeros(lay.size), 1e-5)
+    assert np.abs(J - num).max() <= 1e-9, np.abs(J - num).max()    # metres per unit (measured 5e-12)
+    _, rigid = world_jacobian(pts, lay, theta, -1.0, latents=False)
+    assert not rigid[:, :, :200].any() and np.array_equal(rigid[:, :, 200:], J[:, :, 200:])
+    left = np.random.default_rng(7).standard_normal((3, 1, 3))      # a fit's rows d residual / d X
+    np.testing.assert_allclose(world_jacobian(pts, lay, theta, -1.0, left=left)[1],
+                               np.einsum("nkj,njp->nkp", left, J), atol=1e-14)
 
 
 def test_toc_box_is_the_template_bbox_in_its_own_frame(foot_model):
@@ -159,18 +197,53 @@ def test_rig_weights_and_articulation(foot_model):
 
 
 def test_axis_angle_small_and_large():
-    aa = torch.tensor([[0.0, 0, 0], [1e-9, 0, 0], [0.3, -0.2, 1.1]], dtype=torch.float64)
-    np.testing.assert_allclose(axis_angle_to_matrix(aa).numpy(), sk.rodrigues(aa.numpy()), atol=1e-12)
-    R = sk.rodrigues(np.array([0.3, -0.2, 1.1]))
-    np.testing.assert_allclose(sk.rotation_to_axis_angle(R), [0.3, -0.2, 1.1], atol=1e-10)
+    aa = np.array([[0.0, 0, 0], [1e-9, 0, 0], [0.3, -0.2, 1.1]])
+    R = sk.rodrigues(aa)
+    np.testing.assert_allclose(R[0], np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(R[1], [[1, 0, 0], [0, 1, -1e-9], [0, 1e-9, 1]], atol=1e-15)
+    np.testing.assert_allclose(sk.rotation_to_axis_angle(R[2]), [0.3, -0.2, 1.1], atol=1e-10)
+
+
+@pytest.mark.parametrize("r", [[0.0, 0.0, 0.0], [1e-8, 0.0, 0.0], [0.3, -0.2, 1.1], [2.0, 1.0, -0.5]])
+def test_rotation_jacobian_maps_axis_angle_steps_to_left_increments(r):
+    """Rot(r + dr) = Rot(J dr) Rot(r) to first order: J = rotation_jacobian(r), checked by
+    central differences of omega(dr), the axial vector of the skew part of
+    Rot(r + dr) Rot(r)^T (sin|omega| / |omega| omega: the same derivative at dr = 0)."""
+    r = np.asarray(r, float)
+    R0 = sk.rodrigues(r)
+
+    def omega(dr):
+        M = sk.rodrigues(r + dr) @ R0.T
+        return np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]]) / 2
+
+    num = _central(omega, np.zeros(3), 1e-5)
+    np.testing.assert_allclose(rotation_jacobian(r), num, atol=1e-9)
+    if np.linalg.norm(r) > 0.1:
+        assert np.abs(rotation_jacobian(r) - np.eye(3)).max() > 0.05   # not the identity
 
 
 def test_bad_parameters(foot_model):
-    foot = TorchFoot(foot_model)
-    p = torch.as_tensor(foot_model.verts[:4], dtype=torch.float32)
-    z = torch.zeros(1, 100)
+    foot = BatchedFoot(foot_model)
+    p = foot_model.verts[:4]
+    z = np.zeros((1, 100))
     with pytest.raises(ValueError, match="z_p"):
-        foot(p, z, z[:, :40], torch.zeros(1, 3), torch.ones(1), torch.zeros(1, 3))
+        foot(p, z, z[:, :40], np.zeros((1, 3)), np.ones(1), np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="bary"):
+        foot.template_points(np.arange(4), np.ones((4, 2)))
+    field = foot_model.field
+    with pytest.raises(ValueError, match="points"):
+        field.encode(p[:, :2])
+    feat = field.encode(p)
+    with pytest.raises(ValueError, match="feat"):
+        field.displacement(feat[:, :100], z[0], z[0])
+    with pytest.raises(ValueError, match="z_pose"):
+        field.displacement(feat, z[0], z[0, :40])
+    with pytest.raises(ValueError, match="z_shape"):
+        field.displacement_jacobian(feat, np.zeros((3, 100)), z[0])   # (N, L) with the wrong N
+    with pytest.raises(ValueError, match="z_tex"):
+        field.colour(feat, np.zeros(101))
+    with pytest.raises(ValueError, match="left"):
+        field.displacement_jacobian(feat, z[0], z[0], np.zeros((4, 2, 2)))
     with pytest.raises(ValueError, match="z_s"):
         foot_model.posed(z_s=np.zeros(3))
     with pytest.raises(ValueError, match="finite"):

@@ -1,16 +1,15 @@
 """reconstruct.optim (FOCUS-O): the point evaluator, Jacobians, initialisation and fits."""
 import numpy as np
 import pytest
-import torch
 
-from foot.model.skeleton import rotation_to_axis_angle
+from foot.model.batched import BatchedFoot
+from foot.model.skeleton import rodrigues, rotation_to_axis_angle
 from foot.model.solver import Layout, apply_step
 from foot.geometry.toc import TocDecoder
 from reconstruct.config import OptimConfig
 from reconstruct.optim import Problem, fit_model, sample_correspondences
 from reconstruct.similarity import initial_registration, umeyama
 from tests.helpers.synthetic import label_views, ring_cameras
-from foot.model.torch_model import axis_angle_to_matrix
 
 W, H, F = 240, 320, 280.0
 
@@ -19,7 +18,7 @@ def test_umeyama_and_axis_angle_round_trip():
     rng = np.random.default_rng(1)
     src = rng.normal(size=(50, 3))
     r = np.array([0.3, -0.2, 1.1])
-    R = axis_angle_to_matrix(torch.as_tensor(r)[None])[0].numpy()
+    R = rodrigues(r)
     dst = 0.8 * src @ R.T + [0.1, 0.2, -0.3]
     s, R2, t = umeyama(src, dst)
     assert abs(s - 0.8) < 1e-12 and np.allclose(R2, R, atol=1e-12) and np.allclose(t, [0.1, 0.2, -0.3])
@@ -39,25 +38,66 @@ def similarity_scene(foot_model):
     return (r, s, t), (v, f), label_views(v, f, foot_model.surface_toc(), cams)
 
 
-def test_jacobian_matches_finite_differences(foot_model, similarity_scene):
-    _, _, views = similarity_scene
-    dec = TocDecoder(foot_model)
-    corr = sample_correspondences(views, dec, 40, 1e-4, np.random.default_rng(0))
+def _float64_problem(foot_model, views, n=40):
+    """A FOCUS-O problem on the float64 field (finite differences need it), weights set at a
+    theta away from the optimum, and that theta."""
+    corr = sample_correspondences(views, TocDecoder(foot_model), n, 1e-4, np.random.default_rng(0))
     prob = Problem(foot_model, views, corr, "right", OptimConfig())
-    prob.foot.field.double()  # finite differences need the float64 field
+    prob.foot = BatchedFoot(foot_model, np.float64)
     prob.pts = prob.foot.fixed(prob.pts.points)
-    lay = Layout(100)
-    th = lay.pack(foot_model.shape.latent([0.5, -0.3, 0.2]), foot_model.pose.latent([0.3, 0, 0]),
-                  [0.05, -0.03, 0.55], 0.95, [0.03, -0.02, 0.0])
+    th = prob.layout.pack(foot_model.shape.latent([0.5, -0.3, 0.2]), foot_model.pose.latent([0.3, 0, 0]),
+                          [0.05, -0.03, 0.55], 0.95, [0.03, -0.02, 0.0])
     prob.update(th)
+    return prob, th
+
+
+def test_jacobian_matches_finite_differences(foot_model, similarity_scene):
+    """Central differences (float64, the rotation as the solver's left increment) of the
+    whitened residuals against the explicit Jacobian, with the weights held. Step 1e-7: at
+    1e-6 one point's latent step already crosses a ReLU kink of FIND's MLP (error 1e-3)."""
+    prob, th = _float64_problem(foot_model, similarity_scene[2])
+    lay = prob.layout
     J, r0 = prob.jacobian(th), prob.residuals(th)
-    assert J.shape == (len(r0), lay.size)
+    assert J.shape == (len(r0), lay.size) == (2 * prob.n + 206, 207)
     rng = np.random.default_rng(1)
     for k in list(rng.choice(200, 12, replace=False)) + list(range(200, 207)):
-        d = torch.zeros(lay.size, dtype=torch.float64)
+        d = np.zeros(lay.size)
+        d[k] = 1e-7
+        num = (prob.residuals(apply_step(th, d, lay)) - prob.residuals(apply_step(th, -d, lay))) / 2e-7
+        assert np.abs(J[:, k]).max() > 0.5, k
+        assert np.abs(num - J[:, k]).max() < 1e-6 * max(1.0, np.abs(J[:, k]).max()), k  # measured 7e-8
+    rigid = prob.jacobian(th, latents=False)
+    n = 2 * prob.n   # the data rows; the prior rows keep their latent columns
+    assert not rigid[:n, :200].any() and np.allclose(rigid[:, 200:], J[:, 200:], atol=1e-12)
+
+
+def test_adam_gradient_is_that_of_the_objective(foot_model, similarity_scene):
+    """Adam's gradient 2 J^T r, its rotation block turned from the left increment to
+    axis-angle, against central differences of the objective in theta's own coordinates."""
+    prob, th = _float64_problem(foot_model, similarity_scene[2])
+    every = np.ones(prob.layout.size, dtype=bool)
+    g = prob.gradient(th, every)
+    cost = lambda x: float(prob.residuals(x) @ prob.residuals(x))
+    for k in [0, 57, 130, 200, 201, 202, 203, 204, 206]:
+        d = np.zeros_like(th)
         d[k] = 1e-6
-        num = (prob.residuals(apply_step(th, d, lay)) - r0) / 1e-6
-        assert (num - J[:, k]).abs().max() < 1e-3 * max(1.0, float(J[:, k].abs().max())), k
+        num = (cost(th + d) - cost(th - d)) / 2e-6
+        assert abs(g[k]) > 1e-6 and abs(num - g[k]) < 1e-5 * abs(g[k]), (k, num, g[k])
+    rigid = prob.layout.mask("r", "s", "t")
+    g_rigid = prob.gradient(th, rigid)
+    assert not g_rigid[~rigid].any() and np.allclose(g_rigid[rigid], g[rigid], rtol=1e-10)
+
+
+def test_adam_lowers_the_objective_and_a_bad_solver_is_named(foot_model, similarity_scene):
+    (r, s, t), gt, views = similarity_scene
+    toc0, X0 = _init_from_truth(foot_model, gt)
+    cfg = OptimConfig(n_samples=60, solver="adam", adam_steps=(40, 40), adam_lr=1e-3)
+    fit = fit_model(foot_model, views, toc0, X0 + 0.002, cfg, np.random.default_rng(0))
+    assert fit.losses["all"] < fit.losses["registration"] < 0.1 * fit.losses["init"], fit.losses
+    assert np.abs(fit.t - t).max() < 5e-4 and np.abs(fit.r - r).max() < 5e-3   # the 2 mm offset undone
+    assert not np.array_equal(fit.z_s, foot_model.shape.mean)   # stage 2 moved the latents
+    with pytest.raises(ValueError, match="solver 'sgd'"):
+        fit_model(foot_model, views, toc0, X0, OptimConfig(n_samples=20, solver="sgd"), np.random.default_rng(0))
 
 
 def _init_from_truth(foot_model, mesh, n=200, seed=0):

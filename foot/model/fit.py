@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 from scipy.spatial import cKDTree
 
 from foot.geometry.mesh import face_normals, sample_surface, vertex_normals
 from foot.model.numpy_model import FootModel
-from foot.model.torch_model import TorchFoot
+from foot.model.batched import BatchedFoot
 from foot.model.solver import FitResult, Layout, levenberg_marquardt, prior_matrix, world_jacobian
 from foot.geometry.toc import SurfaceQuery
 
@@ -61,22 +60,21 @@ class SurfaceProblem:
     def __init__(self, model: FootModel, side: str, pts: np.ndarray, nrm: np.ndarray,
                  cfg: FitConfig, rng: np.random.Generator):
         self.cfg = cfg
-        self.foot = TorchFoot(model, torch.float64, field_dtype=torch.float32)
+        self.foot = BatchedFoot(model)
         self.layout = Layout(len(model.shape.mean))
         self.sign = model.mirror_sign(side)
         self.P, self.N = pts, nrm
         self.tree = cKDTree(pts)
         self.dense_v, self.faces = model.surface(cfg.level)[0], model.surface_faces(cfg.level, side)
-        self.dense = self.foot.fixed(torch.as_tensor(self.dense_v))
+        self.dense = self.foot.fixed(self.dense_v)
         self.pick = rng.choice(len(self.dense_v), size=min(cfg.n_points, len(self.dense_v)), replace=False)
         self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_weight, cfg.pose_weight)
 
-    def surface_mesh(self, theta: torch.Tensor) -> np.ndarray:
+    def surface_mesh(self, theta: np.ndarray) -> np.ndarray:
         """(V', 3) world vertices of the dense model surface at theta."""
-        with torch.no_grad():
-            return self.dense.world(*self.layout.unpack(theta), self.sign).numpy()
+        return self.dense.world(*self.layout.unpack(theta), self.sign)
 
-    def match(self, theta: torch.Tensor) -> None:
+    def match(self, theta: np.ndarray) -> None:
         """Refresh both sets of pairs at theta (scan samples pair with the nearest vertex of
         the dense model surface, on its vertex normal)."""
         mesh = self.surface_mesh(theta)
@@ -85,28 +83,28 @@ class SurfaceProblem:
         d_ms, i_ms = self.tree.query(mesh[self.pick])
         keep_m = d_ms < self.cfg.max_dist
         # rows: model samples (target scan point, scan normal), then scan samples (model normal)
-        self.target = torch.as_tensor(np.concatenate([self.P[i_ms[keep_m]], self.P[keep_s]]))
-        self.normal = torch.as_tensor(np.concatenate([self.N[i_ms[keep_m]],
-                                                      vertex_normals(mesh, self.faces)[i_sm[keep_s]]]))
+        self.target = np.concatenate([self.P[i_ms[keep_m]], self.P[keep_s]])
+        self.normal = np.concatenate([self.N[i_ms[keep_m]], vertex_normals(mesh, self.faces)[i_sm[keep_s]]])
         n_m, n_s = max(int(keep_m.sum()), 1), max(int(keep_s.sum()), 1)
-        self.w = torch.as_tensor(np.concatenate([np.full(keep_m.sum(), 1 / np.sqrt(n_m)),
-                                                 np.full(keep_s.sum(), 1 / np.sqrt(n_s))]))
+        self.w = np.concatenate([np.full(keep_m.sum(), 1 / np.sqrt(n_m)), np.full(keep_s.sum(), 1 / np.sqrt(n_s))])
         self.pts = self.dense.subset(np.concatenate([self.pick[keep_m], i_sm[keep_s]]))
 
-    def update(self, theta: torch.Tensor) -> None:
+    def update(self, theta: np.ndarray) -> None:
         """Weights are fixed within a round."""
 
-    def residuals(self, theta: torch.Tensor) -> torch.Tensor:
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """(M + R,) weighted point-to-plane distances (metres) and the prior rows."""
         X = self.pts.world(*self.layout.unpack(theta), self.sign)
         r = ((X - self.target) * self.normal).sum(1) * self.w
-        return torch.cat([r, self.prior_A @ theta - self.prior_b])
+        return np.concatenate([r, self.prior_A @ theta - self.prior_b])
 
-    def jacobian(self, theta: torch.Tensor, latents: bool = True) -> torch.Tensor:
-        _, dX = world_jacobian(self.pts, self.layout, theta, self.sign, latents)
-        J = torch.einsum("ni,nip->np", self.normal, dX) * self.w[:, None]
-        return torch.cat([J, self.prior_A])
+    def jacobian(self, theta: np.ndarray, latents: bool = True) -> np.ndarray:
+        """(M + R, P) Jacobian of :meth:`residuals` in the solver's parameterisation."""
+        left = (self.normal * self.w[:, None])[:, None, :]  # d residual / d X, (M, 1, 3)
+        _, J = world_jacobian(self.pts, self.layout, theta, self.sign, latents, left)
+        return np.concatenate([J[:, 0], self.prior_A])
 
-    def distances(self, theta: torch.Tensor) -> np.ndarray:
+    def distances(self, theta: np.ndarray) -> np.ndarray:
         """(Ns,) distance of every scan sample to the model surface at theta."""
         return SurfaceQuery(self.surface_mesh(theta), self.faces).closest(self.P)[3]
 
@@ -125,7 +123,7 @@ def fit_to_surface(model: FootModel, verts: np.ndarray, faces: np.ndarray, side:
     lay = prob.layout
     s0, t0 = initial_alignment(model, verts, side)
     theta = lay.pack(model.shape.mean, model.pose.mean, np.zeros(3), s0, t0)
-    rigid, every = lay.mask("r", "s", "t"), torch.ones(lay.size, dtype=torch.bool)
+    rigid, every = lay.mask("r", "s", "t"), np.ones(lay.size, dtype=bool)
     cost = np.inf
     for k in range(cfg.rounds):
         prob.match(theta)

@@ -1,4 +1,4 @@
-"""The foot model: FIND (numpy side; the torch F is in :mod:`foot.model.torch_model`).
+"""The foot model: FIND (the batched F and the fits' evaluator are in :mod:`foot.model.batched`).
 
 ``F(x1, z_s, z_p, r, s, t) = s Rot(r) mirror(place(x1 + disp(x1; z_s, z_p))) + t`` for points
 x1 on FIND's template surface (the template's own frame, metres), where
@@ -25,7 +25,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from foot.model import skeleton as sk
 from foot.model.find import LATENT_DIM, FindField
@@ -72,7 +71,7 @@ class FootModel:
     Attributes:
         verts: (V, 3) template vertices, template frame, metres (FIND's ``template.obj``).
         faces: (F, 3) outward-wound triangles of the template.
-        field: FIND's field (torch module, float32 weights).
+        field: FIND's field (:class:`foot.model.find.FindField`, float32 weights).
         shape, pose, tex: the latent priors.
         place_R, place_t: template frame -> world frame (rigid), ``x_w = place_R x + place_t``.
         toc_lo, toc_hi: (3,) the TOC box: the template's bounding box, template frame.
@@ -158,19 +157,13 @@ class FootModel:
     def deform(self, points: np.ndarray, z_s=None, z_p=None) -> np.ndarray:
         """(N, 3) template points -> world points of the native side, rest placement."""
         zs, zp = self.latents(z_s, z_p)
-        with torch.no_grad():
-            p = torch.as_tensor(np.asarray(points, np.float32))
-            d = self.field.displacement(self.field.encode(p), torch.as_tensor(zs, dtype=torch.float32),
-                                        torch.as_tensor(zp, dtype=torch.float32))
-        return self.to_world(np.asarray(points, float) + d.double().numpy())
+        d = self.field.displacement(self.field.encode(points), zs, zp)
+        return self.to_world(np.asarray(points, float) + d)
 
     def colours(self, points: np.ndarray, z_t=None) -> np.ndarray:
         """(N, 3) template points -> FIND's colour head, RGB in (0, 1)."""
         zt = _latent(z_t, self.tex, "z_t")
-        with torch.no_grad():
-            p = torch.as_tensor(np.asarray(points, np.float32))
-            c = self.field.colour(self.field.encode(p), torch.as_tensor(zt, dtype=torch.float32))
-        return c.double().numpy()
+        return self.field.colour(self.field.encode(points), zt).astype(np.float64)
 
     def place(self, x: np.ndarray, r=None, s: float = 1.0, t=None, side: str = "right") -> np.ndarray:
         """Native-side world points (N, 3) -> ``s Rot(r) mirror(x) + t``."""

@@ -6,7 +6,7 @@ reprojection) minimise a sum of squared residuals over
     theta = [z_s (L), z_p (L), r (3), log s (1), t (3)]        (P = 2L + 7)
 
 and share :func:`world_jacobian` (world points of fixed template points and their
-derivatives), :func:`prior_rows` (the latent priors), :func:`apply_step` and
+derivatives), :func:`prior_matrix` (the latent priors), :func:`apply_step` and
 :func:`levenberg_marquardt`. The rotation columns are a left increment omega:
 ``Rot(r) <- Rot(omega) Rot(r)``.
 """
@@ -16,11 +16,10 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import torch
 
+from foot.model.batched import FixedPoints
 from foot.model.numpy_model import FootModel
-from foot.model.torch_model import FixedPoints, axis_angle_to_matrix
-from foot.model.skeleton import rotation_to_axis_angle
+from foot.model.skeleton import rodrigues, rotation_to_axis_angle
 
 
 @dataclass(frozen=True)
@@ -33,51 +32,52 @@ class Layout:
     def size(self) -> int:
         return 2 * self.L + 7
 
-    def unpack(self, theta: torch.Tensor):
-        """theta -> (z_s (L,), z_p (L,), r (3,), s (), t (3,))."""
+    def unpack(self, theta: np.ndarray):
+        """theta (P,) -> (z_s (L,), z_p (L,), r (3,), s (), t (3,))."""
         L = self.L
-        return theta[:L], theta[L:2 * L], theta[2 * L:2 * L + 3], theta[2 * L + 3].exp(), theta[2 * L + 4:]
+        return theta[:L], theta[L:2 * L], theta[2 * L:2 * L + 3], np.exp(theta[2 * L + 3]), theta[2 * L + 4:]
 
-    def pack(self, z_s, z_p, r, s: float, t) -> torch.Tensor:
+    def pack(self, z_s, z_p, r, s: float, t) -> np.ndarray:
+        """(P,) float64 theta of the parameters (s > 0)."""
         parts = [np.asarray(z_s, float), np.asarray(z_p, float), np.asarray(r, float),
                  np.array([np.log(float(s))]), np.asarray(t, float)]
-        return torch.as_tensor(np.concatenate(parts), dtype=torch.float64)
+        return np.concatenate(parts)
 
-    def mask(self, *names: str) -> torch.Tensor:
+    def mask(self, *names: str) -> np.ndarray:
         """Boolean (P,) mask of the named blocks (z_s, z_p, r, s, t)."""
         L = self.L
         spans = {"z_s": (0, L), "z_p": (L, 2 * L), "r": (2 * L, 2 * L + 3), "s": (2 * L + 3, 2 * L + 4),
                  "t": (2 * L + 4, 2 * L + 7)}
-        m = torch.zeros(self.size, dtype=torch.bool)
+        m = np.zeros(self.size, dtype=bool)
         for n in names:
             a, b = spans[n]
             m[a:b] = True
         return m
 
 
-def world_jacobian(pts: FixedPoints, lay: Layout, theta: torch.Tensor, sign: float,
-                   latents: bool = True):
-    """World points X (N, 3) of the fixed template points at theta and dX / dtheta (N, 3, P);
-    with ``latents=False`` the latent columns are left zero (not computed)."""
+def world_jacobian(pts: FixedPoints, lay: Layout, theta: np.ndarray, sign: float,
+                   latents: bool = True, left: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """World points X (N, 3) of the fixed template points at theta (P,) and dX / dtheta
+    (N, 3, P), metres; with ``left`` (N, K, 3), d (left @ X) / dtheta (N, K, P) (a fit's K
+    residual rows per point, for K/3 of the field's cost). With ``latents=False`` the latent
+    columns are left zero (not computed)."""
     z_s, z_p, r, s, t = lay.unpack(theta)
+    n, a = len(pts.points), 2 * lay.L
+    G = np.broadcast_to(np.eye(3), (n, 3, 3)) if left is None else np.asarray(left, float)
+    M = s * rodrigues(r) * [1.0, sign, 1.0]  # d world / d local: s Rot(r) mirror
+    J = np.zeros((n, G.shape[1], lay.size))
     if latents:
-        x0, dx = pts.local_jacobian(z_s, z_p)
+        x0, J[:, :, :a] = pts.local_jacobian(z_s, z_p, G @ M)
     else:
         x0 = pts.local(z_s, z_p)
-        dx = torch.zeros(len(x0), 3, 2 * lay.L, dtype=x0.dtype)
-    mirror = torch.tensor([1.0, sign, 1.0], dtype=x0.dtype)
-    R = axis_angle_to_matrix(r)
-    d = s * (x0 * mirror) @ R.T
-    dX_dz = s * torch.einsum("ij,njk->nik", R, dx * mirror[None, :, None])
-    zero = torch.zeros_like(d[:, 0])
-    cross = torch.stack([torch.stack([zero, d[:, 2], -d[:, 1]], 1),
-                         torch.stack([-d[:, 2], zero, d[:, 0]], 1),
-                         torch.stack([d[:, 1], -d[:, 0], zero], 1)], 1)  # -[d]_x
-    eye = torch.eye(3, dtype=d.dtype).expand(len(d), 3, 3)
-    return d + t, torch.cat([dX_dz, cross, d[:, :, None], eye], 2)
+    d = x0 @ M.T
+    J[:, :, a:a + 3] = np.cross(d[:, None, :], G)       # G (-[d]_x): the left increment omega
+    J[:, :, a + 3] = np.einsum("nkj,nj->nk", G, d)      # log s
+    J[:, :, a + 4:] = G                                 # t
+    return d + t, J
 
 
-def prior_matrix(model: FootModel, shape_weight: float, pose_weight: float) -> tuple[torch.Tensor, torch.Tensor]:
+def prior_matrix(model: FootModel, shape_weight: float, pose_weight: float) -> tuple[np.ndarray, np.ndarray]:
     """(R, P) rows ``A`` and (R,) offsets ``b``: the prior residual is ``A theta - b``
     (whitened latents times sqrt(weight))."""
     L = len(model.shape.mean)
@@ -86,16 +86,27 @@ def prior_matrix(model: FootModel, shape_weight: float, pose_weight: float) -> t
     A[:len(Ws), :L] = np.sqrt(shape_weight) * Ws
     A[len(Ws):, L:2 * L] = np.sqrt(pose_weight) * Wp
     b = np.concatenate([np.sqrt(shape_weight) * Ws @ model.shape.mean, np.sqrt(pose_weight) * Wp @ model.pose.mean])
-    return torch.as_tensor(A), torch.as_tensor(b)
+    return A, b
 
 
-def apply_step(theta: torch.Tensor, delta: torch.Tensor, lay: Layout) -> torch.Tensor:
-    """theta + delta, with the rotation block a left increment."""
+def apply_step(theta: np.ndarray, delta: np.ndarray, lay: Layout) -> np.ndarray:
+    """theta + delta (P,), with the rotation block a left increment."""
     out = theta + delta
     a = 2 * lay.L
-    R = axis_angle_to_matrix(delta[a:a + 3]) @ axis_angle_to_matrix(theta[a:a + 3])
-    out[a:a + 3] = torch.as_tensor(rotation_to_axis_angle(R.numpy()), dtype=theta.dtype)
+    out[a:a + 3] = rotation_to_axis_angle(rodrigues(delta[a:a + 3]) @ rodrigues(theta[a:a + 3]))
     return out
+
+
+def rotation_jacobian(r: np.ndarray) -> np.ndarray:
+    """(3, 3) d omega / d r: how the left increment omega of :func:`apply_step` moves with the
+    axis-angle r (3,) itself (SO(3)'s left Jacobian); a gradient in omega times it is the
+    gradient in r."""
+    K = np.cross(np.eye(3), r)  # [r]_x
+    th2 = float(r @ r)
+    if th2 < 1e-12:
+        return np.eye(3) + K / 2 + K @ K / 6
+    th = np.sqrt(th2)
+    return np.eye(3) + (1 - np.cos(th)) / th2 * K + (th - np.sin(th)) / (th2 * th) * K @ K
 
 
 class LeastSquares(Protocol):
@@ -103,38 +114,37 @@ class LeastSquares(Protocol):
 
     layout: Layout
 
-    def update(self, theta: torch.Tensor) -> None: ...          # refresh weights at theta
-    def residuals(self, theta: torch.Tensor) -> torch.Tensor: ...  # (M,)
-    def jacobian(self, theta: torch.Tensor, latents: bool) -> torch.Tensor: ...  # (M, P)
+    def update(self, theta: np.ndarray) -> None: ...          # refresh weights at theta
+    def residuals(self, theta: np.ndarray) -> np.ndarray: ...  # (M,)
+    def jacobian(self, theta: np.ndarray, latents: bool) -> np.ndarray: ...  # (M, P)
 
 
-def levenberg_marquardt(prob: LeastSquares, theta: torch.Tensor, free: torch.Tensor, iters: int,
-                        lam: float = 1e-3, rtol: float = 1e-5) -> tuple[torch.Tensor, float]:
+def levenberg_marquardt(prob: LeastSquares, theta: np.ndarray, free: np.ndarray, iters: int,
+                        lam: float = 1e-3, rtol: float = 1e-5) -> tuple[np.ndarray, float]:
     """LM over the ``free`` (P,) entries of theta, reweighting at every iteration; stops when an
     iteration lowers the objective by less than ``rtol`` (relative). Returns (theta, cost)."""
-    theta = theta.clone()
-    idx = torch.nonzero(free)[:, 0]
+    theta = np.array(theta, float)
+    idx = np.flatnonzero(free)
     latents = bool(free[:2 * prob.layout.L].any())
     cost = float("inf")
-    with torch.no_grad():
-        for _ in range(iters):
-            prob.update(theta)
-            r = prob.residuals(theta)
-            before = cost = float(r @ r)
-            J = prob.jacobian(theta, latents=latents)[:, idx]
-            JtJ, g = J.T @ J, J.T @ r
-            damp = torch.diag(torch.diag(JtJ).clamp_min(1e-12))
-            while lam < 1e10:
-                step = torch.zeros_like(theta)
-                step[idx] = torch.linalg.solve(JtJ + lam * damp, -g)
-                cand = apply_step(theta, step, prob.layout)
-                r_new = prob.residuals(cand)
-                if float(r_new @ r_new) < before:
-                    theta, cost, lam = cand, float(r_new @ r_new), max(lam / 3, 1e-9)
-                    break
-                lam *= 4
-            if not cost < before * (1 - rtol):
+    for _ in range(iters):
+        prob.update(theta)
+        r = prob.residuals(theta)
+        before = cost = float(r @ r)
+        J = prob.jacobian(theta, latents=latents)[:, idx]
+        JtJ, g = J.T @ J, J.T @ r
+        damp = np.diag(np.maximum(np.diag(JtJ), 1e-12))
+        while lam < 1e10:
+            step = np.zeros_like(theta)
+            step[idx] = np.linalg.solve(JtJ + lam * damp, -g)
+            cand = apply_step(theta, step, prob.layout)
+            r_new = prob.residuals(cand)
+            if float(r_new @ r_new) < before:
+                theta, cost, lam = cand, float(r_new @ r_new), max(lam / 3, 1e-9)
                 break
+            lam *= 4
+        if not cost < before * (1 - rtol):
+            break
     return theta, cost
 
 
@@ -153,8 +163,8 @@ class FitResult:
     n_points: int
 
     @staticmethod
-    def from_theta(lay: Layout, theta: torch.Tensor, side: str, losses: dict, n_points: int) -> "FitResult":
-        z_s, z_p, r, s, t = (x.detach().numpy().copy() if x.ndim else float(x) for x in lay.unpack(theta))
+    def from_theta(lay: Layout, theta: np.ndarray, side: str, losses: dict, n_points: int) -> "FitResult":
+        z_s, z_p, r, s, t = (x.copy() if np.ndim(x) else float(x) for x in lay.unpack(theta))
         return FitResult(z_s, z_p, r, float(s), t, side, losses, int(n_points))
 
     def to_dict(self) -> dict:
