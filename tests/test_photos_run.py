@@ -136,8 +136,9 @@ def test_stopping_or_killing_it_leaves_no_child_and_the_old_result(tmp_path, sig
     child = live(f"predict scene={stage}")
     p.send_signal(sig)
     p.communicate(timeout=30)
-    assert wait_for(lambda: not live(str(stage)), 10), f"children left running: {live(str(stage))}"
-    assert not [c for c in child if alive(c)]
+    # a dying child's command line empties before its state turns zombie: wait for both
+    assert wait_for(lambda: not live(str(stage)) and not [c for c in child if alive(c)], 10), \
+        f"children left running: {live(str(stage))} {[c for c in child if alive(c)]}"
     assert (out / "photos.json").read_bytes() == before and consistent(out)
     if sig == signal.SIGKILL:  # nothing could clean up: the staging folder is stale, the rerun removes it
         assert stage.is_dir() and is_stale(stage)
