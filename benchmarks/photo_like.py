@@ -106,7 +106,7 @@ def score(ckpt_path: str, folders: list[Path], turns: int, spread: bool, rows: i
     decoder = TocDecoder(default_model())
     spreads, ious, seconds, pictures, oriented = [], [], 0.0, [], []
     for folder in folders:
-        for img, lab in samples(str(folder), set(HELD_OUT_SCANS)):
+        for img, lab, _ in samples(str(folder), set(HELD_OUT_SCANS)):
             t0 = time.perf_counter()
             out = predict_raw(model, img, long_side, cpu, crop=crop, turns=turns, turn_mode=mode)
             seconds += time.perf_counter() - t0

@@ -38,10 +38,14 @@ from train.inference import crop_setting, full_frame
 from train.refine import refine
 
 
-def view_direction(label: dict) -> str:
+def view_direction(label: dict) -> str | None:
     """'front', 'side' or 'behind': the sample camera's azimuth (degrees about Z, 0 = from +X,
-    the toes' side) within 45 deg of the toes' side, of the heel's, or neither."""
-    az = abs((float(label["camera"]["azimuth_deg"]) + 180.0) % 360.0 - 180.0)
+    the toes' side) within 45 deg of the toes' side, of the heel's, or neither; None when the
+    label gives no azimuth."""
+    az = label.get("camera", {}).get("azimuth_deg")
+    if az is None:
+        return None
+    az = abs((float(az) + 180.0) % 360.0 - 180.0)
     return "front" if az <= 45.0 else "behind" if az >= 135.0 else "side"
 
 
@@ -96,7 +100,7 @@ def evaluate(ckpt_path: str, data: str, scans: set[str], refine_flag=None) -> di
         out = dict(raw)
         out["normal"] = torch.nn.functional.normalize(out["normal"], dim=1)
         turned = reads_turned(out, lab)
-        for g in ("all", direction):
+        for g in ("all", direction) if direction else ("all",):
             groups[g][0].add(out, lab)
             groups[g][1].append(turned)
     result = {}
