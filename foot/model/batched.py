@@ -90,20 +90,27 @@ class FixedPoints:
         idx = np.asarray(idx, dtype=np.int64)
         return FixedPoints(self.foot, self.points[idx], self.feat[idx])
 
-    def local(self, z_s: np.ndarray, z_p: np.ndarray) -> np.ndarray:
+    def _pass(self, z_s: np.ndarray, z_p: np.ndarray) -> tuple:
+        """(local points, the field's forward pass) at these latents, kept for the last
+        latents asked: rigid-only steps reuse them, and the Jacobian at the step just
+        accepted back-propagates the pass its residuals made."""
         key = np.concatenate([z_s, z_p])
-        if self._memo is None or not np.array_equal(self._memo[0], key):  # rigid-only steps reuse it
-            disp = self.foot.field.displacement(self.feat, z_s, z_p).astype(float)
-            self._memo = (key, self.foot.placed(self.points, disp))
-        return self._memo[1]
+        if self._memo is None or not np.array_equal(self._memo[0], key):
+            disp, forward = self.foot.field.displacement_pass(self.feat, z_s, z_p)
+            self._memo = (key, self.foot.placed(self.points, disp.astype(float)), forward)
+        return self._memo[1:]
+
+    def local(self, z_s: np.ndarray, z_p: np.ndarray) -> np.ndarray:
+        return self._pass(z_s, z_p)[0]
 
     def local_jacobian(self, z_s: np.ndarray, z_p: np.ndarray,
                        left: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``local`` (N, 3) and d local / d [z_s, z_p] (N, 3, 2L), or with ``left`` (N, K, 3)
         the Jacobian of ``left @ local`` (N, K, 2L)."""
         R = self.foot.model.place_R
-        disp, J = self.foot.field.displacement_jacobian(self.feat, z_s, z_p, R[None] if left is None else left @ R)
-        return self.foot.placed(self.points, disp.astype(float)), J.astype(float)
+        x, forward = self._pass(z_s, z_p)
+        J = self.foot.field.backpropagate(forward, R[None] if left is None else left @ R)
+        return x, J.astype(float)
 
     def world(self, z_s, z_p, r, s, t, sign: float = 1.0) -> np.ndarray:
         """(L,), (L,), (3,), scalar, (3,) -> (N, 3) world points."""

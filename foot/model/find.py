@@ -138,19 +138,27 @@ class FindField:
         disp = self.displacement(feat, z_shape, z_pose)
         return disp, (None if z_tex is None else self.colour(feat, z_tex))
 
-    def displacement_jacobian(self, feat: np.ndarray, z_shape: np.ndarray, z_pose: np.ndarray,
-                              left: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Displacement (N, 3) and its Jacobian w.r.t. [z_shape, z_pose]: (N, 3, 2L); with
-        ``left`` (N, K, 3), the Jacobian of ``left @ disp`` (N, K, 2L) (a fit's K residual rows
-        per point: K rows back-propagated instead of 3).
+    def displacement_pass(self, feat: np.ndarray, z_shape: np.ndarray,
+                          z_pose: np.ndarray) -> tuple[np.ndarray, tuple]:
+        """(N, 3) displacement (metres, as :meth:`displacement`) and the forward pass that
+        :meth:`backpropagate` needs: the head's tanh output (N, 3) and the ReLU masks
+        (N, 256) of its hidden layers."""
+        masks: list = []
+        h = self._first(self.disp_mlp, feat, {"z_shape": z_shape, "z_pose": z_pose})
+        th = np.tanh(self._rest(self.disp_mlp, h, masks))
+        return _DISP_SCALE * th, (th, masks)
+
+    def backpropagate(self, forward: tuple, left: np.ndarray | None = None) -> np.ndarray:
+        """The Jacobian of the displacement w.r.t. [z_shape, z_pose] from the ``forward``
+        pass of :meth:`displacement_pass`: (N, 3, 2L); with ``left``
+        (N, K, 3), the Jacobian of ``left @ disp`` (N, K, 2L) (a fit's K residual rows per
+        point: K rows back-propagated instead of 3).
 
         Exact, by back-propagating through the ReLU/tanh MLP per point (the latents enter
         linearly in the first layer, so d disp / d z = d disp / d h1 . W1[:, latents]); each
         layer is one (K N, 256) product.
         """
-        masks: list = []
-        h = self._first(self.disp_mlp, feat, {"z_shape": z_shape, "z_pose": z_pose})
-        th = np.tanh(self._rest(self.disp_mlp, h, masks))
+        th, masks = forward
         n = len(th)
         rows = np.eye(3, dtype=self.dtype)[None] if left is None else np.asarray(left, self.dtype)
         if rows.ndim != 3 or rows.shape[2] != 3 or rows.shape[0] not in (1, n):
@@ -161,4 +169,11 @@ class FindField:
         back = [W for W, _ in self.disp_mlp[1:-1]][::-1] + [self.disp_mlp[0][0][:, self.width:]]
         for m, W in zip(masks[::-1], back):
             J = ((J * m[:, None, :]).reshape(n * k, -1) @ W).reshape(n, k, -1)
-        return _DISP_SCALE * th, J
+        return J
+
+    def displacement_jacobian(self, feat: np.ndarray, z_shape: np.ndarray, z_pose: np.ndarray,
+                              left: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Displacement (N, 3) and its Jacobian (:meth:`backpropagate`, ``left`` as there):
+        one forward and one backward pass."""
+        disp, forward = self.displacement_pass(feat, z_shape, z_pose)
+        return disp, self.backpropagate(forward, left)
