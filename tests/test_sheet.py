@@ -312,3 +312,48 @@ def test_the_whole_sheet_not_the_piece_between_foot_and_leg(monkeypatch):
 
     monkeypatch.setattr(sheet_module, "sheet_regions", piece_first)
     _assert_sides_on_the_sheet(find_sheet(photo, foot=foot), cam, 0.5)
+
+
+def test_the_whole_sheet_not_the_piece_the_predicted_paper_outlines():
+    """The predictor's paper mask stops where the foot or the leg cuts the sheet (a strip
+    beside the foot): the strip's outline has a false side along the mask's edge, while the
+    bright pixels outline the whole sheet, which holds that strip. The whole sheet is found,
+    four-sided, every side on a true side (the end-to-end A4 scene with photo_v15: five
+    three-sided photos left out for the strip's sides)."""
+    rng = np.random.default_rng(5)
+    cam = ring_cameras(8, target=(0.0, 0.0, 0.0), radius=0.55, elevations=(60.0,), f=420.0,
+                       width=360, height=480)[0]
+    photo = sheet_photo(cam, rng)
+    uv = cam.pixel_centers().reshape(-1, 2)
+    o, _ = cam.rays()
+    d = cam.pixel_rays_camera(uv) @ cam.R
+    xy = (o + (-o[:, 2] / d[:, 2])[:, None] * d)[:, :2]
+    foot = (((xy[:, 0] + 0.005) / 0.125) ** 2 + ((xy[:, 1] + 0.02) / 0.06) ** 2 < 1).reshape(cam.height, cam.width)
+    strip = ((np.abs(xy[:, 0]) < A4[0] / 2) & (xy[:, 1] > 0.05) & (xy[:, 1] < A4[1] / 2)).reshape(cam.height,
+                                                                                                 cam.width)
+    got = find_sheet(photo, foot=foot, paper=strip)
+    assert got.seen == 4
+    _assert_sides_on_the_sheet(got, cam, 0.5)
+
+
+def test_a_pale_floor_outline_does_not_replace_the_predicted_paper():
+    """An outline found among the bright pixels replaces the predicted paper's only when it
+    holds that paper and paper and foot fill it: one twice the sheet's size (a pale floor
+    joined to the paper) does not, nor one beside the paper, nor one with shorter sides."""
+    from reconstruct.poses.sheet import SheetSighting, _holds
+
+    def sighting(x0, y0, x1, y1, seen=4):
+        quad = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+        return SheetSighting(quad, tuple(np.zeros((3, 2)) if i < seen else None for i in range(4)))
+
+    paper = np.zeros((200, 300), bool)
+    paper[50:150, 50:200] = True
+    foot = np.zeros_like(paper)
+    foot[80:120, 90:160] = True
+    paper &= ~foot
+    piece = sighting(50, 50, 200, 80, seen=3)
+    cfg = SheetConfig()
+    assert _holds(sighting(48, 48, 202, 152), piece, paper, foot, cfg)  # the whole sheet
+    assert not _holds(sighting(0, 0, 300, 200), piece, paper, foot, cfg)  # the floor joined to it
+    assert not _holds(sighting(60, 120, 290, 190), piece, paper, foot, cfg)  # beside the piece
+    assert not _holds(sighting(50, 50, 120, 80), piece, paper, foot, cfg)  # shorter sides

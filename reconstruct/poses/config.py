@@ -138,3 +138,10 @@ class SheetConfig:
     trim_px: float = 0.75
     """Edge points farther than this (or three robust sigmas, if more) from the fitted line
     are dropped, and the line refitted."""
+    paper_inside: float = 0.9
+    """A sheet found among the bright pixels replaces the one found among the pixels the
+    predictor calls paper (a piece of it, cut off by the foot or the leg) only when its
+    outline holds at least this fraction of those pixels ..."""
+    paper_fill: float = 0.5
+    """... and they and the foot fill at least this fraction of its outline (a pale floor
+    joined to the paper outlines far more than the sheet)."""

@@ -143,8 +143,10 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
     (H, W) bool, its paper head; a pale floor as bright and plain as the paper is no paper
     to it), then among the :func:`bright` pixels and then, where a bright floor joins the
     paper there, among the :func:`brighter` ones, each first less the foot (a pale foot is as
-    bright as the paper and joins it to a bare leg); or None. Each side is placed on the
-    photo's colours (:func:`edge_points`) whichever pixels outlined it."""
+    bright as the paper and joins it to a bare leg); or None. A sheet from the predicted
+    paper with a side hidden gives way to the one from the bright pixels when that one
+    shows more of the same sheet (:func:`_holds`). Each side is placed on the photo's
+    colours (:func:`edge_points`) whichever pixels outlined it."""
     white = whiteness(rgb)
     colour = np.asarray(rgb, np.float32) / 255.0
     score = paper_score(rgb, cfg)
@@ -166,8 +168,38 @@ def find_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
         return among(level & ~cv2.dilate(foot.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)) \
             or among(level)
 
-    found = None if paper is None else among(opened(paper))
-    return found or around_foot(lit) or around_foot(brighter(score, lit))
+    paper = None if paper is None else opened(paper)
+    by_paper = None if paper is None else among(paper)
+    if by_paper is not None and by_paper.seen == 4:
+        return by_paper
+    by_light = around_foot(lit) or around_foot(brighter(score, lit))
+    if by_paper is None or by_light is not None and _holds(by_light, by_paper, paper, foot, cfg):
+        return by_light
+    return by_paper
+
+
+def _holds(wider: SheetSighting, piece: SheetSighting, paper: np.ndarray, foot: np.ndarray | None,
+           cfg: SheetConfig) -> bool:
+    """Whether ``wider`` (found among the bright pixels) shows more of the same sheet than
+    ``piece`` (found among the predicted ``paper`` pixels, (H, W) bool; ``foot`` likewise):
+    longer sides seen, an outline that holds ``cfg.paper_inside`` of the paper pixels within
+    the piece's, and paper and foot filling ``cfg.paper_fill`` of it. The predicted paper
+    stops short of what the foot or the leg cuts off (the end-to-end A4 scene with
+    photo_v15: a piece beside the foot, three-sided with a false side, where the bright
+    pixels outline the whole sheet)."""
+    if _sides_seen_px(wider) <= _sides_seen_px(piece):
+        return False
+    ours, theirs = _outline(wider.quad, paper.shape), _outline(piece.quad, paper.shape) & paper
+    filled = paper if foot is None else paper | foot
+    return bool((ours & theirs).sum() >= cfg.paper_inside * theirs.sum()
+                and (ours & filled).sum() >= cfg.paper_fill * ours.sum())
+
+
+def _outline(quad: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) bool: the pixels inside a (4, 2) quadrilateral (project pixel coordinates)."""
+    inside = np.zeros(shape, np.uint8)
+    cv2.fillPoly(inside, [np.round(quad - 0.5).astype(np.int32)], 1)
+    return inside > 0
 
 
 def _sides_seen_px(sighting: SheetSighting) -> float:
