@@ -267,9 +267,7 @@ def detect_sheet(rgb: np.ndarray, cfg: SheetConfig = SheetConfig(),
 def _paper_level(white: np.ndarray, quad: np.ndarray) -> float:
     """The paper's whiteness: the upper quartile inside the rough quadrilateral (the foot on
     it is darker)."""
-    inside = np.zeros(white.shape, np.uint8)
-    cv2.fillConvexPoly(inside, np.round(quad - 0.5).astype(np.int32), 1)
-    return float(np.percentile(white[inside > 0], 75))
+    return float(np.percentile(white[_outline(quad, white.shape)], 75))
 
 
 def _signed_area(q: np.ndarray) -> float:
