@@ -50,8 +50,9 @@ def test_quarter_turned_photos_give_the_same_length(a4_scene, tmp_path):
         python_m("pipeline.photos", f"images={photos(a4_scene, tmp_path / f'{kind}_jpg', turned)}", f"out={out}",
                  "board=a4")
         summary = json.loads((out / "photos.json").read_text())
-        # the shipped photo_v7 poses 8 of the 12 (its foot cues leave out four three-sided
-        # sightings of the sheet that the upright predictor had posed)
+        # the shipped photo_v15 poses 9 of the 12 (photo_v7 10): three from behind or with
+        # three sides the foot cue cannot turn are left out; before the sheet finder preferred
+        # the whole sheet to the piece beside the foot its paper head outlines, 6 (README)
         assert summary["side"] == "right" and len(summary["registered"]) >= 8, summary
         lengths[kind] = summary["length_mm"]
     # what this guards against gave 242 against 268 mm (10 %); two runs of the same photos
