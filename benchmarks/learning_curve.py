@@ -164,23 +164,27 @@ class CurveArgs:
 
 def main(argv=None) -> None:
     with cli_errors():
-        args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
+        run(from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__))
+
+
+def run(args: CurveArgs) -> None:
+    """Read (and train, with ``data``) the curves, print their table and draw the plot."""
     if args.chain and args.runs:
         curves = {"+".join(Path(r).name for r in args.runs): chained([Path(r) for r in args.runs], args.chain_start_h)}
     else:
         curves = {Path(r).name: read_curve(Path(r)) for r in args.runs}
     if args.data:
         if not args.val_data:
-            raise SystemExit("error: data= needs val_data= (held-out scans)")
+            raise ValueError("data= needs val_data= (held-out scans)")
         for spec in args.variants or ["default:"]:
             name, _, over = spec.partition(":")
             for n in (int(s) for s in args.sizes.split(",")):
                 data, total = subset(Path(args.data), n, Path(args.out))
-                run = train_run(f"{name}-{total}", data, args, over.split())
-                if run is not None:
-                    curves[f"{name}-{total}"] = read_curve(run)
+                run_dir = train_run(f"{name}-{total}", data, args, over.split())
+                if run_dir is not None:
+                    curves[f"{name}-{total}"] = read_curve(run_dir)
     if not curves:
-        raise SystemExit("error: nothing to show: give runs= and/or data=")
+        raise ValueError("nothing to show: give runs= and/or data=")
     print_table(curves)
     print_extrapolation(curves)
     from . import _plots  # noqa: PLC0415  (dispatch, after the arguments are parsed: matplotlib, +0.4 s on --help)

@@ -23,3 +23,16 @@ def test_a_chain_adds_each_runs_core_hours_to_those_before(tmp_path):
     assert read_curve(b)[0]["core_h"] == pytest.approx(0.5)  # alone, from zero
     with pytest.raises(FileNotFoundError, match="no metrics.jsonl"):
         chained([a, tmp_path / "missing"])
+
+
+def test_a_folder_that_is_no_run_is_one_error_line(tmp_path, capsys):
+    """A run folder without metrics.jsonl ends the command with one error line, exit 2."""
+    import pytest
+
+    from benchmarks.learning_curve import main
+
+    with pytest.raises(SystemExit) as done:
+        main([f"runs=[{tmp_path}]"])
+    assert done.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "metrics.jsonl" in err[0], err
