@@ -357,3 +357,16 @@ def test_a_pale_floor_outline_does_not_replace_the_predicted_paper():
     assert not _holds(sighting(0, 0, 300, 200), piece, paper, foot, cfg)  # the floor joined to it
     assert not _holds(sighting(60, 120, 290, 190), piece, paper, foot, cfg)  # beside the piece
     assert not _holds(sighting(50, 50, 120, 80), piece, paper, foot, cfg)  # shorter sides
+
+
+def test_stray_edge_points_beyond_a_gap_are_left_out():
+    """A side's points in one long run and a few strays far along it (a shadow's outline past
+    where the foot hides the side) keep the run alone; a side broken all along into short
+    pieces (paper against white mortar) keeps every piece."""
+    from reconstruct.poses.sheet import _in_runs
+
+    run_and_strays = np.r_[np.arange(20), [40, 41, 43]]
+    assert _in_runs(run_and_strays, gap=3, min_run=6).tolist() == [True] * 20 + [False] * 3
+    pieces = np.concatenate([np.arange(k, k + 3) for k in range(0, 60, 8)])
+    assert _in_runs(pieces, gap=3, min_run=6).all()
+    assert _in_runs(np.zeros(0, int), gap=3, min_run=6).shape == (0,)

@@ -138,6 +138,10 @@ class SheetConfig:
     trim_px: float = 0.75
     """Edge points farther than this (or three robust sigmas, if more) from the fitted line
     are dropped, and the line refitted."""
+    run_gap: int = 3
+    """Profiles in a row without an edge point that break a side's points into runs ..."""
+    min_run: int = 6
+    """... and the fewest points a run keeps (fewer are strays, dropped)."""
     paper_inside: float = 0.9
     """A sheet found among the bright pixels replaces the one found among the pixels the
     predictor calls paper (a piece of it, cut off by the foot or the leg) only when its

@@ -85,7 +85,7 @@ def edge_points(rgb: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarr
     if good.mean() < cfg.min_seen:
         return None
     level = floor / 2
-    pts = []
+    pts, at_sample = [], []
     for k in np.flatnonzero(good):
         past = np.flatnonzero(dist[k] > level[k])
         j = past[0] if len(past) else 0
@@ -94,9 +94,10 @@ def edge_points(rgb: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarr
         d0, d1 = dist[k, j - 1], dist[k, j]
         frac = (level[k] - d0) / (d1 - d0)
         pts.append(base[k] + (offs[j - 1] + frac * (offs[j] - offs[j - 1])) * outward)
+        at_sample.append(k)
+    pts = np.array(pts).reshape(-1, 2)[_in_runs(np.array(at_sample, int), cfg.run_gap, cfg.min_run)]
     if len(pts) < 8:
         return None
-    pts = np.array(pts)
     pts = pts[np.abs((pts - a) @ outward) < cfg.profile_px]  # near the hull's edge first
     for _ in range(3):
         if len(pts) < 8:
@@ -105,6 +106,20 @@ def edge_points(rgb: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarr
         res = np.abs((pts - centre) @ np.array([-direction[1], direction[0]]))
         pts = pts[res < max(cfg.trim_px, 3.0 * 1.4826 * np.median(res))]
     return pts if len(pts) >= 8 else None
+
+
+def _in_runs(samples: np.ndarray, gap: int, min_run: int) -> np.ndarray:
+    """(N,) bool: which of the sorted profile indices ``samples`` to keep. A run breaks where
+    more than ``gap`` profiles in a row gave no point; when the runs of at least ``min_run``
+    points hold two thirds of them, the shorter runs are strays and left out. A few points
+    beyond a long gap (a shadow's or the heel's outline where the foot hides the side) would
+    tilt a short side's line (photos_unseen s7021, photo 0008: three such points turned the
+    camera 19 deg); a side broken all along (paper against white mortar) keeps its pieces."""
+    if len(samples) == 0:
+        return np.zeros(0, bool)
+    run = np.concatenate([[0], np.cumsum(np.diff(samples) > gap + 1)])
+    long = np.bincount(run)[run] >= min_run
+    return long if long.sum() >= 2 * len(samples) / 3 else np.ones(len(samples), bool)
 
 
 @dataclass(frozen=True)
