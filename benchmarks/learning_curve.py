@@ -164,11 +164,15 @@ class CurveArgs:
 
 def main(argv=None) -> None:
     with cli_errors():
-        run(from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__))
+        args = from_cli(CurveArgs, sys.argv[1:] if argv is None else argv, __doc__)
+        curves = run(args)
+        from . import _plots  # noqa: PLC0415  (dispatch, after the arguments are parsed: matplotlib, +0.4 s on --help)
+
+        _plots.learning_curve(curves, args.plot)
 
 
-def run(args: CurveArgs) -> None:
-    """Read (and train, with ``data``) the curves, print their table and draw the plot."""
+def run(args: CurveArgs) -> dict:
+    """Read (and train, with ``data``) the curves and print their table; returns them."""
     if args.chain and args.runs:
         curves = {"+".join(Path(r).name for r in args.runs): chained([Path(r) for r in args.runs], args.chain_start_h)}
     else:
@@ -187,9 +191,7 @@ def run(args: CurveArgs) -> None:
         raise ValueError("nothing to show: give runs= and/or data=")
     print_table(curves)
     print_extrapolation(curves)
-    from . import _plots  # noqa: PLC0415  (dispatch, after the arguments are parsed: matplotlib, +0.4 s on --help)
-
-    _plots.learning_curve(curves, args.plot)
+    return curves
 
 
 if __name__ == "__main__":
