@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")  # before pyplot: no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FormatStrFormatter, NullFormatter  # noqa: E402
 
 
 def poses_curve(rows: list[dict], path: Path) -> None:
@@ -40,8 +41,12 @@ def learning_curve(curves: dict[str, list[dict]], path: str) -> None:
         x = [max(r["core_h"], 1e-4) for r in rows]
         for ax, key in zip(axes, ("toc_err_median", "normal_err_median_deg", "mask_iou")):
             ax.plot(x, [r.get(key) for r in rows], marker="o", label=name)
+    xs = [max(r["core_h"], 1e-4) for rows in curves.values() for r in rows]
+    narrow = bool(xs) and max(xs) < 10 * min(xs)  # under a decade: label the minor ticks too, plainly
     for ax, title in zip(axes, ("TOC error median (box units)", "normal error median (deg)", "mask IoU")):
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.xaxis.set_minor_formatter(FormatStrFormatter("%g") if narrow else NullFormatter())
         ax.set_xlabel("core-hours of training")
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
