@@ -37,11 +37,12 @@ def learning_curve(curves: dict[str, list[dict]], path: str) -> None:
     """benchmarks.learning_curve's figure: TOC error, normal error (deg) and mask IoU against
     core-hours of training, one line per curve, with the goals dashed."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    xs = []
     for name, rows in curves.items():
         x = [max(r["core_h"], 1e-4) for r in rows]
+        xs += x
         for ax, key in zip(axes, ("toc_err_median", "normal_err_median_deg", "mask_iou")):
             ax.plot(x, [r.get(key) for r in rows], marker="o", label=name)
-    xs = [max(r["core_h"], 1e-4) for rows in curves.values() for r in rows]
     narrow = bool(xs) and max(xs) < 10 * min(xs)  # under a decade: label the minor ticks too, plainly
     for ax, title in zip(axes, ("TOC error median (box units)", "normal error median (deg)", "mask IoU")):
         ax.set_xscale("log")

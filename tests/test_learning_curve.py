@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from benchmarks.learning_curve import chained, read_curve
+from benchmarks.learning_curve import chained, main, read_curve
 
 
 def _run(folder, rows):
@@ -27,10 +27,6 @@ def test_a_chain_adds_each_runs_core_hours_to_those_before(tmp_path):
 
 def test_a_folder_that_is_no_run_is_one_error_line(tmp_path, capsys):
     """A run folder without metrics.jsonl ends the command with one error line, exit 2."""
-    import pytest
-
-    from benchmarks.learning_curve import main
-
     with pytest.raises(SystemExit) as done:
         main([f"runs=[{tmp_path}]"])
     assert done.value.code == 2

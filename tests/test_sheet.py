@@ -9,7 +9,8 @@ import pytest
 
 from foot.geometry.camera import Camera
 from reconstruct.poses.config import SheetConfig
-from reconstruct.poses.sheet import _signed_area, detect_sheet, find_sheet, order_by_foot, paper_score
+from reconstruct.poses.sheet import (SheetSighting, _holds, _in_runs, _signed_area, detect_sheet, find_sheet,
+                                     order_by_foot, paper_score)
 from reconstruct.poses.sheet_outline import bright, sheet_regions
 from tests.helpers.synthetic import ring_cameras
 
@@ -340,8 +341,6 @@ def test_a_pale_floor_outline_does_not_replace_the_predicted_paper():
     """An outline found among the bright pixels replaces the predicted paper's only when it
     holds that paper and paper and foot fill it: one twice the sheet's size (a pale floor
     joined to the paper) does not, nor one beside the paper, nor one with shorter sides."""
-    from reconstruct.poses.sheet import SheetSighting, _holds
-
     def sighting(x0, y0, x1, y1, seen=4):
         quad = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
         return SheetSighting(quad, tuple(np.zeros((3, 2)) if i < seen else None for i in range(4)))
@@ -363,8 +362,6 @@ def test_stray_edge_points_beyond_a_gap_are_left_out():
     """A side's points in one long run and a few strays far along it (a shadow's outline past
     where the foot hides the side) keep the run alone; a side broken all along into short
     pieces (paper against white mortar) keeps every piece."""
-    from reconstruct.poses.sheet import _in_runs
-
     run_and_strays = np.r_[np.arange(20), [40, 41, 43]]
     assert _in_runs(run_and_strays, gap=3, min_run=6).tolist() == [True] * 20 + [False] * 3
     pieces = np.concatenate([np.arange(k, k + 3) for k in range(0, 60, 8)])
