@@ -86,6 +86,34 @@ def test_a_misdetected_side_is_dropped_not_fitted():
     assert np.linalg.norm(got[cams[3].name].center - cams[3].center) < 0.008
 
 
+def _false_side(s: SheetSighting, side: int, off_px: tuple[float, float]) -> SheetSighting:
+    """``s`` with side ``side``'s points moved sideways by off_px[0] at its start growing to
+    off_px[1] at its end (another outline, the foot's or the leg's, taken for it)."""
+    e = list(s.edges)
+    d = (e[side][-1] - e[side][0]) / np.linalg.norm(e[side][-1] - e[side][0])
+    e[side] = e[side] + np.linspace(*off_px, len(e[side]))[:, None] * np.array([-d[1], d[0]])
+    return SheetSighting(s.quad, tuple(e))
+
+
+@pytest.mark.parametrize("view, side, off_px", [(0, 3, (20.0, 20.0)), (3, 2, (10.0, 25.0))])
+def test_four_sides_that_make_no_rectangle_lose_the_false_one_or_the_photo(view, side, off_px):
+    """A four-sided photo with one side 10-25 px off (photos_unseen s7023: the foot's outline
+    taken for the far side): fitting all four, the fit spreads the error over the true sides
+    and the camera ends 5-6 deg off (the code before the rule kept it so). Now the false side
+    is dropped where it stands out, or the photo is left out; either way no camera is kept
+    more than 0.6 deg off, and the other four-sided photos stay posed."""
+    rng = np.random.default_rng(1)
+    cams, sizes, sights, headings = cameras_and_inputs(rng)
+    sights[view] = _false_side(sights[view], side, off_px)
+    got = {c.name: c for c in sheet_cameras(sizes, sights, headings, A4, [520.0] * len(cams)).cameras}
+    for k, c in enumerate(cams):
+        if c.name in got:
+            assert rotation_deg(got[c.name].R, c.R) < 0.6, c.name
+        else:  # the photo with the false side, or a three-sided one the fit pins down poorly
+            assert k == view or sights[k].seen == 3, c.name
+    assert len(got) >= len(cams) - 2
+
+
 def test_photos_without_the_foot_or_three_sides_are_left_out():
     rng = np.random.default_rng(2)
     cams, sizes, sights, headings = cameras_and_inputs(rng)

@@ -63,6 +63,19 @@ class PoseConfig:
     uncertain than this (one sigma, mm; three sides seen head-on) is left out. Lower keeps
     only sharper cameras, but a reconstruction needs the views more than their last
     millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
+    sheet_four_side_px: float = 1.0
+    """A photo that shows all four of the sheet's sides, fitted at the shared focal length,
+    with a side's points farther than this (median, pixels) from its projected line loses
+    that side when it stands out (``sheet_false_side_ratio``), else the photo is left out:
+    the fit can spread a false side's error (the foot's or the leg's outline taken for the
+    hidden side) over the true sides, and then which one is false cannot be told. On
+    photos_unseen's 120 four-sided views whose sides all lay within 0.7 px of the true ones
+    the worst side fitted within 0.46 px; the three with a false side fitted at 1.45-4.1 px
+    with another side over 1 px (s7023, a Letter sheet on pale concrete: a camera 10 deg off
+    where kept)."""
+    sheet_false_side_ratio: float = 2.0
+    """... stands out: its distance is at least this many times every other side's (a side
+    found 25 px off is fitted at about 2.5 px, the others within 1)."""
     sheet_cue_margin: float = 0.25
     """A photo that shows three of the sheet's sides fits it turned by a quarter (long sides
     for short) as well as upright; the foot's heel-to-toe direction decides. When the best

@@ -209,7 +209,8 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     try:
         if isinstance(target, Sheet):
             posed = sheet_cameras(sizes, detections, [foot_cue(v) for v in views], target, focal,
-                                  max_std_mm=cfg.sheet_max_std_mm, cue_margin=cfg.sheet_cue_margin)
+                                  max_std_mm=cfg.sheet_max_std_mm, cue_margin=cfg.sheet_cue_margin,
+                                  four_side=(cfg.sheet_four_side_px, cfg.sheet_false_side_ratio))
         else:
             posed = board_cameras(sizes, detections, target, focal, cfg.board_min_markers)
     except BoardError as e:

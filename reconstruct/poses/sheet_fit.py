@@ -9,7 +9,8 @@ fitted together (Levenberg-Marquardt, scipy) so that each side's sub-pixel edge 
 the focal length at which the photos that show all four corners see right angles (their
 vanishing points; else the focal prior), then each photo's pose from its corners (IPPE) and
 its edges, in every cyclic order of its sides. A side whose points stay off its line after
-the fit (the foot's sole or a shadow taken for an edge) is dropped, and a photo left with
+the fit (the foot's sole or a shadow taken for an edge) is dropped; a photo whose four sides
+make no rectangle, two or more of them off and none standing out, is left out, as is one left with
 fewer than three sides, fitting worse than ``max_rms_px``, or whose camera the fit pins down
 worse than ``max_std_mm`` (three sides seen head-on) is left out and named.
 """
@@ -60,7 +61,9 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
                   cues: list[FootCue | None], sheet: Sheet, focal_px: list[float],
                   max_rms_px: float = 2.0, side_px: float = 2.0,
                   max_std_mm: float = PoseConfig.sheet_max_std_mm,
-                  cue_margin: float = PoseConfig.sheet_cue_margin) -> BoardCameras:
+                  cue_margin: float = PoseConfig.sheet_cue_margin,
+                  four_side: tuple[float, float] = (PoseConfig.sheet_four_side_px,
+                                                    PoseConfig.sheet_false_side_ratio)) -> BoardCameras:
     """Every view's camera (sheet frame: metres, sheet at Z = 0) from the sheet's edges.
 
     ``sizes``: (name, width, height) per view; ``sightings``: per view, the sheet
@@ -69,7 +72,10 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     toe (a rectangle fits the same turned by 180 deg), or None; ``focal_px``: prior focal length
     per view (pixels). The principal point stays at the image centre and the lens is taken
     as distortion-free. ``side_px``: a side whose points lie farther than this from its
-    fitted line (median) is dropped; ``max_std_mm``: a view whose camera centre the fit
+    fitted line (median) is dropped; ``four_side``: (pixels, ratio) the same for a view showing
+    four sides: the side off by more than those pixels is dropped when it stands out by that
+    ratio, else the view is left out (:attr:`PoseConfig.sheet_four_side_px`,
+    :attr:`PoseConfig.sheet_false_side_ratio`); ``max_std_mm``: a view whose camera centre the fit
     leaves more uncertain than this (one sigma, from the residuals and the Jacobian: three
     sides seen nearly head-on pin a camera down poorly) is left out; ``cue_margin``: see
     :attr:`reconstruct.poses.config.PoseConfig.sheet_cue_margin`.
@@ -91,7 +97,7 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
             f, _ = _fit(f, list(poses.values()), list(edges.values()), corners, w, h)
             edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
-                              (max_rms_px, side_px, 1e-3 * max_std_mm))
+                              (max_rms_px, side_px, four_side, 1e-3 * max_std_mm))
         if len(group) < 2:
             continue  # this photo size gives no consistent views
         for k in group:
@@ -107,18 +113,23 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
 
 
 def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
-               limits: tuple[float, float, float]) -> tuple[float, list[int]]:
+               limits: tuple) -> tuple[float, list[int]]:
     """Joint fit of one photo size (``poses`` and ``edges`` updated in place), dropping the
-    sides off their line and the views that fit badly, keep fewer than three sides or whose
-    centre is too uncertain (``limits``: RMS px, side px, centre sigma m), until none is
-    dropped. Returns (focal, views kept)."""
-    max_rms_px, side_px, max_std_m = limits
+    sides off their line and the views that fit badly, show four sides that make no
+    rectangle (:func:`_off_sides`), keep fewer than three sides or whose centre is too uncertain (``limits``:
+    RMS px, side px, (four-side px, ratio), centre sigma m), until none is dropped. Returns (focal,
+    views kept)."""
+    max_rms_px, side_px, four_side, max_std_m = limits
     while len(group) >= 2:
         f, fitted = _fit(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
         poses.update(zip(group, fitted))
         res = {k: _residuals(f, poses[k], edges[k], corners, w, h) for k in group}
-        bad_sides = [(k, i) for k in group for i, e in enumerate(res[k])
-                     if e is not None and np.median(np.abs(e)) > side_px]
+        off = {k: _off_sides(res[k], side_px, four_side) for k in group}
+        no_rectangle = [k for k in group if off[k] is None]
+        if no_rectangle:  # the fit spread a false side's error: which one it is cannot be told
+            group = [k for k in group if k not in no_rectangle]
+            continue
+        bad_sides = [(k, i) for k in group for i in off[k]]
         for k, i in bad_sides:
             edges[k][i] = None
         changed = {k for k, _ in bad_sides}  # judged again once refitted without those sides
@@ -128,6 +139,22 @@ def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np
             break
         group = [k for k in group if k not in bad]
     return f, group
+
+
+def _off_sides(res: list, side_px: float, four_side: tuple[float, float]) -> list[int] | None:
+    """The sides (:func:`_residuals`) to drop: those whose points lie farther than
+    ``side_px`` (median) from their projected line. With all four sides seen (``four_side``:
+    pixels, ratio) a side farther than ``four_side[0]`` is dropped when its distance is at
+    least ``four_side[1]`` times every other side's; when two or more are off and none stands
+    out so, the view's sides make no rectangle: None."""
+    dist = [None if e is None else float(np.median(np.abs(e))) for e in res]
+    if any(d is None for d in dist):
+        return [i for i, d in enumerate(dist) if d is not None and d > side_px]
+    order = np.argsort(dist)[::-1]
+    worst, second = dist[order[0]], dist[order[1]]
+    if worst <= four_side[0]:
+        return []
+    return [int(order[0])] if worst >= four_side[1] * second else None
 
 
 def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> float:
