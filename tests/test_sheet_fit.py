@@ -111,7 +111,7 @@ def test_four_sides_that_make_no_rectangle_lose_the_false_one_or_the_photo(view,
             assert rotation_deg(got[c.name].R, c.R) < 0.6, c.name
         else:  # the photo with the false side, or a three-sided one the fit pins down poorly
             assert k == view or sights[k].seen == 3, c.name
-    assert len(got) >= len(cams) - 2
+    assert all(c.name in got for k, c in enumerate(cams) if k != view and sights[k].seen == 4)
 
 
 def test_photos_without_the_foot_or_three_sides_are_left_out():

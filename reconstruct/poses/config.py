@@ -58,11 +58,15 @@ class PoseConfig:
     come from the board alone."""
     board_min_markers: int = 4
     """Markers a photo must show to be posed from the board (``poses_from=board``)."""
-    sheet_max_std_mm: float = 5.0
+    sheet_max_std_mm: float = 2.0
     """A photo posed from a plain sheet's sides whose camera centre the fit leaves more
-    uncertain than this (one sigma, mm; three sides seen head-on) is left out. Lower keeps
-    only sharper cameras, but a reconstruction needs the views more than their last
-    millimetres (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
+    uncertain than this (one sigma, mm, from the edge points' scatter; three sides seen
+    head-on) is left out. The scatter is the points' and not the edges' (an edge found 0.3 px
+    off moves all its points alike), so a camera ends with several times the sigma as its error (median
+    3x): on photos_unseen's 165 sheet cameras (photo_v16, pu8 / pu9 scenes) 5 mm kept 10
+    cameras more than 5 mm off and left out 1 within it, 2 mm keeps 4 and leaves out 3 (5.0
+    until 2026-12-25). Lower still leaves out more right ones, and a reconstruction needs the
+    views (on the Blender A4 scene leaving out one 9 mm-off view cost 12 % chamfer)."""
     sheet_four_side_px: float = 1.0
     """A photo that shows all four of the sheet's sides, fitted at the shared focal length,
     with a side's points farther than this (median, pixels) from its projected line loses
