@@ -182,6 +182,10 @@ class OptimConfig:
     """LM iterations of stage 1 (r, s, t)."""
     iters_all: int = 30
     """LM iterations of stage 2 (all parameters)."""
+    lm_rtol: float = 1e-4
+    """An LM stage stops when an iteration lowers the objective by less than this (relative).
+    On make demo's scene from predictions 1e-5 took 30-40 % more fit time for an objective
+    0.03 % lower and the same mesh to 0.01 mm (2026-12-25)."""
     adam_lr: float = 1e-3
     """Adam learning rate (solver='adam')."""
     adam_steps: tuple[int, int] = (500, 500)

@@ -219,7 +219,7 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
               ("all", np.ones(lay.size, dtype=bool), cfg.iters_all, cfg.adam_steps[1]))
     for name, free, iters, steps in stages:
         if cfg.solver == "lm":
-            theta, _ = levenberg_marquardt(prob, theta, free, iters)
+            theta, _ = levenberg_marquardt(prob, theta, free, iters, rtol=cfg.lm_rtol)
         elif cfg.solver == "adam":
             theta = adam(prob, theta, free, steps, cfg.adam_lr)
         else:

@@ -122,27 +122,38 @@ class LeastSquares(Protocol):
 def levenberg_marquardt(prob: LeastSquares, theta: np.ndarray, free: np.ndarray, iters: int,
                         lam: float = 1e-3, rtol: float = 1e-5) -> tuple[np.ndarray, float]:
     """LM over the ``free`` (P,) entries of theta, reweighting at every iteration; stops when an
-    iteration lowers the objective by less than ``rtol`` (relative). Returns (theta, cost)."""
+    iteration lowers the objective by less than ``rtol`` (relative). Returns (theta, cost).
+
+    The damping follows the gain ratio rho (actual over predicted decrease; Nielsen's rule,
+    Madsen, Nielsen & Tingleff 2004, eq. 2.21): an accepted step scales lambda by
+    max(1/3, 1 - (2 rho - 1)^3), a rejected one by nu, which doubles while steps fail. Cutting
+    lambda by 3 after every accepted step instead made the next try fail about every other
+    iteration, each failure a forward pass of the model more."""
     theta = np.array(theta, float)
     idx = np.flatnonzero(free)
     latents = bool(free[:2 * prob.layout.L].any())
-    cost = float("inf")
+    cost, nu = float("inf"), 2.0
     for _ in range(iters):
         prob.update(theta)
         r = prob.residuals(theta)
         before = cost = float(r @ r)
         J = prob.jacobian(theta, latents=latents)[:, idx]
         JtJ, g = J.T @ J, J.T @ r
-        damp = np.diag(np.maximum(np.diag(JtJ), 1e-12))
+        damp = np.maximum(np.diag(JtJ), 1e-12)
         while lam < 1e10:
+            h = np.linalg.solve(JtJ + lam * np.diag(damp), -g)
             step = np.zeros_like(theta)
-            step[idx] = np.linalg.solve(JtJ + lam * damp, -g)
+            step[idx] = h
             cand = apply_step(theta, step, prob.layout)
             r_new = prob.residuals(cand)
-            if float(r_new @ r_new) < before:
-                theta, cost, lam = cand, float(r_new @ r_new), max(lam / 3, 1e-9)
+            new = float(r_new @ r_new)
+            if new < before:
+                predicted = float(h @ (JtJ @ h) + 2.0 * lam * (h * damp) @ h)  # |r|^2 - |r + J h|^2
+                rho = (before - new) / max(predicted, 1e-300)
+                theta, cost = cand, new
+                lam, nu = max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-9), 2.0
                 break
-            lam *= 4
+            lam, nu = lam * nu, 2 * nu
         if not cost < before * (1 - rtol):
             break
     return theta, cost
