@@ -1,7 +1,7 @@
 """Foot measurements against the true mesh's: every measurement of every method, with error bars.
 
 ``python -m benchmarks.measurements [scenes=2] [views=8] [inputs=oracle,pred]
-[cameras=calibrated,sheet] [out=outputs/bench/measurements] [plot=PNG]`` (the README's plot:
+[cameras=calibrated,sheet] [out=outputs/bench/measurements] [plot=PNG] [more_records=[PATH,...]]`` (the README's plot:
 ``scenes=6 plot=docs/measurements_benchmark.png``)
 
 Scenes (``SCENES``, the first ``scenes`` of them): Blender renders (``synth.scene``, 480x640,
@@ -54,7 +54,10 @@ class BenchConfig:
     comma list of oracle, pred; cameras: comma list of calibrated, sheet; out: scenes, runs and
     records; plot: the PNG (empty: ``out/measurements.png``; none: no plot); fresh: redo cached reconstructions; from_records: no
     measuring, the methods' values from ``out/records.json`` and the fused ones made again;
-    ckpt: the predictor (None: the shipped ``models/foot_predictor.ckpt``)."""
+    ckpt: the predictor (None: the shipped ``models/foot_predictor.ckpt``); more_records:
+    records files of other runs of the photos command (``benchmarks.photos_unseen``'s
+    ``records.json``, the same rows) that the calibration takes in beside this benchmark's
+    (its tables stay this benchmark's own)."""
     scenes: int = 2
     views: int = 8
     spp: int = 2
@@ -65,6 +68,7 @@ class BenchConfig:
     fresh: bool = False
     from_records: bool = False
     ckpt: Optional[str] = None
+    more_records: tuple[str, ...] = ()
 
     def validate(self) -> None:
         if not 1 <= self.scenes <= len(SCENES):
@@ -229,16 +233,27 @@ def print_tables(rows: list[dict]) -> None:
 USAGE = __doc__.split("\n\n")[1]
 
 
+def more_records(cfg: BenchConfig) -> list[dict]:
+    """The rows of ``cfg.more_records`` (records files); ValueError naming a missing one."""
+    rows = []
+    for f in cfg.more_records:
+        if not Path(f).is_file():
+            raise ValueError(f"more_records: {f}: no such file (benchmarks.photos_unseen writes OUT/records.json)")
+        rows += json.loads(Path(f).read_text())
+    return rows
+
+
 def main(argv=None) -> int:
     with cli_errors():
         cfg = from_cli(BenchConfig, sys.argv[1:] if argv is None else argv, USAGE)
     out = Path(cfg.out)
     with cli_errors(RuntimeError):
+        extra = more_records(cfg)  # before any work: a wrong path fails at once
         rows = refuse(json.loads((out / "records.json").read_text())) if cfg.from_records else records(cfg)
     out.mkdir(parents=True, exist_ok=True)
     (out / "records.json").write_text(json.dumps(rows, indent=1))
     print_tables(rows)
-    cal = calibrate(rows, KEYS)
+    cal = calibrate(rows + extra, KEYS)
     if cal:
         print_calibration(cal, KEYS)
     if cfg.plot != "none" and rows:

@@ -13,12 +13,15 @@ a random floor (procedural or a held-out floor photo, ``cache/textures/heldout``
 mesh (else the command's error line), photos posed, how many of them are within 1 deg and 5 mm and the
 largest rotation and centre errors (after the similarity of the camera centres onto the true
 ones, refitted without the views it leaves far off) and the scale error of that similarity, the side named against the true one, the foot length against the true mesh's
-(measured the same way), and the chamfer of the mesh against the true mesh beside that of the
+(measured the same way) with the one-sigma error bar the command reports beside it (about 68 %
+of the scenes should fall within theirs), and the chamfer of the mesh against the true mesh beside that of the
 calibrated run (the same predictions with the true cameras, ``python -m reconstruct``).
 
 Targets (issue 24): >= 9 of 10 end with a mesh, the side right in all, length within 2 mm
 median and 4 mm max, rotation <= 1 deg and centre <= 5 mm on every posed view.
-Written: ``out/table.md``, ``out/results.json``; scenes and runs are cached under ``out``
+Written: ``out/table.md``, ``out/results.json`` and ``out/records.json`` (every method's
+measurements of every scene, the measurement benchmark's rows, for its ``more_records=``);
+scenes and runs are cached under ``out``
 (``fresh=true`` redoes the runs, not the renders).
 """
 from __future__ import annotations
@@ -38,6 +41,7 @@ from foot.config import from_cli
 from foot.geometry.metrics import evaluate
 from foot.io import mesh_io
 from foot.scene.folder import Scene
+from reconstruct.measure_fuse import measure_meshes
 from reconstruct.similarity import umeyama
 
 HELD_OUT_SCANS = ("scan_06", "scan_07")
@@ -151,21 +155,24 @@ def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     world = json.loads((scene / "scene.json").read_text())
     row = {**spec, "floor": world["floor"]["kind"], "world": Path(str(world["world"].get("path", "sky"))).stem}
     run, error = run_photos(cfg, spec, scene)
-    true_length = truth_of(scene)["values"]["length_mm"]
-    row.update(mesh=error is None, error=error, true_length_mm=true_length)
+    truth = truth_of(scene)["values"]
+    true_length = truth["length_mm"]
+    row.update(mesh=error is None, error=error, true_length_mm=true_length, truth_mm=truth)
     if error is not None:
         return row
     got = json.loads((run / "photos.json").read_text())
+    bars = json.loads((run / "measurements.json").read_text()).get("error_bars_mm", {})
     posed = {c.name: c for c in Scene(run).cameras()}
     truth = {c.name: c for c in Scene(scene).cameras()}
     rot, centre, (scale_pct, (R, t)) = view_errors(posed, truth)
     good = sum(rot[n] <= 1.0 and centre[n] <= 5.0 for n in rot)
+    row["methods_mm"] = {m: d["values"] for m, d in measure_meshes(run / "recon", failed={}).items()}
     v, f = mesh_io.load_mesh(run / "recon" / cfg.method / "mesh.ply")
     chamfer = evaluate((v @ R.T + t, f), mesh_io.load_mesh(scene / "mesh.obj"))["chamfer_mm"]["mean"]
     row.update(posed=len(posed), good_views=good, rotation_deg=max(rot.values()), centre_mm=max(centre.values()),
                rotation_median_deg=float(np.median(list(rot.values()))), scale_pct=scale_pct, side_got=got["side"],
                side_source=got.get("side_source"), length_mm=got["length_mm"],
-               length_error_mm=got["length_mm"] - true_length, chamfer_mm=chamfer,
+               length_error_mm=got["length_mm"] - true_length, length_bar_mm=bars.get("length_mm"), chamfer_mm=chamfer,
                chamfer_calibrated_mm=calibrated_chamfer(cfg, scene, run), seconds=got["seconds"])
     return row
 
@@ -173,7 +180,7 @@ def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
 def table(rows: list[dict]) -> list[str]:
     """Markdown lines: one row per scene and a summary against the targets."""
     lines = ["| scene | scan | side | sheet | floor | light | mesh | posed | within 1 deg / 5 mm | rot max (deg) | centre max (mm) | "
-             "scale (%) | side named | length err (mm) | chamfer (mm) | calibrated (mm) |",
+             "scale (%) | side named | length err +- bar (mm) | chamfer (mm) | calibrated (mm) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         head = f"| {r['name']} | {r['scan']} | {r['side']} | {r['sheet']} | {r['floor']} | {r['world']} "
@@ -182,17 +189,42 @@ def table(rows: list[dict]) -> list[str]:
             lines.append(head + f"| no: {why} | - | - | - | - | - | - | - | - | - |")
             continue
         lines.append(head + f"| yes | {r['posed']}/{r['views']} | {int(r['good_views'])} | {r['rotation_deg']:.2f} | {r['centre_mm']:.1f} | "
-                     f"{r['scale_pct']:.2f} | {r['side_got']} ({r['side_source']}) | {r['length_error_mm']:+.1f} | "
+                     f"{r['scale_pct']:.2f} | {r['side_got']} ({r['side_source']}) | {r['length_error_mm']:+.1f} +- {_bar(r)} | "
                      f"{r['chamfer_mm']:.2f} | {r['chamfer_calibrated_mm']:.2f} |")
     ok = [r for r in rows if r["mesh"]]
     err = np.abs([r["length_error_mm"] for r in ok]) if ok else np.array([np.nan])
     lines += ["", f"ended with a mesh: {len(ok)} / {len(rows)} (target >= 90 %); "
               f"side right: {sum(r['side_got'] == r['side'] for r in ok)} of the {len(ok)} that ended (target all); "
-              f"length error median {np.median(err):.1f} mm, max {np.max(err):.1f} mm (targets 2 / 4); "
+              f"length error median {np.median(err):.1f} mm, max {np.max(err):.1f} mm (targets 2 / 4), "
+              f"within its error bar in {_within_bar(ok)}; "
               f"posed views within 1 deg and 5 mm: {int(sum(r['good_views'] for r in ok))} of {sum(r['posed'] for r in ok)}; "
               f"rotation max {max([r['rotation_deg'] for r in ok], default=np.nan):.2f} deg (target 1); "
               f"centre max {max([r['centre_mm'] for r in ok], default=np.nan):.1f} mm (target 5)"]
     return lines
+
+
+def records(rows: list[dict]) -> list[dict]:
+    """The measurement benchmark's rows (``benchmarks.measurements``' ``records.json``: scene,
+    cameras, inputs, method, key, value, truth) of every method's mesh of every scene that
+    ended, so ``benchmarks.measurements more_records=[OUT/records.json]`` calibrates on them too."""
+    out = []
+    for r in rows:
+        for method, values in r.get("methods_mm", {}).items():
+            out += [{"scene": f"{r['scan']}_{r['side']}_{r['name']}", "cameras": "sheet", "inputs": "pred",
+                     "method": method, "key": k, "value": v, "truth": r["truth_mm"][k], "sigma": None}
+                    for k, v in values.items()]
+    return out
+
+
+def _bar(row: dict) -> str:
+    """The length's one-sigma error bar as the photos command reports it, or '?' (older runs)."""
+    return "?" if row.get("length_bar_mm") is None else f"{row['length_bar_mm']:.1f}"
+
+
+def _within_bar(rows: list[dict]) -> str:
+    """'k of n' scenes whose length error is within its one-sigma bar (target about 68 %)."""
+    have = [r for r in rows if r.get("length_bar_mm") is not None]
+    return f"{sum(abs(r['length_error_mm']) <= r['length_bar_mm'] for r in have)} of {len(have)} (target 68 %)"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -210,6 +242,7 @@ def main(argv: list[str] | None = None) -> None:
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "results.json").write_text(json.dumps({"config": asdict(cfg), "rows": rows}, indent=1,
                                                    default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    (out / "records.json").write_text(json.dumps(records(rows), indent=1))
     print("\n".join(lines))
 
 

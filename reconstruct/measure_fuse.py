@@ -39,12 +39,12 @@ METHODS = ("o", "sfm", "sfm+o")
 SOURCE = {"length_mm": ("sfm",), "ball_width_mm": ("sfm",), "heel_width_mm": ("sfm",),
           "ball_girth_mm": ("o",), "instep_height_mm": ("o",), "arch_height_mm": ("o", "sfm"),
           "arch_length_mm": ("sfm+o",)}
-#: error bar (mm, one sigma) = sqrt(FLOOR ** 2 + (SCALE * spread) ** 2), spread = the std of
+#: error bar (mm, one sigma) = sqrt(FLOOR ** 2 + (SCALE * spread) ** 2) per measurement, spread = the std of
 #: the two independent estimates (FOCUS-O and FOCUS-SfM; the hybrid is SfM's points again);
 #: FLOOR is what the benchmark's source keeps when they agree
 FLOOR = {"length_mm": 2.3, "ball_width_mm": 4.4, "heel_width_mm": 5.7, "ball_girth_mm": 24.0,
          "instep_height_mm": 6.6, "arch_height_mm": 3.5, "arch_length_mm": 4.7}
-SCALE = 0.25
+SCALE = {k: 0.25 for k in KEYS}
 #: what the source measures too much (mm, median over the benchmark's runs), taken off; by
 #: the reconstruction's inputs (predictions are what photos give; oracle labels need none)
 BIAS = {"pred": {"length_mm": -2.0, "ball_width_mm": -0.9, "heel_width_mm": 0.8, "ball_girth_mm": -4.2,
@@ -110,7 +110,7 @@ def error_bar(key: str, per: dict) -> float:
     (:func:`measure_meshes`): ``hypot(FLOOR, SCALE * spread)``, or ``hypot(FLOOR, UNCHECKED)``
     when the two independent methods are not both there to compare."""
     s = spread(key, per)
-    return float(np.hypot(FLOOR.get(key, 3.0), UNCHECKED.get(key, 12.0) if s is None else SCALE * s))
+    return float(np.hypot(FLOOR.get(key, 3.0), UNCHECKED.get(key, 12.0) if s is None else SCALE.get(key, 1.0) * s))
 
 
 def inputs_of(recon: Path) -> str:

@@ -24,11 +24,11 @@ def test_error_bar_is_the_floor_when_methods_agree_and_grows_with_their_spread()
     k = "length_mm"
     assert mf.error_bar(k, _lengths(260.0, 260.0, 270.0)) == pytest.approx(mf.FLOOR[k])  # hybrid = SfM's points
     wide = mf.error_bar(k, _lengths(250.0, 270.0, 260.0))
-    assert wide == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE * 10.0))
+    assert wide == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE[k] * 10.0))
     assert wide > mf.error_bar(k, _lengths(258.0, 262.0, 260.0)) > mf.FLOOR[k]
     # FOCUS-O failed: nothing to compare SfM with, the bar is the benchmark's unchecked one
     assert mf.error_bar(k, _lengths(None, 260.0, 260.0)) == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
-    assert mf.error_bar(k, _lengths(260.0, None, 261.0)) == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE * 0.5))
+    assert mf.error_bar(k, _lengths(260.0, None, 261.0)) == pytest.approx(np.hypot(mf.FLOOR[k], mf.SCALE[k] * 0.5))
 
 
 def test_fuse_takes_each_measurement_from_its_source():
@@ -98,7 +98,7 @@ def test_cli_on_three_meshes(tmp_path, capsys):
     want = np.mean([doc["methods"][m]["length_mm"] for m in mf.SOURCE["length_mm"]]) - mf.BIAS["pred"]["length_mm"]
     assert doc["length_mm"] == pytest.approx(want)  # no config.json: taken for predictions
     o, sfm = doc["methods"]["o"]["length_mm"], doc["methods"]["sfm"]["length_mm"]
-    assert doc["error_bars_mm"]["length_mm"] == pytest.approx(np.hypot(mf.FLOOR["length_mm"], mf.SCALE * abs(o - sfm) / 2))
+    assert doc["error_bars_mm"]["length_mm"] == pytest.approx(np.hypot(mf.FLOOR["length_mm"], mf.SCALE["length_mm"] * abs(o - sfm) / 2))
     assert (tmp_path / "m" / "landmarks.png").is_file() and "+-" in capsys.readouterr().out
 
 
@@ -117,6 +117,26 @@ def test_calibration_picks_the_source_its_bias_and_bars_that_cover_68_percent():
     cal = calibrate(rows, ["length_mm"])
     assert cal["source"]["length_mm"] == ("sfm",) and abs(cal["bias"]["length_mm"] - 5.0) < 0.5
     assert cal["loso"]["length_mm"][0] < 3.0 and 0.55 <= cal["coverage_loso"] <= 0.8
+
+
+def test_where_the_methods_disagree_the_bar_follows_their_spread():
+    """Errors that are about twice the methods' spread (one of two methods right, the other a
+    few centimetres off in one run of five, as FOCUS-SfM on a foot seen in few photos): the
+    SCALE of least negative log-likelihood is 2, whose bars hold every error within about one
+    bar, where the sharpest bars that hold 68 % (the rule before) take SCALE 0.25 and leave the
+    big misses several bars out."""
+    from benchmarks._measure_calib import SCALES, best_scale, floor_for
+
+    rng = np.random.default_rng(1)
+    spread = np.where(np.arange(40) % 5 == 0, rng.uniform(5.0, 20.0, 40), rng.uniform(0.0, 0.5, 40))
+    err = 2.0 * spread * rng.choice([-1.0, 1.0], 40) + rng.normal(0, 0.3, 40)
+
+    def bars(sc):
+        return np.hypot(floor_for(err, spread, sc), sc * spread)
+
+    sharpest = min(SCALES, key=lambda sc: bars(sc).mean())
+    assert sharpest == 0.25 and np.max(np.abs(err) / bars(sharpest)) > 4.0
+    assert best_scale(err, spread) == 2.0 and np.max(np.abs(err) / bars(2.0)) < 1.5
 
 
 def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
