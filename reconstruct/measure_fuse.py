@@ -31,29 +31,33 @@ KEYS = ("length_mm", "ball_width_mm", "heel_width_mm", "ball_girth_mm", "instep_
         "arch_height_mm", "arch_length_mm")
 METHODS = ("o", "sfm", "sfm+o")
 
-#: Calibrated by ``python -m benchmarks.measurements scenes=6`` (its calibration table,
-#: leave-one-scan-out on the held-out scans scan_06 / scan_07, 9 runs from predictions; the
-#: predictor photo_v16, shipped 2026-12-25; reconstructions of commit 9c8c74a, the sheet
-#: finder's fixes included; redo it when the predictor or a reconstruction changes).
+#: Calibrated by ``python -m benchmarks.measurements scenes=6 out=outputs/bench/meas_v16
+#: from_records=true more_records=[outputs/bench/pu8_v16/records.json,outputs/bench/pu9_v16/records.json]``
+#: (its calibration table, leave-one-scan-out on the held-out scans scan_06 / scan_07: 24
+#: runs from the predictor photo_v16, shipped 2026-12-25, with the sheet's cameras or the
+#: true ones, 9 of them the measurement benchmark's 8-photo scenes and 15 the photos
+#: benchmark's 8-15-photo ones; redo it when the predictor or a reconstruction changes).
 #: The methods each measurement is taken from (their mean):
-SOURCE = {"length_mm": ("sfm",), "ball_width_mm": ("sfm",), "heel_width_mm": ("sfm",),
-          "ball_girth_mm": ("o",), "instep_height_mm": ("o",), "arch_height_mm": ("o", "sfm"),
+SOURCE = {"length_mm": ("sfm",), "ball_width_mm": ("sfm",), "heel_width_mm": ("o",),
+          "ball_girth_mm": ("o",), "instep_height_mm": ("o",), "arch_height_mm": ("o",),
           "arch_length_mm": ("sfm+o",)}
 #: error bar (mm, one sigma) = sqrt(FLOOR ** 2 + (SCALE * spread) ** 2) per measurement, spread = the std of
 #: the two independent estimates (FOCUS-O and FOCUS-SfM; the hybrid is SfM's points again);
-#: FLOOR is what the benchmark's source keeps when they agree
-FLOOR = {"length_mm": 2.3, "ball_width_mm": 4.4, "heel_width_mm": 5.7, "ball_girth_mm": 24.0,
-         "instep_height_mm": 6.6, "arch_height_mm": 3.5, "arch_length_mm": 4.7}
-SCALE = {k: 0.25 for k in KEYS}
+#: FLOOR is what the benchmark's source keeps when they agree; SCALE how far their
+#: disagreement widens the bar (the calibration's least negative log-likelihood)
+FLOOR = {"length_mm": 1.5, "ball_width_mm": 2.4, "heel_width_mm": 8.0, "ball_girth_mm": 9.8,
+         "instep_height_mm": 4.7, "arch_height_mm": 3.1, "arch_length_mm": 3.8}
+SCALE = {"length_mm": 1.0, "ball_width_mm": 1.0, "heel_width_mm": 0.5, "ball_girth_mm": 0.25,
+         "instep_height_mm": 0.25, "arch_height_mm": 0.25, "arch_length_mm": 1.0}
 #: what the source measures too much (mm, median over the benchmark's runs), taken off; by
 #: the reconstruction's inputs (predictions are what photos give; oracle labels need none)
-BIAS = {"pred": {"length_mm": -2.0, "ball_width_mm": -0.9, "heel_width_mm": 0.8, "ball_girth_mm": -4.2,
-                 "instep_height_mm": -2.1, "arch_height_mm": -3.1, "arch_length_mm": -0.5},
+BIAS = {"pred": {"length_mm": -2.6, "ball_width_mm": -1.9, "heel_width_mm": 1.2, "ball_girth_mm": -3.0,
+                 "instep_height_mm": -0.7, "arch_height_mm": -0.4, "arch_length_mm": 0.1},
         "oracle": {k: 0.0 for k in KEYS}}
 #: the spread (mm) assumed when only one of the two is measured (a fit that failed): the
 #: benchmark's RMS error of FOCUS-SfM over all its runs from predictions
-UNCHECKED = {"length_mm": 4.0, "ball_width_mm": 6.0, "heel_width_mm": 7.7, "ball_girth_mm": 26.8,
-             "instep_height_mm": 6.9, "arch_height_mm": 11.7, "arch_length_mm": 17.6}
+UNCHECKED = {"length_mm": 5.8, "ball_width_mm": 5.3, "heel_width_mm": 8.2, "ball_girth_mm": 20.6,
+             "instep_height_mm": 6.4, "arch_height_mm": 14.8, "arch_length_mm": 13.4}
 #: the method a measurement without a SOURCE comes from (the photos command's default mesh)
 FALLBACK = "sfm+o"
 
