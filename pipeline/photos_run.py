@@ -128,7 +128,10 @@ def build(cfg: PhotosConfig, photos: list[Path], out: Path, log, python: str) ->
         log(f"warning: {len(left_out)} photos did not register and are left out: {left_out}")
     step("reconstruct", f"scene={out}", "method=all", "inputs=pred")
     mesh = out / "recon" / cfg.method / "mesh.ply"
-    step("measure", f"recon={out / 'recon'}", f"out={out / 'measure'}")
+    posed = len(names) - len(left_out)
+    step("measure", f"recon={out / 'recon'}", f"out={out / 'measure'}",
+         what=f"the foot could not be measured on the meshes from the {posed} of {len(names)} photos posed"
+              + (" (more photos that show the whole sheet would pose more)" if left_out else ""))
     export_mesh(mesh, out)
     measurements = write_measurements(out / "measure" / "measurements.json", out)
     report = json.loads((out / "poses.json").read_text())

@@ -90,6 +90,9 @@ def test_a_failed_step_keeps_the_previous_result_and_says_its_own_error(tmp_path
     r = run(images, out, FAKE_CRASH="reconstruct")  # a raw traceback in a step: its last line only
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
     assert "reconstruct failed: IndexError: index 5 is out of bounds" in r.stderr
+    r = run(images, out, FAKE_FAIL="measure")  # says how many photos the meshes came from
+    assert r.returncode == 2 and r.stderr.startswith(
+        "error: the foot could not be measured on the meshes from the 4 of 4 photos posed: measure failed on purpose")
     assert run(images, out).returncode == 0 and consistent(out)  # the same command just works
     assert not list(tmp_path.glob(".out.*"))
 
