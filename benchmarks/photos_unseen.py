@@ -155,9 +155,9 @@ def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     world = json.loads((scene / "scene.json").read_text())
     row = {**spec, "floor": world["floor"]["kind"], "world": Path(str(world["world"].get("path", "sky"))).stem}
     run, error = run_photos(cfg, spec, scene)
-    truth = truth_of(scene)["values"]
-    true_length = truth["length_mm"]
-    row.update(mesh=error is None, error=error, true_length_mm=true_length, truth_mm=truth)
+    true_values = truth_of(scene)["values"]
+    true_length = true_values["length_mm"]
+    row.update(mesh=error is None, error=error, true_length_mm=true_length, truth_mm=true_values)
     if error is not None:
         return row
     got = json.loads((run / "photos.json").read_text())

@@ -10,9 +10,9 @@ the focal length at which the photos that show all four corners see right angles
 vanishing points; else the focal prior), then each photo's pose from its corners (IPPE) and
 its edges, in every cyclic order of its sides. A side whose points stay off its line after
 the fit (the foot's sole or a shadow taken for an edge) is dropped; a photo whose four sides
-make no rectangle, two or more of them off and none standing out, is left out, as is one left with
-fewer than three sides, fitting worse than ``max_rms_px``, or whose camera the fit pins down
-worse than ``max_std_mm`` (three sides seen head-on) is left out and named.
+make no rectangle (a side off that does not stand out from the others) is left out, as is
+one left with fewer than three sides, fitting worse than ``max_rms_px``, or whose camera the
+fit pins down worse than ``max_std_mm`` (three sides seen head-on); each is named.
 """
 from __future__ import annotations
 
@@ -115,10 +115,10 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
 def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
                limits: tuple) -> tuple[float, list[int]]:
     """Joint fit of one photo size (``poses`` and ``edges`` updated in place), dropping the
-    sides off their line and the views that fit badly, show four sides that make no
-    rectangle (:func:`_off_sides`), keep fewer than three sides or whose centre is too uncertain (``limits``:
-    RMS px, side px, (four-side px, ratio), centre sigma m), until none is dropped. Returns (focal,
-    views kept)."""
+    sides off their line and the views that fit badly, show four sides that make no rectangle
+    (:func:`_off_sides`), keep fewer than three sides or whose centre is too uncertain
+    (``limits``: RMS px, side px, (four-side px, ratio), centre sigma m), until none is
+    dropped. Returns (focal, views kept)."""
     max_rms_px, side_px, four_side, max_std_m = limits
     while len(group) >= 2:
         f, fitted = _fit(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
@@ -145,8 +145,8 @@ def _off_sides(res: list, side_px: float, four_side: tuple[float, float]) -> lis
     """The sides (:func:`_residuals`) to drop: those whose points lie farther than
     ``side_px`` (median) from their projected line. With all four sides seen (``four_side``:
     pixels, ratio) a side farther than ``four_side[0]`` is dropped when its distance is at
-    least ``four_side[1]`` times every other side's; when two or more are off and none stands
-    out so, the view's sides make no rectangle: None."""
+    least ``four_side[1]`` times every other side's; when the worst one does not stand out so,
+    the fit has spread a false side's error and the view's sides make no rectangle: None."""
     dist = [None if e is None else float(np.median(np.abs(e))) for e in res]
     if any(d is None for d in dist):
         return [i for i, d in enumerate(dist) if d is not None and d > side_px]
