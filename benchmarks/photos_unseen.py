@@ -41,7 +41,6 @@ from foot.config import from_cli
 from foot.geometry.metrics import evaluate
 from foot.io import mesh_io
 from foot.scene.folder import Scene
-from reconstruct.measure_fuse import measure_meshes
 from reconstruct.similarity import umeyama
 
 HELD_OUT_SCANS = ("scan_06", "scan_07")
@@ -161,18 +160,18 @@ def score_scene(cfg: UnseenConfig, spec: dict) -> dict:
     if error is not None:
         return row
     got = json.loads((run / "photos.json").read_text())
-    bars = json.loads((run / "measurements.json").read_text()).get("error_bars_mm", {})
+    measured = json.loads((run / "measurements.json").read_text())  # the command's own, every method's
     posed = {c.name: c for c in Scene(run).cameras()}
     truth = {c.name: c for c in Scene(scene).cameras()}
     rot, centre, (scale_pct, (R, t)) = view_errors(posed, truth)
     good = sum(rot[n] <= 1.0 and centre[n] <= 5.0 for n in rot)
-    row["methods_mm"] = {m: d["values"] for m, d in measure_meshes(run / "recon", failed={}).items()}
     v, f = mesh_io.load_mesh(run / "recon" / cfg.method / "mesh.ply")
     chamfer = evaluate((v @ R.T + t, f), mesh_io.load_mesh(scene / "mesh.obj"))["chamfer_mm"]["mean"]
     row.update(posed=len(posed), good_views=good, rotation_deg=max(rot.values()), centre_mm=max(centre.values()),
                rotation_median_deg=float(np.median(list(rot.values()))), scale_pct=scale_pct, side_got=got["side"],
                side_source=got.get("side_source"), length_mm=got["length_mm"],
-               length_error_mm=got["length_mm"] - true_length, length_bar_mm=bars.get("length_mm"), chamfer_mm=chamfer,
+               length_error_mm=got["length_mm"] - true_length, length_bar_mm=measured.get("error_bars_mm", {}).get("length_mm"),
+               methods_mm=measured.get("methods", {}), chamfer_mm=chamfer,
                chamfer_calibrated_mm=calibrated_chamfer(cfg, scene, run), seconds=got["seconds"])
     return row
 
