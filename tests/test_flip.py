@@ -3,7 +3,7 @@ own symmetry) is found from the foot's silhouettes alone and turned back."""
 import numpy as np
 
 from foot.geometry.raster import render_labels
-from reconstruct.poses.flip import check_turns, silhouette_iou, turned, hull_points
+from reconstruct.poses.flip import check_turns, choose_quarters, hull_points, silhouette_iou, turned
 from tests.helpers.synthetic import ring_cameras
 
 A4 = (0.297, 0.210)
@@ -77,3 +77,28 @@ def test_masks_that_carve_no_foot_turn_nothing(foot_model):
     got, report, judged = check_turns(wrong, shifted, A4, margin=0.1, min_hull_iou=0.6)
     assert not judged and not any(r["turned"] for r in report.values())
     assert np.allclose(got[2].R, wrong[2].R)
+
+
+def _quarter(camera):
+    """The camera that sees the scene turned a quarter about the sheet's Z axis."""
+    from dataclasses import replace
+    return replace(camera, R=camera.R @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+
+
+def test_the_quarter_turn_a_photo_is_posed_at_comes_from_the_hull_of_the_others(foot_model):
+    """A photo whose two quarter turns the sheet and the cue could not tell: the hull of the
+    other photos fits its mask the right way by far more than the margin, whichever way is
+    listed first; a mask that is no foot (moved a third of the frame) is left out; with fewer
+    than three posed photos nothing is carved and nothing chosen."""
+    cams, masks = _scene(foot_model, n=8)
+    by_name = {c.name: m for c, m in zip(cams, masks)}
+    undecided = {cams[2].name: [cams[2], _quarter(cams[2])], cams[5].name: [_quarter(cams[5]), cams[5]]}
+    others = [c for k, c in enumerate(cams) if k not in (2, 5)]
+    chosen, report = choose_quarters(undecided, others, by_name, A4, margin=0.1, min_iou=0.4)
+    assert [report[cams[2].name]["chosen"], report[cams[5].name]["chosen"]] == [0, 1]
+    assert {c.name: np.allclose(c.R, cams[int(c.name)].R) for c in chosen} == {cams[2].name: True, cams[5].name: True}
+    assert all(max(r["iou"]) - min(r["iou"]) > 0.2 for r in report.values()), report
+    by_name[cams[2].name] = np.roll(masks[2], masks[2].shape[0] // 3, axis=0)
+    chosen, report = choose_quarters(undecided, others, by_name, A4, margin=0.1, min_iou=0.4)
+    assert report[cams[2].name]["chosen"] is None and [c.name for c in chosen] == [cams[5].name]
+    assert choose_quarters(undecided, others[:2], by_name, A4, 0.1, 0.4) == ([], {})

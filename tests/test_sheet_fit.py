@@ -154,6 +154,10 @@ def test_a_side_photo_whose_cue_cannot_tell_quarter_turns_is_left_out():
     got = sheet_cameras(sizes, sights, headings, PAPER["letter"], [520.0] * len(cams), max_std_mm=1e9)
     assert cams[6].name in got.unposed
     assert all(rotation_deg(c.R, cams[int(c.name)].R) < 0.6 for c in got.cameras)
+    ways = got.undecided[cams[6].name]  # every turn the cue cannot rule out, for the silhouettes
+    turns = sorted(rotation_deg(c.R, cams[6].R) for c in ways)
+    assert set(got.undecided) == {cams[6].name} and len(ways) >= 3, turns  # the cue tells no half turn either
+    assert turns[0] < 0.6 and min(turns[1:]) > 85 and max(turns) > 170, turns
     headings[6] = side
     got = sheet_cameras(sizes, sights, headings, PAPER["letter"], [520.0] * len(cams), max_std_mm=1e9)
     assert cams[6].name not in got.unposed

@@ -86,6 +86,12 @@ class PoseConfig:
     turn beats the best quarter-turned one by less than this (difference of the cosines
     between the foot's direction and the sheet's +X), the photo is left out rather than risk
     a camera turned 90 deg (photos_unseen: two views of 53 had been)."""
+    quarter_margin: float = 0.1
+    """A photo left out for its quarter turn (``sheet_cue_margin``) is posed the way whose
+    projection of the hull the posed cameras carve fits its mask better by more than this
+    (IoU; and by at least ``min_silhouette_iou``; ``reconstruct.poses.flip.choose_quarters``).
+    On the photos benchmark's runs (photo_v16, seeds 7000-7035) 5 such photos: the right way
+    won by 0.15-0.29 every time (s7006 and s7030 had been left with 3 posed photos)."""
     flip_margin: float = 0.1
     """A camera posed from a plain sheet is turned 180 deg about the sheet's centre when the
     foot's visual hull from the other photos fits its mask better that way by more than this

@@ -145,3 +145,27 @@ def best_iou(report: dict) -> float:
     """The IoU of one camera's :func:`check_turns` report the better way round (as posed or
     turned): how well its mask fits the others' hull at all."""
     return max(report["iou"], report["iou_turned"])
+
+
+def choose_quarters(undecided: dict[str, list[Camera]], cameras: list[Camera], masks: dict[str, np.ndarray],
+                    extent: tuple[float, float], margin: float, min_iou: float) -> tuple[list[Camera], dict]:
+    """The camera of each view whose quarter turn the sheet and the foot's TOC could not tell
+    (``undecided``: name -> its cameras, each way it may be turned,
+    :class:`reconstruct.poses.scale.BoardCameras`): the one whose projection of the hull that
+    ``cameras`` carve (at least three) fits the view's mask (``masks``: name -> (H, W) bool)
+    better than every other way by more than ``margin`` (IoU) and by at least ``min_iou``; a
+    view where none does is left out. Returns (the cameras chosen,
+    per view ``{"iou": [IoU of each], "chosen": index or None}``)."""
+    if len(cameras) < 3 or not undecided:
+        return [], {}
+    pts = _grid(extent)
+    hull = _carved(pts, [_looked_up(c, masks[c.name], pts) for c in cameras])
+    chosen, report = [], {}
+    for name, ways in sorted(undecided.items()):
+        iou = [silhouette_iou(c, masks[name], hull) if len(hull) else 0.0 for c in ways]
+        best = int(np.argmax(iou))
+        ok = iou[best] >= min_iou and iou[best] - max(iou[:best] + iou[best + 1:]) > margin
+        report[name] = {"iou": [round(x, 3) for x in iou], "chosen": best if ok else None}
+        if ok:
+            chosen.append(ways[best])
+    return chosen, report

@@ -20,7 +20,7 @@ from reconstruct.poses.config import PoseConfig
 from reconstruct.poses.scale import BoardError, board_cameras, detect_markers, fit_board
 from reconstruct.poses.sheet import find_sheet, order_by_foot
 from reconstruct.poses.consensus import camera_votes
-from reconstruct.poses.flip import best_iou, check_turns
+from reconstruct.poses.flip import best_iou, check_turns, choose_quarters
 from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
 from reconstruct.poses.toc_poses import PoseError, _moved, foot_similarity
 from reconstruct.views import View
@@ -218,10 +218,14 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     if len(posed.cameras) < cfg.min_views:
         raise PoseError(f"only {len(posed.cameras)} of {len(views)} photos show the {board_name} sheet "
                         f"well enough (left out: {posed.unposed}); need {cfg.min_views}")
-    posed_cams, turns, judged, votes = posed.cameras, {}, False, {}
+    posed_cams, turns, judged, votes, quarters = posed.cameras, {}, False, {}, {}
     if isinstance(target, Sheet):  # a rectangle fits either way round: the silhouettes tell
         posed_cams, turns, judged, votes = checked_sheet_cameras(posed_cams, views, target, cfg, rng)
-    unposed = list(posed.unposed) + sorted({c.name for c in posed.cameras} - {c.name for c in posed_cams})
+        chosen, quarters = choose_quarters(posed.undecided, posed_cams, {v.name: v.mask for v in views},
+                                           target.sheet_m, cfg.quarter_margin, cfg.min_silhouette_iou)
+        posed_cams = sorted(posed_cams + chosen, key=lambda c: c.name)
+    named = {c.name for c in posed_cams}
+    unposed = [n for n in posed.unposed if n not in named] + sorted({c.name for c in posed.cameras} - named)
     side, s, R, t, rms, evidence = foot_similarity(posed_cams, views, model, cfg, rng,
                                                    max_reproj_px=cfg.heading_reproj_px, on_floor=True)
     length = check_foot_length(model, s, cfg.foot_length_m, board_name, unposed)
@@ -229,6 +233,7 @@ def posed_by_board(views: list[View], folder: Path, photos: dict[str, str], boar
     cams = [_moved(c, 1.0, Rz, shift) for c in posed_cams]
     frame = {"side": side, **evidence, "scale": 1.0, "rms_m": rms,
              "turned_by_silhouettes": sorted(n for n, r in turns.items() if r["turned"]),
+             "quarter_turns": quarters,
              "camera_votes": votes,
              "silhouettes_judged": bool(turns) and judged,
              "silhouette_iou": {n: round(r["iou_turned" if r["turned"] else "iou"], 3) for n, r in turns.items()},

@@ -13,7 +13,7 @@ predictions are.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -99,11 +99,15 @@ def fit_board(cameras: list[Camera], detections: list[dict[int, np.ndarray]], bo
 @dataclass(frozen=True)
 class BoardCameras:
     """Cameras posed from the board (board frame: metres, sheet at Z = 0), the views that
-    saw too few markers, and the calibration's RMS reprojection error (pixels)."""
+    saw too few markers, and the calibration's RMS reprojection error (pixels); a plain
+    sheet's views whose quarter turn is in doubt (among ``unposed``) with the cameras of each
+    way they may be turned (``undecided``: name -> two to four cameras, a quarter turn apart
+    or a half)."""
 
     cameras: list[Camera]
     unposed: list[str]
     rms_px: float
+    undecided: dict[str, list[Camera]] = field(default_factory=dict)
 
 
 def board_cameras(sizes: list[tuple[str, int, int]], detections: list[dict[int, np.ndarray]],

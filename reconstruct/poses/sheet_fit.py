@@ -89,27 +89,37 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
                          f"and the foot, need 2 (is the whole sheet in view, flat and lit?)")
     corners = sheet.corners()[0]
     cams: dict[int, Camera] = {}
+    undecided: dict[str, list[Camera]] = {}
     sq_err, n_pts = 0.0, 0
-    for (w, h), group in _by_size(sizes, use).items():
-        f = _start_focal([sightings[k] for k in group], w, h, float(np.median([focal_px[k] for k in group])))
-        edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
+    for (w, h), members in _by_size(sizes, use).items():
+        f = _start_focal([sightings[k] for k in members], w, h, float(np.median([focal_px[k] for k in members])))
+        edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         if len(poses) >= 2:  # the focal length refined on all views, then every view turned again with it
             f, _ = _fit(f, list(poses.values()), list(edges.values()), corners, w, h)
-            edges, poses = _orient_all(f, group, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
+            edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
                               (max_rms_px, side_px, four_side, 1e-3 * max_std_mm))
         if len(group) < 2:
             continue  # this photo size gives no consistent views
         for k in group:
-            rvec, tvec = poses[k]
-            cams[k] = Camera(K=intrinsics(f, w, h), R=_rotation(rvec), t=tvec, width=w, height=h, name=sizes[k][0])
+            cams[k] = _camera(f, poses[k], w, h, sizes[k][0])
             r = _seen(_residuals(f, poses[k], edges[k], corners, w, h))
             sq_err, n_pts = sq_err + float(r @ r), n_pts + len(r)
+        limits = (max_rms_px, cue_margin, side_px, 1e-3 * max_std_mm)
+        for k in sorted(set(members) - set(group)):
+            ways = _quarter_ways(f, sightings[k], cues[k], corners, w, h, limits)
+            if ways is not None:
+                undecided[sizes[k][0]] = [_camera(f, pose, w, h, sizes[k][0]) for _, pose in ways]
     if len(cams) < 2:
         raise BoardError(f"sheet {sheet.name}: the edges found in the photos do not agree on one camera "
                          f"geometry (RMS above {max_rms_px} px): misdetected sheet?")
     unposed = [sizes[k][0] for k in range(len(sizes)) if k not in cams]
-    return BoardCameras([cams[k] for k in sorted(cams)], unposed, float(np.sqrt(sq_err / n_pts)))
+    return BoardCameras([cams[k] for k in sorted(cams)], unposed, float(np.sqrt(sq_err / n_pts)), undecided)
+
+
+def _camera(f: float, pose, w: int, h: int, name: str) -> Camera:
+    """The camera of a fitted pose (rvec, tvec: sheet -> camera) at focal length ``f``."""
+    return Camera(K=intrinsics(f, w, h), R=_rotation(pose[0]), t=pose[1], width=w, height=h, name=name)
 
 
 def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
@@ -210,31 +220,19 @@ def _start_focal(sightings: list[SheetSighting], w: int, h: int, f0: float) -> f
 def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray, w: int, h: int,
             max_px: float, margin: float = PoseConfig.sheet_cue_margin):
     """(edges, pose) of one view with the focal length held: every cyclic order of its
-    sides is fitted (IPPE on its corners, then its edges). With four sides seen the long
+    sides is fitted (:func:`_tries`). With four sides seen the long
     and short ones go where they fit best (median residual) and, of the two turns that fit
     alike (a rectangle turned by 180 deg), the one that puts the toes towards +X is kept;
     with three the orders of one parity may fit clearly better (:func:`_fitting_parity`),
     and the toes must then agree (else None); when the fit cannot tell, the toes alone
     decide, and a view whose cue favours its best order over the best quarter-turned one by
-    less than ``margin`` (of the cosine :meth:`FootCue.toward_x`) is not turned at all (None). No side is dropped here: the focal
+    less than ``margin`` (of the cosine :meth:`FootCue.toward_x`) is not turned at all (None:
+    :func:`_quarter_ways` gives it each way). No side is dropped here: the focal
     length is not refined yet (:func:`_fit_group` drops them). None when no order fits
     within ``max_px`` (median)."""
-    K = intrinsics(f, w, h)  # with the project's pixels on both sides no half-pixel shift enters
-    tries = []
-    for k in range(4):
-        edges = list(sighting.edges[k:] + sighting.edges[:k])
-        img = np.roll(sighting.quad, -k, axis=0)
-        ok, rvec, tvec = cv2.solvePnP(corners, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            continue
-        _, (pose,) = _fit(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
-        res = _residuals(f, pose, edges, corners, w, h)
-        spread = float(np.median(np.abs(_seen(res))))
-        if spread <= max_px and pose[1][2] > 0:
-            tries.append((spread, k, edges, pose))
+    tries = _tries(f, sighting, corners, w, h, max_px)
     if not tries:
         return None
-    tries.sort(key=lambda t: t[0])
     fits = _fitting_parity(tries, sighting.seen == 4)
     toward = [cue.toward_x(f, t[3], w, h) for t in tries]
     best = int(np.argmax(toward))
@@ -245,6 +243,67 @@ def _orient(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray
         return None  # the foot does not tell the quarter turns apart: left out
     _, _, edges, pose = tries[best]
     return edges, pose
+
+
+def _tries(f: float, sighting: SheetSighting, corners: np.ndarray, w: int, h: int, max_px: float) -> list:
+    """(median residual px, order, edges, pose) of each cyclic order of a view's sides that
+    fits within ``max_px`` in front of the camera (IPPE on its corners, then its edges, the
+    focal length held), best first."""
+    K = intrinsics(f, w, h)  # with the project's pixels on both sides no half-pixel shift enters
+    tries = []
+    for k in range(4):
+        edges = list(sighting.edges[k:] + sighting.edges[:k])
+        img = np.roll(sighting.quad, -k, axis=0)
+        ok, rvec, tvec = cv2.solvePnP(corners, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            continue
+        _, (pose,) = _fit(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
+        spread = float(np.median(np.abs(_seen(_residuals(f, pose, edges, corners, w, h)))))
+        if spread <= max_px and pose[1][2] > 0:
+            tries.append((spread, k, edges, pose))
+    return sorted(tries, key=lambda t: t[0])
+
+
+def _quarter_ways(f: float, sighting: SheetSighting, cue: FootCue, corners: np.ndarray, w: int, h: int,
+                  limits: tuple) -> list | None:
+    """The ways (edges, pose) a three-sided view may fit the sheet when its quarter turn is in
+    doubt (:func:`_orient` left it out for ``limits``' cue margin): per parity of the sides'
+    order, the turn the foot cue favours, or both half turns when the cue tells them apart by
+    less than the margin too; each fitted alone with the focal length held, its off sides
+    dropped, and kept within ``limits`` (max RMS px, cue margin, side px, centre sigma m).
+    None when the view is out for another reason or a way does not hold."""
+    max_rms_px, margin, side_px, max_std_m = limits
+    tries = _tries(f, sighting, corners, w, h, max_rms_px)
+    if sighting.seen != 3 or not tries or _fitting_parity(tries, False) is not None:
+        return None
+    toward = [cue.toward_x(f, t[3], w, h) for t in tries]
+    ways, best = [], []
+    for parity in (0, 1):
+        mine = sorted((j for j, t in enumerate(tries) if t[1] % 2 == parity), key=lambda j: -toward[j])
+        if not mine:
+            return None
+        best.append(toward[mine[0]])
+        sure = len(mine) == 1 or toward[mine[0]] - toward[mine[1]] >= margin
+        ways += [tries[j] for j in (mine[:1] if sure else mine[:2])]
+    if abs(best[0] - best[1]) >= margin:
+        return None  # the cue decides: _orient did not leave it out for the quarter turn
+    held = [_alone(f, list(t[2]), t[3], corners, w, h, (max_rms_px, side_px, max_std_m)) for t in ways]
+    return held if all(x is not None for x in held) else None
+
+
+def _alone(f: float, edges: list, pose, corners: np.ndarray, w: int, h: int, limits: tuple):
+    """(edges, pose) of one view fitted alone (focal held) without its sides off their line,
+    or None when fewer than three sides stay, it fits worse than the RMS or its centre is
+    more uncertain than ``limits`` (max RMS px, side px, centre sigma m) allow."""
+    max_rms_px, side_px, max_std_m = limits
+    for _ in range(2):
+        _, (pose,) = _fit(f, [pose], [edges], corners, w, h, focal=False)
+        res = _residuals(f, pose, edges, corners, w, h)
+        off = [i for i, e in enumerate(res) if e is not None and float(np.median(np.abs(e))) > side_px]
+        edges = [None if i in off else e for i, e in enumerate(edges)]
+    if sum(e is not None for e in edges) < 3 or _rms(_residuals(f, pose, edges, corners, w, h)) > max_rms_px:
+        return None
+    return (edges, pose) if _centre_sigma(f, pose, edges, corners, w, h) <= max_std_m else None
 
 
 def _fitting_parity(tries: list, four_sides: bool, ratio: float = 1.5) -> int | None:
