@@ -97,13 +97,16 @@ def measure_meshes(recon: Path, side: str = "auto", failed: dict | None = None) 
             if failed is not None:
                 failed[method] = str(e)
             continue
+        out[method]["from_sfm"] = method != "o" and (Path(recon) / method / "points.ply").is_file()
         side = out[method]["side"] if side == "auto" else side
     return out
 
 
 def spread(key: str, per: dict) -> float | None:
-    """Std (mm) of FOCUS-O's and FOCUS-SfM's (else the hybrid's) ``key``; None without both."""
-    sfm = per.get("sfm") or per.get("sfm+o")
+    """Std (mm) of FOCUS-O's and FOCUS-SfM's (else the hybrid's, when it was built on SfM's
+    points: without them it is FOCUS-O's mesh) ``key``; None without both."""
+    hybrid = per.get("sfm+o")
+    sfm = per.get("sfm") or (hybrid if hybrid is not None and hybrid.get("from_sfm", True) else None)
     if "o" not in per or sfm is None:
         return None
     return float(np.std([per["o"]["values"][key], sfm["values"][key]]))
@@ -160,12 +163,15 @@ def to_json(per: dict, fused: dict, failed: dict | None = None) -> dict:
 
 
 def _warning(per: dict, failed: dict) -> str | None:
-    if not failed:
-        return None
-    names = ", ".join(f"{m} ({why})" for m, why in failed.items())
-    alone = "" if spread(KEYS[0], per) is not None else (
-        "; with nothing to check the rest against, the error bars are the benchmark's unchecked ones")
-    return f"could not measure {names}{alone}"
+    """What the page says when a method is missing: the meshes that could not be measured
+    (``failed``), FOCUS-SfM left out by the reconstruction, and what that does to the bars."""
+    alone = spread(KEYS[0], per) is None
+    parts = ["could not measure " + ", ".join(f"{m} ({why})" for m, why in failed.items())] if failed else []
+    if alone and "sfm" not in per and "sfm" not in failed:
+        parts.append("FOCUS-SfM was left out by the reconstruction (too few points agree between the photos)")
+    if alone:
+        parts.append("with nothing to check the rest against, the error bars are the benchmark's unchecked ones")
+    return "; ".join(parts) or None
 
 
 USAGE = """usage: python -m reconstruct.measure_fuse recon=DIR out=DIR [side=right|left|auto]

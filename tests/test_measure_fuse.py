@@ -157,6 +157,28 @@ def test_a_failed_fit_is_named_and_widens_the_bars(tmp_path):
         assert doc["error_bars_mm"][k] == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
 
 
+def test_a_hybrid_without_sfm_points_is_focus_o_and_checks_nothing(tmp_path):
+    """When the reconstruction leaves FOCUS-SfM out, the hybrid is FOCUS-O's mesh (no
+    points.ply beside it): its agreement with FOCUS-O is no check, so the bars are the
+    unchecked ones and the warning says why; with SfM's points it is a check again."""
+    from foot.io.mesh_io import save_mesh, save_points_ply
+    from foot.model.numpy_model import default_model
+
+    v, f = default_model().posed(side="right")
+    for method in ("o", "sfm+o"):
+        (tmp_path / "recon" / method).mkdir(parents=True)
+        save_mesh(tmp_path / "recon" / method / "mesh.ply", v, f)
+    assert mf.main([f"recon={tmp_path / 'recon'}", f"out={tmp_path / 'm'}"]) == 0
+    doc = json.loads((tmp_path / "m" / "measurements.json").read_text())
+    assert "FOCUS-SfM was left out" in doc["warning"] and "unchecked" in doc["warning"]
+    k = "length_mm"
+    assert doc["error_bars_mm"][k] == pytest.approx(np.hypot(mf.FLOOR[k], mf.UNCHECKED[k]))
+    save_points_ply(tmp_path / "recon" / "sfm+o" / "points.ply", v, np.tile([0.0, 0.0, 1.0], (len(v), 1)))
+    assert mf.main([f"recon={tmp_path / 'recon'}", f"out={tmp_path / 'm2'}"]) == 0
+    doc = json.loads((tmp_path / "m2" / "measurements.json").read_text())
+    assert doc["warning"] is None and doc["error_bars_mm"][k] == pytest.approx(mf.FLOOR[k])
+
+
 def test_no_measurable_mesh_is_one_line_naming_each_reason(tmp_path, capsys):
     """Every mesh implausible (a fit from three disagreeing photos, 2.5 times a foot's height):
     exit status 2 with one error line that says why of each method, nothing written."""
