@@ -182,6 +182,16 @@ class OptimConfig:
     """LM iterations of stage 1 (r, s, t)."""
     iters_all: int = 30
     """LM iterations of stage 2 (all parameters)."""
+    floor_weight: float = 0.0
+    """Weight of the floor term: the mean foot's lowest template points (within
+    ``floor_band_m`` of its sole) held to the world's Z = 0, each residual their height over
+    ``floor_std_m``, averaged (0: off; the photos command's cameras from a board or sheet put
+    the floor there, calibrated scenes in other frames may not)."""
+    floor_std_m: float = 0.002
+    """How far (metres, one sigma) the floor term lets the contact points leave Z = 0."""
+    floor_band_m: float = 0.002
+    """Template points whose height on the mean foot is within this of its lowest are its
+    contact points (heel, ball, toes' pads)."""
     lm_rtol: float = 1e-4
     """An LM stage stops when an iteration lowers the objective by less than this (relative).
     On make demo's scene from predictions 1e-5 took 30-40 % more fit time for an objective

@@ -86,6 +86,7 @@ class Problem:
         self.place_R = np.asarray(model.place_R, float)
         self.n = len(corr.uv)
         self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_reg, cfg.pose_reg)
+        self.floor = self.foot.fixed(contact_points(model, cfg.floor_band_m)) if cfg.floor_weight > 0 else None
         self.L = None  # (N, 3) whitening (a, b, c) and Huber weights, refreshed by update()
         self.h = np.ones(self.n)
         self._last = None  # (theta, points) of the last call
@@ -139,7 +140,18 @@ class Problem:
         """Whitened, Huber-weighted residuals / sqrt(N) and the prior rows (2N + R,): the
         objective is their sum of squares."""
         e = self._whiten(self.raw_residuals(theta)) * self.h[:, None]
-        return np.concatenate([e.reshape(-1) / np.sqrt(self.n), self.prior_A @ theta - self.prior_b])
+        return np.concatenate([e.reshape(-1) / np.sqrt(self.n), self.prior_A @ theta - self.prior_b,
+                               self._floor_rows(theta)])
+
+    def _floor_weight(self) -> float:
+        """sqrt(weight / K) / std: what turns a contact point's height into its row."""
+        return float(np.sqrt(self.cfg.floor_weight / len(self.floor.points)) / self.cfg.floor_std_m)
+
+    def _floor_rows(self, theta: np.ndarray) -> np.ndarray:
+        """(K,) the contact points' heights, weighted (empty without the floor term)."""
+        if self.floor is None:
+            return np.zeros(0)
+        return self.floor.world(*self.layout.unpack(theta), self.sign)[:, 2] * self._floor_weight()
 
     def jacobian(self, theta: np.ndarray, latents: bool = True) -> np.ndarray:
         """(2N + R, P) Jacobian of :meth:`residuals` in the solver's parameterisation (weights
@@ -147,7 +159,11 @@ class Problem:
         _, Xc = self.project(self.points(theta))
         left = self._whiten(self._dpix_dworld(Xc)) * (self.h / np.sqrt(self.n))[:, None, None]  # (N, 2, 3)
         _, J = world_jacobian(self.pts, self.layout, theta, self.sign, latents, left)
-        return np.concatenate([J.reshape(2 * self.n, -1), self.prior_A], 0)
+        rows = [J.reshape(2 * self.n, -1), self.prior_A]
+        if self.floor is not None:
+            up = np.broadcast_to([[[0.0, 0.0, self._floor_weight()]]], (len(self.floor.points), 1, 3))
+            rows.append(world_jacobian(self.floor, self.layout, theta, self.sign, latents, up)[1][:, 0])
+        return np.concatenate(rows, 0)
 
     def _dpix_dworld(self, Xc: np.ndarray) -> np.ndarray:
         """(N, 2, 3) d pixel / d world point at camera-frame points Xc (N, 3); zero skew."""
@@ -226,6 +242,13 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
             raise ValueError(f"unknown solver {cfg.solver!r}: use 'lm' or 'adam'")
         losses[name] = prob.loss(theta)
     return FitResult.from_theta(lay, theta, side, losses, prob.n)
+
+
+def contact_points(model: FootModel, band: float) -> np.ndarray:
+    """(K, 3) template vertices that touch the floor on the mean foot: those whose height,
+    native side, is within ``band`` metres of its lowest."""
+    z = model.deform(model.verts)[:, 2]
+    return np.asarray(model.verts[z <= z.min() + band], float)
 
 
 def region_faces(model: FootModel, band: float = 0.004, cos: float = 0.7) -> dict:
