@@ -183,10 +183,15 @@ class OptimConfig:
     iters_all: int = 30
     """LM iterations of stage 2 (all parameters)."""
     floor_weight: float = 0.0
-    """Weight of the floor term: the mean foot's lowest template points (within
-    ``floor_band_m`` of its sole) held to the world's Z = 0, each residual their height over
-    ``floor_std_m``, averaged (0: off; the photos command's cameras from a board or sheet put
-    the floor there, calibrated scenes in other frames may not)."""
+    """Weight of the floor term (0: off): the mean foot's lowest template points (within
+    ``floor_band_m`` of its sole: heel and ball) held at the heights they have on the mean
+    foot standing on the world's floor Z = 0; each residual is a point's height off that over
+    ``floor_std_m``, their squares averaged and weighted, beside the data term's average.
+    Off by default, measured 2026-12-25 on the photos benchmark's 20 sheet runs (photo_v16,
+    ``optim.floor_weight=`` 0 / 0.03 / 0.1 / 1): FOCUS-O's length error median 2.7 / 4.3 /
+    4.6 / 3.5 mm and arch height 1.5 / 2.1 / 2.4 / 2.4 mm, worse wherever its fit already
+    stands within 8 mm of the floor (18 of 20); it holds a fit from three cameras 3 %
+    off in focal length on the floor (``tests/test_recon_optim.py``)."""
     floor_std_m: float = 0.002
     """How far (metres, one sigma) the floor term lets the contact points leave Z = 0."""
     floor_band_m: float = 0.002

@@ -86,7 +86,10 @@ class Problem:
         self.place_R = np.asarray(model.place_R, float)
         self.n = len(corr.uv)
         self.prior_A, self.prior_b = prior_matrix(model, cfg.shape_reg, cfg.pose_reg)
-        self.floor = self.foot.fixed(contact_points(model, cfg.floor_band_m)) if cfg.floor_weight > 0 else None
+        self.floor, self.floor_rest = None, None
+        if cfg.floor_weight > 0:
+            contact = contact_points(model, cfg.floor_band_m)
+            self.floor, self.floor_rest = self.foot.fixed(contact), model.deform(contact)[:, 2]
         self.L = None  # (N, 3) whitening (a, b, c) and Huber weights, refreshed by update()
         self.h = np.ones(self.n)
         self._last = None  # (theta, points) of the last call
@@ -148,10 +151,12 @@ class Problem:
         return float(np.sqrt(self.cfg.floor_weight / len(self.floor.points)) / self.cfg.floor_std_m)
 
     def _floor_rows(self, theta: np.ndarray) -> np.ndarray:
-        """(K,) the contact points' heights, weighted (empty without the floor term)."""
+        """(K,) the contact points' heights over their heights on the mean foot standing on the
+        floor, weighted (empty without the floor term)."""
         if self.floor is None:
             return np.zeros(0)
-        return self.floor.world(*self.layout.unpack(theta), self.sign)[:, 2] * self._floor_weight()
+        z = self.floor.world(*self.layout.unpack(theta), self.sign)[:, 2]
+        return (z - self.floor_rest) * self._floor_weight()
 
     def jacobian(self, theta: np.ndarray, latents: bool = True) -> np.ndarray:
         """(2N + R, P) Jacobian of :meth:`residuals` in the solver's parameterisation (weights
@@ -245,8 +250,9 @@ def fit_model(model: FootModel, views: list[View], init_toc: np.ndarray, init_wo
 
 
 def contact_points(model: FootModel, band: float) -> np.ndarray:
-    """(K, 3) template vertices that touch the floor on the mean foot: those whose height,
-    native side, is within ``band`` metres of its lowest."""
+    """(K, 3) template vertices that touch the floor on the mean foot (heel and ball): those
+    whose height, native side, is within ``band`` metres of its lowest (Z = 0 at the rest
+    placement)."""
     z = model.deform(model.verts)[:, 2]
     return np.asarray(model.verts[z <= z.min() + band], float)
 

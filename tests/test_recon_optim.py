@@ -1,4 +1,6 @@
 """reconstruct.optim (FOCUS-O): the point evaluator, Jacobians, initialisation and fits."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -7,7 +9,7 @@ from foot.model.skeleton import rodrigues, rotation_to_axis_angle
 from foot.model.solver import Layout, apply_step
 from foot.geometry.toc import TocDecoder
 from reconstruct.config import OptimConfig
-from reconstruct.optim import Problem, fit_model, sample_correspondences
+from reconstruct.optim import Problem, contact_points, fit_model, sample_correspondences
 from reconstruct.similarity import initial_registration, umeyama
 from tests.helpers.synthetic import label_views, ring_cameras
 
@@ -38,13 +40,15 @@ def similarity_scene(foot_model):
     return (r, s, t), (v, f), label_views(v, f, foot_model.surface_toc(), cams)
 
 
-def _float64_problem(foot_model, views, n=40):
+def _float64_problem(foot_model, views, n=40, cfg=OptimConfig()):
     """A FOCUS-O problem on the float64 field (finite differences need it), weights set at a
     theta away from the optimum, and that theta."""
     corr = sample_correspondences(views, TocDecoder(foot_model), n, 1e-4, np.random.default_rng(0))
-    prob = Problem(foot_model, views, corr, "right", OptimConfig())
+    prob = Problem(foot_model, views, corr, "right", cfg)
     prob.foot = BatchedFoot(foot_model, np.float64)
     prob.pts = prob.foot.fixed(prob.pts.points)
+    if prob.floor is not None:
+        prob.floor = prob.foot.fixed(prob.floor.points)
     th = prob.layout.pack(foot_model.shape.latent([0.5, -0.3, 0.2]), foot_model.pose.latent([0.3, 0, 0]),
                           [0.05, -0.03, 0.55], 0.95, [0.03, -0.02, 0.0])
     prob.update(th)
@@ -69,6 +73,63 @@ def test_jacobian_matches_finite_differences(foot_model, similarity_scene):
     rigid = prob.jacobian(th, latents=False)
     n = 2 * prob.n   # the data rows; the prior rows keep their latent columns
     assert not rigid[:n, :200].any() and np.allclose(rigid[:, 200:], J[:, 200:], atol=1e-12)
+
+
+def test_floor_rows_and_their_jacobian(foot_model, similarity_scene):
+    """The floor term's rows are the contact points' heights over floor_std_m, scaled by
+    sqrt(weight / K); their Jacobian rows match central differences, and without the term
+    there are none."""
+    cfg = OptimConfig(floor_weight=2.0, floor_std_m=0.004)
+    prob, th = _float64_problem(foot_model, similarity_scene[2], cfg=cfg)
+    k = len(prob.floor.points)
+    J, r0 = prob.jacobian(th), prob.residuals(th)
+    assert J.shape == (2 * prob.n + 206 + k, 207) and r0.shape == (len(J),)
+    heights = prob.floor.world(*prob.layout.unpack(th), prob.sign)[:, 2]
+    rest = foot_model.deform(contact_points(foot_model, cfg.floor_band_m))[:, 2]
+    assert np.allclose(r0[-k:], (heights - rest) * np.sqrt(2.0 / k) / 0.004)
+    for col in [3, 120, 200, 202, 203, 206]:
+        d = np.zeros(prob.layout.size)
+        d[col] = 1e-7
+        num = (prob.residuals(apply_step(th, d, prob.layout))[-k:]
+               - prob.residuals(apply_step(th, -d, prob.layout))[-k:]) / 2e-7
+        assert np.abs(num - J[-k:, col]).max() < 1e-6 * max(1.0, np.abs(J[-k:, col]).max()), col
+    assert np.abs(J[-k:, 206]).max() > 0.1   # t_z moves every contact point
+    off, _ = _float64_problem(foot_model, similarity_scene[2])
+    assert off.floor is None and len(off.residuals(th)) == 2 * off.n + 206
+
+
+def test_contact_points_are_heel_and_forefoot_of_the_mean_foot(foot_model):
+    """The contact points lie within the band of the mean foot's lowest point and reach from
+    the heel to the forefoot, so holding them to the floor levels the foot, not one spot."""
+    pts = contact_points(foot_model, 0.002)
+    z = foot_model.deform(pts)[:, 2]
+    z_all = foot_model.deform(foot_model.verts)[:, 2]
+    assert len(pts) >= 10 and z.max() <= z_all.min() + 0.002
+    x = foot_model.deform(pts)[:, 0]
+    length = np.ptp(foot_model.deform(foot_model.verts)[:, 0])
+    assert x.min() < 0.25 * length and x.max() > 0.6 * length, (x.min(), x.max(), length)
+
+
+def test_floor_term_keeps_a_fit_with_bad_cameras_on_the_floor(foot_model):
+    """Three cameras from 60 deg whose focal lengths are 3 % off (as a sheet's poses can be)
+    and TOC noise of 0.01: from an initialisation 15 mm too high the fit alone floats more
+    than 5 mm above the floor (measured 13.9); with the floor term its sole ends within 2 mm
+    of Z = 0 (0.9) and the mesh nearer the truth (mean 9.0 mm against 11.7)."""
+    r, s, t = np.array([0.0, 0.0, 0.3]), 1.0, np.array([0.02, 0.0, 0.0])
+    gt = foot_model.posed(None, None, r, s, t)
+    cams = ring_cameras(3, target=(0.13, 0.03, 0.0), f=F, width=W, height=H, elevations=(60.0,))
+    rng = np.random.default_rng(0)
+    views = [replace(v, toc=(v.toc + 0.01 * rng.standard_normal(v.toc.shape)).astype(np.float32),
+                     camera=replace(v.camera, K=v.camera.K * np.array([[1.03], [1.03], [1.0]])))
+             for v in label_views(*gt, foot_model.surface_toc(), cams)]
+    toc0, X0 = _init_from_truth(foot_model, gt)
+    low, err = {}, {}
+    for weight in (0.0, 1.0):
+        cfg = OptimConfig(n_samples=150, floor_weight=weight)
+        v, _ = fit_model(foot_model, views, toc0, X0 + [0, 0, 0.015], cfg, np.random.default_rng(0)).mesh(foot_model)
+        low[weight], err[weight] = v[:, 2].min(), np.linalg.norm(v - gt[0], axis=1).mean()
+    assert low[0.0] > 0.005 and abs(low[1.0]) < 0.002, low
+    assert err[1.0] < err[0.0] - 1e-3, err
 
 
 def test_adam_gradient_is_that_of_the_objective(foot_model, similarity_scene):
