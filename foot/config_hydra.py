@@ -115,14 +115,17 @@ def precheck(config_name: str, defaults: Mapping, argv: list[str], check=None):
         return None
     args = [a for a in argv if not a.startswith("-")]
     parser, known = OverridesParser.create(), compose(config_name, defaults)
-    sweep = False
+    multirun = any(a in ("-m", "--multirun") for a in flags)
     for a in args:
         o = _parse(parser, a)
         key = o.key_or_group
         if not key.startswith("hydra") and not _has_key(known, key):
             raise ValueError(f"unknown key {key!r} in {a!r} ({_cmd(config_name)} --help lists the keys)")
-        sweep = sweep or o.is_sweep_override()
-    if sweep or any(a in ("-m", "--multirun") for a in flags):
+        if o.is_sweep_override() and not multirun:
+            value = a.split("=", 1)[-1]
+            raise ValueError(f"argument {a!r}: a comma outside quotes or brackets asks hydra for a sweep "
+                             f"(-m): quote the value ({key}='{value}') or give a list ({key}=[{value}])")
+    if multirun:
         return None
     cfg, run_dir = _compose_with_hydra(config_name, args)
     check_types(known, cfg)

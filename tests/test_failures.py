@@ -15,7 +15,8 @@ from foot.errors import cli_errors, error_line
 from foot.io.mesh_io import save_mesh
 from reconstruct.__main__ import whole_number
 from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
-from reconstruct.run import reconstruct_scene
+from reconstruct.run import parse_methods, reconstruct_scene
+from reconstruct.views import InputError
 from tests.helpers.synthetic import ellipsoid, ring_cameras, write_scene
 from reconstruct.views import InputError
 
@@ -53,6 +54,13 @@ def test_views_must_be_a_whole_number(value, ok):
             whole_number("views", value)
     else:
         assert whole_number("views", value) == ok
+
+
+def test_methods_as_text_or_a_list_and_a_bad_one_named():
+    assert parse_methods("all") == ["sfm", "o", "sfm+o"] == parse_methods(["all"])
+    assert parse_methods("o, sfm+o") == ["o", "sfm+o"] == parse_methods(["o", "sfm+o"])
+    with pytest.raises(InputError, match=r"unknown method \['sfm\+0'\]"):
+        parse_methods(["o", "sfm+0"])
 
 
 def test_more_views_than_cameras_is_refused(scene):
