@@ -123,8 +123,10 @@ def precheck(config_name: str, defaults: Mapping, argv: list[str], check=None):
             raise ValueError(f"unknown key {key!r} in {a!r} ({_cmd(config_name)} --help lists the keys)")
         if o.is_sweep_override() and not multirun:
             value = a.split("=", 1)[-1]
+            listed = isinstance(_flat(known).get(key), (list, tuple))
             raise ValueError(f"argument {a!r}: a comma outside quotes or brackets asks hydra for a sweep "
-                             f"(-m): quote the value ({key}='{value}') or give a list ({key}=[{value}])")
+                             f"(-m): " + (f"give a list ({key}=[{value}])" if listed else f"quote the value "
+                                           f"(\"{key}='{value}'\" in the shell)"))
     if multirun:
         return None
     cfg, run_dir = _compose_with_hydra(config_name, args)

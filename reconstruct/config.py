@@ -241,8 +241,8 @@ class ReconCommandConfig(ReconConfig):
     scene: str = "data/scene"
     """Scene folder (cameras.json or the Foot3D colmap.json layout)."""
     method: str = "all"
-    """'sfm' (FOCUS-SfM), 'o' (FOCUS-O), 'sfm+o' (the hybrid) or 'all'; several as a list
-    (``method=[o,sfm+o]``) or quoted (``"method='o,sfm+o'"``)."""
+    """'sfm' (FOCUS-SfM), 'o' (FOCUS-O), 'sfm+o' (the hybrid) or 'all'; several
+    comma-separated in quotes (``"method='o,sfm+o'"`` in the shell)."""
     inputs: str = "oracle"
     """'oracle' (the ground-truth labels, SCENE/oracle/) or 'pred' (network predictions,
     SCENE/pred/)."""

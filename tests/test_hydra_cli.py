@@ -41,11 +41,13 @@ def test_bad_keys_are_named_before_hydra_runs(name, arg, match):
 
 def test_a_comma_outside_quotes_is_named_not_swept(tmp_path):
     """``method=o,sfm+o`` is a hydra sweep, which none of these commands runs without -m: one
-    line that shows both spellings that work; those two pass."""
-    with pytest.raises(ValueError, match=r"argument 'method=o,sfm\+o': a comma .*method='o,sfm\+o'.*method=\[o,sfm\+o\]"):
+    line that shows the spelling that works for the key (quotes for text, brackets for a
+    list), which then passes."""
+    with pytest.raises(ValueError, match=r"argument 'method=o,sfm\+o': a comma .*quote the value \(\"method='o,sfm\+o'\""):
         precheck("reconstruct", defaults("reconstruct"), ["method=o,sfm+o"])
-    for arg in ("method='o,sfm+o'", "method=[o,sfm+o]"):
-        precheck("reconstruct", defaults("reconstruct"), [f"scene={tmp_path}", arg])
+    precheck("reconstruct", defaults("reconstruct"), [f"scene={tmp_path}", "method='o,sfm+o'"])
+    with pytest.raises(ValueError, match=r"give a list \(more_data=\[a,b\]\)"):
+        precheck("train", defaults("train"), ["more_data=a,b"])
 
 
 def test_a_nested_unknown_key_and_a_good_config_with_its_run_folder(tmp_path):
