@@ -41,6 +41,7 @@ from foot.config import from_cli
 from foot.geometry.metrics import evaluate
 from foot.io import mesh_io
 from foot.scene.folder import Scene
+from pipeline.photos_config import PhotosConfig
 from reconstruct.similarity import umeyama
 
 HELD_OUT_SCANS = ("scan_06", "scan_07")
@@ -51,7 +52,7 @@ HELD_OUT_TEXTURES = Path("cache/textures/heldout")
 class UnseenConfig:
     """scenes: how many; seed: scene i renders with seed + i; views: (min, max) photos per
     scene; spp: Cycles samples (denoised); ckpt: the predictor (None: the shipped one);
-    method: the photos command's method; out: scenes, runs and tables; fresh: run the photos
+    method: the photos command's method (its default), whose mesh the chamfer scores; out: scenes, runs and tables; fresh: run the photos
     command again on cached scenes; only: the names of the scenes to score (empty = all; each
     scene keeps the spec it has among all ``scenes``)."""
     scenes: int = 10
@@ -59,7 +60,7 @@ class UnseenConfig:
     views: tuple[int, int] = (8, 15)
     spp: int = 4
     ckpt: str | None = None
-    method: str = "sfm+o"
+    method: str = PhotosConfig.method
     out: str = "outputs/bench/photos_unseen"
     fresh: bool = False
     only: tuple[str, ...] = ()

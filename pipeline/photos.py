@@ -40,7 +40,7 @@ from pipeline.photos_config import PhotosConfig
 
 USAGE = __doc__.split("\n\n")[0] + """
 
-usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=sfm+o] [long_side=640]
+usage: python -m pipeline.photos images=DIR out=DIR [ckpt=PATH] [method=o|sfm|sfm+o] [long_side=640]
        [board=aruco_a3|a4|letter]"""
 
 

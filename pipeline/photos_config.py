@@ -12,7 +12,10 @@ from foot.board import REFERENCES
 class PhotosConfig:
     """images: folder of photos (JPEG or PNG, any size); out: output folder; ckpt: predictor
     checkpoint (None: the shipped one); method: which reconstruction becomes ``foot.ply``
-    (sfm, o or sfm+o; all three are run); long_side: photos are resized to this (pixels);
+    (sfm, o or sfm+o; all three are run and measured; ``o``, FOCUS-O's fit, is the default:
+    on the photos benchmark's 20 sheet runs of 2026-12-25 its mesh was 2.73 mm from the true
+    foot against the hybrid's 3.56 (median chamfer), nearer on 19 of them, and on 15 of 19
+    with the true cameras); long_side: photos are resized to this (pixels);
     min_photos: fewer is an error; threads: threads of every step; board: what the foot stands
     on (``foot.board.REFERENCES``): the printed ArUco frame aruco_a3 (print
     ``docs/board_aruco_a3.png`` at 100 %) or a plain sheet of paper (a4, letter), which gives
@@ -21,7 +24,7 @@ class PhotosConfig:
     images: Optional[str] = None
     out: Optional[str] = None
     ckpt: Optional[str] = None
-    method: str = "sfm+o"
+    method: str = "o"
     long_side: int = 640
     min_photos: int = 3
     threads: int = 2

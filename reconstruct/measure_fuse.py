@@ -59,7 +59,7 @@ BIAS = {"pred": {"length_mm": -2.6, "ball_width_mm": -1.9, "heel_width_mm": 1.2,
 UNCHECKED = {"length_mm": 5.8, "ball_width_mm": 5.3, "heel_width_mm": 8.2, "ball_girth_mm": 20.6,
              "instep_height_mm": 6.4, "arch_height_mm": 14.8, "arch_length_mm": 13.4}
 #: the method a measurement without a SOURCE comes from (the photos command's default mesh)
-FALLBACK = "sfm+o"
+FALLBACK = "o"
 
 
 def primary_method(per: dict) -> str:
