@@ -20,8 +20,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
 
 from foot.board import Sheet
 from foot.geometry.camera import Camera, intrinsics
@@ -29,6 +27,7 @@ from foot.geometry.camera import Camera, intrinsics
 from reconstruct.poses.config import PoseConfig
 from reconstruct.poses.scale import BoardCameras, BoardError, _by_size
 from reconstruct.poses.sheet import SheetSighting
+from reconstruct.poses.sheet_edges import centre_sigma, fit_poses, rms, rotation, seen, side_residuals
 
 
 @dataclass(frozen=True)
@@ -45,7 +44,7 @@ class FootCue:
         """How well a camera pose (rvec, tvec: sheet -> camera) agrees with the cue, in
         [-1, 1]: the cosine between the heel -> toe direction cast onto the sheet and +X;
         without the ends, how far the camera stands on the side of the foot it sees."""
-        R = _rotation(pose[0])
+        R = rotation(pose[0])
         centre = -R.T @ pose[1]
         if self.ends is None:
             return float((self.mean_x - 0.5) * centre[0] / (np.linalg.norm(centre[:2]) + 1e-12))
@@ -95,7 +94,7 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
         f = _start_focal([sightings[k] for k in members], w, h, float(np.median([focal_px[k] for k in members])))
         edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         if len(poses) >= 2:  # the focal length refined on all views, then every view turned again with it
-            f, _ = _fit(f, list(poses.values()), list(edges.values()), corners, w, h)
+            f, _ = fit_poses(f, list(poses.values()), list(edges.values()), corners, w, h)
             edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
         f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
                               (max_rms_px, side_px, four_side, 1e-3 * max_std_mm))
@@ -103,7 +102,7 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
             continue  # this photo size gives no consistent views
         for k in group:
             cams[k] = _camera(f, poses[k], w, h, sizes[k][0])
-            r = _seen(_residuals(f, poses[k], edges[k], corners, w, h))
+            r = seen(side_residuals(f, poses[k], edges[k], corners, w, h))
             sq_err, n_pts = sq_err + float(r @ r), n_pts + len(r)
         limits = (max_rms_px, cue_margin, side_px, 1e-3 * max_std_mm)
         for k in sorted(set(members) - set(group)):
@@ -119,7 +118,7 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
 
 def _camera(f: float, pose, w: int, h: int, name: str) -> Camera:
     """The camera of a fitted pose (rvec, tvec: sheet -> camera) at focal length ``f``."""
-    return Camera(K=intrinsics(f, w, h), R=_rotation(pose[0]), t=pose[1], width=w, height=h, name=name)
+    return Camera(K=intrinsics(f, w, h), R=rotation(pose[0]), t=pose[1], width=w, height=h, name=name)
 
 
 def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
@@ -131,9 +130,9 @@ def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np
     dropped. Returns (focal, views kept)."""
     max_rms_px, side_px, four_side, max_std_m = limits
     while len(group) >= 2:
-        f, fitted = _fit(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
+        f, fitted = fit_poses(f, [poses[k] for k in group], [edges[k] for k in group], corners, w, h)
         poses.update(zip(group, fitted))
-        res = {k: _residuals(f, poses[k], edges[k], corners, w, h) for k in group}
+        res = {k: side_residuals(f, poses[k], edges[k], corners, w, h) for k in group}
         off = {k: _off_sides(res[k], side_px, four_side) for k in group}
         no_rectangle = [k for k in group if off[k] is None]
         if no_rectangle:  # the fit spread a false side's error: which one it is cannot be told
@@ -144,7 +143,7 @@ def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np
             edges[k][i] = None
         changed = {k for k, _ in bad_sides}  # judged again once refitted without those sides
         bad = [k for k in group if sum(e is not None for e in edges[k]) < 3 or k not in changed and (
-               _rms(res[k]) > max_rms_px or _centre_sigma(f, poses[k], edges[k], corners, w, h) > max_std_m)]
+               rms(res[k]) > max_rms_px or centre_sigma(f, poses[k], edges[k], corners, w, h) > max_std_m)]
         if not bad and not bad_sides:
             break
         group = [k for k in group if k not in bad]
@@ -152,7 +151,7 @@ def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np
 
 
 def _off_sides(res: list, side_px: float, four_side: tuple[float, float]) -> list[int] | None:
-    """The sides (:func:`_residuals`) to drop: those whose points lie farther than
+    """The sides (:func:`side_residuals`) to drop: those whose points lie farther than
     ``side_px`` (median) from their projected line. With all four sides seen (``four_side``:
     pixels, ratio) a side farther than ``four_side[0]`` is dropped when its distance is at
     least ``four_side[1]`` times every other side's; when the worst one does not stand out so,
@@ -166,26 +165,6 @@ def _off_sides(res: list, side_px: float, four_side: tuple[float, float]) -> lis
         return []
     return [int(order[0])] if worst >= four_side[1] * second else None
 
-
-def _centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> float:
-    """One-sigma uncertainty (metres, root of the covariance's trace) of a view's camera
-    centre, focal length held: residual variance times (J^T J)^-1, carried to the centre."""
-    x0 = np.concatenate(pose)
-
-    def res(x):
-        return _seen(_residuals(f, (x[:3], x[3:]), edges, corners, w, h))
-
-    def centre(x):
-        return -_rotation(x[:3]).T @ x[3:]
-
-    r0, c0, step = res(x0), centre(x0), 1e-6
-    J, Jc = np.zeros((len(r0), 6)), np.zeros((3, 6))
-    for k in range(6):
-        x = x0.copy()
-        x[k] += step
-        J[:, k], Jc[:, k] = (res(x) - r0) / step, (centre(x) - c0) / step
-    cov = (r0 @ r0 / max(len(r0) - 6, 1)) * np.linalg.pinv(J.T @ J)
-    return float(np.sqrt(np.trace(Jc @ cov @ Jc.T)))
 
 
 def _orient_all(f: float, group: list[int], sightings: list, cues: list, corners: np.ndarray, w: int, h: int,
@@ -257,8 +236,8 @@ def _tries(f: float, sighting: SheetSighting, corners: np.ndarray, w: int, h: in
         ok, rvec, tvec = cv2.solvePnP(corners, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
         if not ok:
             continue
-        _, (pose,) = _fit(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
-        spread = float(np.median(np.abs(_seen(_residuals(f, pose, edges, corners, w, h)))))
+        _, (pose,) = fit_poses(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
+        spread = float(np.median(np.abs(seen(side_residuals(f, pose, edges, corners, w, h)))))
         if spread <= max_px and pose[1][2] > 0:
             tries.append((spread, k, edges, pose))
     return sorted(tries, key=lambda t: t[0])
@@ -297,13 +276,13 @@ def _alone(f: float, edges: list, pose, corners: np.ndarray, w: int, h: int, lim
     more uncertain than ``limits`` (max RMS px, side px, centre sigma m) allow."""
     max_rms_px, side_px, max_std_m = limits
     for _ in range(2):
-        _, (pose,) = _fit(f, [pose], [edges], corners, w, h, focal=False)
-        res = _residuals(f, pose, edges, corners, w, h)
+        _, (pose,) = fit_poses(f, [pose], [edges], corners, w, h, focal=False)
+        res = side_residuals(f, pose, edges, corners, w, h)
         off = [i for i, e in enumerate(res) if e is not None and float(np.median(np.abs(e))) > side_px]
         edges = [None if i in off else e for i, e in enumerate(edges)]
-    if sum(e is not None for e in edges) < 3 or _rms(_residuals(f, pose, edges, corners, w, h)) > max_rms_px:
+    if sum(e is not None for e in edges) < 3 or rms(side_residuals(f, pose, edges, corners, w, h)) > max_rms_px:
         return None
-    return (edges, pose) if _centre_sigma(f, pose, edges, corners, w, h) <= max_std_m else None
+    return (edges, pose) if centre_sigma(f, pose, edges, corners, w, h) <= max_std_m else None
 
 
 def _fitting_parity(tries: list, four_sides: bool, ratio: float = 1.5) -> int | None:
@@ -316,60 +295,3 @@ def _fitting_parity(tries: list, four_sides: bool, ratio: float = 1.5) -> int | 
     if four_sides or not other or other[0] >= ratio * max(tries[0][0], 1e-9):
         return first
     return None
-
-
-def _fit(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True):
-    """Robust least squares over every view's (rvec, tvec) and, when ``focal``, the log
-    focal length: (focal, [(rvec, tvec)])."""
-    lead = 1 if focal else 0
-    x0 = np.concatenate([[np.log(f)] if focal else []] + [np.concatenate(p) for p in poses])
-    counts = [sum(len(e) for e in view if e is not None) for view in edges]
-
-    def unpack(x):
-        fx = float(np.exp(x[0])) if focal else f
-        return fx, [(x[lead + 6 * v:lead + 3 + 6 * v], x[lead + 3 + 6 * v:lead + 6 + 6 * v]) for v in range(len(edges))]
-
-    def residuals(x):
-        fx, ps = unpack(x)
-        return np.concatenate([_seen(_residuals(fx, p, view, corners, w, h)) for p, view in zip(ps, edges)])
-
-    sparsity = lil_matrix((sum(counts), len(x0)), dtype=int)
-    sparsity[:, :lead] = 1
-    row = 0
-    for v, n in enumerate(counts):
-        sparsity[row:row + n, lead + 6 * v:lead + 6 + 6 * v] = 1
-        row += n
-    fit = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=0.5, x_scale="jac")
-    return unpack(fit.x)
-
-
-def _residuals(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> list:
-    """Per side: signed pixel distances of its edge points from the projected side (None
-    for a side not seen)."""
-    rvec, tvec = pose
-    X = corners @ _rotation(rvec).T + tvec
-    z = np.maximum(X[:, 2], 1e-6)
-    uv = f * X[:, :2] / z[:, None] + np.array([w / 2.0, h / 2.0])
-    out = []
-    for i, e in enumerate(edges):
-        if e is None:
-            out.append(None)
-            continue
-        a, b = uv[i], uv[(i + 1) % 4]
-        d = (b - a) / max(np.linalg.norm(b - a), 1e-9)
-        out.append((e - a) @ np.array([-d[1], d[0]]))
-    return out
-
-
-def _seen(res: list) -> np.ndarray:
-    """The residuals of the sides seen (:func:`_residuals`), end to end."""
-    return np.concatenate([e for e in res if e is not None])
-
-
-def _rms(res: list) -> float:
-    r = _seen(res)
-    return float(np.sqrt(np.mean(r ** 2)))
-
-
-def _rotation(rvec: np.ndarray) -> np.ndarray:
-    return cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))[0]
