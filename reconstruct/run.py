@@ -48,11 +48,9 @@ class Result:
     regions: dict | None = None
 
 
-def parse_methods(method) -> list[str]:
-    """'sfm' | 'o' | 'sfm+o' | 'all' (all three) | a comma-separated text or a list of them
-    -> method names."""
-    given = ",".join(map(str, method)) if isinstance(method, (list, tuple)) else str(method)
-    names = list(METHODS) if given == "all" else [m.strip() for m in given.split(",")]
+def parse_methods(method: str) -> list[str]:
+    """'sfm' | 'o' | 'sfm+o' | 'all' (all three) | comma-separated list -> method names."""
+    names = list(METHODS) if method == "all" else [m.strip() for m in str(method).split(",")]
     bad = [m for m in names if m not in METHODS]
     if bad or not names:
         raise InputError(f"unknown method {bad or method!r}: use one of {list(METHODS)} or 'all'")

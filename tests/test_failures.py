@@ -56,11 +56,11 @@ def test_views_must_be_a_whole_number(value, ok):
         assert whole_number("views", value) == ok
 
 
-def test_methods_as_text_or_a_list_and_a_bad_one_named():
-    assert parse_methods("all") == ["sfm", "o", "sfm+o"] == parse_methods(["all"])
-    assert parse_methods("o, sfm+o") == ["o", "sfm+o"] == parse_methods(["o", "sfm+o"])
+def test_methods_as_comma_separated_text_and_a_bad_one_named():
+    assert parse_methods("all") == ["sfm", "o", "sfm+o"]
+    assert parse_methods("o, sfm+o") == ["o", "sfm+o"]
     with pytest.raises(InputError, match=r"unknown method \['sfm\+0'\]"):
-        parse_methods(["o", "sfm+0"])
+        parse_methods("o,sfm+0")
 
 
 def test_more_views_than_cameras_is_refused(scene):

@@ -158,8 +158,7 @@ def choose_quarters(undecided: dict[str, list[Camera]], cameras: list[Camera], m
     per view ``{"iou": [IoU of each], "chosen": index or None}``)."""
     if len(cameras) < 3 or not undecided:
         return [], {}
-    pts = _grid(extent)
-    hull = _carved(pts, [_looked_up(c, masks[c.name], pts) for c in cameras])
+    hull = hull_points(cameras, [masks[c.name] for c in cameras], extent)
     chosen, report = [], {}
     for name, ways in sorted(undecided.items()):
         iou = [silhouette_iou(c, masks[name], hull) if len(hull) else 0.0 for c in ways]

@@ -277,8 +277,7 @@ def _alone(f: float, edges: list, pose, corners: np.ndarray, w: int, h: int, lim
     max_rms_px, side_px, max_std_m = limits
     for _ in range(2):
         _, (pose,) = fit_poses(f, [pose], [edges], corners, w, h, focal=False)
-        res = side_residuals(f, pose, edges, corners, w, h)
-        off = [i for i, e in enumerate(res) if e is not None and float(np.median(np.abs(e))) > side_px]
+        off = _off_sides(side_residuals(f, pose, edges, corners, w, h), side_px, (side_px, np.inf))  # three sides
         edges = [None if i in off else e for i, e in enumerate(edges)]
     if sum(e is not None for e in edges) < 3 or rms(side_residuals(f, pose, edges, corners, w, h)) > max_rms_px:
         return None
