@@ -1,12 +1,15 @@
 """reconstruct.poses.sheet_fit: cameras from the edges of a plain sheet, three or four sides a
 photo, fitted jointly with one focal length; checked against the true cameras."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from foot.board import PAPER
+from foot.geometry.camera import Camera, intrinsics
 from reconstruct.poses.scale import BoardError
 from reconstruct.poses.sheet import SheetSighting
-from reconstruct.poses.sheet_fit import FootCue, sheet_cameras
+from reconstruct.poses.sheet_fit import FootCue, _start_focal, sheet_cameras
 from tests.helpers.synthetic import ring_cameras, rotation_deg
 
 A4 = PAPER["a4"]
@@ -166,7 +169,6 @@ def test_a_side_photo_whose_cue_cannot_tell_quarter_turns_is_left_out():
 def test_heel_and_toe_from_the_way_toc_x_grows_when_the_heel_is_hidden():
     """No pixel with TOC x < 0.3 (the heel behind the leg): the two points lie along the
     image direction in which TOC x grows; a mask without such a trend gives None."""
-    from foot.geometry.camera import Camera, intrinsics
     from reconstruct.poses.reference import heel_and_toe
     from reconstruct.views import View
 
@@ -202,3 +204,43 @@ def test_cameras_that_make_no_foot_size_are_refused():
         check_foot_length(model, 0.115, bounds, "letter", ["0001"])
     with pytest.raises(PoseError, match="pose.foot_length_m"):
         check_foot_length(model, 3.0, bounds, "a4", [])
+
+
+def _recorded(path: Path) -> tuple[list, list, list]:
+    """Sizes, sightings and foot cues saved from a scene's sheet search (keys ``K_quad``,
+    ``K_edgeI``, ``K_ends``, ``K_mean_x`` per view K)."""
+    d = np.load(path)
+    w, h = (int(x) for x in d["size"])
+    sizes, sights, cues = [], [], []
+    for k, name in enumerate(d["names"]):
+        sizes.append((str(name), w, h))
+        edges = tuple(d[f"{k}_edge{i}"].astype(float) if f"{k}_edge{i}" in d else None for i in range(4))
+        sights.append(SheetSighting(d[f"{k}_quad"], edges) if f"{k}_quad" in d else None)
+        ends = tuple(d[f"{k}_ends"]) if f"{k}_ends" in d else None
+        cues.append(FootCue(ends, float(d[f"{k}_mean_x"])) if f"{k}_mean_x" in d else None)
+    return sizes, sights, cues
+
+
+def test_a_start_focal_the_vanishing_points_get_wrong_is_retried_from_the_prior():
+    """photos_unseen s7030 (photo_v17's predictions; true focal length 500 px): its three
+    four-sided photos look along the sheet, so their vanishing points say 240-420 px and the
+    fit from there poses one photo; from the prior (512 px) it poses four, at 497.5 px."""
+    sizes, sights, cues = _recorded(Path(__file__).parent / "data" / "sheet_s7030.npz")
+    assert _start_focal([s for s in sights if s is not None], 480, 640, 512.0) < 350  # the premise
+    got = sheet_cameras(sizes, sights, cues, A4, [512.0] * len(sizes))
+    assert len(got.cameras) >= 4 and got.rms_px < 1.0
+    assert all(abs(c.K[0, 0] / 500.0 - 1) < 0.01 for c in got.cameras)
+
+
+def test_corners_that_disagree_with_the_edges_do_not_break_the_fit():
+    """Four-sided photos whose corners are those of a 260 px lens (their edges a 520 px one):
+    the vanishing points start the fit at 260 px, some IPPE starts come out NaN, and the
+    cameras still come from the edges at 520 px."""
+    rng = np.random.default_rng(2)
+    cams, sizes, sights, headings = cameras_and_inputs(rng)
+    for k, (c, s) in enumerate(zip(cams, sights)):
+        if s.seen == 4:
+            wide = Camera(K=intrinsics(260.0, c.width, c.height), R=c.R, t=c.t, width=c.width, height=c.height)
+            sights[k] = SheetSighting(np.roll(wide.project(A4.corners()[0])[0], -(k % 4), axis=0), s.edges)
+    got = sheet_cameras(sizes, sights, headings, A4, [600.0] * len(cams))
+    assert len(got.cameras) >= 5 and all(abs(c.K[0, 0] / 520.0 - 1) < 0.003 for c in got.cameras)

@@ -36,9 +36,13 @@ def centre_sigma(f: float, pose, edges: list, corners: np.ndarray, w: int, h: in
     return float(np.sqrt(np.trace(Jc @ cov @ Jc.T)))
 
 
-def fit_poses(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True):
+def fit_poses(f: float, poses: list, edges: list[list], corners: np.ndarray, w: int, h: int, focal: bool = True,
+              max_evals: int = 200):
     """Robust least squares over every view's (rvec, tvec) and, when ``focal``, the log
-    focal length: (focal, [(rvec, tvec)])."""
+    focal length: (focal, [(rvec, tvec)]). At most ``max_evals`` evaluations of the
+    residuals: the fits that reach it start from a wrong turn or focal length (photos_unseen
+    s7030: 3,100-3,700 Jacobians each, scipy's default cap, two thirds of the time) and the
+    residual checks after the fit leave them out anyway."""
     lead = 1 if focal else 0
     x0 = np.concatenate([[np.log(f)] if focal else []] + [np.concatenate(p) for p in poses])
     counts = [sum(len(e) for e in view if e is not None) for view in edges]
@@ -47,9 +51,11 @@ def fit_poses(f: float, poses: list, edges: list[list], corners: np.ndarray, w: 
         fx = float(np.exp(x[0])) if focal else f
         return fx, [(x[lead + 6 * v:lead + 3 + 6 * v], x[lead + 3 + 6 * v:lead + 6 + 6 * v]) for v in range(len(edges))]
 
+    stack = _stacked(edges)
+
     def residuals(x):
         fx, ps = unpack(x)
-        return np.concatenate([seen(side_residuals(fx, p, view, corners, w, h)) for p, view in zip(ps, edges)])
+        return _distances(fx, ps, stack, corners, w, h)
 
     sparsity = lil_matrix((sum(counts), len(x0)), dtype=int)
     sparsity[:, :lead] = 1
@@ -57,26 +63,44 @@ def fit_poses(f: float, poses: list, edges: list[list], corners: np.ndarray, w: 
     for v, n in enumerate(counts):
         sparsity[row:row + n, lead + 6 * v:lead + 6 + 6 * v] = 1
         row += n
-    fit = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=0.5, x_scale="jac")
+    fit = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=0.5, x_scale="jac",
+                        max_nfev=max_evals)
     return unpack(fit.x)
 
 
 def side_residuals(f: float, pose, edges: list, corners: np.ndarray, w: int, h: int) -> list:
     """Per side: signed pixel distances of its edge points from the projected side (None
     for a side not seen)."""
-    rvec, tvec = pose
-    X = corners @ rotation(rvec).T + tvec
-    z = np.maximum(X[:, 2], 1e-6)
-    uv = f * X[:, :2] / z[:, None] + np.array([w / 2.0, h / 2.0])
-    out = []
-    for i, e in enumerate(edges):
-        if e is None:
-            out.append(None)
-            continue
-        a, b = uv[i], uv[(i + 1) % 4]
-        d = (b - a) / max(np.linalg.norm(b - a), 1e-9)
-        out.append((e - a) @ np.array([-d[1], d[0]]))
+    r, out, at = _distances(f, [pose], _stacked([edges]), corners, w, h), [], 0
+    for e in edges:
+        out.append(None if e is None else r[at:at + len(e)])
+        at += 0 if e is None else len(e)
     return out
+
+
+def _stacked(edges: list[list]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every view's edge points end to end, view by view and side by side: points (N, 2),
+    and the view (N,) and side (N,) each belongs to."""
+    pts, view, side = [np.zeros((0, 2))], [np.zeros(0, int)], [np.zeros(0, int)]
+    for v, sides in enumerate(edges):
+        for i, e in enumerate(sides):
+            if e is not None:
+                pts.append(np.asarray(e, float))
+                view.append(np.full(len(e), v))
+                side.append(np.full(len(e), i))
+    return np.concatenate(pts), np.concatenate(view), np.concatenate(side)
+
+
+def _distances(f: float, poses: list, stack: tuple, corners: np.ndarray, w: int, h: int) -> np.ndarray:
+    """(N,) signed pixel distances of the :func:`_stacked` points from their sides as each
+    view's pose (rvec, tvec) projects them, all views at once."""
+    R = np.stack([rotation(r) for r, _ in poses])
+    X = np.einsum("kj,vij->vki", corners, R) + np.stack([np.asarray(t, float) for _, t in poses])[:, None]
+    uv = f * X[..., :2] / np.maximum(X[..., 2:], 1e-6) + np.array([w / 2.0, h / 2.0])
+    pts, view, side = stack
+    a, b = uv[view, side], uv[view, (side + 1) % 4]
+    d = (b - a) / np.maximum(np.linalg.norm(b - a, axis=1, keepdims=True), 1e-9)
+    return (pts[:, 0] - a[:, 0]) * -d[:, 1] + (pts[:, 1] - a[:, 1]) * d[:, 0]
 
 
 def seen(res: list) -> np.ndarray:

@@ -7,7 +7,8 @@ and photos of one size share one focal length: every photo's pose and the focal 
 fitted together (Levenberg-Marquardt, scipy) so that each side's sub-pixel edge points
 (reconstruct.poses.sheet) lie on the projection of that side, with a robust loss. The start is
 the focal length at which the photos that show all four corners see right angles (their
-vanishing points; else the focal prior), then each photo's pose from its corners (IPPE) and
+vanishing points; else the focal prior, and the prior again when that start leaves fewer
+than two photos fitting), then each photo's pose from its corners (IPPE) and
 its edges, in every cyclic order of its sides. A side whose points stay off its line after
 the fit (the foot's sole or a shadow taken for an edge) is dropped; a photo whose four sides
 make no rectangle (a side off that does not stand out from the others) is left out, as is
@@ -91,13 +92,12 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
     undecided: dict[str, list[Camera]] = {}
     sq_err, n_pts = 0.0, 0
     for (w, h), members in _by_size(sizes, use).items():
-        f = _start_focal([sightings[k] for k in members], w, h, float(np.median([focal_px[k] for k in members])))
-        edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
-        if len(poses) >= 2:  # the focal length refined on all views, then every view turned again with it
-            f, _ = fit_poses(f, list(poses.values()), list(edges.values()), corners, w, h)
-            edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
-        f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h,
-                              (max_rms_px, side_px, four_side, 1e-3 * max_std_mm))
+        prior = float(np.median([focal_px[k] for k in members]))
+        fit_limits = (max_rms_px, cue_margin, side_px, four_side, 1e-3 * max_std_mm)
+        start = _start_focal([sightings[k] for k in members], w, h, prior)
+        f, group, poses, edges = _fit_size(start, members, sightings, cues, corners, w, h, fit_limits)
+        if len(group) < 2 and start != prior:  # the vanishing points misled it (s7030: 240-420 px for 500)
+            f, group, poses, edges = _fit_size(prior, members, sightings, cues, corners, w, h, fit_limits)
         if len(group) < 2:
             continue  # this photo size gives no consistent views
         for k in group:
@@ -119,6 +119,21 @@ def sheet_cameras(sizes: list[tuple[str, int, int]], sightings: list[SheetSighti
 def _camera(f: float, pose, w: int, h: int, name: str) -> Camera:
     """The camera of a fitted pose (rvec, tvec: sheet -> camera) at focal length ``f``."""
     return Camera(K=intrinsics(f, w, h), R=rotation(pose[0]), t=pose[1], width=w, height=h, name=name)
+
+
+def _fit_size(f: float, members: list[int], sightings: list, cues: list, corners: np.ndarray, w: int, h: int,
+              limits: tuple) -> tuple[float, list[int], dict, dict]:
+    """The views of one photo size fitted from the start focal length ``f``: each turned
+    (:func:`_orient_all`), the focal length refined on them all and each turned again with
+    it, then fitted together (:func:`_fit_group`). ``limits``: max RMS px, cue margin, side
+    px, (four-side px, ratio), centre sigma m. Returns (focal, views kept, poses, edges)."""
+    max_rms_px, cue_margin, side_px, four_side, max_std_m = limits
+    edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
+    if len(poses) >= 2:
+        f, _ = fit_poses(f, list(poses.values()), list(edges.values()), corners, w, h)
+        edges, poses = _orient_all(f, members, sightings, cues, corners, w, h, (max_rms_px, cue_margin))
+    f, group = _fit_group(f, sorted(poses), poses, edges, corners, w, h, (max_rms_px, side_px, four_side, max_std_m))
+    return f, group, poses, edges
 
 
 def _fit_group(f: float, group: list[int], poses: dict, edges: dict, corners: np.ndarray, w: int, h: int,
@@ -234,8 +249,8 @@ def _tries(f: float, sighting: SheetSighting, corners: np.ndarray, w: int, h: in
         edges = list(sighting.edges[k:] + sighting.edges[:k])
         img = np.roll(sighting.quad, -k, axis=0)
         ok, rvec, tvec = cv2.solvePnP(corners, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            continue
+        if not ok or not np.all(np.isfinite(rvec)) or not np.all(np.isfinite(tvec)):
+            continue  # IPPE says ok with NaNs for some quadrilaterals no plane's projection makes
         _, (pose,) = fit_poses(f, [(rvec.ravel(), tvec.ravel())], [edges], corners, w, h, focal=False)
         spread = float(np.median(np.abs(seen(side_residuals(f, pose, edges, corners, w, h)))))
         if spread <= max_px and pose[1][2] > 0:
