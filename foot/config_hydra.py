@@ -61,8 +61,7 @@ def hydra_main(config_name: str, defaults: Mapping | type, task, check=None) -> 
     argv = sys.argv[1:]
     if any(a in ("-h", "--help") for a in argv):
         with cli_errors():
-            text = hydra_help(config_name, [a for a in argv if not a.startswith("-")], docs)
-        print(text)
+            print(hydra_help(config_name, [a for a in argv if not a.startswith("-")], docs), flush=True)
         sys.exit(0)
     with cli_errors():
         run_dir = precheck(config_name, defaults, argv, check)

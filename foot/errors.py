@@ -43,9 +43,13 @@ def error_line(e: BaseException) -> str:
 @contextmanager
 def cli_errors(*extra: type[BaseException], stream=None) -> Iterator[None]:
     """Turn OSError / ValueError (and the ``extra`` types) raised inside into ``error: LINE``
-    on stderr and exit status 2, and Ctrl-C into ``interrupted`` and exit status 130."""
+    on stderr and exit status 2, Ctrl-C into ``interrupted`` and exit status 130, and a
+    closed output pipe into a quiet exit status 1."""
     try:
         yield
+    except BrokenPipeError:  # the reader left (``--help | head``): nothing more to say to it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(1) from None
     except (OSError, ValueError, *extra) as e:
         print(f"error: {error_line(e)}", file=stream or sys.stderr)
         raise SystemExit(2) from None

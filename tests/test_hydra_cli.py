@@ -2,6 +2,7 @@
 exit status 2 and nothing written; Ctrl-C in one line and exit status 130."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -87,6 +88,19 @@ def test_ctrl_c_is_one_line_and_exit_130(capsys):
         with cli_errors():
             raise KeyboardInterrupt
     assert e.value.code == 130 and capsys.readouterr().err == "interrupted\n"
+
+
+@pytest.mark.parametrize("module", ["reconstruct", "reconstruct.measure"])
+def test_help_into_a_closed_pipe_ends_quietly(module):
+    """``--help | head`` closes the pipe before the text is written: no traceback, exit 1."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        r = subprocess.run([sys.executable, "-m", module, "--help"], cwd=ROOT, stdout=write,
+                           stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(write)
+    assert r.returncode == 1 and r.stderr == ""
 
 
 def test_an_unexpected_exception_is_one_line_and_exit_1(capsys, monkeypatch):

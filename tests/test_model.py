@@ -159,6 +159,16 @@ def test_right_foot_is_the_mirror_image(foot_model):
     assert foot_model.mirror_sign("left") == 1.0 and foot_model.mirror_sign("right") == -1.0
 
 
+def test_posed_surface_is_the_deformed_template_with_its_features_kept(foot_model):
+    zs, zp, _ = _random_latents(foot_model, np.random.default_rng(9))
+    for _ in range(2):  # the second call reads the kept encoding
+        v, _ = foot_model.posed(zs, zp, r=[0.1, -0.2, 0.3], s=1.1, t=[0.01, 0.0, 0.02], side="right", level=1)
+        want = foot_model.place(foot_model.deform(foot_model.surface(1)[0], zs, zp), [0.1, -0.2, 0.3], 1.1,
+                                [0.01, 0.0, 0.02], "right")
+        np.testing.assert_allclose(v, want, atol=1e-9)
+    assert foot_model.surface_features(1).shape == (len(v), foot_model.field.width)
+
+
 def test_latent_prior(foot_model):
     pr = foot_model.shape
     np.testing.assert_allclose(pr.dirs @ pr.dirs.T, np.eye(3), atol=1e-5)

@@ -208,6 +208,22 @@ def test_mesh_round_trip_keeps_order(tmp_path, ext):
     assert [x.name for x in tmp_path.iterdir()] == [f"m.{ext}"]
 
 
+def test_mesh_ply_is_what_trimesh_reads_with_normals_and_colours(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    rng = np.random.default_rng(6)
+    v, f = rng.random((12, 3)), np.array([rng.choice(12, 3, replace=False) for _ in range(9)])
+    n = rng.normal(size=(12, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    c = rng.integers(0, 256, size=(12, 4), dtype=np.uint8)
+    got = trimesh.load(str(mesh_io.save_mesh(tmp_path / "m.ply", v, f, normals=n, colors=c)), process=False)
+    np.testing.assert_allclose(got.vertices, v, atol=1e-6)
+    np.testing.assert_array_equal(got.faces, f)
+    np.testing.assert_allclose(got.vertex_normals, n, atol=1e-6)
+    np.testing.assert_array_equal(got.visual.vertex_colors, c)
+    bare = trimesh.load(str(mesh_io.save_mesh(tmp_path / "b.ply", v, f)), process=False)
+    assert len(bare.vertices) == 12 and not bare.metadata["_ply_raw"]["vertex"]["data"].dtype.names[3:]
+
+
 def test_mesh_polygons_and_errors(tmp_path):
     (tmp_path / "q.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 -1/1\n")
     v, f = mesh_io.load_mesh(tmp_path / "q.obj")

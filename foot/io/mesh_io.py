@@ -1,16 +1,16 @@
 """Triangle-mesh and point-cloud files (OBJ / PLY), metres, vertex order preserved.
 
 OBJ is read and written by a small exact parser (``v``/``f`` records, vertex order kept,
-polygons fanned into triangles, texture/normal indices ignored); PLY goes through trimesh with
-``process=False`` (no merging or reordering of vertices). Writes are atomic (hidden temporary
-name, then rename).
+polygons fanned into triangles, texture/normal indices ignored). PLY is written by a small
+binary writer (float32, the layout trimesh writes) and read through trimesh with
+``process=False`` (no merging or reordering of vertices). Writes are atomic (hidden
+temporary name, then rename).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from foot.io.atomic import atomic_path, write_bytes_atomic
 from foot.io.objfile import read_obj
@@ -49,6 +49,8 @@ def load_mesh(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh  # only to read PLY files: its import costs a fifth of a second
+
     try:
         mesh = trimesh.load(str(path), process=False, force="mesh")
     except Exception as e:  # trimesh raises many types on garbage
@@ -84,13 +86,9 @@ def _check_arrays(verts, faces=None, normals=None, colors=None, what: str = "mes
     return verts, faces, normals, colors
 
 
-def _export_atomic(geom, path: Path, ext: str) -> None:
-    with atomic_path(path, ext) as tmp:
-        geom.export(str(tmp), file_type=ext[1:])
-
-
 def save_mesh(path, verts, faces, normals=None, colors=None) -> Path:
-    """Write a triangle mesh as PLY (binary) or OBJ, atomically; vertex order is kept.
+    """Write a triangle mesh as PLY (binary little-endian, float32 positions, the layout
+    trimesh writes) or OBJ, atomically; vertex order is kept.
 
     Args:
         verts: (V, 3) metres. faces: (F, 3) vertex indices.
@@ -99,12 +97,14 @@ def save_mesh(path, verts, faces, normals=None, colors=None) -> Path:
     path = Path(path)
     ext = _check_suffix(path)
     verts, faces, normals, colors = _check_arrays(verts, faces, normals, colors, str(path))
-    mesh = None if ext == ".obj" else trimesh.Trimesh(
-        vertices=verts, faces=faces, vertex_normals=normals, vertex_colors=colors, process=False)
     if ext == ".obj":
         write_bytes_atomic(path, _obj_text(verts, faces, normals, colors).encode("ascii"))
-    else:
-        _export_atomic(mesh, path, ext)
+        return path
+    header, rec = _vertex_records(verts, normals, colors)
+    tris = np.empty(len(faces), dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    tris["n"], tris["v"] = 3, faces
+    header += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
+    write_bytes_atomic(path, _ply_header(header) + rec.tobytes() + tris.tobytes())
     return path
 
 
@@ -133,27 +133,33 @@ def save_points_ply(path, points, normals=None, colors=None) -> Path:
     if path.suffix.lower() != ".ply":
         raise ValueError(f"{path}: point clouds are written as .ply")
     points, _, normals, colors = _check_arrays(points, None, normals, colors, str(path))
-    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}",
-              "property float x", "property float y", "property float z"]
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    if normals is not None:
-        header += ["property float nx", "property float ny", "property float nz"]
-        fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
+    header, rec = _vertex_records(points, normals, colors)
+    write_bytes_atomic(path, _ply_header(header) + rec.tobytes())
+    return path
+
+
+def _vertex_records(points: np.ndarray, normals, colors) -> tuple[list[str], np.ndarray]:
+    """The PLY header lines and (N,) records of a vertex element: float32 x y z, nx ny nz
+    when ``normals`` (N, 3) is given, uchar red green blue [alpha] when ``colors`` (N, 3|4)
+    uint8 is."""
+    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}"]
+    fields = [(n, "<f4") for n in "xyz"] + ([(n, "<f4") for n in ("nx", "ny", "nz")] if normals is not None else [])
     if colors is not None:
-        names = ("red", "green", "blue", "alpha")[: colors.shape[1]]
-        header += [f"property uchar {n}" for n in names]
-        fields += [(n, "u1") for n in names]
+        fields += [(n, "u1") for n in ("red", "green", "blue", "alpha")[: colors.shape[1]]]
+    header += [f"property {'float' if t == '<f4' else 'uchar'} {n}" for n, t in fields]
     rec = np.empty(len(points), dtype=fields)
     for k, n in enumerate("xyz"):
         rec[n] = points[:, k]
         if normals is not None:
             rec["n" + n] = normals[:, k]
     if colors is not None:
-        for k, n in enumerate(("red", "green", "blue", "alpha")[: colors.shape[1]]):
+        for k, (n, _) in enumerate(fields[-colors.shape[1]:]):
             rec[n] = colors[:, k]
-    data = ("\n".join(header + ["end_header"]) + "\n").encode("ascii") + rec.tobytes()
-    write_bytes_atomic(path, data)
-    return path
+    return header, rec
+
+
+def _ply_header(lines: list[str]) -> bytes:
+    return ("\n".join(lines + ["end_header"]) + "\n").encode("ascii")
 
 
 def load_points_ply(path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -161,6 +167,8 @@ def load_points_ply(path) -> tuple[np.ndarray, np.ndarray | None]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"point cloud not found: {path}")
+    import trimesh
+
     try:
         pc = trimesh.load(str(path), process=False)
     except Exception as e:

@@ -176,7 +176,17 @@ class FootModel:
         """(verts (V', 3), faces (F', 3)) of the model on :meth:`surface` ``level``, world frame,
         outward winding for either side."""
         v, _ = self.surface(level)
-        return self.place(self.deform(v, z_s, z_p), r, s, t, side), self.surface_faces(level, side)
+        zs, zp = self.latents(z_s, z_p)
+        moved = self.to_world(v + self.field.displacement(self.surface_features(level), zs, zp))
+        return self.place(moved, r, s, t, side), self.surface_faces(level, side)
+
+    def surface_features(self, level: int = MESH_LEVEL) -> np.ndarray:
+        """(V', 256) FIND's latent-free features of the :meth:`surface` vertices (its
+        encoding, the costly half of a forward pass), computed once per model."""
+        key = ("features", level)
+        if key not in self._dense:
+            self._dense[key] = self.field.encode(self.surface(level)[0])
+        return self._dense[key]
 
     def surface_faces(self, level: int = MESH_LEVEL, side: str = "left") -> np.ndarray:
         """(F', 3) faces of :meth:`surface` wound outwards for a ``side`` foot (the mirrored side
