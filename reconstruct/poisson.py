@@ -7,6 +7,7 @@ before pymeshlab where both are used, docs/conventions.md).
 from __future__ import annotations
 
 import numpy as np
+import pymeshlab
 
 
 def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 7,
@@ -20,8 +21,6 @@ def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 7,
     """
     if len(points) < 10:
         raise ValueError(f"Poisson needs at least 10 oriented points, got {len(points)}")
-    import pymeshlab  # a third of a second to import: FOCUS-O alone never meshes points
-
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.ascontiguousarray(points, np.float64),
                                v_normals_matrix=np.ascontiguousarray(normals, np.float64)))

@@ -6,6 +6,7 @@ counter-clockwise seen from outside (so face normals point out of the solid).
 from __future__ import annotations
 
 import numpy as np
+from trimesh import intersections
 
 
 def check_mesh(verts, faces, name: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
@@ -116,8 +117,6 @@ def clip_plane(verts: np.ndarray, faces: np.ndarray, origin, normal) -> tuple[np
     keep = faces[np.any((verts[faces] - origin) @ normal >= 0, axis=1)]
     if len(keep) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    from trimesh import intersections  # a fifth of a second to import: only where a mesh is cut
-
     v, f, _ = intersections.slice_faces_plane(verts, keep, plane_normal=normal,
                                               plane_origin=origin)
     return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from foot.io.atomic import atomic_path, write_bytes_atomic
 from foot.io.objfile import read_obj
@@ -49,8 +50,6 @@ def load_mesh(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh  # only to read PLY files: its import costs a fifth of a second
-
     try:
         mesh = trimesh.load(str(path), process=False, force="mesh")
     except Exception as e:  # trimesh raises many types on garbage
@@ -167,8 +166,6 @@ def load_points_ply(path) -> tuple[np.ndarray, np.ndarray | None]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"point cloud not found: {path}")
-    import trimesh
-
     try:
         pc = trimesh.load(str(path), process=False)
     except Exception as e:
