@@ -18,7 +18,6 @@ from reconstruct.config import MatchConfig, ReconConfig, SfmConfig
 from reconstruct.run import parse_methods, reconstruct_scene
 from reconstruct.views import InputError
 from tests.helpers.synthetic import ellipsoid, ring_cameras, write_scene
-from reconstruct.views import InputError
 
 CFG = ReconConfig(sfm=SfmConfig(match=MatchConfig(n_samples=600), poisson_depth=6))
 

@@ -156,9 +156,12 @@ class FootModel:
 
     def deform(self, points: np.ndarray, z_s=None, z_p=None) -> np.ndarray:
         """(N, 3) template points -> world points of the native side, rest placement."""
+        return self._deformed(points, self.field.encode(points), z_s, z_p)
+
+    def _deformed(self, points: np.ndarray, features: np.ndarray, z_s, z_p) -> np.ndarray:
+        """:meth:`deform` of ``points`` whose encoding ``features`` (N, 256) is at hand."""
         zs, zp = self.latents(z_s, z_p)
-        d = self.field.displacement(self.field.encode(points), zs, zp)
-        return self.to_world(np.asarray(points, float) + d)
+        return self.to_world(np.asarray(points, float) + self.field.displacement(features, zs, zp))
 
     def colours(self, points: np.ndarray, z_t=None) -> np.ndarray:
         """(N, 3) template points -> FIND's colour head, RGB in (0, 1)."""
@@ -175,9 +178,7 @@ class FootModel:
               level: int = MESH_LEVEL) -> tuple[np.ndarray, np.ndarray]:
         """(verts (V', 3), faces (F', 3)) of the model on :meth:`surface` ``level``, world frame,
         outward winding for either side."""
-        v, _ = self.surface(level)
-        zs, zp = self.latents(z_s, z_p)
-        moved = self.to_world(v + self.field.displacement(self.surface_features(level), zs, zp))
+        moved = self._deformed(self.surface(level)[0], self.surface_features(level), z_s, z_p)
         return self.place(moved, r, s, t, side), self.surface_faces(level, side)
 
     def surface_features(self, level: int = MESH_LEVEL) -> np.ndarray:
