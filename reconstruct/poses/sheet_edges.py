@@ -45,13 +45,13 @@ def fit_poses(f: float, poses: list, edges: list[list], corners: np.ndarray, w: 
     residual checks after the fit leave them out anyway."""
     lead = 1 if focal else 0
     x0 = np.concatenate([[np.log(f)] if focal else []] + [np.concatenate(p) for p in poses])
-    counts = [sum(len(e) for e in view if e is not None) for view in edges]
 
     def unpack(x):
         fx = float(np.exp(x[0])) if focal else f
         return fx, [(x[lead + 6 * v:lead + 3 + 6 * v], x[lead + 3 + 6 * v:lead + 6 + 6 * v]) for v in range(len(edges))]
 
     stack = _stacked(edges)
+    counts = np.bincount(stack[1], minlength=len(edges))  # edge points per view
 
     def residuals(x):
         fx, ps = unpack(x)
